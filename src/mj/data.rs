@@ -1,0 +1,245 @@
+//! [`Data`]: simulation state tied to its [`Model`].
+
+use std::ptr::NonNull;
+
+use nalgebra::{Matrix3xX, Vector3};
+
+use super::ffi;
+use super::model::{BodyId, KeyId, Model, SiteId};
+
+/// Simulation state for one model. Borrows the model, so it cannot outlive it.
+pub struct Data<'m> {
+    ptr: NonNull<ffi::mjData>,
+    model: &'m Model,
+    /// Row-major 3×nv scratch buffer for mj_jac.
+    jac_rows: Vec<f64>,
+}
+
+// SAFETY: an mjData is owned by this value alone; moving it to another thread is fine as long
+// as the model it borrows is Sync (it is).
+unsafe impl Send for Data<'_> {}
+
+macro_rules! slice_of {
+    ($self:ident, $field:ident, $len:expr) => {
+        // SAFETY: MuJoCo allocates `$field` with exactly `$len` entries for this model, and the
+        // borrow of self keeps the mjData alive.
+        unsafe { std::slice::from_raw_parts($self.raw().$field, $len) }
+    };
+    (mut $self:ident, $field:ident, $len:expr) => {
+        // SAFETY: as above, and &mut self makes the view exclusive.
+        unsafe { std::slice::from_raw_parts_mut($self.raw_mut().$field, $len) }
+    };
+}
+
+impl<'m> Data<'m> {
+    /// Allocates state for `model`, initialised to its reference configuration.
+    pub fn new(model: &'m Model) -> Data<'m> {
+        // SAFETY: the model pointer is valid; mj_makeData returns NULL only when out of memory.
+        let raw = unsafe { ffi::mj_makeData(model.as_ptr()) };
+        let ptr = NonNull::new(raw).expect("mj_makeData: out of memory");
+        Data {
+            ptr,
+            model,
+            jac_rows: vec![0.0; 3 * model.nv()],
+        }
+    }
+
+    /// The model this state belongs to.
+    pub fn model(&self) -> &'m Model {
+        self.model
+    }
+
+    fn raw(&self) -> &ffi::mjData {
+        // SAFETY: ptr came from mj_makeData and stays valid until Drop.
+        unsafe { self.ptr.as_ref() }
+    }
+
+    fn raw_mut(&mut self) -> &mut ffi::mjData {
+        // SAFETY: as above; &mut self is exclusive.
+        unsafe { self.ptr.as_mut() }
+    }
+
+    pub(crate) fn as_mut_ptr(&mut self) -> *mut ffi::mjData {
+        self.ptr.as_ptr()
+    }
+
+    /// Advances the simulation by one timestep.
+    pub fn step(&mut self) {
+        // SAFETY: model and data belong together (the borrow guarantees it).
+        unsafe { ffi::mj_step(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// First half of [`Data::step`]: computes everything that depends on positions and
+    /// velocities (body poses, bias forces) for the current state. Set `ctrl` and
+    /// `qfrc_applied` after it, then call [`Data::step2`]; the two together equal `step`.
+    pub fn step1(&mut self) {
+        // SAFETY: as in step.
+        unsafe { ffi::mj_step1(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// Second half of [`Data::step`]: actuation, acceleration and integration.
+    pub fn step2(&mut self) {
+        // SAFETY: as in step.
+        unsafe { ffi::mj_step2(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// Recomputes all derived quantities for the current state without advancing time.
+    pub fn forward(&mut self) {
+        // SAFETY: as in step.
+        unsafe { ffi::mj_forward(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// Forward kinematics only: body and site poses plus what the Jacobians need.
+    /// Far cheaper than [`Data::forward`]; used by the controller on its own scratch state.
+    pub fn kinematics(&mut self) {
+        // SAFETY: as in step. mj_comPos fills cdof and subtree_com, which mj_jac reads.
+        unsafe {
+            ffi::mj_kinematics(self.model.as_ptr(), self.ptr.as_ptr());
+            ffi::mj_comPos(self.model.as_ptr(), self.ptr.as_ptr());
+        }
+    }
+
+    /// Everything the renderer reads from positions: [`Data::kinematics`] plus camera and light
+    /// poses (without `mj_camlight`, model lights sit at the origin and light nothing).
+    pub fn kinematics_for_render(&mut self) {
+        self.kinematics();
+        // SAFETY: as in step.
+        unsafe { ffi::mj_camlight(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// Resets the state to a keyframe (qpos, qvel, ctrl, time).
+    pub fn reset_to_key(&mut self, key: KeyId) {
+        assert!(
+            key.0 < self.model.raw().nkey as usize,
+            "keyframe id from another model"
+        );
+        // SAFETY: the key id is in range for this model.
+        unsafe { ffi::mj_resetDataKeyframe(self.model.as_ptr(), self.ptr.as_ptr(), key.0 as i32) }
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.raw().time
+    }
+
+    /// Joint positions (rad or m), length nq.
+    pub fn qpos(&self) -> &[f64] {
+        slice_of!(self, qpos, self.model.nq())
+    }
+    /// Mutable joint positions.
+    pub fn qpos_mut(&mut self) -> &mut [f64] {
+        let n = self.model.nq();
+        slice_of!(mut self, qpos, n)
+    }
+    /// Joint velocities, length nv.
+    pub fn qvel(&self) -> &[f64] {
+        slice_of!(self, qvel, self.model.nv())
+    }
+    /// Actuator controls, length nu.
+    pub fn ctrl(&self) -> &[f64] {
+        slice_of!(self, ctrl, self.model.nu())
+    }
+    /// Mutable actuator controls.
+    pub fn ctrl_mut(&mut self) -> &mut [f64] {
+        let n = self.model.nu();
+        slice_of!(mut self, ctrl, n)
+    }
+    /// Actuator forces of the last step, length nu.
+    pub fn actuator_force(&self) -> &[f64] {
+        slice_of!(self, actuator_force, self.model.nu())
+    }
+    /// Bias forces (gravity, Coriolis, centrifugal) for the current state, length nv.
+    /// Valid after [`Data::step1`] or [`Data::forward`].
+    pub fn qfrc_bias(&self) -> &[f64] {
+        slice_of!(self, qfrc_bias, self.model.nv())
+    }
+    /// Generalized forces applied by the user, length nv.
+    pub fn qfrc_applied_mut(&mut self) -> &mut [f64] {
+        let n = self.model.nv();
+        slice_of!(mut self, qfrc_applied, n)
+    }
+
+    /// Number of MuJoCo warnings raised so far, over all kinds.
+    pub fn warning_count(&self) -> u64 {
+        self.raw()
+            .warning
+            .iter()
+            .map(|w| w.number.max(0) as u64)
+            .sum()
+    }
+
+    /// World position of a body's frame origin (m).
+    pub fn body_pos(&self, body: BodyId) -> Vector3<f64> {
+        assert!(
+            body.0 < self.model.raw().nbody as usize,
+            "body id from another model"
+        );
+        let xpos = slice_of!(self, xpos, 3 * self.model.raw().nbody as usize);
+        Vector3::from_column_slice(&xpos[3 * body.0..3 * body.0 + 3])
+    }
+
+    /// World position of a site (m).
+    pub fn site_pos(&self, site: SiteId) -> Vector3<f64> {
+        assert!(
+            site.0 < self.model.raw().nsite as usize,
+            "site id from another model"
+        );
+        let xpos = slice_of!(self, site_xpos, 3 * self.model.raw().nsite as usize);
+        Vector3::from_column_slice(&xpos[3 * site.0..3 * site.0 + 3])
+    }
+
+    /// Sets the position of mocap body number `index` (see [`Model::mocap_index`]).
+    pub fn set_mocap_pos(&mut self, index: usize, pos: &Vector3<f64>) {
+        let n = self.model.nmocap();
+        assert!(index < n, "mocap index out of range");
+        let mocap = slice_of!(mut self, mocap_pos, 3 * n);
+        mocap[3 * index..3 * index + 3].copy_from_slice(pos.as_slice());
+    }
+
+    /// Translational Jacobian (3×nv) of the world point `point`, taken as fixed to `body`.
+    /// Needs up-to-date kinematics ([`Data::kinematics`], [`Data::step1`] or [`Data::forward`]).
+    pub fn point_jacobian(&mut self, body: BodyId, point: &Vector3<f64>, out: &mut Matrix3xX<f64>) {
+        let nv = self.model.nv();
+        assert!(
+            body.0 < self.model.raw().nbody as usize,
+            "body id from another model"
+        );
+        assert_eq!(
+            out.ncols(),
+            nv,
+            "Jacobian needs one column per degree of freedom"
+        );
+        // SAFETY: body id checked above (mj_jac does not check it); jac_rows holds 3×nv values;
+        // point holds 3; jacr may be NULL.
+        unsafe {
+            ffi::mj_jac(
+                self.model.as_ptr(),
+                self.ptr.as_ptr(),
+                self.jac_rows.as_mut_ptr(),
+                std::ptr::null_mut(),
+                point.as_ptr(),
+                body.0 as i32,
+            )
+        };
+        for r in 0..3 {
+            for c in 0..nv {
+                out[(r, c)] = self.jac_rows[r * nv + c];
+            }
+        }
+    }
+
+    /// The body a site is attached to.
+    pub fn site_body(&self, site: SiteId) -> BodyId {
+        let m = self.model.raw();
+        assert!(site.0 < m.nsite as usize, "site id from another model");
+        // SAFETY: site_bodyid has nsite entries.
+        BodyId(unsafe { *m.site_bodyid.add(site.0) } as usize)
+    }
+}
+
+impl Drop for Data<'_> {
+    fn drop(&mut self) {
+        // SAFETY: ptr came from mj_makeData and is freed once.
+        unsafe { ffi::mj_deleteData(self.ptr.as_ptr()) }
+    }
+}

@@ -1,0 +1,332 @@
+//! Headless OpenGL contexts: EGL on Mesa's surfaceless platform, or OSMesa.
+//!
+//! The GL libraries are opened at run time with `dlopen`, so simrun starts (and can report
+//! what is missing) on machines without them, and so a failed EGL attempt can be unloaded
+//! before OSMesa is tried: MuJoCo 2.2 finds GL functions by scanning the libraries loaded
+//! into the process, EGL first, and a lingering libEGL would break an OSMesa context.
+
+use std::ffi::c_void;
+use std::os::raw::{c_int, c_uint};
+
+use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
+
+use crate::Error;
+
+/// Which GL implementation to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GlRequest {
+    /// EGL, then OSMesa.
+    Auto,
+    /// EGL with Mesa's surfaceless platform (no display, no GPU).
+    Egl,
+    /// Mesa's off-screen software renderer.
+    OsMesa,
+}
+
+/// The GL implementation a context was made with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GlBackend {
+    /// EGL, surfaceless platform.
+    Egl,
+    /// OSMesa.
+    OsMesa,
+}
+
+impl std::fmt::Display for GlBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            GlBackend::Egl => "egl",
+            GlBackend::OsMesa => "osmesa",
+        })
+    }
+}
+
+const EGL_PACKAGES: &str = "libegl1 libegl-mesa0 libgl1-mesa-dri";
+const OSMESA_PACKAGES: &str = "libosmesa6";
+
+/// A GL context current on the thread that made it. `!Send` by construction (raw pointers).
+pub struct GlContext {
+    inner: Inner,
+}
+
+/// The context lives as long as the variant's value; its `Drop` releases it.
+enum Inner {
+    Egl(#[allow(dead_code)] Egl),
+    OsMesa(#[allow(dead_code)] OsMesa),
+}
+
+impl GlContext {
+    /// Makes a context current on this thread. `width`×`height` sizes OSMesa's window buffer.
+    pub fn new(request: GlRequest, width: u32, height: u32) -> Result<GlContext, Error> {
+        let inner = match request {
+            GlRequest::Egl => Inner::Egl(Egl::new()?),
+            GlRequest::OsMesa => Inner::OsMesa(OsMesa::new(width, height)?),
+            GlRequest::Auto => match Egl::new() {
+                Ok(egl) => Inner::Egl(egl),
+                Err(egl_err) => {
+                    if egl_still_loaded() {
+                        return Err(Error::Gl(format!(
+                            "{egl_err}; OSMesa cannot be tried in the same process once libEGL is loaded: run with --gl osmesa"
+                        )));
+                    }
+                    Inner::OsMesa(OsMesa::new(width, height).map_err(|osm_err| {
+                        Error::Gl(format!(
+                            "no headless OpenGL: {egl_err}; {osm_err}. Install Debian's {EGL_PACKAGES} (EGL) or {OSMESA_PACKAGES} (OSMesa)"
+                        ))
+                    })?)
+                }
+            },
+        };
+        Ok(GlContext { inner })
+    }
+
+    /// The backend in use.
+    pub fn backend(&self) -> GlBackend {
+        match self.inner {
+            Inner::Egl(_) => GlBackend::Egl,
+            Inner::OsMesa(_) => GlBackend::OsMesa,
+        }
+    }
+}
+
+fn egl_still_loaded() -> bool {
+    // SAFETY: RTLD_NOLOAD only queries whether the library is already mapped.
+    unsafe { Library::open(Some("libEGL.so.1"), RTLD_NOW | libc_rtld_noload()).is_ok() }
+}
+
+const fn libc_rtld_noload() -> c_int {
+    4 // RTLD_NOLOAD on Linux (glibc and musl)
+}
+
+type EglDisplay = *mut c_void;
+type EglConfig = *mut c_void;
+type EglContext = *mut c_void;
+
+const EGL_PLATFORM_SURFACELESS_MESA: c_uint = 0x31DD;
+const EGL_NONE: c_int = 0x3038;
+const EGL_SURFACE_TYPE: c_int = 0x3033;
+const EGL_PBUFFER_BIT: c_int = 0x0001;
+const EGL_RENDERABLE_TYPE: c_int = 0x3040;
+const EGL_OPENGL_BIT: c_int = 0x0008;
+const EGL_RED_SIZE: c_int = 0x3024;
+const EGL_GREEN_SIZE: c_int = 0x3023;
+const EGL_BLUE_SIZE: c_int = 0x3022;
+const EGL_ALPHA_SIZE: c_int = 0x3021;
+const EGL_DEPTH_SIZE: c_int = 0x3025;
+const EGL_STENCIL_SIZE: c_int = 0x3026;
+const EGL_OPENGL_API: c_uint = 0x30A2;
+
+struct Egl {
+    display: EglDisplay,
+    context: EglContext,
+    make_current: unsafe extern "C" fn(EglDisplay, *mut c_void, *mut c_void, EglContext) -> c_uint,
+    destroy_context: unsafe extern "C" fn(EglDisplay, EglContext) -> c_uint,
+    terminate: unsafe extern "C" fn(EglDisplay) -> c_uint,
+    // Last: the library must outlive the function pointers above.
+    _lib: Library,
+}
+
+fn missing(lib: &str, packages: &str) -> Error {
+    Error::Gl(format!("{lib} not found: install Debian's {packages}"))
+}
+
+impl Egl {
+    fn new() -> Result<Egl, Error> {
+        // A plain, closable dlopen (not RTLD_NODELETE): see the module docs.
+        // SAFETY: loading libEGL runs only its initialisers, which have no preconditions.
+        let lib = unsafe { Library::open(Some("libEGL.so.1"), RTLD_NOW | RTLD_LOCAL) }
+            .map_err(|_| missing("libEGL.so.1", EGL_PACKAGES))?;
+        // SAFETY: every symbol is looked up with the signature of the EGL 1.5 specification.
+        unsafe {
+            let get_platform_display: libloading::os::unix::Symbol<
+                unsafe extern "C" fn(c_uint, *mut c_void, *const isize) -> EglDisplay,
+            > = lib.get(b"eglGetPlatformDisplay\0").map_err(|_| {
+                Error::Gl("libEGL.so.1 lacks eglGetPlatformDisplay (EGL 1.5 needed)".into())
+            })?;
+            let initialize: libloading::os::unix::Symbol<
+                unsafe extern "C" fn(EglDisplay, *mut c_int, *mut c_int) -> c_uint,
+            > = sym(&lib, b"eglInitialize\0")?;
+            let choose_config: libloading::os::unix::Symbol<
+                unsafe extern "C" fn(
+                    EglDisplay,
+                    *const c_int,
+                    *mut EglConfig,
+                    c_int,
+                    *mut c_int,
+                ) -> c_uint,
+            > = sym(&lib, b"eglChooseConfig\0")?;
+            let bind_api: libloading::os::unix::Symbol<unsafe extern "C" fn(c_uint) -> c_uint> =
+                sym(&lib, b"eglBindAPI\0")?;
+            let create_context: libloading::os::unix::Symbol<
+                unsafe extern "C" fn(EglDisplay, EglConfig, EglContext, *const c_int) -> EglContext,
+            > = sym(&lib, b"eglCreateContext\0")?;
+            let make_current: unsafe extern "C" fn(
+                EglDisplay,
+                *mut c_void,
+                *mut c_void,
+                EglContext,
+            ) -> c_uint = *sym(&lib, b"eglMakeCurrent\0")?;
+            let destroy_context: unsafe extern "C" fn(EglDisplay, EglContext) -> c_uint =
+                *sym(&lib, b"eglDestroyContext\0")?;
+            let terminate: unsafe extern "C" fn(EglDisplay) -> c_uint =
+                *sym(&lib, b"eglTerminate\0")?;
+
+            let display = get_platform_display(
+                EGL_PLATFORM_SURFACELESS_MESA,
+                std::ptr::null_mut(),
+                std::ptr::null(),
+            );
+            if display.is_null() {
+                return Err(Error::Gl(format!(
+                    "EGL has no surfaceless platform (Mesa's EGL is needed: install Debian's {EGL_PACKAGES})"
+                )));
+            }
+            let (mut major, mut minor) = (0, 0);
+            if initialize(display, &mut major, &mut minor) == 0 {
+                return Err(Error::Gl(format!(
+                    "eglInitialize failed on the surfaceless platform (install Debian's {EGL_PACKAGES})"
+                )));
+            }
+            let attribs = [
+                EGL_SURFACE_TYPE,
+                EGL_PBUFFER_BIT,
+                EGL_RENDERABLE_TYPE,
+                EGL_OPENGL_BIT,
+                EGL_RED_SIZE,
+                8,
+                EGL_GREEN_SIZE,
+                8,
+                EGL_BLUE_SIZE,
+                8,
+                EGL_ALPHA_SIZE,
+                8,
+                EGL_DEPTH_SIZE,
+                24,
+                EGL_STENCIL_SIZE,
+                8,
+                EGL_NONE,
+            ];
+            let mut config: EglConfig = std::ptr::null_mut();
+            let mut count = 0;
+            if choose_config(display, attribs.as_ptr(), &mut config, 1, &mut count) == 0
+                || count < 1
+            {
+                terminate(display);
+                return Err(Error::Gl(
+                    "EGL offers no RGBA8 config with depth and OpenGL support".into(),
+                ));
+            }
+            if bind_api(EGL_OPENGL_API) == 0 {
+                terminate(display);
+                return Err(Error::Gl("EGL cannot bind the desktop OpenGL API".into()));
+            }
+            let context =
+                create_context(display, config, std::ptr::null_mut(), [EGL_NONE].as_ptr());
+            if context.is_null() {
+                terminate(display);
+                return Err(Error::Gl("eglCreateContext failed".into()));
+            }
+            if make_current(display, std::ptr::null_mut(), std::ptr::null_mut(), context) == 0 {
+                destroy_context(display, context);
+                terminate(display);
+                return Err(Error::Gl("eglMakeCurrent without a surface failed".into()));
+            }
+            Ok(Egl {
+                display,
+                context,
+                make_current,
+                destroy_context,
+                terminate,
+                _lib: lib,
+            })
+        }
+    }
+}
+
+unsafe fn sym<T: Copy>(
+    lib: &Library,
+    name: &[u8],
+) -> Result<libloading::os::unix::Symbol<T>, Error> {
+    // SAFETY: the caller names the symbol's true type.
+    unsafe { lib.get(name) }.map_err(|_| {
+        Error::Gl(format!(
+            "GL library lacks {}",
+            String::from_utf8_lossy(&name[..name.len() - 1])
+        ))
+    })
+}
+
+impl Drop for Egl {
+    fn drop(&mut self) {
+        // SAFETY: display and context were created by this value and are released once.
+        unsafe {
+            (self.make_current)(
+                self.display,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+            );
+            (self.destroy_context)(self.display, self.context);
+            (self.terminate)(self.display);
+        }
+    }
+}
+
+const OSMESA_RGBA: c_uint = 0x1908;
+const GL_UNSIGNED_BYTE: c_uint = 0x1401;
+
+struct OsMesa {
+    context: *mut c_void,
+    destroy: unsafe extern "C" fn(*mut c_void),
+    /// The window buffer OSMesa draws into; MuJoCo renders to its own offscreen FBO.
+    _buffer: Vec<u8>,
+    _lib: Library,
+}
+
+impl OsMesa {
+    fn new(width: u32, height: u32) -> Result<OsMesa, Error> {
+        // SAFETY: loading libOSMesa runs only its initialisers.
+        let lib = unsafe { Library::open(Some("libOSMesa.so.8"), RTLD_NOW | RTLD_LOCAL) }
+            .or_else(|_| unsafe { Library::open(Some("libOSMesa.so"), RTLD_NOW | RTLD_LOCAL) })
+            .map_err(|_| missing("libOSMesa.so.8", OSMESA_PACKAGES))?;
+        // SAFETY: symbols are looked up with the signatures of Mesa's osmesa.h.
+        unsafe {
+            let create: libloading::os::unix::Symbol<
+                unsafe extern "C" fn(c_uint, c_int, c_int, c_int, *mut c_void) -> *mut c_void,
+            > = sym(&lib, b"OSMesaCreateContextExt\0")?;
+            let make_current: libloading::os::unix::Symbol<
+                unsafe extern "C" fn(*mut c_void, *mut c_void, c_uint, c_int, c_int) -> u8,
+            > = sym(&lib, b"OSMesaMakeCurrent\0")?;
+            let destroy: unsafe extern "C" fn(*mut c_void) = *sym(&lib, b"OSMesaDestroyContext\0")?;
+            let context = create(OSMESA_RGBA, 24, 8, 0, std::ptr::null_mut());
+            if context.is_null() {
+                return Err(Error::Gl("OSMesaCreateContextExt failed".into()));
+            }
+            let mut buffer = vec![0u8; 4 * width.max(1) as usize * height.max(1) as usize];
+            if make_current(
+                context,
+                buffer.as_mut_ptr().cast(),
+                GL_UNSIGNED_BYTE,
+                width.max(1) as c_int,
+                height.max(1) as c_int,
+            ) == 0
+            {
+                destroy(context);
+                return Err(Error::Gl("OSMesaMakeCurrent failed".into()));
+            }
+            Ok(OsMesa {
+                context,
+                destroy,
+                _buffer: buffer,
+                _lib: lib,
+            })
+        }
+    }
+}
+
+impl Drop for OsMesa {
+    fn drop(&mut self) {
+        // SAFETY: the context was created by this value and is destroyed once.
+        unsafe { (self.destroy)(self.context) }
+    }
+}

@@ -1,0 +1,384 @@
+//! [`Model`]: an owned, immutable-after-load `mjModel`.
+
+use std::ffi::{CStr, CString};
+use std::os::raw::c_char;
+use std::path::Path;
+use std::ptr::NonNull;
+
+use super::ffi;
+use crate::Error;
+
+/// Id of a body, valid for the model that produced it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BodyId(pub(crate) usize);
+/// Id of a site, valid for the model that produced it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SiteId(pub(crate) usize);
+/// Id of an actuator, valid for the model that produced it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActuatorId(pub(crate) usize);
+/// Id of a keyframe, valid for the model that produced it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KeyId(pub(crate) usize);
+/// Id of a camera, valid for the model that produced it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CameraId(pub(crate) usize);
+
+/// One joint driven by a position servo: `force = kp·(ctrl − q) − kv·q̇`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServoParams {
+    /// Joint name as written in the model.
+    pub joint: String,
+    /// Index of the joint's coordinate in `qpos` (and, for hinges and slides, in `qvel`).
+    pub qpos_adr: usize,
+    /// Actuator driving the joint.
+    pub actuator: ActuatorId,
+    /// Position gain (N·m/rad).
+    pub kp: f64,
+    /// Velocity damping gain (N·m·s/rad).
+    pub kv: f64,
+    /// Joint range (rad); `None` when the joint is unlimited.
+    pub range: Option<(f64, f64)>,
+    /// Actuator force range (N·m); `None` when unlimited.
+    pub force_range: Option<(f64, f64)>,
+}
+
+/// A compiled MuJoCo model. Immutable once loaded except for the offscreen buffer size, so it
+/// is shared freely between threads.
+pub struct Model {
+    ptr: NonNull<ffi::mjModel>,
+}
+
+// SAFETY: an mjModel is a plain block of memory that MuJoCo only reads during simulation and
+// rendering; simrun mutates it only through `&mut self`.
+unsafe impl Send for Model {}
+// SAFETY: see above; shared references only read.
+unsafe impl Sync for Model {}
+
+const ERROR_LEN: usize = 1000;
+
+impl Model {
+    /// Loads an MJCF file. Meshes and textures are found relative to the file, as MuJoCo does.
+    pub fn from_xml_path(path: &Path) -> Result<Model, Error> {
+        super::init()?;
+        let shown = path.display().to_string();
+        let meta = std::fs::metadata(path)
+            .map_err(|e| Error::Model(format!("cannot read model {shown}: {}", io_reason(&e))))?;
+        if !meta.is_file() {
+            return Err(Error::Model(format!("model {shown} is not a file")));
+        }
+        std::fs::File::open(path)
+            .map_err(|e| Error::Model(format!("cannot read model {shown}: {}", io_reason(&e))))?;
+        let c_path = CString::new(path.as_os_str().as_encoded_bytes())
+            .map_err(|_| Error::Model(format!("model path {shown} contains a NUL byte")))?;
+        let mut err = [0 as c_char; ERROR_LEN];
+        // SAFETY: c_path is NUL-terminated; err is a writable buffer of the length passed.
+        let raw = unsafe {
+            ffi::mj_loadXML(
+                c_path.as_ptr(),
+                std::ptr::null(),
+                err.as_mut_ptr(),
+                ERROR_LEN as i32,
+            )
+        };
+        Self::from_raw(raw, &err, &shown)
+    }
+
+    /// Compiles a model from MJCF text held in memory. `name` is used in error messages and as
+    /// the virtual file name; the text must not reference other files.
+    pub fn from_xml_string(xml: &str, name: &str) -> Result<Model, Error> {
+        super::init()?;
+        let file_name = CString::new(name)
+            .ok()
+            .filter(|n| n.as_bytes().len() < ffi::mjMAXVFSNAME as usize)
+            .ok_or_else(|| Error::Model(format!("invalid virtual model name {name:?}")))?;
+        let size = i32::try_from(xml.len())
+            .map_err(|_| Error::Model(format!("model text {name} is too large")))?;
+        // mjVFS is about 2 MB: allocate it zeroed on the heap, never on the stack.
+        let mut vfs: Box<ffi::mjVFS> = unsafe {
+            // SAFETY: mjVFS is plain data (ints, chars, pointers); all-zero is a valid value.
+            Box::<ffi::mjVFS>::new_zeroed().assume_init()
+        };
+        let mut err = [0 as c_char; ERROR_LEN];
+        // SAFETY: vfs points to a valid mjVFS; the file name is NUL-terminated and shorter than
+        // mjMAXVFSNAME; after mj_makeEmptyFileVFS returns 0 the last slot holds `size` writable
+        // bytes. mj_deleteVFS frees what mj_makeEmptyFileVFS allocated.
+        let raw = unsafe {
+            ffi::mj_defaultVFS(&mut *vfs);
+            if ffi::mj_makeEmptyFileVFS(&mut *vfs, file_name.as_ptr(), size) != 0 {
+                ffi::mj_deleteVFS(&mut *vfs);
+                return Err(Error::Model(format!(
+                    "cannot stage model text {name} in memory"
+                )));
+            }
+            let slot = (vfs.nfile - 1) as usize;
+            std::ptr::copy_nonoverlapping(xml.as_ptr(), vfs.filedata[slot] as *mut u8, xml.len());
+            let raw = ffi::mj_loadXML(
+                file_name.as_ptr(),
+                &*vfs,
+                err.as_mut_ptr(),
+                ERROR_LEN as i32,
+            );
+            ffi::mj_deleteVFS(&mut *vfs);
+            raw
+        };
+        Self::from_raw(raw, &err, name)
+    }
+
+    fn from_raw(raw: *mut ffi::mjModel, err: &[c_char], shown: &str) -> Result<Model, Error> {
+        match NonNull::new(raw) {
+            Some(ptr) => Ok(Model { ptr }),
+            None => {
+                // SAFETY: MuJoCo writes a NUL-terminated message into the buffer it was given.
+                let text = unsafe { CStr::from_ptr(err.as_ptr()) }.to_string_lossy();
+                Err(Error::Model(format!(
+                    "MuJoCo rejected {shown}: {}",
+                    one_line(&text)
+                )))
+            }
+        }
+    }
+
+    pub(crate) fn raw(&self) -> &ffi::mjModel {
+        // SAFETY: ptr came from mj_loadXML and stays valid until Drop.
+        unsafe { self.ptr.as_ref() }
+    }
+
+    pub(crate) fn as_ptr(&self) -> *const ffi::mjModel {
+        self.ptr.as_ptr()
+    }
+
+    /// Number of generalized coordinates.
+    pub fn nq(&self) -> usize {
+        self.raw().nq as usize
+    }
+    /// Number of degrees of freedom.
+    pub fn nv(&self) -> usize {
+        self.raw().nv as usize
+    }
+    /// Number of actuators.
+    pub fn nu(&self) -> usize {
+        self.raw().nu as usize
+    }
+    /// Number of mocap bodies.
+    pub fn nmocap(&self) -> usize {
+        self.raw().nmocap as usize
+    }
+    /// Physics timestep (s).
+    pub fn timestep(&self) -> f64 {
+        self.raw().opt.timestep
+    }
+
+    /// Offscreen framebuffer size (width, height) in pixels.
+    pub fn offscreen_size(&self) -> (u32, u32) {
+        let g = &self.raw().vis.global;
+        (g.offwidth.max(0) as u32, g.offheight.max(0) as u32)
+    }
+
+    /// Grows the offscreen framebuffer so frames of `width`×`height` fit. MuJoCo 2.2 cannot
+    /// resize it once a rendering context exists, and silently returns a corrupted image when
+    /// asked for more, so this must happen before a [`super::Renderer`] is made.
+    pub fn ensure_offscreen_size(&mut self, width: u32, height: u32) {
+        // SAFETY: &mut self guarantees no Data or Renderer is reading the model right now.
+        let g = unsafe { &mut self.ptr.as_mut().vis.global };
+        g.offwidth = g.offwidth.max(width as i32);
+        g.offheight = g.offheight.max(height as i32);
+    }
+
+    fn name2id(&self, kind: u32, name: &str) -> Option<usize> {
+        let c_name = CString::new(name).ok()?;
+        // SAFETY: model pointer valid; name NUL-terminated. mj_name2id returns -1 when absent.
+        let id = unsafe { ffi::mj_name2id(self.as_ptr(), kind as i32, c_name.as_ptr()) };
+        usize::try_from(id).ok()
+    }
+
+    fn id2name(&self, kind: u32, id: usize) -> Option<String> {
+        // SAFETY: callers pass ids below the object count; mj_id2name returns NULL or a
+        // NUL-terminated name owned by the model.
+        let p = unsafe { ffi::mj_id2name(self.as_ptr(), kind as i32, id as i32) };
+        if p.is_null() {
+            None
+        } else {
+            // SAFETY: non-null pointer to a NUL-terminated string inside the model.
+            Some(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+        }
+    }
+
+    /// Looks a body up by name.
+    pub fn body(&self, name: &str) -> Option<BodyId> {
+        self.name2id(ffi::mjOBJ_BODY, name).map(BodyId)
+    }
+    /// Looks a site up by name.
+    pub fn site(&self, name: &str) -> Option<SiteId> {
+        self.name2id(ffi::mjOBJ_SITE, name).map(SiteId)
+    }
+    /// Looks a keyframe up by name.
+    pub fn key(&self, name: &str) -> Option<KeyId> {
+        self.name2id(ffi::mjOBJ_KEY, name).map(KeyId)
+    }
+    /// Looks a camera up by name.
+    pub fn camera(&self, name: &str) -> Option<CameraId> {
+        self.name2id(ffi::mjOBJ_CAMERA, name).map(CameraId)
+    }
+
+    /// Names of all bodies, in id order (unnamed bodies are skipped).
+    pub fn body_names(&self) -> Vec<String> {
+        (0..self.raw().nbody as usize)
+            .filter_map(|i| self.id2name(ffi::mjOBJ_BODY, i))
+            .filter(|n| !n.is_empty())
+            .collect()
+    }
+
+    /// The keyframe's joint positions.
+    pub fn key_qpos(&self, key: KeyId) -> Vec<f64> {
+        let m = self.raw();
+        assert!(key.0 < m.nkey as usize, "keyframe id from another model");
+        let nq = self.nq();
+        // SAFETY: key_qpos holds nkey×nq values; key.0 < nkey.
+        unsafe { std::slice::from_raw_parts(m.key_qpos.add(key.0 * nq), nq) }.to_vec()
+    }
+
+    /// Index into `mocap_pos` of a mocap body, or `None` if the body is not a mocap body.
+    pub fn mocap_index(&self, body: BodyId) -> Option<usize> {
+        let m = self.raw();
+        assert!(body.0 < m.nbody as usize, "body id from another model");
+        // SAFETY: body_mocapid has nbody entries.
+        let id = unsafe { *m.body_mocapid.add(body.0) };
+        usize::try_from(id).ok()
+    }
+
+    /// The model's joints with the position servo driving each, in joint order.
+    ///
+    /// Fails unless every degree of freedom is a hinge or slide joint driven by exactly one
+    /// position servo (`gaintype fixed`, `biastype affine`, bias `0 −kp −kv`).
+    pub fn position_servos(&self) -> Result<Vec<ServoParams>, Error> {
+        let m = self.raw();
+        let njnt = m.njnt as usize;
+        let nu = m.nu as usize;
+        if njnt == 0 {
+            return Err(Error::Model("the model has no joints to drive".into()));
+        }
+        if nu == 0 {
+            return Err(Error::Model(
+                "the model has no actuators: simrun drives each joint through a position servo"
+                    .into(),
+            ));
+        }
+        // SAFETY (all slices below): MuJoCo sizes these arrays by njnt or nu (times the
+        // per-entry width given in mjmodel.h).
+        let (jnt_type, jnt_qposadr, jnt_limited, jnt_range) = unsafe {
+            (
+                std::slice::from_raw_parts(m.jnt_type, njnt),
+                std::slice::from_raw_parts(m.jnt_qposadr, njnt),
+                std::slice::from_raw_parts(m.jnt_limited, njnt),
+                std::slice::from_raw_parts(m.jnt_range, 2 * njnt),
+            )
+        };
+        let (trntype, trnid, gaintype, gainprm, biastype, biasprm, forcelimited, forcerange) = unsafe {
+            (
+                std::slice::from_raw_parts(m.actuator_trntype, nu),
+                std::slice::from_raw_parts(m.actuator_trnid, 2 * nu),
+                std::slice::from_raw_parts(m.actuator_gaintype, nu),
+                std::slice::from_raw_parts(m.actuator_gainprm, ffi::mjNGAIN as usize * nu),
+                std::slice::from_raw_parts(m.actuator_biastype, nu),
+                std::slice::from_raw_parts(m.actuator_biasprm, ffi::mjNBIAS as usize * nu),
+                std::slice::from_raw_parts(m.actuator_forcelimited, nu),
+                std::slice::from_raw_parts(m.actuator_forcerange, 2 * nu),
+            )
+        };
+        let joint_name = |j: usize| {
+            self.id2name(ffi::mjOBJ_JOINT, j)
+                .unwrap_or_else(|| format!("#{j}"))
+        };
+        let actuator_name = |a: usize| {
+            self.id2name(ffi::mjOBJ_ACTUATOR, a)
+                .unwrap_or_else(|| format!("#{a}"))
+        };
+        let mut servos = Vec::with_capacity(njnt);
+        for j in 0..njnt {
+            let kind = jnt_type[j] as u32;
+            if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
+                let what = if kind == ffi::mjJNT_FREE {
+                    "free"
+                } else {
+                    "ball"
+                };
+                return Err(Error::Model(format!(
+                    "joint {} is a {what} joint: simrun drives hinge and slide joints only",
+                    joint_name(j)
+                )));
+            }
+            let drivers: Vec<usize> = (0..nu)
+                .filter(|&a| trntype[a] as u32 == ffi::mjTRN_JOINT && trnid[2 * a] as usize == j)
+                .collect();
+            let a = match drivers.as_slice() {
+                [a] => *a,
+                [] => {
+                    return Err(Error::Model(format!(
+                        "joint {} has no actuator: every joint needs a position servo ({} actuators for {} joints)",
+                        joint_name(j),
+                        nu,
+                        njnt
+                    )))
+                }
+                _ => {
+                    return Err(Error::Model(format!(
+                        "joint {} is driven by {} actuators; simrun needs exactly one position servo per joint",
+                        joint_name(j),
+                        drivers.len()
+                    )))
+                }
+            };
+            let g = &gainprm[ffi::mjNGAIN as usize * a..];
+            let b = &biasprm[ffi::mjNBIAS as usize * a..];
+            let kp = g[0];
+            let is_servo = gaintype[a] as u32 == ffi::mjGAIN_FIXED
+                && biastype[a] as u32 == ffi::mjBIAS_AFFINE
+                && kp > 0.0
+                && b[0] == 0.0
+                && (b[1] + kp).abs() <= 1e-9 * kp;
+            if !is_servo {
+                return Err(Error::Model(format!(
+                    "actuator {} on joint {} is not a position servo (need gaintype=\"fixed\" biastype=\"affine\" biasprm=\"0 -kp -kv\" with kp = gainprm)",
+                    actuator_name(a),
+                    joint_name(j)
+                )));
+            }
+            servos.push(ServoParams {
+                joint: joint_name(j),
+                qpos_adr: jnt_qposadr[j] as usize,
+                actuator: ActuatorId(a),
+                kp,
+                kv: -b[2],
+                range: (jnt_limited[j] != 0).then(|| (jnt_range[2 * j], jnt_range[2 * j + 1])),
+                force_range: (forcelimited[a] != 0)
+                    .then(|| (forcerange[2 * a], forcerange[2 * a + 1])),
+            });
+        }
+        if nu != njnt {
+            return Err(Error::Model(format!(
+                "the model has {nu} actuators for {njnt} joints; simrun needs one position servo per joint"
+            )));
+        }
+        Ok(servos)
+    }
+}
+
+impl Drop for Model {
+    fn drop(&mut self) {
+        // SAFETY: ptr came from mj_loadXML; Data and Renderer borrow the model, so none is alive.
+        unsafe { ffi::mj_deleteModel(self.ptr.as_ptr()) }
+    }
+}
+
+fn one_line(text: &str) -> String {
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn io_reason(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".into(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+        _ => e.to_string(),
+    }
+}

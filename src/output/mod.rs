@@ -1,0 +1,165 @@
+//! Everything a run writes: PNG frames, the GIF, `metrics.csv`, `summary.json`.
+//!
+//! Every file is written to a temporary file in its destination folder and renamed into place
+//! once complete, so an interrupted or failed run never leaves a truncated file under a final
+//! name.
+
+pub mod gif;
+
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::sim::TickRecord;
+use crate::Error;
+
+/// Writes `path` atomically: `fill` writes into a temporary file next to it, which is renamed
+/// to `path` only when `fill` succeeds. On failure the temporary file is removed.
+pub fn write_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<(), Error> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let shown = path.display();
+    let tmp = tempfile::Builder::new()
+        .prefix(".simrun-")
+        .suffix(".partial")
+        .permissions(output_permissions())
+        .tempfile_in(dir)
+        .map_err(|e| Error::Output(format!("cannot write {shown}: {e}")))?;
+    let mut writer = BufWriter::new(tmp);
+    fill(&mut writer)
+        .and_then(|_| writer.flush())
+        .map_err(|e| Error::Output(format!("cannot write {shown}: {e}")))?;
+    let tmp = writer
+        .into_inner()
+        .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error())))?;
+    tmp.as_file()
+        .sync_data()
+        .map_err(|e| Error::Output(format!("cannot write {shown}: {e}")))?;
+    tmp.persist(path)
+        .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error)))?;
+    Ok(())
+}
+
+/// Outputs are ordinary files (rw-r--r--), not the 0600 of a temporary file.
+pub(crate) fn output_permissions() -> std::fs::Permissions {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::Permissions::from_mode(0o644)
+}
+
+/// Chooses and creates the run folder.
+///
+/// With an explicit `--out`, the folder may exist only if it is empty or `overwrite` is set.
+/// Without one, the first free name of `out/NAME`, `out/NAME-2`, `out/NAME-3`, … is used, so
+/// running the same command twice never replaces earlier results.
+pub fn prepare_run_dir(
+    explicit: Option<&Path>,
+    default_name: &str,
+    overwrite: bool,
+) -> Result<PathBuf, Error> {
+    let dir = match explicit {
+        Some(dir) => {
+            if dir.exists() {
+                if !dir.is_dir() {
+                    return Err(Error::Output(format!(
+                        "--out {} is a file, not a folder",
+                        dir.display()
+                    )));
+                }
+                let non_empty = std::fs::read_dir(dir)
+                    .map_err(|e| Error::Output(format!("cannot read {}: {e}", dir.display())))?
+                    .next()
+                    .is_some();
+                if non_empty && !overwrite {
+                    return Err(Error::Output(format!(
+                        "{} already holds files; pass --overwrite to replace them or choose another --out",
+                        dir.display()
+                    )));
+                }
+            }
+            dir.to_path_buf()
+        }
+        None => {
+            let base = Path::new("out");
+            let mut n = 1;
+            loop {
+                let name = if n == 1 {
+                    default_name.to_string()
+                } else {
+                    format!("{default_name}-{n}")
+                };
+                let candidate = base.join(name);
+                if !candidate.exists() {
+                    break candidate;
+                }
+                n += 1;
+            }
+        }
+    };
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| Error::Output(format!("cannot create {}: {e}", dir.display())))?;
+    probe_writable(&dir)?;
+    Ok(dir)
+}
+
+fn probe_writable(dir: &Path) -> Result<(), Error> {
+    tempfile::Builder::new()
+        .prefix(".simrun-probe")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(|e| Error::Output(format!("cannot write in {}: {e}", dir.display())))
+}
+
+/// Writes one row per tick: `t, q0..qn, ctrl0..ctrln, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`.
+pub fn write_metrics_csv(path: &Path, ticks: &[TickRecord]) -> Result<(), Error> {
+    write_atomic(path, |w| {
+        let nq = ticks.first().map_or(0, |r| r.q.len());
+        let nu = ticks.first().map_or(0, |r| r.ctrl.len());
+        let mut header = vec!["t".to_string()];
+        header.extend((0..nq).map(|i| format!("q{i}")));
+        header.extend((0..nu).map(|i| format!("ctrl{i}")));
+        header.extend(
+            [
+                "ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z", "error",
+            ]
+            .map(String::from),
+        );
+        writeln!(w, "{}", header.join(","))?;
+        for r in ticks {
+            // Shortest representation that round-trips, so re-reading gives identical numbers.
+            write!(w, "{}", r.t)?;
+            for v in
+                r.q.iter()
+                    .chain(&r.ctrl)
+                    .chain(r.ee.iter())
+                    .chain(r.goal.iter())
+            {
+                write!(w, ",{v}")?;
+            }
+            writeln!(w, ",{}", r.error)?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes `value` as pretty JSON.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Error> {
+    write_atomic(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
+        writeln!(w)
+    })
+}
+
+/// Encodes an RGB frame as PNG (fast compression: ~1.6 ms at 640×480).
+pub fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), Error> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    write_atomic(path, |w| {
+        PngEncoder::new_with_quality(w, CompressionType::Fast, FilterType::Adaptive)
+            .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
+            .map_err(std::io::Error::other)
+    })
+}

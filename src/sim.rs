@@ -1,0 +1,328 @@
+//! The closed loop: every tick read the arm's state, update the joint targets by differential
+//! IK, send them to the position servos, step the physics. Frames are sampled at a fixed rate
+//! of simulated time for the renderer.
+
+use nalgebra::{DVector, Matrix3xX, Vector3};
+
+use crate::ik::damped_least_squares;
+use crate::mj::{BodyId, Data, Model, ServoParams};
+use crate::traj::Trajectory;
+use crate::Error;
+
+/// Which closed-loop update to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Controller {
+    /// Solves for the joint *targets* kinematically: the IK update is applied to the target
+    /// configuration itself (its own forward kinematics, warm-started from the last tick), the
+    /// target velocity is fed forward through the servo (`ctrl = target + kv/kp · q̇_target`),
+    /// and gravity and Coriolis forces are cancelled through `qfrc_applied`. Keeps refining
+    /// below `tol`; there `tol` only marks success in the metrics.
+    Default,
+    /// The blog's loop, kept for comparison: Jacobian at the goal point, targets from the
+    /// measured q, no update while ‖error‖ < tol, no compensation. It sags under gravity.
+    Blog,
+}
+
+/// Parameters of the closed loop. Defaults are the blog's.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LoopParams {
+    /// The update rule.
+    pub controller: Controller,
+    /// Fraction of the IK step applied per update (0 < α ≤ 1 is sensible). Too small lags,
+    /// too large overshoots near singularities. Default 0.5.
+    pub step_size: f64,
+    /// Levenberg-Marquardt damping λ (m²). Too little: huge steps near singular poses; too
+    /// much: slow convergence. Default 0.15.
+    pub damping: f64,
+    /// Error (m) counted as reached; the blog controller stops updating below it. Default 0.01.
+    pub tol: f64,
+    /// IK updates per physics tick (default controller only). Default 4.
+    pub updates_per_tick: u32,
+    /// Run length (s).
+    pub duration: f64,
+    /// Frame rate for rendering (Hz of simulated time). Default 60.
+    pub fps: f64,
+}
+
+impl Default for LoopParams {
+    fn default() -> Self {
+        LoopParams {
+            controller: Controller::Default,
+            step_size: 0.5,
+            damping: 0.15,
+            tol: 0.01,
+            updates_per_tick: 4,
+            duration: 4.0,
+            fps: 60.0,
+        }
+    }
+}
+
+/// State of one physics tick, as written to `metrics.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Simulated time (s).
+    pub t: f64,
+    /// Joint positions (rad).
+    pub q: Vec<f64>,
+    /// Servo targets sent this tick (rad).
+    pub ctrl: Vec<f64>,
+    /// End-effector position (m).
+    pub ee: Vector3<f64>,
+    /// Goal position (m).
+    pub goal: Vector3<f64>,
+    /// ‖goal − ee‖ (m).
+    pub error: f64,
+}
+
+/// What the renderer needs to draw frame `index` at `t = index / fps`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameState {
+    /// Frame number.
+    pub index: usize,
+    /// Simulated time (s).
+    pub t: f64,
+    /// Joint positions at `t`, interpolated between the two ticks around it (rad).
+    pub qpos: Vec<f64>,
+    /// Goal at `t` (m).
+    pub goal: Vector3<f64>,
+}
+
+/// Summary figures of a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Metrics {
+    /// Error at the end of the run (m).
+    pub final_error: f64,
+    /// RMS of the error over ticks with t ≥ 1 s (m); over the whole run if shorter.
+    pub rms_error_after_1s: f64,
+    /// Largest error over ticks with t ≥ 1 s (m).
+    pub max_error_after_1s: f64,
+    /// First time the error fell below tol (s); `None` when it never did.
+    pub time_to_tol: Option<f64>,
+    /// Fraction of ticks with error < tol.
+    pub fraction_within_tol: f64,
+    /// Whether any joint reached its range or actuator its force limit.
+    pub hit_joint_limit: bool,
+    /// Whether any actuator reached its force limit.
+    pub hit_force_limit: bool,
+    /// Physics ticks simulated.
+    pub ticks: usize,
+}
+
+/// Result of [`simulate`].
+#[derive(Debug, Clone)]
+pub struct SimResult {
+    /// One record per tick, plus one for the final state at t = duration.
+    pub ticks: Vec<TickRecord>,
+    /// Frames to render, at `fps` Hz of simulated time.
+    pub frames: Vec<FrameState>,
+    /// Summary figures.
+    pub metrics: Metrics,
+}
+
+/// The end effector the loop steers: a point fixed to a body.
+#[derive(Debug, Clone, Copy)]
+pub struct EndEffector {
+    /// The body.
+    pub body: BodyId,
+}
+
+/// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj`.
+pub fn simulate(
+    model: &Model,
+    traj: &Trajectory,
+    ee: EndEffector,
+    start: &[f64],
+    params: &LoopParams,
+) -> Result<SimResult, Error> {
+    let servos = model.position_servos()?;
+    let nv = model.nv();
+    if start.len() != model.nq() {
+        return Err(Error::Config(format!(
+            "start pose has {} values, the model has {} joints",
+            start.len(),
+            model.nq()
+        )));
+    }
+    let dt = model.timestep();
+    let n_ticks = (params.duration / dt).round() as usize;
+    if n_ticks == 0 {
+        return Err(Error::Config(format!(
+            "duration {} s is shorter than one timestep ({dt} s)",
+            params.duration
+        )));
+    }
+    let frame_count = frame_count(params.duration, params.fps);
+
+    let mut data = Data::new(model);
+    data.qpos_mut().copy_from_slice(start);
+    let mut scratch = Data::new(model);
+    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
+
+    let mut target = DVector::from_column_slice(start);
+    clamp_to_ranges(&mut target, &servos);
+    for s in &servos {
+        data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr];
+    }
+    let mut jac = Matrix3xX::zeros(nv);
+    let mut ticks = Vec::with_capacity(n_ticks + 1);
+    let mut frames = Vec::with_capacity(frame_count);
+    let mut hit_joint_limit = false;
+    let mut hit_force_limit = false;
+    let warnings_at_start = data.warning_count();
+
+    for tick in 0..=n_ticks {
+        let t = tick as f64 * dt;
+        let goal = traj.goal(t);
+        if let Some(i) = mocap {
+            data.set_mocap_pos(i, &goal);
+        }
+        // Positions, velocities and bias forces of the current state.
+        data.step1();
+        let ee_pos = data.body_pos(ee.body);
+        let error = goal - ee_pos;
+        if tick < n_ticks {
+            match params.controller {
+                Controller::Default => {
+                    let previous = target.clone();
+                    for _ in 0..params.updates_per_tick {
+                        scratch.qpos_mut().copy_from_slice(target.as_slice());
+                        scratch.kinematics();
+                        let p = scratch.body_pos(ee.body);
+                        scratch.point_jacobian(ee.body, &p, &mut jac);
+                        let dq = damped_least_squares(&jac, &(goal - p), params.damping);
+                        target += dq * params.step_size;
+                        clamp_to_ranges(&mut target, &servos);
+                    }
+                    let bias = data.qfrc_bias().to_vec();
+                    for s in &servos {
+                        let velocity = (target[s.qpos_adr] - previous[s.qpos_adr]) / dt;
+                        data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr] + s.kv / s.kp * velocity;
+                        data.qfrc_applied_mut()[s.qpos_adr] = bias[s.qpos_adr];
+                    }
+                }
+                Controller::Blog => {
+                    if error.norm() >= params.tol {
+                        data.point_jacobian(ee.body, &goal, &mut jac);
+                        let dq = damped_least_squares(&jac, &error, params.damping);
+                        let mut q = DVector::from_column_slice(data.qpos());
+                        q += dq * params.step_size;
+                        clamp_to_ranges(&mut q, &servos);
+                        for s in &servos {
+                            data.ctrl_mut()[s.actuator.0] = q[s.qpos_adr];
+                        }
+                    }
+                }
+            }
+        }
+        let q_now = data.qpos().to_vec();
+        if !q_now.iter().chain(data.qvel()).all(|v| v.is_finite())
+            || data.warning_count() > warnings_at_start
+        {
+            return Err(Error::Unstable(format!(
+                "simulation became unstable at t = {t:.3} s{}",
+                if data.warning_count() > warnings_at_start {
+                    " (MuJoCo raised a warning: bad state or acceleration)"
+                } else {
+                    " (non-finite joint state)"
+                }
+            )));
+        }
+        hit_joint_limit |= servos.iter().any(|s| {
+            s.range.is_some_and(|(lo, hi)| {
+                q_now[s.qpos_adr] <= lo + 1e-6 || q_now[s.qpos_adr] >= hi - 1e-6
+            })
+        });
+        ticks.push(TickRecord {
+            t,
+            q: q_now.clone(),
+            ctrl: data.ctrl().to_vec(),
+            ee: ee_pos,
+            goal,
+            error: error.norm(),
+        });
+        if tick == n_ticks {
+            break;
+        }
+        data.step2();
+        hit_force_limit |= servos.iter().any(|s| {
+            s.force_range.is_some_and(|(lo, hi)| {
+                let f = data.actuator_force()[s.actuator.0];
+                f <= lo + 1e-9 || f >= hi - 1e-9
+            })
+        });
+        // Frames whose time falls in [t, t + dt): interpolate between this tick and the next.
+        let next_q = data.qpos();
+        while frames.len() < frame_count {
+            let k = frames.len();
+            let t_frame = k as f64 / params.fps;
+            if t_frame >= t + dt - 1e-12 {
+                break;
+            }
+            let w = ((t_frame - t) / dt).clamp(0.0, 1.0);
+            let qpos = q_now
+                .iter()
+                .zip(next_q)
+                .map(|(a, b)| a + (b - a) * w)
+                .collect();
+            frames.push(FrameState {
+                index: k,
+                t: t_frame,
+                qpos,
+                goal: traj.goal(t_frame),
+            });
+        }
+    }
+    let metrics = summarize(&ticks, params.tol, hit_joint_limit, hit_force_limit);
+    Ok(SimResult {
+        ticks,
+        frames,
+        metrics,
+    })
+}
+
+/// Frames of a run: frame k at t = k/fps for every t < duration (240 for 4 s at 60 Hz).
+pub fn frame_count(duration: f64, fps: f64) -> usize {
+    ((duration * fps - 1e-9).floor() as usize) + 1
+}
+
+fn clamp_to_ranges(q: &mut DVector<f64>, servos: &[ServoParams]) {
+    for s in servos {
+        if let Some((lo, hi)) = s.range {
+            q[s.qpos_adr] = q[s.qpos_adr].clamp(lo, hi);
+        }
+    }
+}
+
+fn summarize(
+    ticks: &[TickRecord],
+    tol: f64,
+    hit_joint_limit: bool,
+    hit_force_limit: bool,
+) -> Metrics {
+    let after: Vec<f64> = {
+        let late: Vec<f64> = ticks
+            .iter()
+            .filter(|r| r.t >= 1.0 - 1e-9)
+            .map(|r| r.error)
+            .collect();
+        if late.is_empty() {
+            ticks.iter().map(|r| r.error).collect()
+        } else {
+            late
+        }
+    };
+    let rms = (after.iter().map(|e| e * e).sum::<f64>() / after.len() as f64).sqrt();
+    Metrics {
+        final_error: ticks.last().map_or(f64::NAN, |r| r.error),
+        rms_error_after_1s: rms,
+        max_error_after_1s: after.iter().cloned().fold(0.0, f64::max),
+        time_to_tol: ticks.iter().find(|r| r.error < tol).map(|r| r.t),
+        fraction_within_tol: ticks.iter().filter(|r| r.error < tol).count() as f64
+            / ticks.len() as f64,
+        hit_joint_limit,
+        hit_force_limit,
+        ticks: ticks.len().saturating_sub(1),
+    }
+}

@@ -1,0 +1,362 @@
+//! Trajectories: where the end effector should be at time t.
+//!
+//! A trajectory file is TOML (see `trajectories/` and the README):
+//!
+//! ```toml
+//! start = [4.712389, -1.570796, 1.570796, 4.712389, 4.712389, 0.0]  # joint angles at t = 0 (rad), optional
+//! duration = 4.0                                                       # default run length (s), optional
+//!
+//! [path]
+//! kind = "circle"            # "fixed", "circle" or "waypoints"
+//! center = [0.5, 0.0, 0.5]   # m
+//! radius = 0.1               # m
+//! frequency = 0.5            # revolutions per second
+//! ```
+
+use std::f64::consts::TAU;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+use serde::Deserialize;
+
+use crate::Error;
+
+/// The trajectories shipped with simrun, by name. The files in `trajectories/` are the same
+/// text; a file there with the same name takes precedence.
+const BUILTIN: &[(&str, &str)] = &[
+    ("fixed", include_str!("../trajectories/fixed.toml")),
+    ("circle", include_str!("../trajectories/circle.toml")),
+    ("square", include_str!("../trajectories/square.toml")),
+];
+
+/// Largest trajectory file simrun reads.
+const MAX_FILE_BYTES: u64 = 16 << 20;
+
+/// A goal path in world coordinates (m, s).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Path3 {
+    /// One point, held for the whole run.
+    Fixed {
+        /// Goal position (m).
+        position: [f64; 3],
+    },
+    /// A horizontal circle, starting at `center + (radius, 0, 0)`, counter-clockwise seen from
+    /// above.
+    Circle {
+        /// Centre (m).
+        center: [f64; 3],
+        /// Radius (m), > 0.
+        radius: f64,
+        /// Revolutions per second (Hz).
+        frequency: f64,
+    },
+    /// Straight segments between timed points `[t, x, y, z]` (s, m); held after the last.
+    Waypoints {
+        /// Points in increasing time, the first at t = 0.
+        points: Vec<[f64; 4]>,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TrajectoryFile {
+    #[serde(default)]
+    description: Option<String>,
+    #[serde(default)]
+    start: Option<Vec<f64>>,
+    #[serde(default)]
+    duration: Option<f64>,
+    path: Path3,
+}
+
+/// A trajectory with the start configuration and run length it suggests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// Short name: the builtin name or the file stem.
+    pub name: String,
+    /// One-line description, if the file gives one.
+    pub description: Option<String>,
+    /// The goal path.
+    pub path: Path3,
+    /// Joint angles at t = 0 (rad); `None` means the model's reference pose.
+    pub start: Option<Vec<f64>>,
+    /// Suggested run length (s).
+    pub duration: Option<f64>,
+}
+
+impl Trajectory {
+    /// Finds a trajectory by name or path: an existing file path (or anything ending in
+    /// `.toml`) is read as a file; otherwise `trajectories/NAME.toml` under the working
+    /// directory, then the builtins.
+    pub fn find(spec: &str) -> Result<Trajectory, Error> {
+        let as_path = Path::new(spec);
+        if spec.ends_with(".toml") || as_path.is_file() {
+            return Self::from_file(as_path);
+        }
+        let local: PathBuf = Path::new("trajectories").join(format!("{spec}.toml"));
+        if local.is_file() {
+            return Self::from_file(&local);
+        }
+        match BUILTIN.iter().find(|(name, _)| *name == spec) {
+            Some((name, text)) => Self::parse(text, name, &format!("builtin trajectory {name}")),
+            None => Err(Error::Trajectory(format!(
+                "unknown trajectory {spec:?}: use one of {} or a path to a .toml file",
+                BUILTIN
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))),
+        }
+    }
+
+    /// Reads a trajectory file.
+    pub fn from_file(path: &Path) -> Result<Trajectory, Error> {
+        let shown = path.display();
+        let meta = std::fs::metadata(path)
+            .map_err(|e| Error::Trajectory(format!("cannot read trajectory {shown}: {e}")))?;
+        if !meta.is_file() {
+            return Err(Error::Trajectory(format!(
+                "trajectory {shown} is not a file"
+            )));
+        }
+        if meta.len() > MAX_FILE_BYTES {
+            return Err(Error::Trajectory(format!(
+                "trajectory {shown} is {} bytes; the limit is {MAX_FILE_BYTES}",
+                meta.len()
+            )));
+        }
+        let bytes = std::fs::read(path)
+            .map_err(|e| Error::Trajectory(format!("cannot read trajectory {shown}: {e}")))?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::Trajectory(format!("{shown}: not UTF-8 text")))?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "trajectory".into());
+        Self::parse(&text, &name, &shown.to_string())
+    }
+
+    /// Parses trajectory TOML. `origin` names the source in error messages.
+    pub fn parse(text: &str, name: &str, origin: &str) -> Result<Trajectory, Error> {
+        let file: TrajectoryFile = toml::from_str(text).map_err(|e| {
+            let place = e
+                .span()
+                .map(|span| {
+                    let (line, col) = line_col(text, span.start);
+                    format!(":{line}:{col}")
+                })
+                .unwrap_or_default();
+            Error::Trajectory(format!(
+                "{origin}{place}: {}",
+                e.message().trim().replace('\n', " ")
+            ))
+        })?;
+        let traj = Trajectory {
+            name: name.to_string(),
+            description: file.description,
+            path: file.path,
+            start: file.start,
+            duration: file.duration,
+        };
+        traj.validate()
+            .map_err(|what| Error::Trajectory(format!("{origin}: {what}")))?;
+        Ok(traj)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match &self.path {
+            Path3::Fixed { position } => {
+                if !finite(position) {
+                    return Err("path.position must be finite numbers".into());
+                }
+            }
+            Path3::Circle {
+                center,
+                radius,
+                frequency,
+            } => {
+                if !finite(center) {
+                    return Err("path.center must be finite numbers".into());
+                }
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return Err(format!(
+                        "path.radius must be a positive number of metres, got {radius}"
+                    ));
+                }
+                if !frequency.is_finite() {
+                    return Err(format!(
+                        "path.frequency must be a finite number of Hz, got {frequency}"
+                    ));
+                }
+            }
+            Path3::Waypoints { points } => {
+                if points.is_empty() {
+                    return Err("path.points is empty: give at least one [t, x, y, z]".into());
+                }
+                for (i, p) in points.iter().enumerate() {
+                    if !finite(p) {
+                        return Err(format!(
+                            "path.points[{i}] has a value that is not a finite number"
+                        ));
+                    }
+                    if i == 0 && p[0] != 0.0 {
+                        return Err("path.points[0] must be at t = 0".into());
+                    }
+                    if i > 0 && p[0] <= points[i - 1][0] {
+                        return Err(format!("path.points[{i}]: times must increase"));
+                    }
+                }
+            }
+        }
+        if let Some(start) = &self.start {
+            if !finite(start) {
+                return Err("start has a value that is not a finite number".into());
+            }
+        }
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(format!(
+                    "duration must be a positive number of seconds, got {d}"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Replaces a fixed trajectory's goal. Fails for paths that are not fixed.
+    pub fn set_fixed_goal(&mut self, goal: [f64; 3]) -> Result<(), Error> {
+        match &mut self.path {
+            Path3::Fixed { position } => {
+                *position = goal;
+                Ok(())
+            }
+            _ => Err(Error::Config(format!(
+                "--goal applies to a fixed trajectory; {} is not one",
+                self.name
+            ))),
+        }
+    }
+
+    /// Goal position (m) at time `t` (s).
+    pub fn goal(&self, t: f64) -> Vector3<f64> {
+        match &self.path {
+            Path3::Fixed { position } => Vector3::from(*position),
+            Path3::Circle {
+                center,
+                radius,
+                frequency,
+            } => {
+                let phase = TAU * frequency * t;
+                Vector3::new(
+                    center[0] + radius * phase.cos(),
+                    center[1] + radius * phase.sin(),
+                    center[2],
+                )
+            }
+            Path3::Waypoints { points } => {
+                let at = |p: &[f64; 4]| Vector3::new(p[1], p[2], p[3]);
+                let next = points.partition_point(|p| p[0] <= t);
+                match next {
+                    0 => at(&points[0]),
+                    n if n == points.len() => at(&points[n - 1]),
+                    n => {
+                        let (a, b) = (&points[n - 1], &points[n]);
+                        let w = (t - a[0]) / (b[0] - a[0]);
+                        at(a) * (1.0 - w) + at(b) * w
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_parse() {
+        for (name, _) in BUILTIN {
+            Trajectory::find(name).unwrap();
+        }
+    }
+
+    #[test]
+    fn circle_starts_on_the_positive_x_side_and_turns_counter_clockwise() {
+        let t = Trajectory::parse(
+            "[path]\nkind = \"circle\"\ncenter = [0.5, 0.0, 0.5]\nradius = 0.1\nfrequency = 0.5\n",
+            "c",
+            "test",
+        )
+        .unwrap();
+        assert!((t.goal(0.0) - Vector3::new(0.6, 0.0, 0.5)).norm() < 1e-12);
+        assert!((t.goal(0.5) - Vector3::new(0.5, 0.1, 0.5)).norm() < 1e-12);
+        assert!((t.goal(2.0) - t.goal(0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn waypoints_interpolate_and_hold() {
+        let t = Trajectory::parse(
+            "[path]\nkind = \"waypoints\"\npoints = [[0, 0, 0, 0], [2, 2, 0, 0]]\n",
+            "w",
+            "test",
+        )
+        .unwrap();
+        assert!((t.goal(1.0) - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((t.goal(5.0) - Vector3::new(2.0, 0.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn errors_name_the_line_and_what_was_expected() {
+        let err = Trajectory::parse(
+            "duration = 4.0\n[path]\nkind = \"circle\"\nradius = \"big\"\n",
+            "x",
+            "f.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.starts_with("f.toml:4:"), "{err}");
+        let err = Trajectory::parse(
+            "[path]\nkind = \"fixed\"\nposition = [1, 2, 3]\nspeed = 2\n",
+            "x",
+            "f.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("f.toml:4:") && err.contains("unknown field"),
+            "{err}"
+        );
+        let err = Trajectory::parse(
+            "[path]\nkind = \"circle\"\ncenter = [0, 0, 0]\nradius = -1\nfrequency = 1\n",
+            "x",
+            "f.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("radius"), "{err}");
+        let err = Trajectory::parse(
+            "[path]\nkind = \"fixed\"\nposition = [nan, 0, 0]\n",
+            "x",
+            "f.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("finite"), "{err}");
+        let err = Trajectory::parse("", "x", "f.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("path"), "{err}");
+    }
+}
