@@ -20,7 +20,7 @@ Examples:
 /// Frames are rendered at 60 Hz of simulated time to PNG files and an animated GIF under
 /// out/<run-name>/, with metrics.csv and summary.json.
 #[derive(Debug, Parser)]
-#[command(name = "simrun", version, after_help = EXAMPLES)]
+#[command(name = "simrun", version, after_help = EXAMPLES, allow_negative_numbers = true)]
 pub struct Cli {
     /// Trajectory: a builtin name (fixed, circle, square), trajectories/NAME.toml, or a path to a .toml file.
     #[arg(long, default_value = "fixed", value_name = "NAME|FILE")]

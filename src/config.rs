@@ -77,6 +77,10 @@ impl RunConfig {
             )));
         }
         let (width, height) = parse_size(&cli.size)?;
+        let controller = match cli.controller {
+            ControllerArg::Default => Controller::Default,
+            ControllerArg::Blog => Controller::Blog,
+        };
         if !GIF_RATES.contains(&cli.gif_fps) {
             return Err(Error::Config(format!(
                 "--gif-fps must be one of {} (whole centisecond delays of at least 3 cs), got {}",
@@ -124,10 +128,8 @@ impl RunConfig {
                 .map_or(ModelSource::Builtin, ModelSource::File),
             body: cli.body.clone(),
             params: LoopParams {
-                controller: match cli.controller {
-                    ControllerArg::Default => Controller::Default,
-                    ControllerArg::Blog => Controller::Blog,
-                },
+                controller,
+                options: controller.options(),
                 step_size,
                 damping,
                 tol,

@@ -73,9 +73,14 @@ fn start_pose(cfg: &RunConfig, model: &Model) -> Result<Vec<f64>, Error> {
 }
 
 /// Runs `cfg` and writes the run folder.
+///
+/// Everything that can fail on bad input or a missing capability (model, names, start pose,
+/// GL context, an unstable simulation) is settled before the run folder is created, so a
+/// failed run leaves nothing behind.
 pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let started = Instant::now();
     let mut model = load_model(&cfg.model)?;
+    model.position_servos()?;
     let body = model.body(&cfg.body).ok_or_else(|| {
         Error::Config(format!(
             "no body named {:?} in the model (bodies: {})",
@@ -83,13 +88,23 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
             model.body_names().join(", ")
         ))
     })?;
-    model.position_servos()?;
     let start = start_pose(cfg, &model)?;
     if cfg.render {
         model.ensure_offscreen_size(cfg.width, cfg.height);
     }
+    let model = model;
     let load_s = started.elapsed().as_secs_f64();
-    let dir = output::prepare_run_dir(cfg.out.as_deref(), &cfg.trajectory.name, cfg.overwrite)?;
+    let renderer = if cfg.render {
+        Some(Renderer::new(
+            &model,
+            cfg.gl,
+            cfg.width,
+            cfg.height,
+            &Camera::ModelDefault,
+        )?)
+    } else {
+        None
+    };
 
     let t = Instant::now();
     let sim = sim::simulate(
@@ -101,16 +116,18 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     )?;
     let simulate_s = t.elapsed().as_secs_f64();
 
+    let dir = output::prepare_run_dir(cfg.out.as_deref(), &cfg.trajectory.name, cfg.overwrite)?;
     let mut times = StageTimes {
         load_s,
         simulate_s,
         ..StageTimes::default()
     };
     let (mut backend, mut gif) = (None, None);
-    if cfg.render {
+    if let Some(renderer) = renderer {
         let gif_path = dir.join(format!("{}.gif", cfg.trajectory.name));
-        let rendered = render_frames(cfg, &model, &sim, &dir, &gif_path, &mut times)?;
-        backend = Some(rendered);
+        backend = Some(render_frames(
+            cfg, renderer, &sim, &dir, &gif_path, &mut times,
+        )?);
         gif = Some(gif_path);
     }
     output::write_metrics_csv(&dir.join("metrics.csv"), &sim.ticks)?;
@@ -127,9 +144,9 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
 }
 
 /// Renders every frame on this thread while PNG and GIF encoding run on their own threads.
-fn render_frames(
+fn render_frames<'m>(
     cfg: &RunConfig,
-    model: &Model,
+    mut renderer: Renderer<'m>,
     sim: &SimResult,
     dir: &Path,
     gif_path: &Path,
@@ -176,11 +193,11 @@ fn render_frames(
             Ok(busy + t.elapsed())
         });
 
-        let rendered = (|| -> Result<(GlBackend, Duration), Error> {
-            let mut renderer = Renderer::new(model, cfg.gl, width, height, &Camera::ModelDefault)?;
+        let mut render_busy = Duration::ZERO;
+        {
+            let model = renderer.model();
             let mut data = Data::new(model);
             let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
-            let mut busy = Duration::ZERO;
             let mut rgb = Vec::new();
             for frame in &sim.frames {
                 data.qpos_mut().copy_from_slice(&frame.qpos);
@@ -190,7 +207,7 @@ fn render_frames(
                 data.kinematics_for_render();
                 let t = Instant::now();
                 renderer.render(&mut data, &mut rgb);
-                busy += t.elapsed();
+                render_busy += t.elapsed();
                 let shared = Arc::new(std::mem::take(&mut rgb));
                 // A closed channel means the encoder failed; its error is reported below.
                 if png_tx.send((frame.index, shared.clone())).is_err() {
@@ -202,16 +219,14 @@ fn render_frames(
                     }
                 }
             }
-            Ok((renderer.backend(), busy))
-        })();
+        }
         drop((png_tx, gif_tx));
         let png = png_thread.join().expect("PNG thread panicked");
         let gif = gif_thread.join().expect("GIF thread panicked");
-        let (backend, render) = rendered?;
-        times.render_s = render.as_secs_f64();
+        times.render_s = render_busy.as_secs_f64();
         times.png_s = png?.as_secs_f64();
         times.gif_s = gif?.as_secs_f64();
-        Ok(backend)
+        Ok(renderer.backend())
     })
 }
 

@@ -24,11 +24,52 @@ pub enum Controller {
     Blog,
 }
 
+/// The ingredients of a closed-loop update, each switchable so its effect can be measured
+/// (`cargo run --release --example controller_study`). [`Controller`] names two presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct LoopOptions {
+    /// Take the Jacobian at the goal point instead of at the end effector (the blog's choice).
+    pub jacobian_at_goal: bool,
+    /// Apply the IK update to the target configuration itself, using the target's own
+    /// forward kinematics warm-started from the last tick, instead of to the measured q.
+    pub kinematic_targets: bool,
+    /// Cancel gravity and Coriolis forces through `qfrc_applied`.
+    pub gravity_compensation: bool,
+    /// Feed the target velocity forward through the servo: `ctrl = target + kv/kp · q̇_target`.
+    pub velocity_feedforward: bool,
+    /// Leave the targets alone while ‖error‖ < tol (the blog's choice).
+    pub hold_below_tol: bool,
+}
+
+impl Controller {
+    /// The options this preset stands for.
+    pub fn options(self) -> LoopOptions {
+        match self {
+            Controller::Default => LoopOptions {
+                jacobian_at_goal: false,
+                kinematic_targets: true,
+                gravity_compensation: true,
+                velocity_feedforward: true,
+                hold_below_tol: false,
+            },
+            Controller::Blog => LoopOptions {
+                jacobian_at_goal: true,
+                kinematic_targets: false,
+                gravity_compensation: false,
+                velocity_feedforward: false,
+                hold_below_tol: true,
+            },
+        }
+    }
+}
+
 /// Parameters of the closed loop. Defaults are the blog's.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct LoopParams {
-    /// The update rule.
+    /// The update rule's name.
     pub controller: Controller,
+    /// What the update does; `controller.options()` unless a study changes it.
+    pub options: LoopOptions,
     /// Fraction of the IK step applied per update (0 < α ≤ 1 is sensible). Too small lags,
     /// too large overshoots near singularities. Default 0.5.
     pub step_size: f64,
@@ -37,7 +78,8 @@ pub struct LoopParams {
     pub damping: f64,
     /// Error (m) counted as reached; the blog controller stops updating below it. Default 0.01.
     pub tol: f64,
-    /// IK updates per physics tick (default controller only). Default 4.
+    /// IK updates per physics tick, with kinematic targets (one otherwise). Default 4: one
+    /// update leaves 2.9 mm RMS on the circle, four 1.2 mm, eight 1.0 mm.
     pub updates_per_tick: u32,
     /// Run length (s).
     pub duration: f64,
@@ -49,6 +91,7 @@ impl Default for LoopParams {
     fn default() -> Self {
         LoopParams {
             controller: Controller::Default,
+            options: Controller::Default.options(),
             step_size: 0.5,
             damping: 0.15,
             tol: 0.01,
@@ -183,36 +226,53 @@ pub fn simulate(
         let ee_pos = data.body_pos(ee.body);
         let error = goal - ee_pos;
         if tick < n_ticks {
-            match params.controller {
-                Controller::Default => {
-                    let previous = target.clone();
-                    for _ in 0..params.updates_per_tick {
-                        scratch.qpos_mut().copy_from_slice(target.as_slice());
-                        scratch.kinematics();
-                        let p = scratch.body_pos(ee.body);
-                        scratch.point_jacobian(ee.body, &p, &mut jac);
-                        let dq = damped_least_squares(&jac, &(goal - p), params.damping);
-                        target += dq * params.step_size;
-                        clamp_to_ranges(&mut target, &servos);
+            let opts = &params.options;
+            let previous = target.clone();
+            if opts.kinematic_targets {
+                // Solve for the target on its own kinematics; the measured arm only follows.
+                for _ in 0..params.updates_per_tick {
+                    scratch.qpos_mut().copy_from_slice(target.as_slice());
+                    scratch.kinematics();
+                    let p = scratch.body_pos(ee.body);
+                    let e = goal - p;
+                    if opts.hold_below_tol && e.norm() < params.tol {
+                        break;
                     }
-                    let bias = data.qfrc_bias().to_vec();
-                    for s in &servos {
-                        let velocity = (target[s.qpos_adr] - previous[s.qpos_adr]) / dt;
-                        data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr] + s.kv / s.kp * velocity;
-                        data.qfrc_applied_mut()[s.qpos_adr] = bias[s.qpos_adr];
-                    }
+                    scratch.point_jacobian(
+                        ee.body,
+                        if opts.jacobian_at_goal { &goal } else { &p },
+                        &mut jac,
+                    );
+                    target += damped_least_squares(&jac, &e, params.damping) * params.step_size;
+                    clamp_to_ranges(&mut target, &servos);
                 }
-                Controller::Blog => {
-                    if error.norm() >= params.tol {
-                        data.point_jacobian(ee.body, &goal, &mut jac);
-                        let dq = damped_least_squares(&jac, &error, params.damping);
-                        let mut q = DVector::from_column_slice(data.qpos());
-                        q += dq * params.step_size;
-                        clamp_to_ranges(&mut q, &servos);
-                        for s in &servos {
-                            data.ctrl_mut()[s.actuator.0] = q[s.qpos_adr];
-                        }
-                    }
+            } else if !(opts.hold_below_tol && error.norm() < params.tol) {
+                data.point_jacobian(
+                    ee.body,
+                    if opts.jacobian_at_goal {
+                        &goal
+                    } else {
+                        &ee_pos
+                    },
+                    &mut jac,
+                );
+                target = DVector::from_column_slice(data.qpos())
+                    + damped_least_squares(&jac, &error, params.damping) * params.step_size;
+                clamp_to_ranges(&mut target, &servos);
+            }
+            for s in &servos {
+                let velocity = (target[s.qpos_adr] - previous[s.qpos_adr]) / dt;
+                let feedforward = if opts.velocity_feedforward {
+                    s.kv / s.kp * velocity
+                } else {
+                    0.0
+                };
+                data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr] + feedforward;
+            }
+            if opts.gravity_compensation {
+                let bias = data.qfrc_bias().to_vec();
+                for s in &servos {
+                    data.qfrc_applied_mut()[s.qpos_adr] = bias[s.qpos_adr];
                 }
             }
         }

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 use serde::Deserialize;
+use toml::Spanned;
 
 use crate::Error;
 
@@ -33,8 +34,7 @@ const BUILTIN: &[(&str, &str)] = &[
 const MAX_FILE_BYTES: u64 = 16 << 20;
 
 /// A goal path in world coordinates (m, s).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Path3 {
     /// One point, held for the whole run.
     Fixed {
@@ -58,17 +58,34 @@ pub enum Path3 {
     },
 }
 
+/// The `[path]` table as written. Every key is optional here so that a wrong type is reported
+/// at its own line (serde's tagged enums lose the position); `kind` then decides which keys
+/// are required and which are not allowed.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathTable {
+    kind: Spanned<String>,
+    position: Option<Spanned<[f64; 3]>>,
+    center: Option<Spanned<[f64; 3]>>,
+    radius: Option<Spanned<f64>>,
+    frequency: Option<Spanned<f64>>,
+    points: Option<Spanned<Vec<[f64; 4]>>>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TrajectoryFile {
     #[serde(default)]
     description: Option<String>,
     #[serde(default)]
-    start: Option<Vec<f64>>,
+    start: Option<Spanned<Vec<f64>>>,
     #[serde(default)]
-    duration: Option<f64>,
-    path: Path3,
+    duration: Option<Spanned<f64>>,
+    path: PathTable,
 }
+
+/// An error at a byte range of the source text.
+struct At(std::ops::Range<usize>, String);
 
 /// A trajectory with the start configuration and run length it suggests.
 #[derive(Debug, Clone, PartialEq)]
@@ -138,92 +155,45 @@ impl Trajectory {
         Self::parse(&text, &name, &shown.to_string())
     }
 
-    /// Parses trajectory TOML. `origin` names the source in error messages.
+    /// Parses trajectory TOML. `origin` names the source in error messages, which read
+    /// `origin:line:column: what was expected`.
     pub fn parse(text: &str, name: &str, origin: &str) -> Result<Trajectory, Error> {
-        let file: TrajectoryFile = toml::from_str(text).map_err(|e| {
-            let place = e
-                .span()
-                .map(|span| {
-                    let (line, col) = line_col(text, span.start);
-                    format!(":{line}:{col}")
-                })
-                .unwrap_or_default();
-            Error::Trajectory(format!(
-                "{origin}{place}: {}",
-                e.message().trim().replace('\n', " ")
-            ))
-        })?;
-        let traj = Trajectory {
-            name: name.to_string(),
-            description: file.description,
-            path: file.path,
-            start: file.start,
-            duration: file.duration,
+        let located = |span: std::ops::Range<usize>, what: &str| {
+            let (line, col) = line_col(text, span.start);
+            Error::Trajectory(format!("{origin}:{line}:{col}: {what}"))
         };
-        traj.validate()
-            .map_err(|what| Error::Trajectory(format!("{origin}: {what}")))?;
-        Ok(traj)
-    }
-
-    fn validate(&self) -> Result<(), String> {
-        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        match &self.path {
-            Path3::Fixed { position } => {
-                if !finite(position) {
-                    return Err("path.position must be finite numbers".into());
-                }
+        let file: TrajectoryFile = toml::from_str(text).map_err(|e| {
+            let what = e.message().trim().replace('\n', " ");
+            match e.span() {
+                Some(span) => located(span, &what),
+                None => Error::Trajectory(format!("{origin}: {what}")),
             }
-            Path3::Circle {
-                center,
-                radius,
-                frequency,
-            } => {
-                if !finite(center) {
-                    return Err("path.center must be finite numbers".into());
-                }
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(format!(
-                        "path.radius must be a positive number of metres, got {radius}"
-                    ));
-                }
-                if !frequency.is_finite() {
-                    return Err(format!(
-                        "path.frequency must be a finite number of Hz, got {frequency}"
-                    ));
-                }
-            }
-            Path3::Waypoints { points } => {
-                if points.is_empty() {
-                    return Err("path.points is empty: give at least one [t, x, y, z]".into());
-                }
-                for (i, p) in points.iter().enumerate() {
-                    if !finite(p) {
-                        return Err(format!(
-                            "path.points[{i}] has a value that is not a finite number"
-                        ));
-                    }
-                    if i == 0 && p[0] != 0.0 {
-                        return Err("path.points[0] must be at t = 0".into());
-                    }
-                    if i > 0 && p[0] <= points[i - 1][0] {
-                        return Err(format!("path.points[{i}]: times must increase"));
-                    }
-                }
-            }
-        }
-        if let Some(start) = &self.start {
-            if !finite(start) {
-                return Err("start has a value that is not a finite number".into());
-            }
-        }
-        if let Some(d) = self.duration {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(format!(
-                    "duration must be a positive number of seconds, got {d}"
+        })?;
+        let path = path_from_table(file.path).map_err(|At(span, what)| located(span, &what))?;
+        if let Some(start) = &file.start {
+            if !start.get_ref().iter().all(|x| x.is_finite()) {
+                return Err(located(
+                    start.span(),
+                    "start: every joint angle must be a finite number (rad)",
                 ));
             }
         }
-        Ok(())
+        if let Some(d) = &file.duration {
+            let v = *d.get_ref();
+            if !(v.is_finite() && v > 0.0) {
+                return Err(located(
+                    d.span(),
+                    &format!("duration must be a positive number of seconds, got {v}"),
+                ));
+            }
+        }
+        Ok(Trajectory {
+            name: name.to_string(),
+            description: file.description,
+            path,
+            start: file.start.map(Spanned::into_inner),
+            duration: file.duration.map(Spanned::into_inner),
+        })
     }
 
     /// Replaces a fixed trajectory's goal. Fails for paths that are not fixed.
@@ -269,6 +239,113 @@ impl Trajectory {
                     }
                 }
             }
+        }
+    }
+}
+
+fn path_from_table(t: PathTable) -> Result<Path3, At> {
+    let kind_span = t.kind.span();
+    let kind = t.kind.into_inner();
+    let present: Vec<(&str, std::ops::Range<usize>)> = [
+        ("position", t.position.as_ref().map(|v| v.span())),
+        ("center", t.center.as_ref().map(|v| v.span())),
+        ("radius", t.radius.as_ref().map(|v| v.span())),
+        ("frequency", t.frequency.as_ref().map(|v| v.span())),
+        ("points", t.points.as_ref().map(|v| v.span())),
+    ]
+    .into_iter()
+    .filter_map(|(k, s)| s.map(|s| (k, s)))
+    .collect();
+    let allowed: &[&str] = match kind.as_str() {
+        "fixed" => &["position"],
+        "circle" => &["center", "radius", "frequency"],
+        "waypoints" => &["points"],
+        other => {
+            return Err(At(
+                kind_span,
+                format!(
+                    "unknown path kind {other:?}, expected \"fixed\", \"circle\" or \"waypoints\""
+                ),
+            ))
+        }
+    };
+    if let Some((key, span)) = present.iter().find(|(k, _)| !allowed.contains(k)) {
+        return Err(At(
+            span.clone(),
+            format!(
+                "{key} does not apply to a {kind} path (its keys: {})",
+                allowed.join(", ")
+            ),
+        ));
+    }
+    if let Some(key) = allowed
+        .iter()
+        .find(|k| !present.iter().any(|(p, _)| p == *k))
+    {
+        return Err(At(kind_span, format!("a {kind} path needs `{key}`")));
+    }
+    let vec3 = |v: Spanned<[f64; 3]>, key: &str| {
+        if v.get_ref().iter().all(|x| x.is_finite()) {
+            Ok(v.into_inner())
+        } else {
+            Err(At(
+                v.span(),
+                format!("{key} must be three finite numbers (m)"),
+            ))
+        }
+    };
+    match kind.as_str() {
+        "fixed" => Ok(Path3::Fixed {
+            position: vec3(t.position.expect("checked"), "position")?,
+        }),
+        "circle" => {
+            let radius = t.radius.expect("checked");
+            let frequency = t.frequency.expect("checked");
+            let r = *radius.get_ref();
+            if !(r.is_finite() && r > 0.0) {
+                return Err(At(
+                    radius.span(),
+                    format!("radius must be a positive number of metres, got {r}"),
+                ));
+            }
+            let f = *frequency.get_ref();
+            if !f.is_finite() {
+                return Err(At(
+                    frequency.span(),
+                    format!("frequency must be a finite number of Hz, got {f}"),
+                ));
+            }
+            Ok(Path3::Circle {
+                center: vec3(t.center.expect("checked"), "center")?,
+                radius: r,
+                frequency: f,
+            })
+        }
+        _ => {
+            let spanned = t.points.expect("checked");
+            let span = spanned.span();
+            let points = spanned.into_inner();
+            if points.is_empty() {
+                return Err(At(
+                    span,
+                    "points is empty: give at least one [t, x, y, z]".into(),
+                ));
+            }
+            for (i, p) in points.iter().enumerate() {
+                if !p.iter().all(|x| x.is_finite()) {
+                    return Err(At(
+                        span,
+                        format!("points[{i}] has a value that is not a finite number"),
+                    ));
+                }
+                if i == 0 && p[0] != 0.0 {
+                    return Err(At(span, "points[0] must be at t = 0".into()));
+                }
+                if i > 0 && p[0] <= points[i - 1][0] {
+                    return Err(At(span, format!("points[{i}]: times must increase")));
+                }
+            }
+            Ok(Path3::Waypoints { points })
         }
     }
 }

@@ -131,8 +131,13 @@ impl Model {
             None => {
                 // SAFETY: MuJoCo writes a NUL-terminated message into the buffer it was given.
                 let text = unsafe { CStr::from_ptr(err.as_ptr()) }.to_string_lossy();
+                let hint = if text.contains("implicitfast") {
+                    " (the model was written for a newer MuJoCo: 2.2 has no integrator=\"implicitfast\"; use integrator=\"implicit\")"
+                } else {
+                    ""
+                };
                 Err(Error::Model(format!(
-                    "MuJoCo rejected {shown}: {}",
+                    "MuJoCo rejected {shown}: {}{hint}",
                     one_line(&text)
                 )))
             }

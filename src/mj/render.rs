@@ -134,6 +134,11 @@ impl<'m> Renderer<'m> {
         }
     }
 
+    /// The model this renderer draws.
+    pub fn model(&self) -> &'m Model {
+        self.model
+    }
+
     /// The GL implementation in use.
     pub fn backend(&self) -> GlBackend {
         self.gl.backend()

@@ -1,0 +1,74 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The public Menagerie UR5e edited for MuJoCo 2.2, when `../shared/reference` is present.
+pub fn menagerie_scene() -> Option<PathBuf> {
+    let p = repo().join("../shared/reference/menagerie_ur5e/scene_blog_era_mj22.xml");
+    if p.is_file() {
+        Some(p)
+    } else {
+        eprintln!(
+            "note: {} not present; the Menagerie comparison is not run",
+            p.display()
+        );
+        None
+    }
+}
+
+/// Runs the real binary with `args` in `cwd`.
+pub fn simrun(cwd: &Path, args: &[&str]) -> Output {
+    simrun_env(cwd, args, &[])
+}
+
+/// Runs the real binary with `args` and extra environment variables.
+pub fn simrun_env(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_simrun"));
+    cmd.args(args)
+        .current_dir(cwd)
+        .env_remove("MUJOCO_GL")
+        .env("RUST_BACKTRACE", "1");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("simrun runs")
+}
+
+/// Panics with the command's output unless it succeeded.
+pub fn assert_success(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A fresh working directory for one test.
+pub fn workdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+/// Every regular file under `dir`, recursively.
+pub fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(files_under(&p));
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
