@@ -14,7 +14,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="implicit" gravity="0 0 -9.81"/>
 
-  <statistic center="0.3 0 0.35" extent="0.65"/>
+  <statistic center="0.3 0 0.33" extent="0.72"/>
 
   <visual>
     <!-- Room for 1280x720 frames; 2x multisampling and a 1024 shadow map keep a 640x480
