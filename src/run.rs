@@ -244,7 +244,7 @@ fn summary_json(
         "mujoco_version": crate::mj::version_text(crate::mj::library_version()),
         "parameters": {
             "trajectory": cfg.trajectory.name,
-            "path": serde_json::to_value(format!("{:?}", cfg.trajectory.path)).unwrap_or_default(),
+            "path": cfg.trajectory.path,
             "model": match &cfg.model { ModelSource::Builtin => "builtin:models/ur5e.xml".to_string(), ModelSource::File(f) => f.display().to_string() },
             "body": cfg.body,
             "controller": p.controller,

@@ -145,7 +145,7 @@ pub struct Metrics {
     pub time_to_tol: Option<f64>,
     /// Fraction of ticks with error < tol.
     pub fraction_within_tol: f64,
-    /// Whether any joint reached its range or actuator its force limit.
+    /// Whether any joint reached the end of its range.
     pub hit_joint_limit: bool,
     /// Whether any actuator reached its force limit.
     pub hit_force_limit: bool,
@@ -277,16 +277,14 @@ pub fn simulate(
             }
         }
         let q_now = data.qpos().to_vec();
-        if !q_now.iter().chain(data.qvel()).all(|v| v.is_finite())
-            || data.warning_count() > warnings_at_start
-        {
+        let warned = data.warning_count() > warnings_at_start;
+        if warned || !q_now.iter().chain(data.qvel()).all(|v| v.is_finite()) {
+            let why = match crate::mj::last_warning().filter(|_| warned) {
+                Some(w) => format!("MuJoCo warning: {w}"),
+                None => "joint state is no longer finite".to_string(),
+            };
             return Err(Error::Unstable(format!(
-                "simulation became unstable at t = {t:.3} s{}",
-                if data.warning_count() > warnings_at_start {
-                    " (MuJoCo raised a warning: bad state or acceleration)"
-                } else {
-                    " (non-finite joint state)"
-                }
+                "simulation became unstable at t = {t:.3} s: {why}"
             )));
         }
         hit_joint_limit |= servos.iter().any(|s| {

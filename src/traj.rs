@@ -34,7 +34,8 @@ const BUILTIN: &[(&str, &str)] = &[
 const MAX_FILE_BYTES: u64 = 16 << 20;
 
 /// A goal path in world coordinates (m, s).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
 pub enum Path3 {
     /// One point, held for the whole run.
     Fixed {

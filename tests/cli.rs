@@ -299,6 +299,40 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         assert!(!stderr.contains("panicked"), "{what}: {stderr}");
         assert!(!d.join("out").exists(), "{what} created out/");
     }
+    // A servo far too stiff for its timestep: MuJoCo warns, simrun stops with the time.
+    std::fs::write(
+        d.join("unstable.xml"),
+        "<mujoco><option timestep=\"0.05\" integrator=\"Euler\"/><worldbody><body name=\"link\"><joint name=\"j\" type=\"hinge\" axis=\"0 1 0\"/>\
+         <geom type=\"capsule\" fromto=\"0 0 0 0.5 0 0\" size=\"0.02\" mass=\"0.01\"/><body name=\"tip\" pos=\"0.5 0 0\"/></body></worldbody>\
+         <actuator><position joint=\"j\" kp=\"1e9\"/></actuator></mujoco>",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("above.toml"),
+        "[path]\nkind = \"fixed\"\nposition = [0.0, 0.0, 0.5]\n",
+    )
+    .unwrap();
+    let out = simrun(
+        d,
+        &[
+            "--model",
+            "unstable.xml",
+            "--body",
+            "tip",
+            "--traj",
+            "above.toml",
+            "--no-render",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(5), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("unstable at t = 0.050 s: MuJoCo warning"),
+        "{stderr}"
+    );
+    assert!(!d.join("out").exists());
+
     let out = simrun_env(d, &["--duration", "0.1"], &[("MUJOCO_GL", "glfw")]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("MUJOCO_GL=glfw"));

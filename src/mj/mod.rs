@@ -16,7 +16,7 @@ mod render;
 
 use std::ffi::CStr;
 use std::os::raw::c_char;
-use std::sync::Once;
+use std::sync::{Mutex, Once};
 
 pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
@@ -46,13 +46,22 @@ extern "C" fn fatal_error(message: *const c_char) {
     std::process::exit(EXIT_MUJOCO_FATAL);
 }
 
-extern "C" fn count_warning(message: *const c_char) {
-    // Warnings are also counted in mjData.warning[]; the simulation loop reads those.
-    // SAFETY: as above.
+/// The text of the last warning MuJoCo raised in this process.
+static LAST_WARNING: Mutex<Option<String>> = Mutex::new(None);
+
+extern "C" fn record_warning(message: *const c_char) {
+    // MuJoCo also counts warnings in mjData.warning[]; the simulation loop checks those and
+    // reports this text. Never panic here: unwinding out of extern "C" aborts.
+    // SAFETY: MuJoCo passes a NUL-terminated message that lives for this call.
     let text = unsafe { CStr::from_ptr(message) }.to_string_lossy();
-    if std::env::var_os("SIMRUN_MUJOCO_WARNINGS").is_some() {
-        eprintln!("simrun: MuJoCo warning: {}", text.trim());
+    if let Ok(mut last) = LAST_WARNING.lock() {
+        *last = Some(text.split_whitespace().collect::<Vec<_>>().join(" "));
     }
+}
+
+/// The last warning MuJoCo raised in this process, if any.
+pub fn last_warning() -> Option<String> {
+    LAST_WARNING.lock().ok().and_then(|w| w.clone())
 }
 
 /// Checks that the MuJoCo library matches the headers and installs simrun's error handlers.
@@ -72,7 +81,7 @@ pub fn init() -> Result<(), Error> {
         // they are written once, before any other MuJoCo call of this process.
         unsafe {
             ffi::mju_user_error = Some(fatal_error);
-            ffi::mju_user_warning = Some(count_warning);
+            ffi::mju_user_warning = Some(record_warning);
         }
     });
     Ok(())
