@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--out",
             out.to_str().unwrap(),
         ]);
-        let cfg = RunConfig::from_cli(&cli, std::env::var("MUJOCO_GL").ok().as_deref())?;
+        let cfg = RunConfig::from_cli(&cli.run, std::env::var("MUJOCO_GL").ok().as_deref())?;
         let t = Instant::now();
         let report = simrun::run::run(&cfg)?;
         let wall = t.elapsed().as_secs_f64();

@@ -4,15 +4,14 @@
 //! `cargo run --release --example controller_study`
 
 use simrun::config::BUILTIN_MODEL;
+use simrun::kin::EndEffector;
 use simrun::mj::Model;
-use simrun::sim::{simulate, Controller, EndEffector, LoopOptions, LoopParams};
+use simrun::sim::{simulate, Controller, LoopOptions, LoopParams};
 use simrun::traj::Trajectory;
 
 fn main() -> Result<(), simrun::Error> {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
-    let ee = EndEffector {
-        body: model.body("wrist_3_link").expect("wrist_3_link"),
-    };
+    let ee = EndEffector::find(&model, "wrist_3_link", None)?;
     let fixed = Trajectory::find("fixed")?;
     let circle = Trajectory::find("circle")?;
     let blog = Controller::Blog.options();

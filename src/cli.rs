@@ -5,8 +5,14 @@ use std::path::PathBuf;
 use clap::{Parser, ValueEnum};
 
 const EXAMPLES: &str = "\
+Quaternions are always w,x,y,z (scalar first), as in MuJoCo.
+
 Examples:
   simrun --traj circle                     follow the blog's circle, write out/circle/
+  simrun --traj circle --solver gn         the same loop with Gauss-Newton steps
+  simrun --traj fixed --quat 0,1,0,0       reach a pose: position and orientation
+  simrun solve --goal 0.4,0.1,0.5 --quat 0,1,0,0 --json
+  simrun solve --targets targets.csv       one JSON line per target
   simrun --traj fixed --goal 0.4,0.2,0.5   reach a fixed goal from q = 0
   simrun --traj circle --controller blog   the blog's original loop, for comparison
   simrun --traj trajectories/square.toml --size 1280x720 --out out/square-hd
@@ -20,16 +26,44 @@ Examples:
 /// Frames are rendered at 60 Hz of simulated time to PNG files and an animated GIF under
 /// out/<run-name>/, with metrics.csv and summary.json.
 #[derive(Debug, Parser)]
-#[command(name = "simrun", version, after_help = EXAMPLES, allow_negative_numbers = true)]
+#[command(
+    name = "simrun",
+    version,
+    after_help = EXAMPLES,
+    allow_negative_numbers = true,
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
-    /// Trajectory: a builtin name (fixed, circle, square), trajectories/NAME.toml, or a path to a .toml file.
-    #[arg(long, default_value = "fixed", value_name = "NAME|FILE")]
-    pub traj: String,
+    /// `solve`, or none for a closed-loop run.
+    #[command(subcommand)]
+    pub command: Option<Command>,
 
-    /// Goal position for the fixed trajectory, in metres (world frame).
-    #[arg(long, value_name = "X,Y,Z")]
-    pub goal: Option<String>,
+    /// Options of a closed-loop run.
+    #[command(flatten)]
+    pub run: RunArgs,
+}
 
+/// Subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum Command {
+    /// Static inverse kinematics: joint angles that put the end effector at a goal.
+    #[command(after_help = SOLVE_EXAMPLES, allow_negative_numbers = true)]
+    Solve(SolveArgs),
+}
+
+const SOLVE_EXAMPLES: &str = "\
+Quaternions are w,x,y,z (scalar first). A target beyond reach prints converged: false with the
+closest pose found and still exits 0.
+
+Examples:
+  simrun solve --goal 0.4,0.1,0.5
+  simrun solve --goal 0.4,0.1,0.5 --quat 0,1,0,0 --solver lm --json
+  simrun solve --goal 0.4,0.1,0.5 --init 0,-1.57,1.57,0,0,0 --max-iters 500 --tol 1e-6
+  simrun solve --targets targets.csv --seed 3   # CSV lines x,y,z[,qw,qx,qy,qz]";
+
+/// Which model and end effector.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ArmArgs {
     /// MJCF model of an arm whose joints are driven by position servos [default: the built-in UR5e, models/ur5e.xml].
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
@@ -38,9 +72,139 @@ pub struct Cli {
     #[arg(long, default_value = "wrist_3_link", value_name = "NAME")]
     pub body: String,
 
+    /// End-effector site instead of a body (e.g. attachment_site).
+    #[arg(long, value_name = "NAME")]
+    pub site: Option<String>,
+}
+
+/// `simrun solve`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SolveArgs {
+    /// Goal position in metres (world frame).
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        required_unless_present = "targets",
+        conflicts_with = "targets"
+    )]
+    pub goal: Option<String>,
+
+    /// Goal orientation as a quaternion w,x,y,z (scalar first); omit for a position-only goal.
+    #[arg(
+        long,
+        value_name = "W,X,Y,Z",
+        allow_hyphen_values = true,
+        requires = "goal"
+    )]
+    pub quat: Option<String>,
+
+    /// Many targets: a CSV file with x,y,z[,qw,qx,qy,qz] per line; prints one JSON object per line.
+    #[arg(long, value_name = "FILE")]
+    pub targets: Option<PathBuf>,
+
+    /// Solver.
+    #[arg(long, value_enum, default_value_t = SolverArg::Lm)]
+    pub solver: SolverArg,
+
+    /// Start configuration, one angle per joint (rad) [default: the model's home keyframe, else zeros].
+    #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true)]
+    pub init: Option<String>,
+
+    /// Iterations per attempt.
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    pub max_iters: usize,
+
+    /// Tolerance on position (m) and orientation (rad) error.
+    #[arg(long, default_value_t = 1e-5, value_name = "T")]
+    pub tol: f64,
+
+    /// Restarts from random configurations when an attempt stalls.
+    #[arg(long, default_value_t = 20, value_name = "N")]
+    pub restarts: usize,
+
+    /// Seed for the restarts: the same seed gives bit-identical results.
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub seed: u64,
+
+    /// Wall-time budget per target in milliseconds (results then depend on machine speed).
+    #[arg(long, value_name = "MS")]
+    pub budget_ms: Option<f64>,
+
+    /// Fraction of each step applied.
+    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    pub step_size: f64,
+
+    /// Levenberg-Marquardt damping λ (raised automatically after rejected steps).
+    #[arg(long, default_value_t = 1e-6, value_name = "LAMBDA")]
+    pub damping: f64,
+
+    /// Metres per radian when weighing orientation error against position error.
+    #[arg(long, default_value_t = 0.3, value_name = "M")]
+    pub rotation_weight: f64,
+
+    /// Print one JSON object with qpos, iterations, error, converged.
+    #[arg(long)]
+    pub json: bool,
+
+    /// Model and end effector.
+    #[command(flatten)]
+    pub arm: ArmArgs,
+}
+
+/// `--solver`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// Levenberg-Marquardt (damped least squares).
+    Lm,
+    /// Gauss-Newton (pseudo-inverse).
+    Gn,
+    /// Gradient descent (Jacobian transpose).
+    Gd,
+}
+
+/// Options of a closed-loop run.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// Trajectory: a builtin name (fixed, circle, square), trajectories/NAME.toml, or a path to a .toml file.
+    #[arg(long, default_value = "fixed", value_name = "NAME|FILE")]
+    pub traj: String,
+
+    /// Goal position for the fixed trajectory, in metres (world frame).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub goal: Option<String>,
+
+    /// Goal orientation, quaternion w,x,y,z (scalar first), held along the trajectory.
+    #[arg(long, value_name = "W,X,Y,Z", allow_hyphen_values = true)]
+    pub quat: Option<String>,
+
+    /// Model and end effector.
+    #[command(flatten)]
+    pub arm: ArmArgs,
+
     /// Closed-loop update rule.
     #[arg(long, value_enum, default_value_t = ControllerArg::Default)]
     pub controller: ControllerArg,
+
+    /// IK step of the closed loop.
+    #[arg(long, value_enum, default_value_t = SolverArg::Lm)]
+    pub solver: SolverArg,
+
+    /// Cap on each joint target's change per tick (rad).
+    #[arg(long, value_name = "RAD")]
+    pub max_joint_step: Option<f64>,
+
+    /// Pull the arm toward the model's home keyframe in the directions the target leaves free.
+    #[arg(long)]
+    pub posture: bool,
+
+    /// Gain of --posture per update (0 to 1).
+    #[arg(long, default_value_t = 0.05, value_name = "K", requires = "posture")]
+    pub posture_gain: f64,
+
+    /// Metres per radian when weighing orientation error against position error.
+    #[arg(long, default_value_t = 0.3, value_name = "M")]
+    pub rotation_weight: f64,
 
     /// Fraction of each IK step applied (0 < s ≤ 1 is sensible).
     #[arg(long, default_value_t = 0.5, value_name = "S")]

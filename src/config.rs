@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use crate::cli::{Cli, ControllerArg, GlArg};
+use crate::cli::{ArmArgs, ControllerArg, GlArg, RunArgs, SolverArg};
+use crate::ik::SolverKind;
 use crate::mj::GlRequest;
 use crate::sim::{Controller, LoopParams};
 use crate::traj::Trajectory;
@@ -37,6 +38,10 @@ pub struct RunConfig {
     pub model: ModelSource,
     /// End-effector body name.
     pub body: String,
+    /// End-effector site name, used instead of the body when given.
+    pub site: Option<String>,
+    /// Pull toward the model's `home` keyframe in the nullspace.
+    pub posture: bool,
     /// Loop parameters.
     pub params: LoopParams,
     /// Frame size (pixels).
@@ -61,7 +66,7 @@ pub struct RunConfig {
 
 impl RunConfig {
     /// Validates `cli`. `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
-    pub fn from_cli(cli: &Cli, mujoco_gl: Option<&str>) -> Result<RunConfig, Error> {
+    pub fn from_cli(cli: &RunArgs, mujoco_gl: Option<&str>) -> Result<RunConfig, Error> {
         let step_size = positive("--step-size", cli.step_size)?;
         let damping = finite("--damping", cli.damping)?;
         if damping < 0.0 {
@@ -92,6 +97,20 @@ impl RunConfig {
         if let Some(goal) = &cli.goal {
             trajectory.set_fixed_goal(parse_vec3("--goal", goal)?)?;
         }
+        if let Some(q) = &cli.quat {
+            trajectory.orientation = Some(parse_quat("--quat", q)?);
+        }
+        let rotation_weight = positive("--rotation-weight", cli.rotation_weight)?;
+        let max_joint_step = cli
+            .max_joint_step
+            .map(|v| positive("--max-joint-step", v))
+            .transpose()?;
+        let posture_gain = finite("--posture-gain", cli.posture_gain)?;
+        if !(0.0..=1.0).contains(&posture_gain) {
+            return Err(Error::Config(format!(
+                "--posture-gain must be 0 to 1, got {posture_gain}"
+            )));
+        }
         let duration = match cli.duration {
             Some(d) => positive("--duration", d)?,
             None => trajectory.duration.unwrap_or(4.0),
@@ -117,19 +136,21 @@ impl RunConfig {
                 }
             },
         };
-        if cli.body.is_empty() {
-            return Err(Error::Config("--body needs a body name".into()));
-        }
+        check_arm(&cli.arm)?;
         Ok(RunConfig {
             trajectory,
-            model: cli
-                .model
-                .clone()
-                .map_or(ModelSource::Builtin, ModelSource::File),
-            body: cli.body.clone(),
+            model: model_source(&cli.arm),
+            body: cli.arm.body.clone(),
+            site: cli.arm.site.clone(),
+            posture: cli.posture,
             params: LoopParams {
                 controller,
                 options: controller.options(),
+                solver: solver_kind(cli.solver),
+                rotation_weight,
+                max_joint_step,
+                posture: None,
+                posture_gain,
                 step_size,
                 damping,
                 tol,
@@ -150,7 +171,35 @@ impl RunConfig {
     }
 }
 
-fn finite(flag: &str, v: f64) -> Result<f64, Error> {
+/// The model a set of arm flags names.
+pub fn model_source(arm: &ArmArgs) -> ModelSource {
+    arm.model
+        .clone()
+        .map_or(ModelSource::Builtin, ModelSource::File)
+}
+
+/// Names must not be empty.
+pub fn check_arm(arm: &ArmArgs) -> Result<(), Error> {
+    if arm.body.is_empty() {
+        return Err(Error::Config("--body needs a body name".into()));
+    }
+    if arm.site.as_deref() == Some("") {
+        return Err(Error::Config("--site needs a site name".into()));
+    }
+    Ok(())
+}
+
+/// `--solver` as the IK module's kind.
+pub fn solver_kind(arg: SolverArg) -> SolverKind {
+    match arg {
+        SolverArg::Lm => SolverKind::Lm,
+        SolverArg::Gn => SolverKind::Gn,
+        SolverArg::Gd => SolverKind::Gd,
+    }
+}
+
+/// Checks that `v` is finite.
+pub fn finite(flag: &str, v: f64) -> Result<f64, Error> {
     if v.is_finite() {
         Ok(v)
     } else {
@@ -160,7 +209,8 @@ fn finite(flag: &str, v: f64) -> Result<f64, Error> {
     }
 }
 
-fn positive(flag: &str, v: f64) -> Result<f64, Error> {
+/// Checks that `v` is finite and > 0.
+pub fn positive(flag: &str, v: f64) -> Result<f64, Error> {
     let v = finite(flag, v)?;
     if v > 0.0 {
         Ok(v)
@@ -183,22 +233,41 @@ pub fn parse_size(text: &str) -> Result<(u32, u32), Error> {
     Ok((w, h))
 }
 
-/// Parses `x,y,z` into three finite numbers.
-pub fn parse_vec3(flag: &str, text: &str) -> Result<[f64; 3], Error> {
+/// Parses comma-separated finite numbers; `expect` says what was wanted (when `count` is set).
+pub fn parse_list(
+    flag: &str,
+    text: &str,
+    count: Option<usize>,
+    expect: &str,
+) -> Result<Vec<f64>, Error> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
+    if count.is_some_and(|n| parts.len() != n) {
         return Err(Error::Config(format!(
-            "{flag} needs three comma-separated numbers x,y,z, got {text:?}"
+            "{flag} needs {expect}, got {text:?}"
         )));
     }
-    let mut out = [0.0; 3];
-    for (slot, part) in out.iter_mut().zip(&parts) {
-        let v: f64 = part
-            .parse()
-            .map_err(|_| Error::Config(format!("{flag}: {part:?} is not a number")))?;
-        *slot = finite(flag, v)?;
-    }
-    Ok(out)
+    parts
+        .iter()
+        .map(|part| {
+            let v: f64 = part
+                .parse()
+                .map_err(|_| Error::Config(format!("{flag}: {part:?} is not a number")))?;
+            finite(flag, v)
+        })
+        .collect()
+}
+
+/// Parses `x,y,z` into three finite numbers.
+pub fn parse_vec3(flag: &str, text: &str) -> Result<[f64; 3], Error> {
+    let v = parse_list(flag, text, Some(3), "three comma-separated numbers x,y,z")?;
+    Ok([v[0], v[1], v[2]])
+}
+
+/// Parses `w,x,y,z` into a unit quaternion (scalar first).
+pub fn parse_quat(flag: &str, text: &str) -> Result<nalgebra::UnitQuaternion<f64>, Error> {
+    let v = parse_list(flag, text, Some(4), "a quaternion w,x,y,z (scalar first)")?;
+    crate::ik::quaternion_wxyz([v[0], v[1], v[2], v[3]])
+        .map_err(|e| Error::Config(format!("{flag}: {e}")))
 }
 
 #[cfg(test)]

@@ -4,7 +4,8 @@
 //! Data flows model → controller → simulation loop → renderer → outputs:
 //!
 //! - [`mj`]: the safe wrapper over MuJoCo and headless GL (the only `unsafe` code);
-//! - [`ik`]: the damped-least-squares step, pure math;
+//! - [`ik`]: IK solvers (LM, Gauss-Newton, gradient descent), pure math; [`kin`] feeds them
+//!   MuJoCo's kinematics; [`solve`] is the `simrun solve` command;
 //! - [`traj`]: goal trajectories, builtin and from TOML files;
 //! - [`sim`]: the closed loop and its metrics;
 //! - [`output`]: PNG, GIF, CSV and JSON writers that never leave partial files;
@@ -26,11 +27,13 @@
 pub mod cli;
 pub mod config;
 pub mod ik;
+pub mod kin;
 #[allow(unsafe_code)]
 pub mod mj;
 pub mod output;
 pub mod run;
 pub mod sim;
+pub mod solve;
 pub mod traj;
 
 /// Everything that can go wrong, each with a one-line message.

@@ -2,7 +2,6 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use simrun::cli::Cli;
-use simrun::config::RunConfig;
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -13,21 +12,23 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
+            // clap's message spans lines (the missing argument, a tip, the usage); keep the
+            // first paragraph on one line.
             let text = e.to_string();
-            let first = text
+            let first: Vec<&str> = text
                 .lines()
-                .next()
-                .unwrap_or("invalid arguments")
-                .trim_start_matches("error: ");
-            eprintln!("simrun: {first} (see simrun --help)");
+                .take_while(|l| !l.trim().is_empty())
+                .map(str::trim)
+                .collect();
+            let message = first.join(" ");
+            eprintln!(
+                "simrun: {} (see simrun --help)",
+                message.trim_start_matches("error: ")
+            );
             return ExitCode::from(2);
         }
     };
-    let result = simrun::mj::init()
-        .and_then(|_| RunConfig::from_cli(&cli, std::env::var("MUJOCO_GL").ok().as_deref()))
-        .and_then(|cfg| {
-            simrun::run::run(&cfg).map(|report| simrun::run::print_report(&cfg, &report))
-        });
+    let result = simrun::run::execute(&cli, std::env::var("MUJOCO_GL").ok().as_deref());
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -7,10 +7,12 @@ use std::time::{Duration, Instant};
 
 use serde_json::json;
 
+use crate::cli::{Cli, Command};
 use crate::config::{ModelSource, RunConfig, BUILTIN_MODEL};
+use crate::kin::EndEffector;
 use crate::mj::{Camera, Data, GlBackend, Model, Renderer};
 use crate::output::{self, gif::GifWriter};
-use crate::sim::{self, EndEffector, SimResult};
+use crate::sim::{self, SimResult};
 use crate::Error;
 
 /// Wall time per stage of a run.
@@ -43,6 +45,21 @@ pub struct RunReport {
     pub backend: Option<GlBackend>,
     /// The GIF, when rendering.
     pub gif: Option<PathBuf>,
+}
+
+/// What `simrun` does with its parsed command line: a closed-loop run, or `simrun solve`.
+/// `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
+pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
+    crate::mj::init()?;
+    match &cli.command {
+        Some(Command::Solve(args)) => crate::solve::main(args),
+        None => {
+            let cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
+            let report = run(&cfg)?;
+            print_report(&cfg, &report);
+            Ok(())
+        }
+    }
 }
 
 /// Loads the configured model.
@@ -81,13 +98,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let started = Instant::now();
     let mut model = load_model(&cfg.model)?;
     model.position_servos()?;
-    let body = model.body(&cfg.body).ok_or_else(|| {
-        Error::Config(format!(
-            "no body named {:?} in the model (bodies: {})",
-            cfg.body,
-            model.body_names().join(", ")
-        ))
-    })?;
+    let ee = EndEffector::find(&model, &cfg.body, cfg.site.as_deref())?;
     let start = start_pose(cfg, &model)?;
     if cfg.render {
         model.ensure_offscreen_size(cfg.width, cfg.height);
@@ -107,13 +118,17 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     };
 
     let t = Instant::now();
-    let sim = sim::simulate(
-        &model,
-        &cfg.trajectory,
-        EndEffector { body },
-        &start,
-        &cfg.params,
-    )?;
+    let mut params = cfg.params.clone();
+    if cfg.posture {
+        let home = model.key("home").ok_or_else(|| {
+            Error::Config(
+                "--posture pulls toward the keyframe \"home\", which the model does not have"
+                    .into(),
+            )
+        })?;
+        params.posture = Some(model.key_qpos(home));
+    }
+    let sim = sim::simulate(&model, &cfg.trajectory, ee, &start, &params)?;
     let simulate_s = t.elapsed().as_secs_f64();
 
     let dir = output::prepare_run_dir(cfg.out.as_deref(), &cfg.trajectory.name, cfg.overwrite)?;
@@ -247,6 +262,12 @@ fn summary_json(
             "path": cfg.trajectory.path,
             "model": match &cfg.model { ModelSource::Builtin => "builtin:models/ur5e.xml".to_string(), ModelSource::File(f) => f.display().to_string() },
             "body": cfg.body,
+            "site": cfg.site,
+            "solver": p.solver,
+            "orientation": cfg.trajectory.orientation.map(|q| crate::kin::wxyz(&q)),
+            "rotation_weight": p.rotation_weight,
+            "max_joint_step": p.max_joint_step,
+            "posture_gain": cfg.posture.then_some(p.posture_gain),
             "controller": p.controller,
             "step_size": p.step_size,
             "damping": p.damping,

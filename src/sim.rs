@@ -2,10 +2,11 @@
 //! IK, send them to the position servos, step the physics. Frames are sampled at a fixed rate
 //! of simulated time for the renderer.
 
-use nalgebra::{DVector, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3};
 
-use crate::ik::damped_least_squares;
-use crate::mj::{BodyId, Data, Model, ServoParams};
+use crate::ik::{self, rotation_error, SolverKind};
+use crate::kin::{ArmKinematics, EndEffector};
+use crate::mj::{Data, Model, ServoParams};
 use crate::traj::Trajectory;
 use crate::Error;
 
@@ -78,6 +79,17 @@ pub struct LoopParams {
     pub damping: f64,
     /// Error (m) counted as reached; the blog controller stops updating below it. Default 0.01.
     pub tol: f64,
+    /// The update rule's solver. Default LM.
+    pub solver: SolverKind,
+    /// Metres per radian when a trajectory has an orientation. Default 0.3.
+    pub rotation_weight: f64,
+    /// Largest change of a joint target per tick (rad); `None` for no cap.
+    pub max_joint_step: Option<f64>,
+    /// Posture (rad) the arm is drawn toward in the directions the target leaves free
+    /// (the nullspace of J); `None` for none.
+    pub posture: Option<Vec<f64>>,
+    /// Gain of that pull per update (0 to 1). Default 0.05.
+    pub posture_gain: f64,
     /// IK updates per physics tick, with kinematic targets (one otherwise). Default 4: one
     /// update leaves 2.9 mm RMS on the circle, four 1.2 mm, eight 1.0 mm.
     pub updates_per_tick: u32,
@@ -92,6 +104,11 @@ impl Default for LoopParams {
         LoopParams {
             controller: Controller::Default,
             options: Controller::Default.options(),
+            solver: SolverKind::Lm,
+            rotation_weight: 0.3,
+            max_joint_step: None,
+            posture: None,
+            posture_gain: 0.05,
             step_size: 0.5,
             damping: 0.15,
             tol: 0.01,
@@ -109,14 +126,18 @@ pub struct TickRecord {
     pub t: f64,
     /// Joint positions (rad).
     pub q: Vec<f64>,
-    /// Servo targets sent this tick (rad).
+    /// Servo inputs sent this tick (rad): the joint targets plus velocity feed-forward.
     pub ctrl: Vec<f64>,
+    /// Joint targets of this tick (rad), before feed-forward.
+    pub target: Vec<f64>,
     /// End-effector position (m).
     pub ee: Vector3<f64>,
     /// Goal position (m).
     pub goal: Vector3<f64>,
     /// ‖goal − ee‖ (m).
     pub error: f64,
+    /// Angle between goal and end-effector orientation (rad), for pose targets.
+    pub rot_error: Option<f64>,
 }
 
 /// What the renderer needs to draw frame `index` at `t = index / fps`.
@@ -164,13 +185,6 @@ pub struct SimResult {
     pub metrics: Metrics,
 }
 
-/// The end effector the loop steers: a point fixed to a body.
-#[derive(Debug, Clone, Copy)]
-pub struct EndEffector {
-    /// The body.
-    pub body: BodyId,
-}
-
 /// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj`.
 pub fn simulate(
     model: &Model,
@@ -188,6 +202,15 @@ pub fn simulate(
             model.nq()
         )));
     }
+    if let Some(p) = &params.posture {
+        if p.len() != model.nq() {
+            return Err(Error::Config(format!(
+                "posture has {} values, the model has {} joints",
+                p.len(),
+                model.nq()
+            )));
+        }
+    }
     let dt = model.timestep();
     let n_ticks = (params.duration / dt).round() as usize;
     if n_ticks == 0 {
@@ -197,10 +220,12 @@ pub fn simulate(
         )));
     }
     let frame_count = frame_count(params.duration, params.fps);
+    let solver = params.solver.build(params.step_size, params.damping);
+    let rows = if traj.orientation.is_some() { 6 } else { 3 };
 
     let mut data = Data::new(model);
     data.qpos_mut().copy_from_slice(start);
-    let mut scratch = Data::new(model);
+    let mut kin = ArmKinematics::new(model, ee)?;
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
 
     let mut target = DVector::from_column_slice(start);
@@ -208,7 +233,8 @@ pub fn simulate(
     for s in &servos {
         data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr];
     }
-    let mut jac = Matrix3xX::zeros(nv);
+    let mut jac = DMatrix::zeros(rows, nv);
+    let mut residual = DVector::zeros(rows);
     let mut ticks = Vec::with_capacity(n_ticks + 1);
     let mut frames = Vec::with_capacity(frame_count);
     let mut hit_joint_limit = false;
@@ -217,48 +243,62 @@ pub fn simulate(
 
     for tick in 0..=n_ticks {
         let t = tick as f64 * dt;
-        let goal = traj.goal(t);
+        let goal = traj.target(t);
         if let Some(i) = mocap {
-            data.set_mocap_pos(i, &goal);
+            data.set_mocap_pos(i, &goal.position);
         }
         // Positions, velocities and bias forces of the current state.
         data.step1();
-        let ee_pos = data.body_pos(ee.body);
-        let error = goal - ee_pos;
+        let measured = ee.pose(&data);
+        let error = goal.position - measured.position;
+        let rot_error = goal
+            .orientation
+            .map(|g| rotation_error(&g, &measured.orientation).norm());
         if tick < n_ticks {
             let opts = &params.options;
             let previous = target.clone();
-            if opts.kinematic_targets {
-                // Solve for the target on its own kinematics; the measured arm only follows.
-                for _ in 0..params.updates_per_tick {
-                    scratch.qpos_mut().copy_from_slice(target.as_slice());
-                    scratch.kinematics();
-                    let p = scratch.body_pos(ee.body);
-                    let e = goal - p;
-                    if opts.hold_below_tol && e.norm() < params.tol {
-                        break;
-                    }
-                    scratch.point_jacobian(
-                        ee.body,
-                        if opts.jacobian_at_goal { &goal } else { &p },
-                        &mut jac,
-                    );
-                    target += damped_least_squares(&jac, &e, params.damping) * params.step_size;
-                    clamp_to_ranges(&mut target, &servos);
-                }
-            } else if !(opts.hold_below_tol && error.norm() < params.tol) {
-                data.point_jacobian(
-                    ee.body,
-                    if opts.jacobian_at_goal {
-                        &goal
-                    } else {
-                        &ee_pos
-                    },
+            // The configuration the update starts from: the target itself (kinematic
+            // targets) or the measured arm (the blog).
+            let updates = if opts.kinematic_targets {
+                params.updates_per_tick
+            } else {
+                1
+            };
+            if !opts.kinematic_targets {
+                target.copy_from_slice(data.qpos());
+            }
+            let mut moved = false;
+            for _ in 0..updates {
+                let point = opts.jacobian_at_goal.then_some(&goal.position);
+                let pose = kin.evaluate_at(target.as_slice(), point, &mut jac);
+                ik::linearize(
+                    &goal,
+                    &pose.position,
+                    &pose.orientation,
+                    params.rotation_weight,
                     &mut jac,
+                    &mut residual,
                 );
-                target = DVector::from_column_slice(data.qpos())
-                    + damped_least_squares(&jac, &error, params.damping) * params.step_size;
+                if opts.hold_below_tol && (goal.position - pose.position).norm() < params.tol {
+                    break;
+                }
+                let mut dq = solver
+                    .step(&jac, &residual, 0.0)
+                    .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
+                if let Some(home) = &params.posture {
+                    dq += nullspace_posture(&jac, &target, home, params.posture_gain);
+                }
+                target += dq;
                 clamp_to_ranges(&mut target, &servos);
+                moved = true;
+            }
+            if !opts.kinematic_targets && !moved {
+                target.copy_from(&previous); // the blog holds its last targets below tol
+            }
+            if let Some(cap) = params.max_joint_step {
+                for (t_new, t_old) in target.iter_mut().zip(previous.iter()) {
+                    *t_new = t_new.clamp(t_old - cap, t_old + cap);
+                }
             }
             for s in &servos {
                 let velocity = (target[s.qpos_adr] - previous[s.qpos_adr]) / dt;
@@ -296,8 +336,10 @@ pub fn simulate(
             t,
             q: q_now.clone(),
             ctrl: data.ctrl().to_vec(),
-            ee: ee_pos,
-            goal,
+            target: target.as_slice().to_vec(),
+            ee: measured.position,
+            goal: goal.position,
+            rot_error,
             error: error.norm(),
         });
         if tick == n_ticks {
@@ -343,6 +385,23 @@ pub fn simulate(
 /// Frames of a run: frame k at t = k/fps for every t < duration (240 for 4 s at 60 Hz).
 pub fn frame_count(duration: f64, fps: f64) -> usize {
     ((duration * fps - 1e-9).floor() as usize) + 1
+}
+
+/// Motion toward `home` that leaves the end effector (to first order) where it is:
+/// `(I − J⁺J) · gain · (home − q)`.
+fn nullspace_posture(
+    jac: &DMatrix<f64>,
+    q: &DVector<f64>,
+    home: &[f64],
+    gain: f64,
+) -> DVector<f64> {
+    let n = q.len();
+    let pinv = jac
+        .clone()
+        .pseudo_inverse(1e-9)
+        .unwrap_or_else(|_| DMatrix::zeros(n, jac.nrows()));
+    let projector = DMatrix::identity(n, n) - pinv * jac;
+    projector * (DVector::from_column_slice(home) - q) * gain
 }
 
 fn clamp_to_ranges(q: &mut DVector<f64>, servos: &[ServoParams]) {

@@ -11,12 +11,15 @@
 //! center = [0.5, 0.0, 0.5]   # m
 //! radius = 0.1               # m
 //! frequency = 0.5            # revolutions per second
+//! orientation = [0, 1, 0, 0] # optional: hold this end-effector orientation (w, x, y, z)
 //! ```
 
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::ik::Target;
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -71,6 +74,7 @@ struct PathTable {
     radius: Option<Spanned<f64>>,
     frequency: Option<Spanned<f64>>,
     points: Option<Spanned<Vec<[f64; 4]>>>,
+    orientation: Option<Spanned<[f64; 4]>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -97,6 +101,8 @@ pub struct Trajectory {
     pub description: Option<String>,
     /// The goal path.
     pub path: Path3,
+    /// End-effector orientation held along the path (a pose target); `None` for position only.
+    pub orientation: Option<UnitQuaternion<f64>>,
     /// Joint angles at t = 0 (rad); `None` means the model's reference pose.
     pub start: Option<Vec<f64>>,
     /// Suggested run length (s).
@@ -170,6 +176,15 @@ impl Trajectory {
                 None => Error::Trajectory(format!("{origin}: {what}")),
             }
         })?;
+        let orientation = match &file.path.orientation {
+            None => None,
+            Some(q) => Some(crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
+                located(
+                    q.span(),
+                    &format!("orientation must be a quaternion w, x, y, z: {e}"),
+                )
+            })?),
+        };
         let path = path_from_table(file.path).map_err(|At(span, what)| located(span, &what))?;
         if let Some(start) = &file.start {
             if !start.get_ref().iter().all(|x| x.is_finite()) {
@@ -192,6 +207,7 @@ impl Trajectory {
             name: name.to_string(),
             description: file.description,
             path,
+            orientation,
             start: file.start.map(Spanned::into_inner),
             duration: file.duration.map(Spanned::into_inner),
         })
@@ -208,6 +224,14 @@ impl Trajectory {
                 "--goal applies to a fixed trajectory; {} is not one",
                 self.name
             ))),
+        }
+    }
+
+    /// The IK target at time `t` (s): [`Trajectory::goal`] and the orientation, if any.
+    pub fn target(&self, t: f64) -> Target {
+        Target {
+            position: self.goal(t),
+            orientation: self.orientation,
         }
     }
 

@@ -2,16 +2,15 @@
 //! controller reproduces its sag and lag.
 
 use simrun::config::BUILTIN_MODEL;
+use simrun::kin::EndEffector;
 use simrun::mj::Model;
-use simrun::sim::{simulate, Controller, EndEffector, LoopParams, SimResult};
+use simrun::sim::{simulate, Controller, LoopParams, SimResult};
 use simrun::traj::Trajectory;
 
 fn run(traj: &str, controller: Controller) -> SimResult {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
     let traj = Trajectory::find(traj).unwrap();
-    let ee = EndEffector {
-        body: model.body("wrist_3_link").unwrap(),
-    };
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
     let params = LoopParams {
         controller,
         options: controller.options(),
@@ -94,9 +93,7 @@ fn joint_targets_stay_inside_the_ranges() {
     // A goal beyond reach drives joints toward their limits.
     let mut traj = Trajectory::find("fixed").unwrap();
     traj.set_fixed_goal([2.0, 0.0, 0.5]).unwrap();
-    let ee = EndEffector {
-        body: model.body("wrist_3_link").unwrap(),
-    };
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
     let params = LoopParams {
         options: LoopParams::default().options,
         ..LoopParams::default()
@@ -118,4 +115,75 @@ fn same_inputs_give_identical_runs() {
     let a = run("circle", Controller::Default);
     let b = run("circle", Controller::Default);
     assert_eq!(a.ticks, b.ticks);
+}
+
+#[test]
+fn the_joint_step_cap_and_the_posture_pull_hold() {
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let traj = Trajectory::find("circle").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let cap = 0.002;
+    let params = LoopParams {
+        max_joint_step: Some(cap),
+        ..LoopParams::default()
+    };
+    let r = simulate(&model, &traj, ee, traj.start.as_deref().unwrap(), &params).unwrap();
+    let largest = r
+        .ticks
+        .windows(2)
+        .flat_map(|w| {
+            w[0].target
+                .iter()
+                .zip(&w[1].target)
+                .map(|(a, b)| (b - a).abs())
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        largest <= cap + 1e-12,
+        "largest target change {largest} rad"
+    );
+    assert!(
+        largest > cap * 0.5,
+        "the cap should bind on the circle's first move"
+    );
+
+    // Pulling toward home in the nullspace moves the redundant joints toward it while the
+    // circle is still tracked.
+    let home = model.key_qpos(model.key("home").unwrap());
+    let free = simulate(
+        &model,
+        &traj,
+        ee,
+        traj.start.as_deref().unwrap(),
+        &LoopParams::default(),
+    )
+    .unwrap();
+    let pulled = simulate(
+        &model,
+        &traj,
+        ee,
+        traj.start.as_deref().unwrap(),
+        &LoopParams {
+            posture: Some(home.clone()),
+            posture_gain: 0.05,
+            ..LoopParams::default()
+        },
+    )
+    .unwrap();
+    let distance = |q: &[f64]| {
+        q.iter()
+            .zip(&home)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (d_free, d_pulled) = (
+        distance(&free.ticks.last().unwrap().q),
+        distance(&pulled.ticks.last().unwrap().q),
+    );
+    assert!(
+        d_pulled < d_free - 0.1,
+        "posture: {d_pulled} vs {d_free} rad from home"
+    );
+    assert!(pulled.metrics.rms_error_after_1s < 5e-3);
 }

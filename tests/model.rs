@@ -5,7 +5,7 @@ mod common;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use nalgebra::{Isometry3, Matrix3xX, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Isometry3, Translation3, UnitQuaternion, Vector3};
 use simrun::config::BUILTIN_MODEL;
 use simrun::mj::{Data, Model};
 
@@ -129,8 +129,8 @@ fn jacobian_agrees_with_finite_differences() {
         data.qpos_mut().copy_from_slice(&q0);
         data.kinematics();
         let p = data.body_pos(body);
-        let mut jac = Matrix3xX::zeros(6);
-        data.point_jacobian(body, &p, &mut jac);
+        let mut jac = DMatrix::zeros(6, 6);
+        data.jacobian(body, &p, &mut jac);
         let h = 1e-6;
         for i in 0..6 {
             let mut plus = q0;
@@ -138,11 +138,24 @@ fn jacobian_agrees_with_finite_differences() {
             let mut minus = q0;
             minus[i] -= h;
             let column = (wrist_3_in(&model, &plus) - wrist_3_in(&model, &minus)) / (2.0 * h);
-            let diff = (column - jac.column(i)).norm();
+            let jp = jac.fixed_view::<3, 1>(0, i).into_owned();
+            let diff = (column - jp).norm();
             assert!(
                 diff < 1e-7,
-                "q {q0:?}, column {i}: finite difference {column}, Jacobian {}",
-                jac.column(i)
+                "q {q0:?}, column {i}: finite difference {column}, Jacobian {jp}"
+            );
+            // Rotation rows: the orientation change per unit joint motion.
+            let rot = |q: &[f64; 6]| {
+                let mut d = Data::new(&model);
+                d.qpos_mut().copy_from_slice(q);
+                d.kinematics();
+                d.body_quat(body)
+            };
+            let omega = (rot(&plus) * rot(&minus).inverse()).scaled_axis() / (2.0 * h);
+            let jr = jac.fixed_view::<3, 1>(3, i).into_owned();
+            assert!(
+                (omega - jr).norm() < 1e-6,
+                "rotation column {i}: {omega} vs {jr}"
             );
         }
     }

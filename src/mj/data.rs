@@ -2,7 +2,7 @@
 
 use std::ptr::NonNull;
 
-use nalgebra::{Matrix3xX, Vector3};
+use nalgebra::{DMatrix, Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 use super::ffi;
 use super::model::{BodyId, KeyId, Model, SiteId};
@@ -11,7 +11,7 @@ use super::model::{BodyId, KeyId, Model, SiteId};
 pub struct Data<'m> {
     ptr: NonNull<ffi::mjData>,
     model: &'m Model,
-    /// Row-major 3×nv scratch buffer for mj_jac.
+    /// Row-major 6×nv scratch buffer for mj_jac (translation rows, then rotation rows).
     jac_rows: Vec<f64>,
 }
 
@@ -40,7 +40,7 @@ impl<'m> Data<'m> {
         Data {
             ptr,
             model,
-            jac_rows: vec![0.0; 3 * model.nv()],
+            jac_rows: vec![0.0; 6 * model.nv()],
         }
     }
 
@@ -196,44 +196,66 @@ impl<'m> Data<'m> {
         mocap[3 * index..3 * index + 3].copy_from_slice(pos.as_slice());
     }
 
-    /// Translational Jacobian (3×nv) of the world point `point`, taken as fixed to `body`.
-    /// Needs up-to-date kinematics ([`Data::kinematics`], [`Data::step1`] or [`Data::forward`]).
-    pub fn point_jacobian(&mut self, body: BodyId, point: &Vector3<f64>, out: &mut Matrix3xX<f64>) {
+    /// Jacobian of the world point `point`, taken as fixed to `body`, into `out`: 3×nv
+    /// (translation) or 6×nv (translation rows, then rotation rows; world frame). Needs
+    /// up-to-date kinematics ([`Data::kinematics`], [`Data::step1`] or [`Data::forward`]).
+    pub fn jacobian(&mut self, body: BodyId, point: &Vector3<f64>, out: &mut DMatrix<f64>) {
         let nv = self.model.nv();
         assert!(
             body.0 < self.model.raw().nbody as usize,
             "body id from another model"
         );
-        assert_eq!(
-            out.ncols(),
-            nv,
-            "Jacobian needs one column per degree of freedom"
+        assert!(
+            out.ncols() == nv && (out.nrows() == 3 || out.nrows() == 6),
+            "Jacobian must be 3×nv or 6×nv"
         );
-        // SAFETY: body id checked above (mj_jac does not check it); jac_rows holds 3×nv values;
-        // point holds 3; jacr may be NULL.
+        let rotation = out.nrows() == 6;
+        let (jacp, jacr) = self.jac_rows.split_at_mut(3 * nv);
+        // SAFETY: body id checked above (mj_jac does not check it); jacp and jacr each hold
+        // 3×nv values; point holds 3; jacr may be NULL.
         unsafe {
             ffi::mj_jac(
                 self.model.as_ptr(),
                 self.ptr.as_ptr(),
-                self.jac_rows.as_mut_ptr(),
-                std::ptr::null_mut(),
+                jacp.as_mut_ptr(),
+                if rotation {
+                    jacr.as_mut_ptr()
+                } else {
+                    std::ptr::null_mut()
+                },
                 point.as_ptr(),
                 body.0 as i32,
             )
         };
-        for r in 0..3 {
+        // MuJoCo's rows are row-major; nalgebra is column-major.
+        for r in 0..out.nrows() {
             for c in 0..nv {
                 out[(r, c)] = self.jac_rows[r * nv + c];
             }
         }
     }
 
-    /// The body a site is attached to.
-    pub fn site_body(&self, site: SiteId) -> BodyId {
-        let m = self.model.raw();
-        assert!(site.0 < m.nsite as usize, "site id from another model");
-        // SAFETY: site_bodyid has nsite entries.
-        BodyId(unsafe { *m.site_bodyid.add(site.0) } as usize)
+    /// World orientation of a body's frame.
+    pub fn body_quat(&self, body: BodyId) -> UnitQuaternion<f64> {
+        assert!(
+            body.0 < self.model.raw().nbody as usize,
+            "body id from another model"
+        );
+        let q = &slice_of!(self, xquat, 4 * self.model.raw().nbody as usize)
+            [4 * body.0..4 * body.0 + 4];
+        UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
+    }
+
+    /// World orientation of a site.
+    pub fn site_quat(&self, site: SiteId) -> UnitQuaternion<f64> {
+        assert!(
+            site.0 < self.model.raw().nsite as usize,
+            "site id from another model"
+        );
+        let m = &slice_of!(self, site_xmat, 9 * self.model.raw().nsite as usize)
+            [9 * site.0..9 * site.0 + 9];
+        let rot = Matrix3::from_row_slice(m);
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rot))
     }
 }
 

@@ -226,6 +226,22 @@ impl Model {
         self.name2id(ffi::mjOBJ_CAMERA, name).map(CameraId)
     }
 
+    /// The body a site is attached to.
+    pub fn site_body(&self, site: SiteId) -> BodyId {
+        let m = self.raw();
+        assert!(site.0 < m.nsite as usize, "site id from another model");
+        // SAFETY: site_bodyid has nsite entries.
+        BodyId(unsafe { *m.site_bodyid.add(site.0) } as usize)
+    }
+
+    /// Names of all sites, in id order (unnamed sites are skipped).
+    pub fn site_names(&self) -> Vec<String> {
+        (0..self.raw().nsite as usize)
+            .filter_map(|i| self.id2name(ffi::mjOBJ_SITE, i))
+            .filter(|n| !n.is_empty())
+            .collect()
+    }
+
     /// Names of all bodies, in id order (unnamed bodies are skipped).
     pub fn body_names(&self) -> Vec<String> {
         (0..self.raw().nbody as usize)

@@ -113,7 +113,8 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
         .map_err(|e| Error::Output(format!("cannot write in {}: {e}", dir.display())))
 }
 
-/// Writes one row per tick: `t, q0..qn, ctrl0..ctrln, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`.
+/// Writes one row per tick: `t, q0..qn, ctrl0..ctrln, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z,
+/// error`, and `rot_error` (rad) for pose targets.
 pub fn write_metrics_csv(path: &Path, ticks: &[TickRecord]) -> Result<(), Error> {
     write_atomic(path, |w| {
         let nq = ticks.first().map_or(0, |r| r.q.len());
@@ -127,6 +128,11 @@ pub fn write_metrics_csv(path: &Path, ticks: &[TickRecord]) -> Result<(), Error>
             ]
             .map(String::from),
         );
+        // Pose targets add the orientation error (rad).
+        let with_rotation = ticks.first().is_some_and(|r| r.rot_error.is_some());
+        if with_rotation {
+            header.push("rot_error".into());
+        }
         writeln!(w, "{}", header.join(","))?;
         for r in ticks {
             // Shortest representation that round-trips, so re-reading gives identical numbers.
@@ -139,7 +145,11 @@ pub fn write_metrics_csv(path: &Path, ticks: &[TickRecord]) -> Result<(), Error>
             {
                 write!(w, ",{v}")?;
             }
-            writeln!(w, ",{}", r.error)?;
+            write!(w, ",{}", r.error)?;
+            if with_rotation {
+                write!(w, ",{}", r.rot_error.unwrap_or(f64::NAN))?;
+            }
+            writeln!(w)?;
         }
         Ok(())
     })

@@ -1,0 +1,247 @@
+//! Differential inverse kinematics: pure math on nalgebra types, no MuJoCo inside.
+//!
+//! Three update rules share one trait, [`Solver`]: Levenberg-Marquardt ([`Lm`], damped least
+//! squares), Gauss-Newton ([`Gn`], pseudo-inverse) and gradient descent ([`Gd`], Jacobian
+//! transpose). Each turns a Jacobian `J` (m×n) and a residual `e` (m) into a joint step `Δq`
+//! (n); `m` is 3 for position targets and 6 for full poses (position rows, then rotation rows
+//! scaled by a weight in metres per radian). [`solve`] iterates a step to convergence on any
+//! [`Kinematics`], with restarts from seeded random configurations.
+
+mod gd;
+mod gn;
+mod lm;
+mod solve;
+
+use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
+
+pub use gd::{Gd, GdOptions};
+pub use gn::{Gn, GnOptions};
+pub use lm::{Lm, LmOptions};
+pub use solve::{solve, Kinematics, Pose, Solution, SolveOptions};
+
+/// What went wrong in a solve.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IkError {
+    /// The iteration budget ran out above tolerance.
+    #[error("not converged after {iterations} iterations (residual {residual:.3e})")]
+    NotConverged {
+        /// Iterations used.
+        iterations: usize,
+        /// Weighted residual norm at the end.
+        residual: f64,
+    },
+    /// An input (goal, Jacobian, residual, start) holds NaN or infinity.
+    #[error("non-finite {0}")]
+    NonFinite(&'static str),
+    /// The linear system has no usable solution (for example λ = 0 with J = 0 in Gauss-Newton
+    /// without pseudo-inverse fallback).
+    #[error("singular system: {0}")]
+    Singular(&'static str),
+    /// An input has the wrong shape or value.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// One update rule: `Δq` from `J` and `e`.
+pub trait Solver: Send + Sync {
+    /// Short name: `lm`, `gn` or `gd`.
+    fn name(&self) -> &'static str;
+
+    /// The joint step for Jacobian `jacobian` (m×n) and residual `error` (m).
+    ///
+    /// `extra_damping` ≥ 0 is added by an iterating driver after a rejected step (a trust
+    /// region: larger means shorter, safer steps); the closed loop passes 0.
+    fn step(
+        &self,
+        jacobian: &DMatrix<f64>,
+        error: &DVector<f64>,
+        extra_damping: f64,
+    ) -> Result<DVector<f64>, IkError>;
+}
+
+/// Which solver, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverKind {
+    /// Levenberg-Marquardt.
+    Lm,
+    /// Gauss-Newton.
+    Gn,
+    /// Gradient descent (Jacobian transpose).
+    Gd,
+}
+
+impl SolverKind {
+    /// The solver with `step_size` and, for LM, `damping`; other options at their defaults.
+    pub fn build(self, step_size: f64, damping: f64) -> Box<dyn Solver> {
+        match self {
+            SolverKind::Lm => Box::new(Lm::new(LmOptions { damping, step_size })),
+            SolverKind::Gn => Box::new(Gn::new(GnOptions {
+                step_size,
+                ..GnOptions::default()
+            })),
+            SolverKind::Gd => Box::new(Gd::new(GdOptions { step_size })),
+        }
+    }
+}
+
+/// Where the end effector should be: a position and optionally an orientation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    /// Position (m, world frame).
+    pub position: Vector3<f64>,
+    /// Orientation (world frame); `None` for a position-only target.
+    pub orientation: Option<UnitQuaternion<f64>>,
+}
+
+impl Target {
+    /// A position-only target.
+    pub fn position(position: Vector3<f64>) -> Target {
+        Target {
+            position,
+            orientation: None,
+        }
+    }
+
+    /// Checks the numbers and normalises the quaternion, given as **w, x, y, z**.
+    pub fn new(position: [f64; 3], quat_wxyz: Option<[f64; 4]>) -> Result<Target, IkError> {
+        if !position.iter().all(|v| v.is_finite()) {
+            return Err(IkError::NonFinite("goal position"));
+        }
+        let orientation = quat_wxyz.map(quaternion_wxyz).transpose()?;
+        Ok(Target {
+            position: Vector3::from(position),
+            orientation,
+        })
+    }
+}
+
+/// A unit quaternion from `w, x, y, z`; fails on non-finite values or (near) zero length.
+pub fn quaternion_wxyz(q: [f64; 4]) -> Result<UnitQuaternion<f64>, IkError> {
+    if !q.iter().all(|v| v.is_finite()) {
+        return Err(IkError::NonFinite("quaternion"));
+    }
+    let raw = Quaternion::new(q[0], q[1], q[2], q[3]);
+    if raw.norm() < 1e-9 {
+        return Err(IkError::Invalid(
+            "quaternion has zero length; give w,x,y,z with w² + x² + y² + z² > 0".into(),
+        ));
+    }
+    Ok(UnitQuaternion::from_quaternion(raw))
+}
+
+/// Rotation (as a rotation vector, rad, world frame) that takes `current` to `target`.
+pub fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -> Vector3<f64> {
+    (target * current.inverse()).scaled_axis()
+}
+
+/// Builds the weighted linear system for `target` at the pose (`position`, `orientation`):
+/// the residual into `out` — 3-D for a position target, 6-D (position, then `rotation_weight`
+/// × rotation vector) for a pose target — and, for a pose target, scales the rotation rows of
+/// the 6×n `jacobian` by the same weight, so that `J Δq = e` stays consistent.
+pub fn linearize(
+    target: &Target,
+    position: &Vector3<f64>,
+    orientation: &UnitQuaternion<f64>,
+    rotation_weight: f64,
+    jacobian: &mut DMatrix<f64>,
+    out: &mut DVector<f64>,
+) {
+    let dp = target.position - position;
+    match &target.orientation {
+        None => {
+            out.resize_vertically_mut(3, 0.0);
+            out.fixed_rows_mut::<3>(0).copy_from(&dp);
+        }
+        Some(goal) => {
+            out.resize_vertically_mut(6, 0.0);
+            out.fixed_rows_mut::<3>(0).copy_from(&dp);
+            out.fixed_rows_mut::<3>(3)
+                .copy_from(&(rotation_error(goal, orientation) * rotation_weight));
+            jacobian.rows_mut(3, 3).scale_mut(rotation_weight);
+        }
+    }
+}
+
+fn check_finite(jacobian: &DMatrix<f64>, error: &DVector<f64>) -> Result<(), IkError> {
+    if !jacobian.iter().all(|v| v.is_finite()) {
+        return Err(IkError::NonFinite("Jacobian"));
+    }
+    if !error.iter().all(|v| v.is_finite()) {
+        return Err(IkError::NonFinite("residual"));
+    }
+    if jacobian.nrows() != error.len() {
+        return Err(IkError::Invalid(format!(
+            "Jacobian has {} rows, residual {}",
+            jacobian.nrows(),
+            error.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Minimum-norm least-squares `Δq = J⁺ e` by SVD, singular values below `threshold` × the
+/// largest cut. Always finite.
+pub fn pseudo_inverse_step(
+    jacobian: &DMatrix<f64>,
+    error: &DVector<f64>,
+    threshold: f64,
+) -> DVector<f64> {
+    let svd = jacobian.clone().svd(true, true);
+    let cut = svd.singular_values.max() * threshold;
+    svd.solve(error, cut.max(f64::MIN_POSITIVE))
+        .unwrap_or_else(|_| DVector::zeros(jacobian.ncols()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quaternions_are_w_first_and_normalised() {
+        let q = quaternion_wxyz([2.0, 0.0, 0.0, 0.0]).unwrap();
+        assert!((q.angle()).abs() < 1e-12);
+        let q = quaternion_wxyz([0.0, 0.0, 0.0, 1.0]).unwrap(); // 180° about z
+        assert!((q.angle() - std::f64::consts::PI).abs() < 1e-12);
+        assert!(quaternion_wxyz([0.0; 4]).is_err());
+        assert!(quaternion_wxyz([f64::NAN, 0.0, 0.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn rotation_error_is_the_rotation_vector_between_orientations() {
+        let a = UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3);
+        let d = Vector3::new(0.05, -0.02, 0.04);
+        let b = UnitQuaternion::from_scaled_axis(d) * a;
+        assert!((rotation_error(&b, &a) - d).norm() < 1e-12);
+    }
+
+    #[test]
+    fn linear_system_has_three_or_six_rows_weighted_alike() {
+        let mut e = DVector::zeros(0);
+        let t = Target::new([1.0, 2.0, 3.0], None).unwrap();
+        let mut j3 = DMatrix::from_element(3, 2, 1.0);
+        linearize(
+            &t,
+            &Vector3::new(1.0, 2.0, 2.5),
+            &UnitQuaternion::identity(),
+            0.3,
+            &mut j3,
+            &mut e,
+        );
+        assert_eq!(e.as_slice(), &[0.0, 0.0, 0.5]);
+        assert!(j3.iter().all(|v| *v == 1.0));
+        let t = Target::new([1.0, 2.0, 3.0], Some([0.0, 0.0, 0.0, 1.0])).unwrap();
+        let mut j6 = DMatrix::from_element(6, 2, 1.0);
+        linearize(
+            &t,
+            &Vector3::new(1.0, 2.0, 3.0),
+            &UnitQuaternion::identity(),
+            0.5,
+            &mut j6,
+            &mut e,
+        );
+        assert_eq!(e.len(), 6);
+        assert!((e[5].abs() - 0.5 * std::f64::consts::PI).abs() < 1e-12);
+        assert!(j6.rows(0, 3).iter().all(|v| *v == 1.0) && j6.rows(3, 3).iter().all(|v| *v == 0.5));
+    }
+}

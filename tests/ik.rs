@@ -1,0 +1,398 @@
+//! The IK solvers on the real MuJoCo model: convergence checked by MuJoCo's own forward
+//! kinematics, unreachable targets, singular starts, limits, determinism, and the CLI.
+
+mod common;
+
+use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+use simrun::config::BUILTIN_MODEL;
+use simrun::ik::{self, Kinematics, Solution, SolveOptions, SolverKind, Target};
+use simrun::kin::{ArmKinematics, EndEffector};
+use simrun::mj::{Data, Model};
+
+use common::{assert_success, simrun, workdir};
+
+fn model() -> Model {
+    Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap()
+}
+
+/// Seeded configurations inside the limits.
+fn random_configurations(limits: &[(f64, f64)], n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut s = seed;
+    let mut next = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|_| {
+            limits
+                .iter()
+                .map(|&(lo, hi)| lo + (hi - lo) * next())
+                .collect()
+        })
+        .collect()
+}
+
+/// The pose at `q` from a fresh MuJoCo Data: nothing the solver computed.
+fn mujoco_pose(model: &Model, q: &[f64]) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let mut d = Data::new(model);
+    d.qpos_mut().copy_from_slice(q);
+    d.forward();
+    let b = model.body("wrist_3_link").unwrap();
+    (d.body_pos(b), d.body_quat(b))
+}
+
+fn home(model: &Model) -> Vec<f64> {
+    model.key_qpos(model.key("home").unwrap())
+}
+
+/// (solver, iterations per attempt, tolerance): gradient descent converges linearly, so it
+/// gets more iterations and, for poses, a looser tolerance.
+fn setups(pose: bool) -> Vec<(SolverKind, usize, f64)> {
+    vec![
+        (SolverKind::Lm, 100, 1e-6),
+        (SolverKind::Gn, 100, 1e-6),
+        (SolverKind::Gd, 20_000, if pose { 1e-4 } else { 1e-5 }),
+    ]
+}
+
+fn check_convergence(pose: bool) {
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let limits = kin.limits().to_vec();
+    let configs = random_configurations(&limits, 12, 99);
+    for (kind, max_iters, tol) in setups(pose) {
+        let solver = kind.build(1.0, 1e-6);
+        for (i, q) in configs.iter().enumerate() {
+            let (p, r) = mujoco_pose(&model, q);
+            let target = Target {
+                position: p,
+                orientation: pose.then_some(r),
+            };
+            let opts = SolveOptions {
+                max_iters,
+                tol,
+                seed: i as u64,
+                ..SolveOptions::default()
+            };
+            let s = ik::solve(&mut kin, solver.as_ref(), &target, &home(&model), &opts).unwrap();
+            assert!(s.converged, "{kind:?} pose={pose} target {i}: {s:?}");
+            let (p2, r2) = mujoco_pose(&model, &s.qpos);
+            assert!(
+                (p2 - p).norm() <= tol * 1.0001,
+                "{kind:?} target {i}: MuJoCo says {}",
+                (p2 - p).norm()
+            );
+            if pose {
+                assert!(ik::rotation_error(&r, &r2).norm() <= tol * 1.0001);
+            }
+            for (v, (lo, hi)) in s.qpos.iter().zip(&limits) {
+                assert!(v >= lo && v <= hi, "{kind:?}: joint outside its range");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_solver_reaches_position_targets_across_the_workspace() {
+    check_convergence(false);
+}
+
+#[test]
+fn every_solver_reaches_pose_targets_across_the_workspace() {
+    check_convergence(true);
+}
+
+#[test]
+fn a_target_beyond_reach_returns_the_closest_pose_not_an_error() {
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let goal = Vector3::new(2.0, 0.0, 0.5);
+    let start = home(&model);
+    let at_start = (mujoco_pose(&model, &start).0 - goal).norm();
+    let s = ik::solve(
+        &mut kin,
+        SolverKind::Lm.build(1.0, 1e-6).as_ref(),
+        &Target::position(goal),
+        &start,
+        &SolveOptions {
+            restarts: 3,
+            ..SolveOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(!s.converged);
+    let reached = (mujoco_pose(&model, &s.qpos).0 - goal).norm();
+    assert!((reached - s.position_error).abs() < 1e-9);
+    // The arm stretches toward the goal: about 2.06 m away from the shoulder, about 1 m of reach.
+    assert!(
+        reached < at_start - 0.1 && reached > 0.9 && reached < 1.15,
+        "{reached} (from home {at_start})"
+    );
+}
+
+#[test]
+fn the_straight_arm_start_gives_finite_steps() {
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let mut jac = DMatrix::zeros(6, 6);
+    kin.evaluate(&[0.0; 6], true, &mut jac);
+    let e = nalgebra::DVector::from_column_slice(&[0.1, -0.1, 0.2, 0.3, 0.0, -0.2]);
+    for kind in [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd] {
+        let dq = kind.build(0.5, 0.0).step(&jac, &e, 0.0).unwrap();
+        assert!(dq.iter().all(|v| v.is_finite()), "{kind:?}");
+    }
+    let target = Target::position(Vector3::new(0.4, 0.2, 0.4));
+    for (kind, max_iters, tol) in setups(false) {
+        let s = ik::solve(
+            &mut kin,
+            kind.build(1.0, 1e-6).as_ref(),
+            &target,
+            &[0.0; 6],
+            &SolveOptions {
+                max_iters,
+                tol,
+                ..SolveOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(s.converged, "{kind:?} from q = 0: {s:?}");
+    }
+}
+
+#[test]
+fn the_same_seed_gives_bit_identical_results() {
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    // Unreachable, so every restart runs.
+    let target = Target::new([1.5, 0.3, 0.2], Some([0.0, 1.0, 0.0, 0.0])).unwrap();
+    let run = |kin: &mut ArmKinematics, seed| -> Solution {
+        let opts = SolveOptions {
+            restarts: 5,
+            seed,
+            ..SolveOptions::default()
+        };
+        ik::solve(
+            kin,
+            SolverKind::Lm.build(1.0, 1e-6).as_ref(),
+            &target,
+            &home(&model),
+            &opts,
+        )
+        .unwrap()
+    };
+    let a = run(&mut kin, 11);
+    let b = run(&mut kin, 11);
+    assert_eq!(a, b);
+    assert_eq!(a.attempts, 6);
+    assert_ne!(a.iterations, 0);
+}
+
+#[test]
+fn solve_prints_json_and_handles_a_targets_file() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "solve",
+            "--goal",
+            "0.4,0.1,0.5",
+            "--quat",
+            "0,1,0,0",
+            "--json",
+        ],
+    );
+    assert_success(&out, "solve --json");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["converged"], true);
+    assert_eq!(v["qpos"].as_array().unwrap().len(), 6);
+    assert!(v["iterations"].as_u64().unwrap() > 0);
+    assert!(v["error"].as_f64().unwrap() <= 1e-5);
+    // The printed angles really put the end effector there.
+    let q: Vec<f64> = v["qpos"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let (p, r) = mujoco_pose(&model(), &q);
+    assert!((p - Vector3::new(0.4, 0.1, 0.5)).norm() < 1e-5);
+    let goal = ik::quaternion_wxyz([0.0, 1.0, 0.0, 0.0]).unwrap();
+    assert!(ik::rotation_error(&goal, &r).norm() < 1e-5);
+
+    std::fs::write(
+        dir.path().join("t.csv"),
+        "# x,y,z[,qw,qx,qy,qz]\n0.4,0.1,0.5\n2.5,0,0\n-0.3,0.3,0.4,0,1,0,0\n",
+    )
+    .unwrap();
+    let out = simrun(
+        dir.path(),
+        &["solve", "--targets", "t.csv", "--restarts", "2"],
+    );
+    assert_success(&out, "solve --targets");
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[0]["converged"], true);
+    assert_eq!(
+        lines[1]["converged"], false,
+        "beyond reach: closest pose, not an error"
+    );
+    assert!(lines[1]["error"].as_f64().unwrap() > 1.0);
+    assert_eq!(lines[2]["converged"], true);
+    assert!(lines[2]["rotation_error"].as_f64().unwrap() <= 1e-5);
+
+    // The plain text form says the same.
+    let out = simrun(
+        dir.path(),
+        &[
+            "solve",
+            "--goal",
+            "0.4,0.1,0.5",
+            "--site",
+            "attachment_site",
+        ],
+    );
+    assert_success(&out, "solve --site");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("converged: true"));
+}
+
+#[test]
+fn closed_loop_runs_with_each_solver_and_with_pose_targets() {
+    let dir = workdir();
+    for (solver, bound_mm) in [("lm", 2.0), ("gn", 2.0), ("gd", 5.0)] {
+        let out = simrun(
+            dir.path(),
+            &[
+                "--traj",
+                "circle",
+                "--solver",
+                solver,
+                "--no-render",
+                "--out",
+                solver,
+            ],
+        );
+        assert_success(&out, solver);
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(solver).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let rms = s["metrics"]["rms_error_after_1s"].as_f64().unwrap() * 1e3;
+        assert!(rms <= bound_mm, "{solver}: circle RMS {rms} mm");
+        assert_eq!(s["parameters"]["solver"], solver);
+    }
+    // A pose goal in the loop: orientation error logged per tick and driven to zero.
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "fixed",
+            "--quat",
+            "0,1,0,0",
+            "--no-render",
+            "--out",
+            "pose",
+        ],
+    );
+    assert_success(&out, "--quat");
+    let csv = std::fs::read_to_string(dir.path().join("pose/metrics.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",error,rot_error"));
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        last[19] < 1e-3 && last[20] < 1e-2,
+        "final position {} m, rotation {} rad",
+        last[19],
+        last[20]
+    );
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--posture",
+            "--max-joint-step",
+            "0.01",
+            "--no-render",
+            "--out",
+            "posture",
+        ],
+    );
+    assert_success(&out, "--posture --max-joint-step");
+}
+
+#[test]
+fn bad_solve_input_is_one_clear_line() {
+    let dir = workdir();
+    std::fs::write(dir.path().join("bad.csv"), "0.4,0.1,0.5\n0.4,zero,0.5\n").unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["solve", "--goal", "nan,0,0.5"], "--goal"),
+        (
+            &["solve", "--goal", "0.4,0,0.5", "--quat", "0,0,0,0"],
+            "zero length",
+        ),
+        (
+            &["solve", "--goal", "0.4,0,0.5", "--quat", "1,0,0"],
+            "w,x,y,z",
+        ),
+        (
+            &["solve", "--goal", "0.4,0,0.5", "--site", "gripper"],
+            "no site named \"gripper\"",
+        ),
+        (
+            &["solve", "--goal", "0.4,0,0.5", "--init", "0,0,0"],
+            "--init has 3 values; the model has 6",
+        ),
+        (
+            &["solve", "--goal", "0.4,0,0.5", "--max-iters", "0"],
+            "--max-iters",
+        ),
+        (&["solve", "--goal", "0.4,0,0.5", "--tol", "-1"], "--tol"),
+        (&["solve", "--targets", "bad.csv"], "bad.csv:2:"),
+        (&["solve", "--targets", "none.csv"], "none.csv"),
+        (&["solve"], "--goal"),
+        (
+            &["--traj", "fixed", "--quat", "0,0,0,0", "--no-render"],
+            "zero length",
+        ),
+        (&["--site", "gripper", "--no-render"], "no site named"),
+    ];
+    for (args, expected) in cases {
+        let out = simrun(dir.path(), args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let what = format!("simrun {}", args.join(" "));
+        assert!(!out.status.success(), "{what} should fail");
+        assert_eq!(stderr.lines().count(), 1, "{what}: {stderr}");
+        assert!(
+            stderr.contains(expected),
+            "{what}: expected {expected:?} in {stderr:?}"
+        );
+        assert!(!stderr.contains("panicked"));
+        assert!(!dir.path().join("out").exists());
+    }
+}
