@@ -55,9 +55,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 max_iters: 100,
                 restarts: 1000,
                 time_budget: Some(Duration::from_secs_f64(budget_ms / 1e3)),
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(0.3),
                 ..SolveOptions::default()
             };
             let (mut times, mut iters, mut ok) = (Vec::with_capacity(n), Vec::with_capacity(n), 0);
