@@ -33,10 +33,6 @@ pub enum IkError {
     /// An input (goal, Jacobian, residual, start) holds NaN or infinity.
     #[error("non-finite {0}")]
     NonFinite(&'static str),
-    /// The linear system has no usable solution (for example λ = 0 with J = 0 in Gauss-Newton
-    /// without pseudo-inverse fallback).
-    #[error("singular system: {0}")]
-    Singular(&'static str),
     /// An input has the wrong shape or value.
     #[error("{0}")]
     Invalid(String),

@@ -79,6 +79,23 @@ pub struct Solution {
 /// The best attempt so far: weighted residual, configuration, (position, rotation) error.
 type Best = (f64, Vec<f64>, (f64, Option<f64>));
 
+impl Solution {
+    /// The solution if converged, else [`IkError::NotConverged`] with the iterations and the
+    /// remaining residual, for callers that treat a miss as an error.
+    pub fn into_result(self) -> Result<Solution, IkError> {
+        if self.converged {
+            Ok(self)
+        } else {
+            Err(IkError::NotConverged {
+                iterations: self.iterations,
+                residual: self
+                    .position_error
+                    .hypot(self.rotation_error.unwrap_or(0.0)),
+            })
+        }
+    }
+}
+
 /// Small, fast, seedable generator (SplitMix64) for restart configurations.
 struct SplitMix(u64);
 
@@ -327,6 +344,16 @@ mod tests {
         .unwrap();
         assert!(!sol.converged);
         assert!((sol.position_error - 1.0).abs() < 1e-4, "{sol:?}");
+        match sol.clone().into_result() {
+            Err(IkError::NotConverged {
+                iterations,
+                residual,
+            }) => {
+                assert_eq!(iterations, sol.iterations);
+                assert!((residual - 1.0).abs() < 1e-4);
+            }
+            other => panic!("expected NotConverged, got {other:?}"),
+        }
     }
 
     #[test]
