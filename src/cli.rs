@@ -230,9 +230,38 @@ pub struct RunArgs {
     #[arg(long, default_value = "640x480", value_name = "WxH")]
     pub size: String,
 
-    /// GIF frame rate (Hz): 30, 20, 15, 12 or 10 (GIF delays are whole centiseconds; PNG frames stay at 60 Hz).
-    #[arg(long, default_value_t = 30, value_name = "HZ")]
-    pub gif_fps: u32,
+    /// Frame rate of the PNG frames and the MP4, in Hz of simulated time (the GIF uses every
+    /// k-th frame so that its delays are whole centiseconds of at least 2 cs).
+    #[arg(long, default_value_t = 60.0, value_name = "HZ")]
+    pub fps: f64,
+
+    /// Also write an H.264 MP4 (yuv420p) at exactly --fps, through Debian's ffmpeg.
+    #[arg(long)]
+    pub mp4: bool,
+
+    /// Draw time and tracking error in the top-left corner of every frame.
+    #[arg(long)]
+    pub overlay: bool,
+
+    /// Render from this camera of the model instead of the free camera.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["azimuth", "elevation", "distance", "lookat"])]
+    pub camera: Option<String>,
+
+    /// Free camera azimuth in degrees [default: the model's visual/global azimuth].
+    #[arg(long, value_name = "DEG")]
+    pub azimuth: Option<f64>,
+
+    /// Free camera elevation in degrees, negative looks down [default: the model's].
+    #[arg(long, value_name = "DEG")]
+    pub elevation: Option<f64>,
+
+    /// Free camera distance from --lookat in metres [default: frames the whole motion].
+    #[arg(long, value_name = "M")]
+    pub distance: Option<f64>,
+
+    /// Point the free camera looks at, in metres [default: the centre of the whole motion].
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub lookat: Option<String>,
 
     /// Headless OpenGL backend [env: MUJOCO_GL; default: auto = EGL, then OSMesa].
     #[arg(long, value_enum, value_name = "BACKEND")]
@@ -254,7 +283,7 @@ pub struct RunArgs {
     #[arg(short, long)]
     pub verbose: bool,
 
-    /// Print nothing but errors.
+    /// Print nothing but errors (no progress bar).
     #[arg(short, long, conflicts_with = "verbose")]
     pub quiet: bool,
 }

@@ -14,8 +14,23 @@ use crate::Error;
 pub const MAX_FRAME_SIDE: u32 = 4096;
 /// Longest run simrun simulates (s of simulated time).
 pub const MAX_DURATION: f64 = 3600.0;
-/// GIF frame rates that divide 60 Hz into whole frames of at least 3 cs.
-pub const GIF_RATES: [u32; 5] = [30, 20, 15, 12, 10];
+/// Highest frame rate simrun renders (Hz).
+pub const MAX_FPS: f64 = 240.0;
+
+/// How frames are framed.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CameraSpec {
+    /// A camera of the model, by name.
+    pub name: Option<String>,
+    /// Free camera azimuth (deg).
+    pub azimuth: Option<f64>,
+    /// Free camera elevation (deg).
+    pub elevation: Option<f64>,
+    /// Free camera distance (m).
+    pub distance: Option<f64>,
+    /// Free camera target (m).
+    pub lookat: Option<[f64; 3]>,
+}
 
 /// Where the model comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,8 +63,12 @@ pub struct RunConfig {
     pub width: u32,
     /// Frame size (pixels).
     pub height: u32,
-    /// GIF frame rate (Hz).
-    pub gif_fps: u32,
+    /// Also write an MP4.
+    pub mp4: bool,
+    /// Draw time and error on the frames.
+    pub overlay: bool,
+    /// Camera choice.
+    pub camera: CameraSpec,
     /// GL backend request.
     pub gl: GlRequest,
     /// Explicit run folder.
@@ -86,12 +105,35 @@ impl RunConfig {
             ControllerArg::Default => Controller::Default,
             ControllerArg::Blog => Controller::Blog,
         };
-        if !GIF_RATES.contains(&cli.gif_fps) {
+        let fps = positive("--fps", cli.fps)?;
+        if fps > MAX_FPS {
             return Err(Error::Config(format!(
-                "--gif-fps must be one of {} (whole centisecond delays of at least 3 cs), got {}",
-                GIF_RATES.map(|r| r.to_string()).join(", "),
-                cli.gif_fps
+                "--fps must be at most {MAX_FPS}, got {fps}"
             )));
+        }
+        let camera = CameraSpec {
+            name: cli.camera.clone(),
+            azimuth: cli.azimuth.map(|v| finite("--azimuth", v)).transpose()?,
+            elevation: cli
+                .elevation
+                .map(|v| finite("--elevation", v))
+                .transpose()?,
+            distance: cli
+                .distance
+                .map(|v| positive("--distance", v))
+                .transpose()?,
+            lookat: cli
+                .lookat
+                .as_deref()
+                .map(|v| parse_vec3("--lookat", v))
+                .transpose()?,
+        };
+        if cli.mp4 && !cli.no_render {
+            find_program("ffmpeg").ok_or_else(|| {
+                Error::Setup(
+                    "--mp4 needs ffmpeg: install Debian's ffmpeg (apt-get install ffmpeg)".into(),
+                )
+            })?;
         }
         let mut trajectory = Trajectory::find(&cli.traj)?;
         if let Some(goal) = &cli.goal {
@@ -156,11 +198,13 @@ impl RunConfig {
                 tol,
                 updates_per_tick: cli.updates_per_tick,
                 duration,
-                fps: 60.0,
+                fps,
             },
             width,
             height,
-            gif_fps: cli.gif_fps,
+            mp4: cli.mp4,
+            overlay: cli.overlay,
+            camera,
             gl,
             out: cli.out.clone(),
             overwrite: cli.overwrite,
@@ -169,6 +213,19 @@ impl RunConfig {
             quiet: cli.quiet,
         })
     }
+}
+
+/// The first executable called `name` on `PATH`.
+pub fn find_program(name: &str) -> Option<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|dir| dir.join(name))
+            .find(|p| {
+                p.metadata()
+                    .is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+            })
+    })
 }
 
 /// The model a set of arm flags names.

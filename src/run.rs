@@ -1,17 +1,20 @@
 //! One run end to end: load the model, simulate, render, encode, write the run folder.
 
+use std::collections::VecDeque;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::sync_channel;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use nalgebra::Vector3;
 use serde_json::json;
 
 use crate::cli::{Cli, Command};
-use crate::config::{ModelSource, RunConfig, BUILTIN_MODEL};
+use crate::config::{CameraSpec, ModelSource, RunConfig, BUILTIN_MODEL};
 use crate::kin::EndEffector;
-use crate::mj::{Camera, Data, GlBackend, Model, Renderer};
-use crate::output::{self, gif::GifWriter};
+use crate::mj::{Camera, Data, Decorations, GlBackend, Model, Renderer};
+use crate::output::{self, gif::GifWriter, mp4::Mp4Writer};
 use crate::sim::{self, SimResult};
 use crate::Error;
 
@@ -28,6 +31,8 @@ pub struct StageTimes {
     pub png_s: f64,
     /// GIF encoding and writing (s), on its own thread.
     pub gif_s: f64,
+    /// MP4 encoding through ffmpeg (s), on its own thread; 0 without `--mp4`.
+    pub mp4_s: f64,
     /// The whole run (s).
     pub total_s: f64,
 }
@@ -92,14 +97,39 @@ fn start_pose(cfg: &RunConfig, model: &Model) -> Result<Vec<f64>, Error> {
 /// Runs `cfg` and writes the run folder.
 ///
 /// Everything that can fail on bad input or a missing capability (model, names, start pose,
-/// GL context, an unstable simulation) is settled before the run folder is created, so a
-/// failed run leaves nothing behind.
+/// camera, GL context, plot font, an unstable simulation) is settled before the run folder is
+/// created, so a failed run leaves nothing behind.
 pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let started = Instant::now();
     let mut model = load_model(&cfg.model)?;
     model.position_servos()?;
     let ee = EndEffector::find(&model, &cfg.body, cfg.site.as_deref())?;
     let start = start_pose(cfg, &model)?;
+    let fixed_camera = match &cfg.camera.name {
+        Some(name) => Some(model.camera(name).ok_or_else(|| {
+            let names = model.camera_names();
+            Error::Config(format!(
+                "no camera named {name:?} in the model (cameras: {})",
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ))
+        })?),
+        None => None,
+    };
+    let mut params = cfg.params.clone();
+    if cfg.posture {
+        let home = model.key("home").ok_or_else(|| {
+            Error::Config(
+                "--posture pulls toward the keyframe \"home\", which the model does not have"
+                    .into(),
+            )
+        })?;
+        params.posture = Some(model.key_qpos(home));
+    }
+    output::plot::ensure_font()?;
     if cfg.render {
         model.ensure_offscreen_size(cfg.width, cfg.height);
     }
@@ -118,16 +148,6 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     };
 
     let t = Instant::now();
-    let mut params = cfg.params.clone();
-    if cfg.posture {
-        let home = model.key("home").ok_or_else(|| {
-            Error::Config(
-                "--posture pulls toward the keyframe \"home\", which the model does not have"
-                    .into(),
-            )
-        })?;
-        params.posture = Some(model.key_qpos(home));
-    }
     let sim = sim::simulate(&model, &cfg.trajectory, ee, &start, &params)?;
     let simulate_s = t.elapsed().as_secs_f64();
 
@@ -137,56 +157,123 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         simulate_s,
         ..StageTimes::default()
     };
-    let (mut backend, mut gif) = (None, None);
-    if let Some(renderer) = renderer {
-        let gif_path = dir.join(format!("{}.gif", cfg.trajectory.name));
-        backend = Some(render_frames(
-            cfg, renderer, &sim, &dir, &gif_path, &mut times,
+    let mut outputs = Outputs::default();
+    if let Some(mut renderer) = renderer {
+        let camera = match fixed_camera {
+            Some(id) => Camera::Fixed(id),
+            None => frame_the_motion(&model, &sim, &cfg.camera),
+        };
+        renderer.set_camera(&camera);
+        outputs.gif = Some(dir.join(format!("{}.gif", cfg.trajectory.name)));
+        outputs.mp4 = cfg
+            .mp4
+            .then(|| dir.join(format!("{}.mp4", cfg.trajectory.name)));
+        outputs.backend = Some(render_frames(
+            cfg, renderer, ee, &sim, &dir, &outputs, &mut times,
         )?);
-        gif = Some(gif_path);
     }
     output::write_metrics_csv(&dir.join("metrics.csv"), &sim.ticks)?;
+    let title = format!(
+        "simrun: {} ({} controller, {} steps)",
+        cfg.trajectory.name,
+        json!(params.controller).as_str().unwrap_or(""),
+        params.solver_name()
+    );
+    output::plot::write_plot(&dir.join("plot.png"), &sim.ticks, params.tol, &title)?;
     times.total_s = started.elapsed().as_secs_f64();
-    let summary = summary_json(cfg, &model, &sim, &times, backend, gif.as_deref());
+    let summary = summary_json(cfg, &model, &sim, &times, &outputs);
     output::write_json(&dir.join("summary.json"), &summary)?;
     Ok(RunReport {
         dir,
         sim,
         times,
-        backend,
-        gif,
+        backend: outputs.backend,
+        gif: outputs.gif,
     })
 }
 
-/// Renders every frame on this thread while PNG and GIF encoding run on their own threads.
-fn render_frames<'m>(
+/// Files a rendered run writes besides the frames.
+#[derive(Debug, Default)]
+struct Outputs {
+    backend: Option<GlBackend>,
+    gif: Option<PathBuf>,
+    mp4: Option<PathBuf>,
+}
+
+/// A free camera that keeps every body and the goal in view for the whole run, at the model's
+/// azimuth and elevation; flags replace any part of it.
+pub fn frame_the_motion(model: &Model, sim: &SimResult, spec: &CameraSpec) -> Camera {
+    let mut data = Data::new(model);
+    let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
+    let mut include = |p: Vector3<f64>| {
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    };
+    // Every 6th frame is plenty to bound the motion.
+    for frame in sim.frames.iter().step_by(6) {
+        data.qpos_mut().copy_from_slice(&frame.qpos);
+        data.kinematics();
+        for body in model.bodies().skip(1) {
+            include(data.body_pos(body));
+        }
+        include(frame.goal);
+    }
+    include(Vector3::zeros());
+    let centre = (lo + hi) / 2.0;
+    let radius = ((hi - lo).norm() / 2.0).max(0.1);
+    let (fovy, azimuth, elevation) = model.free_camera_angles();
+    let distance = 1.1 * radius / (fovy.to_radians() / 2.0).sin();
+    Camera::Free {
+        lookat: spec.lookat.map_or(centre, Vector3::from),
+        distance: spec.distance.unwrap_or(distance),
+        azimuth: spec.azimuth.unwrap_or(azimuth),
+        elevation: spec.elevation.unwrap_or(elevation),
+    }
+}
+
+/// One rendered frame on its way to the encoders.
+type Frame = Arc<Vec<u8>>;
+
+/// Renders every frame on this thread while PNG, GIF and MP4 encoding run on their own threads.
+fn render_frames(
     cfg: &RunConfig,
-    mut renderer: Renderer<'m>,
+    mut renderer: Renderer<'_>,
+    ee: EndEffector,
     sim: &SimResult,
     dir: &Path,
-    gif_path: &Path,
+    outputs: &Outputs,
     times: &mut StageTimes,
 ) -> Result<GlBackend, Error> {
     let frames_dir = dir.join("frames");
     std::fs::create_dir_all(&frames_dir)
         .map_err(|e| Error::Output(format!("cannot create {}: {e}", frames_dir.display())))?;
-    let (width, height) = (cfg.width, cfg.height);
-    let schedule = output::gif::schedule(
-        sim.frames.len(),
-        cfg.params.fps,
-        cfg.gif_fps as f64,
-        cfg.params.duration,
-    );
+    let (width, height, fps) = (cfg.width, cfg.height, cfg.params.fps);
     let mut gif_delays = vec![None; sim.frames.len()];
-    for (k, delay) in &schedule {
-        gif_delays[*k] = Some(*delay);
+    for (k, delay) in output::gif::schedule(sim.frames.len(), fps, cfg.params.duration) {
+        gif_delays[k] = Some(delay);
     }
-    let mut gif_writer = GifWriter::new(gif_path, width, height)?;
+    let mut gif_writer = GifWriter::new(
+        outputs.gif.as_deref().expect("rendering writes a GIF"),
+        width,
+        height,
+    )?;
+    let mp4_writer = outputs
+        .mp4
+        .as_deref()
+        .map(|p| Mp4Writer::new(p, width, height, fps))
+        .transpose()?;
+    let model = renderer.model();
+    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
+    let mut progress = Progress::new(
+        sim.frames.len(),
+        !cfg.quiet && std::io::stderr().is_terminal(),
+    );
 
     std::thread::scope(|scope| {
         // Bounded queues: rendering never runs far ahead of encoding, so memory stays flat.
-        let (png_tx, png_rx) = sync_channel::<(usize, Arc<Vec<u8>>)>(8);
-        let (gif_tx, gif_rx) = sync_channel::<(Arc<Vec<u8>>, u16)>(8);
+        let (png_tx, png_rx) = sync_channel::<(usize, Frame)>(8);
+        let (gif_tx, gif_rx) = sync_channel::<(Frame, u16)>(8);
+        let (mp4_tx, mp4_rx) = sync_channel::<Frame>(8);
         let png_thread = scope.spawn(move || -> Result<Duration, Error> {
             let mut busy = Duration::ZERO;
             for (k, rgb) in png_rx {
@@ -207,42 +294,122 @@ fn render_frames<'m>(
             gif_writer.finish()?;
             Ok(busy + t.elapsed())
         });
+        let mp4_thread = scope.spawn(move || -> Result<Duration, Error> {
+            let Some(mut writer) = mp4_writer else {
+                return Ok(Duration::ZERO);
+            };
+            let t = Instant::now();
+            for rgb in mp4_rx {
+                writer.add_frame(&rgb)?;
+            }
+            writer.finish()?;
+            Ok(t.elapsed())
+        });
 
         let mut render_busy = Duration::ZERO;
-        {
-            let model = renderer.model();
-            let mut data = Data::new(model);
-            let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
-            let mut rgb = Vec::new();
-            for frame in &sim.frames {
-                data.qpos_mut().copy_from_slice(&frame.qpos);
-                if let Some(i) = mocap {
-                    data.set_mocap_pos(i, &frame.goal);
-                }
-                data.kinematics_for_render();
-                let t = Instant::now();
-                renderer.render(&mut data, &mut rgb);
-                render_busy += t.elapsed();
-                let shared = Arc::new(std::mem::take(&mut rgb));
-                // A closed channel means the encoder failed; its error is reported below.
-                if png_tx.send((frame.index, shared.clone())).is_err() {
+        let mut data = Data::new(model);
+        let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(TRAIL_FRAMES + 1);
+        let mut rgb = Vec::new();
+        for frame in &sim.frames {
+            data.qpos_mut().copy_from_slice(&frame.qpos);
+            if let Some(i) = mocap {
+                data.set_mocap_pos(i, &frame.goal);
+            }
+            data.kinematics_for_render();
+            let ee_pos = ee.pose(&data).position;
+            trail.push_back(ee_pos);
+            if trail.len() > TRAIL_FRAMES {
+                trail.pop_front();
+            }
+            let overlay = cfg.overlay.then(|| {
+                format!(
+                    "t = {:.2} s\nerror = {:.1} mm",
+                    frame.t,
+                    (frame.goal - ee_pos).norm() * 1e3
+                )
+            });
+            let decor = Decorations {
+                goal_marker: mocap.is_none().then_some(frame.goal),
+                trail: trail.make_contiguous(),
+                overlay: overlay.as_deref(),
+            };
+            let t = Instant::now();
+            renderer.render_decorated(&mut data, &decor, &mut rgb);
+            render_busy += t.elapsed();
+            progress.tick();
+            let shared = Arc::new(std::mem::take(&mut rgb));
+            // A closed channel means that encoder failed; its error is reported below.
+            if png_tx.send((frame.index, shared.clone())).is_err() {
+                break;
+            }
+            if let Some(delay) = gif_delays[frame.index] {
+                if gif_tx.send((shared.clone(), delay)).is_err() {
                     break;
                 }
-                if let Some(delay) = gif_delays[frame.index] {
-                    if gif_tx.send((shared, delay)).is_err() {
-                        break;
-                    }
-                }
+            }
+            if outputs.mp4.is_some() && mp4_tx.send(shared).is_err() {
+                break;
             }
         }
-        drop((png_tx, gif_tx));
+        progress.finish();
+        drop((png_tx, gif_tx, mp4_tx));
         let png = png_thread.join().expect("PNG thread panicked");
         let gif = gif_thread.join().expect("GIF thread panicked");
+        let mp4 = mp4_thread.join().expect("MP4 thread panicked");
         times.render_s = render_busy.as_secs_f64();
         times.png_s = png?.as_secs_f64();
         times.gif_s = gif?.as_secs_f64();
+        times.mp4_s = mp4?.as_secs_f64();
         Ok(renderer.backend())
     })
+}
+
+/// Frames of end-effector path shown as the trail (1 s at 60 Hz).
+const TRAIL_FRAMES: usize = 60;
+
+/// A one-line progress bar on stderr, redrawn in place; silent when disabled.
+struct Progress {
+    total: usize,
+    done: usize,
+    started: Instant,
+    enabled: bool,
+}
+
+impl Progress {
+    fn new(total: usize, enabled: bool) -> Progress {
+        Progress {
+            total,
+            done: 0,
+            started: Instant::now(),
+            enabled,
+        }
+    }
+
+    fn tick(&mut self) {
+        self.done += 1;
+        if !self.enabled {
+            return;
+        }
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let rate = self.done as f64 / elapsed.max(1e-9);
+        let left = (self.total - self.done) as f64 / rate.max(1e-9);
+        let filled = 30 * self.done / self.total.max(1);
+        eprint!(
+            "\r[{}{}] {}/{} frames, {:.1} fps, {:.0} s left ",
+            "#".repeat(filled),
+            ".".repeat(30 - filled),
+            self.done,
+            self.total,
+            rate,
+            left
+        );
+    }
+
+    fn finish(&self) {
+        if self.enabled {
+            eprint!("\r\x1b[2K");
+        }
+    }
 }
 
 fn summary_json(
@@ -250,8 +417,7 @@ fn summary_json(
     model: &Model,
     sim: &SimResult,
     times: &StageTimes,
-    backend: Option<GlBackend>,
-    gif: Option<&Path>,
+    outputs: &Outputs,
 ) -> serde_json::Value {
     let p = &cfg.params;
     json!({
@@ -276,14 +442,17 @@ fn summary_json(
             "duration_s": p.duration,
             "timestep_s": model.timestep(),
             "fps": p.fps,
-            "gif_fps": cfg.gif_fps,
             "width": cfg.width,
             "height": cfg.height,
-            "gl": backend.map(|b| b.to_string()),
+            "gl": outputs.backend.map(|b| b.to_string()),
+            "camera": cfg.camera.name,
+            "overlay": cfg.overlay,
         },
         "metrics": sim.metrics,
         "frames": sim.frames.len(),
-        "gif": gif.and_then(|g| g.file_name()).map(|n| n.to_string_lossy().into_owned()),
+        "gif": outputs.gif.as_deref().and_then(|g| g.file_name()).map(|n| n.to_string_lossy().into_owned()),
+        "mp4": outputs.mp4.as_deref().and_then(|g| g.file_name()).map(|n| n.to_string_lossy().into_owned()),
+        "plot": "plot.png",
         "wall_time": times,
     })
 }

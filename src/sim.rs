@@ -99,6 +99,17 @@ pub struct LoopParams {
     pub fps: f64,
 }
 
+impl LoopParams {
+    /// `lm`, `gn` or `gd`.
+    pub fn solver_name(&self) -> &'static str {
+        match self.solver {
+            SolverKind::Lm => "lm",
+            SolverKind::Gn => "gn",
+            SolverKind::Gd => "gd",
+        }
+    }
+}
+
 impl Default for LoopParams {
     fn default() -> Self {
         LoopParams {

@@ -278,7 +278,11 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
             "fixed trajectory",
         ),
         (&["--updates-per-tick", "0"], "--updates-per-tick"),
-        (&["--gif-fps", "60"], "--gif-fps"),
+        (&["--fps", "0"], "--fps"),
+        (&["--fps", "1000"], "--fps"),
+        (&["--distance", "-1"], "--distance"),
+        (&["--lookat", "1,2"], "--lookat"),
+        (&["--camera", "nowhere"], "no camera named"),
         (&["--controller", "pid"], "pid"),
         (&["--out", "not_xml.xml"], "is a file"),
     ];

@@ -174,6 +174,13 @@ impl Model {
         self.raw().opt.timestep
     }
 
+    /// The free camera's vertical field of view, azimuth and elevation (deg) from
+    /// `visual.global`.
+    pub fn free_camera_angles(&self) -> (f64, f64, f64) {
+        let g = &self.raw().vis.global;
+        (g.fovy as f64, g.azimuth as f64, g.elevation as f64)
+    }
+
     /// Offscreen framebuffer size (width, height) in pixels.
     pub fn offscreen_size(&self) -> (u32, u32) {
         let g = &self.raw().vis.global;
@@ -232,6 +239,19 @@ impl Model {
         assert!(site.0 < m.nsite as usize, "site id from another model");
         // SAFETY: site_bodyid has nsite entries.
         BodyId(unsafe { *m.site_bodyid.add(site.0) } as usize)
+    }
+
+    /// All bodies, the world (id 0) first.
+    pub fn bodies(&self) -> impl Iterator<Item = BodyId> {
+        (0..self.raw().nbody as usize).map(BodyId)
+    }
+
+    /// Names of all cameras, in id order.
+    pub fn camera_names(&self) -> Vec<String> {
+        (0..self.raw().ncam as usize)
+            .filter_map(|i| self.id2name(ffi::mjOBJ_CAMERA, i))
+            .filter(|n| !n.is_empty())
+            .collect()
     }
 
     /// Names of all sites, in id order (unnamed sites are skipped).

@@ -29,8 +29,25 @@ pub enum Camera {
     Fixed(CameraId),
 }
 
-/// Maximum number of geoms a scene holds; the UR5e scene uses about 30.
+/// Maximum number of geoms a scene holds; the UR5e scene uses about 30, a trail up to 120.
 const MAX_GEOM: i32 = 2000;
+
+/// What is drawn on top of the model's own geoms in one frame.
+#[derive(Debug, Clone, Default)]
+pub struct Decorations<'a> {
+    /// A translucent sphere at the goal, for models without their own `goal` mocap body (m).
+    pub goal_marker: Option<Vector3<f64>>,
+    /// The end effector's recent path, oldest first (m); drawn as a line that fades with age.
+    pub trail: &'a [Vector3<f64>],
+    /// Text drawn in the top-left corner with MuJoCo's own font; lines separated by `\n`.
+    pub overlay: Option<&'a str>,
+}
+
+const TRAIL_RGB: [f32; 3] = [0.15, 0.85, 1.0];
+/// Trail line width (pixels). Lines, not capsules: 60 translucent capsules doubled the
+/// render time of a frame on llvmpipe (12.5 s instead of 7.5 s for the circle run).
+const TRAIL_WIDTH_PX: f64 = 3.0;
+const MARKER_RGBA: [f32; 4] = [1.0, 0.35, 0.1, 0.35];
 
 /// Renders frames of one model. Lives on the thread that made it: its GL context is current
 /// there only, so the type is `!Send` (it holds raw pointers).
@@ -109,7 +126,8 @@ impl<'m> Renderer<'m> {
         Ok(renderer)
     }
 
-    fn set_camera(&mut self, camera: &Camera) {
+    /// Sets where the next frames are taken from.
+    pub fn set_camera(&mut self, camera: &Camera) {
         match camera {
             Camera::ModelDefault => {
                 // SAFETY: model valid; camera is a plain struct.
@@ -152,6 +170,16 @@ impl<'m> Renderer<'m> {
     /// Renders the state in `data` into `rgb` (top row first, 3 bytes per pixel).
     /// `data` needs current kinematics ([`Data::kinematics_for_render`], [`Data::forward`] or a step).
     pub fn render(&mut self, data: &mut Data<'m>, rgb: &mut Vec<u8>) {
+        self.render_decorated(data, &Decorations::default(), rgb)
+    }
+
+    /// [`Renderer::render`] with a goal marker, a trail and a text overlay added.
+    pub fn render_decorated(
+        &mut self,
+        data: &mut Data<'m>,
+        decor: &Decorations,
+        rgb: &mut Vec<u8>,
+    ) {
         assert!(
             std::ptr::eq(data.model(), self.model),
             "data belongs to another model"
@@ -175,7 +203,20 @@ impl<'m> Renderer<'m> {
                 ffi::mjCAT_ALL as i32,
                 &mut *self.scene,
             );
+            self.add_decorations(decor);
             ffi::mjr_render(viewport, &mut *self.scene, &*self.context);
+            if let Some(text) = decor.overlay {
+                // Interior NULs cannot come from our own formatting; drop them if they do.
+                let text = std::ffi::CString::new(text.replace('\0', "")).unwrap_or_default();
+                ffi::mjr_overlay(
+                    ffi::mjFONT_NORMAL as i32,
+                    ffi::mjGRID_TOPLEFT as i32,
+                    viewport,
+                    text.as_ptr(),
+                    std::ptr::null(),
+                    &*self.context,
+                );
+            }
             ffi::mjr_readPixels(
                 self.raw_rgb.as_mut_ptr(),
                 std::ptr::null_mut(),
@@ -191,6 +232,112 @@ impl<'m> Renderer<'m> {
         {
             dst.copy_from_slice(src);
         }
+    }
+}
+
+impl Renderer<'_> {
+    /// Appends decoration geoms to the scene, never beyond its capacity.
+    fn add_decorations(&mut self, decor: &Decorations) {
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        if let Some(goal) = decor.goal_marker {
+            let size = [0.045, 0.0, 0.0];
+            self.push_geom(|g| {
+                // SAFETY: g points to a scene geom slot; the arrays hold 3, 3, 9 and 4 values.
+                unsafe {
+                    ffi::mjv_initGeom(
+                        g,
+                        ffi::mjGEOM_SPHERE as i32,
+                        size.as_ptr(),
+                        goal.as_ptr(),
+                        identity.as_ptr(),
+                        MARKER_RGBA.as_ptr(),
+                    )
+                }
+            });
+        }
+        let n = decor.trail.len();
+        for (i, pair) in decor.trail.windows(2).enumerate() {
+            // Newest segments opaque, the oldest nearly invisible.
+            let age = 1.0 - (i + 1) as f32 / n as f32;
+            let rgba = [
+                TRAIL_RGB[0],
+                TRAIL_RGB[1],
+                TRAIL_RGB[2],
+                0.9 * (1.0 - age).powf(1.5),
+            ];
+            let (a, b) = (pair[0], pair[1]);
+            if (b - a).norm() < 1e-6 {
+                continue;
+            }
+            self.push_geom(|g| {
+                // SAFETY: as above; mjv_makeConnector only writes into g.
+                unsafe {
+                    ffi::mjv_initGeom(
+                        g,
+                        ffi::mjGEOM_LINE as i32,
+                        [TRAIL_WIDTH_PX, 0.0, 0.0].as_ptr(),
+                        a.as_ptr(),
+                        identity.as_ptr(),
+                        rgba.as_ptr(),
+                    );
+                    ffi::mjv_makeConnector(
+                        g,
+                        ffi::mjGEOM_LINE as i32,
+                        TRAIL_WIDTH_PX,
+                        a.x,
+                        a.y,
+                        a.z,
+                        b.x,
+                        b.y,
+                        b.z,
+                    );
+                }
+            });
+        }
+    }
+
+    fn push_geom(&mut self, init: impl FnOnce(*mut ffi::mjvGeom)) {
+        let scene = &mut *self.scene;
+        if scene.ngeom >= scene.maxgeom {
+            return;
+        }
+        // SAFETY: ngeom < maxgeom, so the slot lies inside the array mjv_makeScene allocated.
+        let geom = unsafe { scene.geoms.add(scene.ngeom as usize) };
+        init(geom);
+        // SAFETY: geom was just initialised by mjv_initGeom.
+        unsafe {
+            (*geom).category = ffi::mjCAT_DECOR as i32;
+            (*geom).objtype = ffi::mjOBJ_UNKNOWN as i32;
+            (*geom).objid = -1;
+            (*geom).segid = -1;
+        }
+        scene.ngeom += 1;
+    }
+
+    /// Where a world point appears in the last rendered frame, in pixels from the top-left
+    /// corner; `None` when it is behind the camera.
+    pub fn project(&self, world: &Vector3<f64>) -> Option<(f64, f64)> {
+        // Mono rendering uses the average of the scene's two (stereo) eye cameras.
+        // SAFETY: both cameras are plain data filled by mjv_updateScene.
+        let cam = unsafe { ffi::mjv_averageCamera(&self.scene.camera[0], &self.scene.camera[1]) };
+        let v = |a: [f32; 3]| Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let (pos, forward, up) = (v(cam.pos), v(cam.forward), v(cam.up));
+        let right = forward.cross(&up);
+        let d = world - pos;
+        let depth = d.dot(&forward);
+        if depth <= 0.0 {
+            return None;
+        }
+        let near = cam.frustum_near as f64;
+        let (bottom, top) = (cam.frustum_bottom as f64, cam.frustum_top as f64);
+        let half_height = (top - bottom) / 2.0;
+        let half_width = half_height * self.width as f64 / self.height as f64;
+        let x = (d.dot(&right) * near / depth - cam.frustum_center as f64) / half_width;
+        let y = (d.dot(&up) * near / depth - (top + bottom) / 2.0) / half_height;
+        Some((
+            (x + 1.0) / 2.0 * self.width as f64,
+            (1.0 - y) / 2.0 * self.height as f64,
+        ))
     }
 }
 

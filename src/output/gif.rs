@@ -19,18 +19,17 @@ const TRANSPARENT: u8 = 255;
 const LUT_BITS: u32 = 6;
 const UNSET: u16 = u16::MAX;
 
+/// Shortest GIF delay browsers honour (cs); 0 and 1 cs are played as 10 cs.
+pub const MIN_DELAY_CS: f64 = 2.0;
+
 /// Which rendered frames go into the GIF, and for how long each shows (centiseconds).
 ///
 /// GIF delays are whole centiseconds and browsers play delays under 2 cs as 10 cs, so 60 Hz
-/// frames cannot be shown faithfully. Every `stride`-th frame is kept, with delays rounded
-/// cumulatively (3, 3, 4, … at 30 fps) so the total equals the run's duration exactly.
-pub fn schedule(
-    frame_count: usize,
-    render_fps: f64,
-    gif_fps: f64,
-    duration: f64,
-) -> Vec<(usize, u16)> {
-    let stride = ((render_fps / gif_fps).round() as usize).max(1);
+/// frames cannot be shown faithfully. Every `stride`-th frame is kept, the smallest stride
+/// whose frames last at least 2 cs (2 at 60 Hz: 30 fps), with delays rounded cumulatively
+/// (3, 3, 4, … cs at 30 fps) so the total equals the run's duration exactly.
+pub fn schedule(frame_count: usize, render_fps: f64, duration: f64) -> Vec<(usize, u16)> {
+    let stride = ((MIN_DELAY_CS / 100.0 * render_fps - 1e-9).ceil() as usize).max(1);
     let picked: Vec<usize> = (0..frame_count).step_by(stride).collect();
     let cs = |t: f64| (t * 100.0).round() as i64;
     picked
@@ -165,7 +164,6 @@ impl GifWriter {
         let writer = state.encoder.into_inner().map_err(|e| self.error(e))?;
         let mut tmp = writer.into_inner().map_err(|e| self.error(e.error()))?;
         tmp.flush().map_err(|e| self.error(e))?;
-        tmp.as_file().sync_data().map_err(|e| self.error(e))?;
         tmp.persist(&self.path).map_err(|e| self.error(e.error))?;
         Ok(())
     }
@@ -263,22 +261,29 @@ fn changed_rect_frame(
 mod tests {
     use super::*;
 
-    fn frame_count_for(duration: f64) -> usize {
-        crate::sim::frame_count(duration, 60.0)
-    }
-
     #[test]
     fn schedule_keeps_the_total_duration_and_playable_delays() {
-        let s = schedule(240, 60.0, 30.0, 4.0);
-        assert_eq!(s.len(), 120);
-        assert_eq!(s.iter().map(|(_, d)| *d as u32).sum::<u32>(), 400);
-        assert!(s.iter().all(|(_, d)| *d >= 3 && *d <= 4));
+        for (fps, duration, frames_expected) in [
+            (60.0, 4.0, 120),
+            (50.0, 4.0, 200),
+            (30.0, 4.0, 120),
+            (24.0, 4.0, 96),
+            (120.0, 4.0, 160),
+            (60.0, 4.01, 121),
+        ] {
+            let n = crate::sim::frame_count(duration, fps);
+            let s = schedule(n, fps, duration);
+            assert_eq!(s.len(), frames_expected, "{fps} Hz");
+            let total: u32 = s.iter().map(|(_, d)| *d as u32).sum();
+            assert_eq!(total, (duration * 100.0).round() as u32, "{fps} Hz");
+            // Every delay but possibly the last (the run's remainder) is playable.
+            assert!(
+                s[..s.len() - 1].iter().all(|(_, d)| *d >= 2),
+                "{fps} Hz: {s:?}"
+            );
+        }
+        let s = schedule(240, 60.0, 4.0);
         assert_eq!(s[1].0, 2);
-        let s = schedule(240, 60.0, 20.0, 4.0);
-        assert_eq!(s.len(), 80);
-        assert!(s.iter().all(|(_, d)| *d == 5));
-        // A duration that is not a whole number of GIF frames still adds up.
-        let s = schedule(frame_count_for(4.01), 60.0, 30.0, 4.01);
-        assert_eq!(s.iter().map(|(_, d)| *d as u32).sum::<u32>(), 401);
+        assert!(s.iter().all(|(_, d)| *d == 3 || *d == 4));
     }
 }

@@ -5,6 +5,8 @@
 //! name.
 
 pub mod gif;
+pub mod mp4;
+pub mod plot;
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -36,9 +38,8 @@ pub fn write_atomic(
     let tmp = writer
         .into_inner()
         .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error())))?;
-    tmp.as_file()
-        .sync_data()
-        .map_err(|e| Error::Output(format!("cannot write {shown}: {e}")))?;
+    // No fsync: the rename alone guarantees that a killed run never leaves a partial file
+    // under the final name; syncing every frame cost more than encoding it.
     tmp.persist(path)
         .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error)))?;
     Ok(())

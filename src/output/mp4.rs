@@ -1,0 +1,122 @@
+//! MP4 output: raw RGB frames piped to Debian's `ffmpeg`, H.264 yuv420p at an exact rate.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Stdio};
+
+use crate::Error;
+
+/// An `ffmpeg` process encoding frames; the file appears under its name on [`finish`].
+///
+/// [`finish`]: Mp4Writer::finish
+pub struct Mp4Writer {
+    path: PathBuf,
+    partial: PathBuf,
+    child: Child,
+    stdin: Option<ChildStdin>,
+}
+
+impl Mp4Writer {
+    /// Starts `ffmpeg` for `width`×`height` RGB frames at `fps` frames per second.
+    pub fn new(path: &Path, width: u32, height: u32, fps: f64) -> Result<Mp4Writer, Error> {
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let partial = dir.join(format!(".simrun-{}.partial.mp4", std::process::id()));
+        let mut child = Command::new("ffmpeg")
+            .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
+            .args([
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "rgb24",
+                "-s",
+                &format!("{width}x{height}"),
+            ])
+            .args(["-framerate", &format!("{fps}"), "-i", "-"])
+            // yuv420p needs even sides; pad odd ones by a pixel.
+            .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
+            .args([
+                "-c:v", "libx264", "-preset", "veryfast", "-crf", "20", "-pix_fmt", "yuv420p",
+            ])
+            .args([
+                "-r",
+                &format!("{fps}"),
+                "-movflags",
+                "+faststart",
+                "-f",
+                "mp4",
+            ])
+            .arg(&partial)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| {
+                Error::Setup(format!(
+                    "cannot start ffmpeg for --mp4 ({e}): install Debian's ffmpeg"
+                ))
+            })?;
+        let stdin = child.stdin.take();
+        Ok(Mp4Writer {
+            path: path.to_path_buf(),
+            partial,
+            child,
+            stdin,
+        })
+    }
+
+    /// Sends one RGB frame (top row first).
+    pub fn add_frame(&mut self, rgb: &[u8]) -> Result<(), Error> {
+        let stdin = self.stdin.as_mut().expect("open until finish");
+        stdin.write_all(rgb).map_err(|e| {
+            Error::Output(format!(
+                "ffmpeg stopped taking frames for {}: {e}",
+                self.path.display()
+            ))
+        })
+    }
+
+    /// Closes the stream, waits for `ffmpeg` and moves the file under its name.
+    pub fn finish(mut self) -> Result<(), Error> {
+        drop(self.stdin.take());
+        let output = std::mem::replace(&mut self.child, dummy_child()?).wait_with_output();
+        let output = output
+            .map_err(|e| Error::Output(format!("ffmpeg for {}: {e}", self.path.display())))?;
+        if !output.status.success() {
+            let why = String::from_utf8_lossy(&output.stderr);
+            let why = why
+                .lines()
+                .next()
+                .unwrap_or("no message")
+                .trim()
+                .to_string();
+            return Err(Error::Output(format!(
+                "ffmpeg failed writing {}: {why}",
+                self.path.display()
+            )));
+        }
+        std::fs::rename(&self.partial, &self.path)
+            .map_err(|e| Error::Output(format!("cannot write {}: {e}", self.path.display())))
+    }
+}
+
+/// A finished placeholder process, so `finish` can take the real child out of `self` while
+/// `Drop` still has one to look at.
+fn dummy_child() -> Result<Child, Error> {
+    Command::new("true")
+        .spawn()
+        .map_err(|e| Error::Output(format!("cannot spawn: {e}")))
+}
+
+impl Drop for Mp4Writer {
+    fn drop(&mut self) {
+        // Unfinished (an error elsewhere): stop ffmpeg and leave nothing behind.
+        if self.stdin.is_some() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.partial);
+    }
+}

@@ -1,0 +1,263 @@
+//! What people look at: the GIF's fidelity and size, the MP4, the plot, the goal marker,
+//! the camera and overlay options.
+
+mod common;
+
+use std::fs::File;
+use std::path::Path;
+
+use common::{assert_success, simrun, simrun_env, workdir};
+use nalgebra::Vector3;
+use simrun::config::BUILTIN_MODEL;
+use simrun::mj::{Camera, Data, GlRequest, Model, Renderer};
+
+/// Decodes every GIF frame composited onto the canvas, as a browser shows it.
+fn gif_canvases(path: &Path) -> (Vec<Vec<u8>>, Vec<u16>, u16, u16) {
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options.read_info(File::open(path).unwrap()).unwrap();
+    let (w, h) = (decoder.width() as usize, decoder.height() as usize);
+    let mut canvas = vec![0u8; 3 * w * h];
+    let (mut frames, mut delays) = (Vec::new(), Vec::new());
+    while let Some(f) = decoder.read_next_frame().unwrap() {
+        for y in 0..f.height as usize {
+            for x in 0..f.width as usize {
+                let src = &f.buffer[4 * (y * f.width as usize + x)..][..4];
+                if src[3] == 0 {
+                    continue; // transparent: the previous frame shows through
+                }
+                let dst = 3 * ((f.top as usize + y) * w + f.left as usize + x);
+                canvas[dst..dst + 3].copy_from_slice(&src[..3]);
+            }
+        }
+        frames.push(canvas.clone());
+        delays.push(f.delay);
+    }
+    (frames, delays, w as u16, h as u16)
+}
+
+fn psnr(a: &[u8], b: &[u8]) -> f64 {
+    let mse = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+        .sum::<f64>()
+        / a.len() as f64;
+    10.0 * (255.0f64 * 255.0 / mse.max(1e-12)).log10()
+}
+
+#[test]
+fn gif_is_small_real_time_and_faithful_and_mp4_and_plot_are_written() {
+    let dir = workdir();
+    let out = simrun(dir.path(), &["--traj", "circle", "--mp4", "--out", "run"]);
+    assert_success(&out, "--mp4");
+    let run = dir.path().join("run");
+
+    // GIF: ≤ 2 MB, 120 frames showing every second 60 Hz frame, 400 cs in total.
+    let gif_path = run.join("circle.gif");
+    let size = std::fs::metadata(&gif_path).unwrap().len();
+    assert!(size <= 2_000_000, "GIF is {size} bytes");
+    let (canvases, delays, w, h) = gif_canvases(&gif_path);
+    assert_eq!((w, h), (640, 480));
+    assert_eq!(canvases.len(), 120);
+    assert_eq!(delays.iter().map(|d| *d as u32).sum::<u32>(), 400);
+    assert!(delays.iter().all(|d| *d >= 2));
+    // Decoded frames match the rendered ones (the PNGs) within 35 dB PSNR.
+    let mut worst = f64::INFINITY;
+    for (j, canvas) in canvases.iter().enumerate().step_by(7) {
+        let png = image::open(run.join(format!("frames/{:05}.png", 2 * j)))
+            .unwrap()
+            .to_rgb8();
+        worst = worst.min(psnr(canvas, png.as_raw()));
+    }
+    assert!(worst >= 35.0, "worst PSNR {worst:.1} dB");
+
+    // MP4: H.264, yuv420p, exactly 60 fps, 240 frames.
+    let probe = std::process::Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-count_frames"])
+        .args([
+            "-show_entries",
+            "stream=codec_name,pix_fmt,r_frame_rate,nb_read_frames,width,height",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(run.join("circle.mp4"))
+        .output()
+        .expect("ffprobe (Debian's ffmpeg) is installed: .ci/install-deps installs it");
+    assert_eq!(
+        String::from_utf8_lossy(&probe.stdout).trim(),
+        "h264,640,480,yuv420p,60/1,240"
+    );
+
+    // plot.png: a real, non-blank picture with both panels' red lines.
+    let plot = image::open(run.join("plot.png"))
+        .expect("plot.png decodes")
+        .to_rgb8();
+    assert_eq!(plot.dimensions(), (1200, 520));
+    let red = plot
+        .pixels()
+        .filter(|p| p[0] > 200 && p[1] < 60 && p[2] < 60)
+        .count();
+    let blue = plot
+        .pixels()
+        .filter(|p| p[2] > 200 && p[0] < 60 && p[1] < 60)
+        .count();
+    assert!(red > 2000 && blue > 500, "red {red}, blue {blue} pixels");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["mp4"], "circle.mp4");
+    assert!(std::fs::read_dir(&run).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .contains("partial")));
+}
+
+#[test]
+fn fps_changes_frames_and_gif_alike() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "1",
+            "--fps",
+            "30",
+            "--out",
+            "run",
+        ],
+    );
+    assert_success(&out, "--fps 30");
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("run/frames"))
+            .unwrap()
+            .count(),
+        30
+    );
+    let (canvases, delays, _, _) = gif_canvases(&dir.path().join("run/circle.gif"));
+    assert_eq!(canvases.len(), 30);
+    assert_eq!(delays.iter().map(|d| *d as u32).sum::<u32>(), 100);
+}
+
+#[test]
+fn goal_marker_appears_where_the_goal_projects() {
+    let mut model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    model.ensure_offscreen_size(640, 480);
+    let mut renderer =
+        Renderer::new(&model, GlRequest::Auto, 640, 480, &Camera::ModelDefault).unwrap();
+    let mut data = Data::new(&model);
+    data.reset_to_key(model.key("home").unwrap());
+    let mocap = model.mocap_index(model.body("goal").unwrap()).unwrap();
+    let goal = Vector3::new(0.35, -0.35, 0.45);
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    data.set_mocap_pos(mocap, &goal);
+    data.kinematics_for_render();
+    renderer.render(&mut data, &mut with);
+    let (px, py) = renderer
+        .project(&goal)
+        .expect("goal in front of the camera");
+    data.set_mocap_pos(mocap, &Vector3::new(0.0, 0.0, -50.0));
+    data.kinematics_for_render();
+    renderer.render(&mut data, &mut without);
+    let changed: Vec<(f64, f64)> = (0..480)
+        .flat_map(|y| (0..640).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let i = 3 * (y * 640 + x);
+            // Changed and orange: the marker itself, not its shadow on the floor.
+            with[i..i + 3]
+                .iter()
+                .zip(&without[i..i + 3])
+                .any(|(a, b)| a.abs_diff(*b) > 20)
+                && with[i] as i32 - with[i + 2] as i32 > 30
+        })
+        .map(|(x, y)| (x as f64, y as f64))
+        .collect();
+    assert!(
+        changed.len() > 100,
+        "the marker changed only {} pixels",
+        changed.len()
+    );
+    let n = changed.len() as f64;
+    let (cx, cy) = changed
+        .iter()
+        .fold((0.0, 0.0), |(sx, sy), (x, y)| (sx + x / n, sy + y / n));
+    assert!(
+        (cx - px).hypot(cy - py) < 6.0,
+        "marker centred at ({cx:.0}, {cy:.0}), goal projects to ({px:.0}, {py:.0})"
+    );
+    // The marker is orange: more red than blue at its centre.
+    let i = 3 * (py.round() as usize * 640 + px.round() as usize);
+    assert!(
+        with[i] as i32 - with[i + 2] as i32 > 30,
+        "pixel at the goal {:?}",
+        &with[i..i + 3]
+    );
+}
+
+#[test]
+fn overlay_and_camera_options_change_the_picture() {
+    let dir = workdir();
+    let frame = |name: &str| {
+        image::open(dir.path().join(name).join("frames/00010.png"))
+            .unwrap()
+            .to_rgb8()
+    };
+    for (name, extra) in [
+        ("plain", &[][..]),
+        ("overlay", &["--overlay"][..]),
+        ("above", &["--elevation", "-89", "--distance", "2.5"][..]),
+    ] {
+        let mut args = vec!["--traj", "circle", "--duration", "0.2", "--out", name];
+        args.extend_from_slice(extra);
+        assert_success(&simrun(dir.path(), &args), name);
+    }
+    let (plain, overlay, above) = (frame("plain"), frame("overlay"), frame("above"));
+    let differs = |a: &image::RgbImage, b: &image::RgbImage, x0: u32, y0: u32, x1: u32, y1: u32| {
+        (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| a.get_pixel(x, y) != b.get_pixel(x, y))
+            .count()
+    };
+    assert!(
+        differs(&plain, &overlay, 0, 0, 160, 60) > 200,
+        "overlay text missing in the top-left corner"
+    );
+    assert_eq!(
+        differs(&plain, &overlay, 320, 240, 640, 480),
+        0,
+        "overlay drew outside its corner"
+    );
+    assert!(
+        differs(&plain, &above, 0, 0, 640, 480) > 50_000,
+        "camera flags had no effect"
+    );
+
+    let out = simrun(
+        dir.path(),
+        &["--camera", "top", "--duration", "0.1", "--out", "cam"],
+    );
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.lines().count(), 1);
+    assert!(stderr.contains("no camera named \"top\""), "{stderr}");
+    assert!(!dir.path().join("cam").exists());
+}
+
+#[test]
+fn mp4_without_ffmpeg_fails_before_simulating() {
+    let dir = workdir();
+    let out = simrun_env(
+        dir.path(),
+        &["--mp4", "--out", "run"],
+        &[("PATH", "/nonexistent")],
+    );
+    assert_eq!(out.status.code(), Some(3));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("ffmpeg") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    assert!(!dir.path().join("run").exists());
+}
