@@ -17,10 +17,11 @@
   <statistic center="0.3 0 0.33" extent="0.72"/>
 
   <visual>
-    <!-- Room for 1280x720 frames; 2x multisampling and a 1024 shadow map keep a 640x480
-         frame cheap on llvmpipe while edges and shadows still look right. -->
+    <!-- Room for 1280x720 frames. Measured on llvmpipe (examples/render_bench): multisampling
+         costs about 60% of a frame and 2 samples render exactly like 4 (the cheapest it has);
+         a 1024 shadow map is as fast as 512 and sharper; 4096 (MuJoCo's default) is slow. -->
     <global offwidth="1280" offheight="720" azimuth="135" elevation="-20"/>
-    <quality shadowsize="1024" offsamples="0"/>
+    <quality shadowsize="1024" offsamples="2"/>
     <headlight diffuse="0.4 0.4 0.4" ambient="0.2 0.2 0.2" specular="0 0 0"/>
     <rgba haze="0.15 0.25 0.35 1"/>
   </visual>
