@@ -261,3 +261,48 @@ fn mp4_without_ffmpeg_fails_before_simulating() {
     );
     assert!(!dir.path().join("run").exists());
 }
+
+#[test]
+fn progress_bar_shows_on_a_terminal_only() {
+    let dir = workdir();
+    let bin = env!("CARGO_BIN_EXE_simrun");
+    // util-linux `script` runs the command on a pseudo-terminal.
+    let on_tty = |args: &str| {
+        let out = std::process::Command::new("script")
+            .args([
+                "-qec",
+                &format!("{bin} --traj circle --duration 0.3 {args}"),
+                "/dev/null",
+            ])
+            .current_dir(dir.path())
+            .output()
+            .expect("script (util-linux) runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let shown = on_tty("--out tty");
+    assert!(
+        shown.contains("18/18 frames") && shown.contains("fps"),
+        "no progress bar on a terminal: {shown:?}"
+    );
+    let quiet = on_tty("--out tty-quiet -q");
+    assert!(
+        !quiet.contains("frames,"),
+        "-q still drew progress: {quiet:?}"
+    );
+    // Not a terminal: stderr stays empty.
+    let out = simrun(
+        dir.path(),
+        &["--traj", "circle", "--duration", "0.3", "--out", "pipe"],
+    );
+    assert_success(&out, "piped");
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
