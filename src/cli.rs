@@ -49,6 +49,99 @@ pub enum Command {
     /// Static inverse kinematics: joint angles that put the end effector at a goal.
     #[command(after_help = SOLVE_EXAMPLES, allow_negative_numbers = true)]
     Solve(SolveArgs),
+    /// Parameter sweep: a grid of closed-loop runs (no rendering) on all cores.
+    #[command(after_help = SWEEP_EXAMPLES, allow_negative_numbers = true, args_conflicts_with_subcommands = true)]
+    Sweep(SweepArgs),
+}
+
+const SWEEP_EXAMPLES: &str = "\
+Values are lists (0.01,0.05,0.15) or ranges: START:STOP:N for N linearly spaced values,
+START:STOP:logN for N log-spaced ones (0.01:1:log10). The grid is the product of all lists.
+Re-running into the same --out skips cells already done.
+
+Examples:
+  simrun sweep --damping 0.01,0.05,0.15,0.5,1 --step-size 0.1,0.25,0.5,1 --traj fixed,circle
+  simrun sweep --damping 0.01:1:log10 --step-size 0.5 --solver lm,gn,gd --out out/solvers
+  simrun sweep --damping 0.01,0.1 --step-size 0.5,1 --out out/big --shard 0/4   # one slice
+  simrun sweep merge out/big                                                    # join the slices";
+
+/// `simrun sweep`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// `merge DIR` joins the shards of a sweep run as a job array.
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+
+    /// Levenberg-Marquardt damping values.
+    #[arg(long, default_value = "0.15", value_name = "LIST")]
+    pub damping: String,
+
+    /// Step sizes.
+    #[arg(long, default_value = "0.5", value_name = "LIST")]
+    pub step_size: String,
+
+    /// Solvers: lm, gn, gd.
+    #[arg(long, default_value = "lm", value_name = "LIST")]
+    pub solver: String,
+
+    /// Controllers: default, blog.
+    #[arg(long, default_value = "default", value_name = "LIST")]
+    pub controller: String,
+
+    /// Trajectories (names or .toml files).
+    #[arg(long, default_value = "fixed,circle", value_name = "LIST")]
+    pub traj: String,
+
+    /// IK updates per tick.
+    #[arg(long, default_value = "4", value_name = "LIST")]
+    pub updates_per_tick: String,
+
+    /// Tolerances (m).
+    #[arg(long, default_value = "0.01", value_name = "LIST")]
+    pub tol: String,
+
+    /// Run lengths (s) [default: each trajectory's own].
+    #[arg(long, value_name = "LIST")]
+    pub duration: Option<String>,
+
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+
+    /// Run only slice K of N (0-based) [default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT when set].
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+
+    /// Sweep folder; re-running into it resumes.
+    #[arg(long, default_value = "out/sweep", value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Afterwards, render the best cell of each trajectory (best) or every cell (all) as a GIF run.
+    #[arg(long, value_enum, value_name = "WHICH")]
+    pub render: Option<RenderWhich>,
+
+    /// Model and end effector.
+    #[command(flatten)]
+    pub arm: ArmArgs,
+}
+
+/// `simrun sweep merge`.
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum SweepCommand {
+    /// Join DIR/parts/*.csv into DIR/sweep.csv, heatmaps and table; report missing or duplicate cells.
+    Merge {
+        /// The sweep folder the shards wrote into.
+        dir: PathBuf,
+    },
+}
+
+/// `--render`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RenderWhich {
+    /// The best cell of each trajectory (lowest RMS error after 1 s).
+    Best,
+    /// Every cell.
+    All,
 }
 
 const SOLVE_EXAMPLES: &str = "\

@@ -34,6 +34,7 @@ pub mod output;
 pub mod run;
 pub mod sim;
 pub mod solve;
+pub mod sweep;
 pub mod traj;
 
 /// Everything that can go wrong, each with a one-line message.
@@ -60,17 +61,21 @@ pub enum Error {
     /// The simulation diverged.
     #[error("{0}")]
     Unstable(String),
+    /// Stopped by SIGINT or SIGTERM.
+    #[error("{0}")]
+    Interrupted(String),
 }
 
 impl Error {
     /// Process exit code: 2 for bad input, 3 for a missing system capability (GL, library
-    /// mismatch), 4 for output failures, 5 for a diverging simulation.
+    /// mismatch), 4 for output failures, 5 for a diverging simulation, 130 when interrupted.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config(_) | Error::Model(_) | Error::Trajectory(_) => 2,
             Error::Gl(_) | Error::Setup(_) => 3,
             Error::Output(_) => 4,
             Error::Unstable(_) => 5,
+            Error::Interrupted(_) => 130,
         }
     }
 }

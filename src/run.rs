@@ -58,6 +58,7 @@ pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
     crate::mj::init()?;
     match &cli.command {
         Some(Command::Solve(args)) => crate::solve::main(args),
+        Some(Command::Sweep(args)) => crate::sweep::main(args),
         None => {
             let cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
             let report = run(&cfg)?;

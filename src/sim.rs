@@ -11,7 +11,7 @@ use crate::traj::Trajectory;
 use crate::Error;
 
 /// Which closed-loop update to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Controller {
     /// Solves for the joint *targets* kinematically: the IK update is applied to the target

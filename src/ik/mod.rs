@@ -56,7 +56,7 @@ pub trait Solver: Send + Sync {
 }
 
 /// Which solver, by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
     /// Levenberg-Marquardt.

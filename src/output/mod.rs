@@ -5,6 +5,7 @@
 //! name.
 
 pub mod gif;
+pub mod heatmap;
 pub mod mp4;
 pub mod plot;
 

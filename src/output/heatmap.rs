@@ -1,0 +1,212 @@
+//! Heatmaps of sweep metrics over damping × step size, one panel per combination of the other
+//! swept parameters.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use crate::sweep::Row;
+use crate::Error;
+
+/// A metric that can be drawn: its file-name stem, title, unit scale and whether lower is
+/// better on a log scale.
+pub struct Metric {
+    /// File stem and CSV column.
+    pub name: &'static str,
+    /// Panel title.
+    pub title: &'static str,
+    /// Value of a row, in the unit of the title; `None` when undefined (unstable, never).
+    pub value: fn(&Row) -> Option<f64>,
+    /// Colour on a log scale (errors spanning decades).
+    pub log: bool,
+}
+
+/// The metrics drawn for every sweep.
+pub const METRICS: [Metric; 4] = [
+    Metric {
+        name: "rms_error_after_1s",
+        title: "RMS error after 1 s (mm)",
+        value: |r| r.finite.then_some(r.rms_error_after_1s * 1e3),
+        log: true,
+    },
+    Metric {
+        name: "final_error",
+        title: "final error (mm)",
+        value: |r| r.finite.then_some(r.final_error * 1e3),
+        log: true,
+    },
+    Metric {
+        name: "time_to_tol",
+        title: "time to reach tol (s)",
+        value: |r| r.time_to_tol,
+        log: false,
+    },
+    Metric {
+        name: "fraction_within_tol",
+        title: "fraction of ticks within tol (%)",
+        value: |r| r.finite.then_some(r.fraction_within_tol * 100.0),
+        log: false,
+    },
+];
+
+/// Writes `heatmap-<metric>.png` into `dir` for every metric.
+pub fn write_heatmaps(dir: &Path, rows: &[Row]) -> Result<(), Error> {
+    super::plot::ensure_font()?;
+    for metric in &METRICS {
+        let path = dir.join(format!("heatmap-{}.png", metric.name));
+        let (w, h, rgb) = draw(rows, metric)
+            .map_err(|e| Error::Output(format!("cannot draw {}: {e}", path.display())))?;
+        super::write_png(&path, &rgb, w, h)?;
+    }
+    Ok(())
+}
+
+type Panels<'a> = BTreeMap<String, Vec<&'a Row>>;
+
+fn draw(rows: &[Row], metric: &Metric) -> Result<(u32, u32, Vec<u8>), Box<dyn std::error::Error>> {
+    let mut panels: Panels = BTreeMap::new();
+    for r in rows {
+        let c = &r.cell;
+        let key = format!(
+            "{} · {} · {} · {} upd · tol {}{}",
+            c.traj,
+            json_name(&c.controller),
+            json_name(&c.solver),
+            c.updates_per_tick,
+            c.tol,
+            c.duration.map_or(String::new(), |d| format!(" · {d} s"))
+        );
+        panels.entry(key).or_default().push(r);
+    }
+    let mut dampings: Vec<f64> = rows.iter().map(|r| r.cell.damping).collect();
+    let mut steps: Vec<f64> = rows.iter().map(|r| r.cell.step_size).collect();
+    for v in [&mut dampings, &mut steps] {
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+    }
+    let values: Vec<f64> = rows
+        .iter()
+        .filter_map(metric.value)
+        .filter(|v| v.is_finite())
+        .collect();
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+    let scale = |v: f64| -> f64 {
+        if hi <= lo || hi.is_nan() || lo.is_nan() {
+            return 0.5;
+        }
+        if metric.log {
+            let floor = lo.max(1e-6);
+            ((v.max(floor).ln() - floor.ln()) / (hi.max(floor * 1.0001).ln() - floor.ln()))
+                .clamp(0.0, 1.0)
+        } else {
+            ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+        }
+    };
+    let (pw, ph) = (
+        90 + 70 * dampings.len() as u32,
+        90 + 40 * steps.len() as u32,
+    );
+    let cols = (panels.len() as u32).clamp(1, 3);
+    let rows_n = (panels.len() as u32).div_ceil(cols).max(1);
+    let (w, h) = (pw * cols, ph * rows_n + 40);
+    let mut rgb = vec![255u8; 3 * (w * h) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(metric.title, ("sans-serif", 20))?;
+        let areas = root.split_evenly((rows_n as usize, cols as usize));
+        for ((title, cells), area) in panels.iter().zip(areas) {
+            let mut chart = ChartBuilder::on(&area)
+                .margin(8)
+                .caption(title, ("sans-serif", 13))
+                .x_label_area_size(36)
+                .y_label_area_size(50)
+                .build_cartesian_2d(
+                    (0..dampings.len()).into_segmented(),
+                    (0..steps.len()).into_segmented(),
+                )?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc("damping λ")
+                .y_desc("step size")
+                .x_labels(dampings.len())
+                .y_labels(steps.len())
+                .x_label_formatter(&|v| {
+                    centre(v)
+                        .and_then(|i| dampings.get(i))
+                        .map_or(String::new(), |v| format!("{v}"))
+                })
+                .y_label_formatter(&|v| {
+                    centre(v)
+                        .and_then(|i| steps.get(i))
+                        .map_or(String::new(), |v| format!("{v}"))
+                })
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for r in cells {
+                let x = dampings
+                    .iter()
+                    .position(|d| *d == r.cell.damping)
+                    .unwrap_or(0);
+                let y = steps
+                    .iter()
+                    .position(|s| *s == r.cell.step_size)
+                    .unwrap_or(0);
+                let value = (metric.value)(r).filter(|v| v.is_finite());
+                let colour = match value {
+                    Some(v) => {
+                        // Good (low error, early, many ticks in tol) is green; bad is red.
+                        let mut f = scale(v);
+                        if metric.name == "fraction_within_tol" {
+                            f = 1.0 - f;
+                        }
+                        HSLColor(0.33 * (1.0 - f), 0.75, 0.55).to_rgba()
+                    }
+                    None => RGBAColor(180, 180, 180, 1.0),
+                };
+                let (x0, y0, x1, y1) = (
+                    SegmentValue::Exact(x),
+                    SegmentValue::Exact(y),
+                    SegmentValue::Exact(x + 1),
+                    SegmentValue::Exact(y + 1),
+                );
+                chart.draw_series([Rectangle::new([(x0, y0), (x1, y1)], colour.filled())])?;
+                let text = value.map_or("–".to_string(), |v| {
+                    if v >= 100.0 {
+                        format!("{v:.0}")
+                    } else {
+                        format!("{v:.2}")
+                    }
+                });
+                let style = TextStyle::from(("sans-serif", 12).into_font())
+                    .pos(Pos::new(HPos::Center, VPos::Center));
+                chart.draw_series([Text::new(
+                    text,
+                    (SegmentValue::CenterOf(x), SegmentValue::CenterOf(y)),
+                    style,
+                )])?;
+            }
+        }
+        root.present()?;
+    }
+    Ok((w, h, rgb))
+}
+
+fn centre(v: &SegmentValue<usize>) -> Option<usize> {
+    match v {
+        SegmentValue::CenterOf(i) => Some(*i),
+        _ => None,
+    }
+}
+
+fn json_name<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}

@@ -1,0 +1,309 @@
+//! Parameter sweeps through the real binary: equality with single runs, parallel = serial,
+//! resume, shards and merge, bad input.
+
+mod common;
+
+use std::path::Path;
+
+use common::{assert_success, simrun, workdir};
+
+fn rows(dir: &Path) -> Vec<serde_json::Value> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+    v.as_array().unwrap().clone()
+}
+
+/// Rows without their wall time, which legitimately differs between runs.
+fn results(dir: &Path) -> Vec<serde_json::Value> {
+    rows(dir)
+        .into_iter()
+        .map(|mut r| {
+            r.as_object_mut().unwrap().remove("wall_s");
+            r
+        })
+        .collect()
+}
+
+const GRID: &[&str] = &[
+    "--damping",
+    "0.05,0.5",
+    "--step-size",
+    "0.25,1",
+    "--controller",
+    "default,blog",
+    "--traj",
+    "fixed,circle",
+];
+
+fn sweep(cwd: &Path, out: &str, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["sweep", "--out", out];
+    args.extend_from_slice(GRID);
+    args.extend_from_slice(extra);
+    simrun(cwd, &args)
+}
+
+#[test]
+fn a_cell_equals_a_single_run_with_the_same_parameters() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--damping",
+            "0.05",
+            "--step-size",
+            "0.25",
+            "--traj",
+            "circle",
+            "--solver",
+            "gn",
+            "--out",
+            "s",
+        ],
+    );
+    assert_success(&out, "sweep");
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--damping",
+            "0.05",
+            "--step-size",
+            "0.25",
+            "--solver",
+            "gn",
+            "--no-render",
+            "--out",
+            "r",
+        ],
+    );
+    assert_success(&out, "single run");
+    let cell = &rows(&dir.path().join("s"))[0];
+    let single: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r/summary.json")).unwrap())
+            .unwrap();
+    for key in [
+        "final_error",
+        "rms_error_after_1s",
+        "max_error_after_1s",
+        "time_to_tol",
+        "fraction_within_tol",
+        "hit_joint_limit",
+        "hit_force_limit",
+    ] {
+        assert_eq!(cell[key], single["metrics"][key], "{key}");
+    }
+    assert_eq!(cell["finite"], true);
+}
+
+#[test]
+fn parallel_and_serial_sweeps_agree_and_write_every_output() {
+    let dir = workdir();
+    assert_success(&sweep(dir.path(), "serial", &["--jobs", "1"]), "serial");
+    assert_success(&sweep(dir.path(), "parallel", &["--jobs", "2"]), "parallel");
+    let (a, b) = (
+        results(&dir.path().join("serial")),
+        results(&dir.path().join("parallel")),
+    );
+    assert_eq!(a.len(), 16);
+    assert_eq!(a, b);
+    let csv = std::fs::read_to_string(dir.path().join("parallel/sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 17, "header + 16 rows");
+    assert!(csv.lines().next().unwrap().starts_with(
+        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,finite,"
+    ));
+    for name in [
+        "rms_error_after_1s",
+        "final_error",
+        "time_to_tol",
+        "fraction_within_tol",
+    ] {
+        let img = image::open(dir.path().join(format!("parallel/heatmap-{name}.png")))
+            .expect("heatmap decodes")
+            .to_rgb8();
+        assert!(img.width() > 300 && img.height() > 200);
+    }
+    // The table marks one best cell per trajectory.
+    let out = sweep(dir.path(), "parallel", &[]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        table.lines().filter(|l| l.starts_with('*')).count(),
+        2,
+        "{table}"
+    );
+    assert!(table.contains("(0 run now, 16 already done)"), "{table}");
+}
+
+#[test]
+fn resume_skips_done_cells_runs_new_ones_and_survives_a_cut_row() {
+    let dir = workdir();
+    let first = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--damping",
+            "0.05,0.15",
+            "--step-size",
+            "0.5",
+            "--traj",
+            "fixed",
+            "--out",
+            "s",
+        ],
+    );
+    assert_success(&first, "first");
+    // A kill mid-row leaves a partial last line; the next run drops it and carries on.
+    let csv = dir.path().join("s/sweep.csv");
+    let mut text = std::fs::read_to_string(&csv).unwrap();
+    text.push_str("2,fixed,default,lm,4,0.01,,0.5,0.5,tr");
+    std::fs::write(&csv, text).unwrap();
+    let second = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--damping",
+            "0.05,0.15,0.5",
+            "--step-size",
+            "0.5",
+            "--traj",
+            "fixed",
+            "--out",
+            "s",
+        ],
+    );
+    assert_success(&second, "second");
+    assert!(String::from_utf8_lossy(&second.stdout).contains("3 cells (1 run now, 2 already done)"));
+    let r = rows(&dir.path().join("s"));
+    assert_eq!(
+        r.iter()
+            .map(|r| r["damping"].as_f64().unwrap())
+            .collect::<Vec<_>>(),
+        vec![0.05, 0.15, 0.5]
+    );
+    let lines: Vec<String> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(lines.len(), 4);
+    assert!(lines.iter().all(|l| l.split(',').count() == 18));
+}
+
+#[test]
+fn shards_partition_the_grid_and_merge_equals_a_local_run() {
+    let dir = workdir();
+    assert_success(&sweep(dir.path(), "local", &[]), "local");
+    for k in 0..3 {
+        let shard = format!("{k}/3");
+        let out = sweep(dir.path(), "sharded", &["--shard", &shard]);
+        assert_success(&out, &shard);
+    }
+    let parts: Vec<String> = std::fs::read_dir(dir.path().join("sharded/parts"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(parts.len(), 3);
+    let merged = simrun(dir.path(), &["sweep", "merge", "sharded"]);
+    assert_success(&merged, "merge");
+    assert_eq!(
+        results(&dir.path().join("sharded")),
+        results(&dir.path().join("local"))
+    );
+
+    // A missing shard is reported, with the cells it held.
+    std::fs::remove_file(dir.path().join("sharded/parts/shard-1-of-3.csv")).unwrap();
+    let merged = simrun(dir.path(), &["sweep", "merge", "sharded"]);
+    assert!(!merged.status.success());
+    let stderr = String::from_utf8_lossy(&merged.stderr);
+    assert!(
+        stderr.contains("5 of 16 cells are missing: [1, 4, 7, 10, 13]"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn bad_sweep_input_is_refused_before_any_cell_runs() {
+    let dir = workdir();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--damping", ""], "--damping"),
+        (&["--damping", "0.1,,0.2"], "empty value"),
+        (&["--damping", "abc"], "not a number"),
+        (&["--damping", "-0.1"], "--damping must be ≥ 0"),
+        (
+            &["--damping", "0.01:1"],
+            "neither a number nor START:STOP:N",
+        ),
+        (&["--damping", "0:1:log5"], "log range"),
+        (&["--step-size", "0"], "--step-size must be > 0"),
+        (&["--shard", "5/4"], "--shard"),
+        (&["--solver", "newton"], "unknown solver"),
+        (&["--traj", "nowhere"], "unknown trajectory"),
+        (&["--jobs", "0"], "--jobs"),
+        (&["--updates-per-tick", "1.5"], "whole numbers"),
+    ];
+    for (args, expected) in cases {
+        let mut all = vec!["sweep", "--out", "s"];
+        all.extend_from_slice(args);
+        let out = simrun(dir.path(), &all);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(expected),
+            "{args:?}: expected {expected:?} in {stderr:?}"
+        );
+        assert!(
+            !dir.path().join("s").exists(),
+            "{args:?} created the sweep folder"
+        );
+    }
+    let out = simrun(dir.path(), &["sweep", "merge", "nowhere"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("grid.json"));
+}
+
+#[test]
+fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
+    let dir = workdir();
+    let args = [
+        "sweep",
+        "--damping",
+        "0.01:1:log10",
+        "--step-size",
+        "0.1:1:10",
+        "--traj",
+        "circle",
+        "--out",
+        "s",
+    ];
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(args)
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("interrupted") && stderr.contains("run the same command again"),
+        "{stderr}"
+    );
+    let csv = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
+    let done = csv.lines().count() - 1;
+    assert!(done > 0 && done < 100, "{done} rows after the interrupt");
+    assert!(csv.ends_with('\n') && csv.lines().skip(1).all(|l| l.split(',').count() == 18));
+    let again = simrun(dir.path(), &args);
+    assert_success(&again, "resume");
+    assert!(String::from_utf8_lossy(&again.stdout).contains(&format!(
+        "100 cells ({} run now, {done} already done)",
+        100 - done
+    )));
+}
