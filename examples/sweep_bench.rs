@@ -1,0 +1,94 @@
+//! Sweep benchmark: the 40-cell grid (damping 0.01,0.05,0.15,0.5,1 × step size
+//! 0.1,0.25,0.5,1 × fixed, circle) on all cores and one cell at a time, and the share of a
+//! tick spent outside MuJoCo's own stepping (the controller and the loop's bookkeeping).
+//!
+//! `cargo run --release --example sweep_bench [-- REPEATS]` (default 3; medians are printed).
+
+use std::time::Instant;
+
+use simrun::config::{ModelSource, BUILTIN_MODEL};
+use simrun::ik::SolverKind;
+use simrun::kin::EndEffector;
+use simrun::mj::{Data, Model};
+use simrun::sim::{simulate, Controller, LoopParams};
+use simrun::sweep::{run_sweep, Grid, SweepConfig};
+use simrun::traj::Trajectory;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let repeats: usize = std::env::args()
+        .nth(1)
+        .map(|a| a.parse())
+        .transpose()?
+        .unwrap_or(3);
+    let grid = Grid {
+        traj: vec!["fixed".into(), "circle".into()],
+        controller: vec![Controller::Default],
+        solver: vec![SolverKind::Lm],
+        updates_per_tick: vec![4],
+        tol: vec![0.01],
+        duration: vec![],
+        damping: vec![0.01, 0.05, 0.15, 0.5, 1.0],
+        step_size: vec![0.1, 0.25, 0.5, 1.0],
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let scratch = tempfile::tempdir()?;
+    let rate = |jobs: usize| -> Result<f64, Box<dyn std::error::Error>> {
+        let mut rates = Vec::new();
+        for r in 0..repeats {
+            let cfg = SweepConfig {
+                grid: grid.clone(),
+                model: ModelSource::Builtin,
+                body: "wrist_3_link".into(),
+                jobs,
+                shard: None,
+                dir: scratch.path().join(format!("j{jobs}-{r}")),
+            };
+            let t = Instant::now();
+            let report = run_sweep(&cfg)?;
+            rates.push(report.ran as f64 / t.elapsed().as_secs_f64());
+        }
+        Ok(median(rates))
+    };
+    let serial = rate(1)?;
+    let parallel = rate(cores)?;
+    println!("40-cell sweep (5 damping × 4 step size × fixed, circle; 2000 ticks each), median of {repeats}");
+    println!("  serial (1 thread):        {serial:6.1} cells/s");
+    println!(
+        "  parallel ({cores} threads):     {parallel:6.1} cells/s   speed-up {:.2}×",
+        parallel / serial
+    );
+
+    // Controller share: the circle loop against MuJoCo stepping the same model alone.
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
+    let ee = EndEffector::find(&model, "wrist_3_link", None)?;
+    let traj = Trajectory::find("circle")?;
+    let start = traj.start.clone().expect("circle has a start");
+    let mut loop_s = Vec::new();
+    let mut step_s = Vec::new();
+    for _ in 0..repeats.max(5) {
+        let t = Instant::now();
+        simulate(&model, &traj, ee, &start, &LoopParams::default())?;
+        loop_s.push(t.elapsed().as_secs_f64());
+        let mut data = Data::new(&model);
+        data.qpos_mut().copy_from_slice(&start);
+        data.ctrl_mut().copy_from_slice(&start);
+        let t = Instant::now();
+        for _ in 0..=2000 {
+            data.step();
+        }
+        step_s.push(t.elapsed().as_secs_f64());
+    }
+    let (l, s) = (median(loop_s), median(step_s));
+    println!(
+        "  one circle cell: {:.1} µs per tick in the loop, {:.1} µs in mj_step alone: controller + bookkeeping {:.0}% of a tick",
+        l / 2001.0 * 1e6,
+        s / 2001.0 * 1e6,
+        100.0 * (l - s) / l
+    );
+    Ok(())
+}
