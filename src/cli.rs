@@ -120,6 +120,10 @@ pub struct SweepArgs {
     #[arg(long, value_enum, value_name = "WHICH")]
     pub render: Option<RenderWhich>,
 
+    /// Afterwards, tile small animations of all cells (at most 64) into DIR/contact-sheet.gif, labelled with their parameters.
+    #[arg(long, conflicts_with = "shard")]
+    pub contact_sheet: bool,
+
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,

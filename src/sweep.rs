@@ -938,6 +938,22 @@ pub fn main(args: &crate::cli::SweepArgs) -> Result<(), Error> {
         return Ok(());
     }
     let cfg = config_from_args(args, |k| std::env::var(k).ok())?;
+    if args.contact_sheet {
+        if cfg.shard.is_some() {
+            return Err(Error::Config(
+                "--contact-sheet needs the whole grid: run it without --shard (or after merging)"
+                    .into(),
+            ));
+        }
+        let max = crate::output::contact_sheet::MAX_CELLS;
+        if cfg.grid.len() > max {
+            return Err(Error::Config(format!(
+                "--contact-sheet holds at most {max} cells; this grid has {}",
+                cfg.grid.len()
+            )));
+        }
+        crate::output::plot::ensure_font()?;
+    }
     // Ctrl-C or SIGTERM: stop handing out cells, let the ones in flight finish, keep the file.
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
     let report = run_sweep(&cfg)?;
@@ -978,6 +994,10 @@ pub fn main(args: &crate::cli::SweepArgs) -> Result<(), Error> {
             );
             if let Some(which) = args.render {
                 render_cells(&cfg, &report.rows, which)?;
+            }
+            if args.contact_sheet {
+                let path = write_sheet(&cfg, &report.rows)?;
+                println!("contact sheet: {}", path.display());
             }
         }
     }
@@ -1083,6 +1103,42 @@ fn finish_outputs(dir: &Path, rows: &[Row]) -> Result<(), Error> {
     let value = serde_json::to_value(rows).map_err(|e| Error::Output(e.to_string()))?;
     crate::output::write_json(&dir.join("sweep.json"), &value)?;
     crate::output::heatmap::write_heatmaps(dir, rows)
+}
+
+/// Re-simulates the finite cells and tiles them into `DIR/contact-sheet.gif`.
+fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
+    let (model, ee, trajs) = check(cfg)?;
+    let mut model = model;
+    let (tw, th) = crate::output::contact_sheet::TILE;
+    model.ensure_offscreen_size(tw, th);
+    let mut cells = Vec::new();
+    for row in rows.iter().filter(|r| r.finite) {
+        let traj = &trajs[&row.cell.traj];
+        let start = traj.start.clone().unwrap_or_else(|| {
+            model
+                .key("home")
+                .map_or_else(|| vec![0.0; model.nq()], |k| model.key_qpos(k))
+        });
+        let sim = simulate(&model, traj, ee, &start, &cell_params(&row.cell, traj))?;
+        cells.push((row.cell.label(&cfg.grid), sim));
+    }
+    let fps = LoopParams::default().fps;
+    let frames = cells.iter().map(|(_, s)| s.frames.len()).min().unwrap_or(0);
+    let path = cfg.dir.join("contact-sheet.gif");
+    let gl = match std::env::var("MUJOCO_GL").ok().as_deref() {
+        Some("osmesa") => crate::mj::GlRequest::OsMesa,
+        Some("egl") => crate::mj::GlRequest::Egl,
+        _ => crate::mj::GlRequest::Auto,
+    };
+    crate::output::contact_sheet::write_contact_sheet(
+        &path,
+        &model,
+        gl,
+        &cells,
+        fps,
+        frames as f64 / fps,
+    )?;
+    Ok(path)
 }
 
 /// Renders chosen cells as ordinary runs under `DIR/render/`.

@@ -307,3 +307,60 @@ fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
         100 - done
     )));
 }
+
+#[test]
+fn contact_sheet_tiles_every_cell_into_one_animation() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--damping",
+            "0.05,0.5",
+            "--step-size",
+            "0.25,1",
+            "--traj",
+            "circle",
+            "--duration",
+            "1",
+            "--out",
+            "s",
+            "--contact-sheet",
+        ],
+    );
+    assert_success(&out, "--contact-sheet");
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options
+        .read_info(std::fs::File::open(dir.path().join("s/contact-sheet.gif")).unwrap())
+        .unwrap();
+    assert_eq!(
+        (decoder.width(), decoder.height()),
+        (480, 360),
+        "2 × 2 tiles of 240 × 180"
+    );
+    let (mut frames, mut total) = (0, 0u32);
+    while let Some(f) = decoder.read_next_frame().unwrap() {
+        frames += 1;
+        total += f.delay as u32;
+    }
+    assert_eq!((frames, total), (30, 100));
+    // Too many cells for a sheet: refused before any cell runs.
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--damping",
+            "0.01:1:log10",
+            "--step-size",
+            "0.1:1:10",
+            "--out",
+            "big",
+            "--contact-sheet",
+        ],
+    );
+    assert!(
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("at most 64 cells")
+    );
+    assert!(!dir.path().join("big").exists());
+}

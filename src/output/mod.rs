@@ -4,6 +4,7 @@
 //! once complete, so an interrupted or failed run never leaves a truncated file under a final
 //! name.
 
+pub mod contact_sheet;
 pub mod gif;
 pub mod heatmap;
 pub mod mp4;
