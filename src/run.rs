@@ -284,27 +284,27 @@ fn render_frames(
             }
             Ok(busy)
         });
-        let gif_thread = scope.spawn(move || -> Result<Duration, Error> {
+        // The GIF and MP4 threads hand their writers back unfinished: they are completed (moved
+        // under their names) only once every frame made it, so a failed run never leaves a
+        // short animation that looks whole.
+        let gif_thread = scope.spawn(move || -> Result<(GifWriter, Duration), Error> {
             let mut busy = Duration::ZERO;
             for (rgb, delay) in gif_rx {
                 let t = Instant::now();
                 gif_writer.add_frame(&rgb, delay)?;
                 busy += t.elapsed();
             }
-            let t = Instant::now();
-            gif_writer.finish()?;
-            Ok(busy + t.elapsed())
+            Ok((gif_writer, busy))
         });
-        let mp4_thread = scope.spawn(move || -> Result<Duration, Error> {
+        let mp4_thread = scope.spawn(move || -> Result<(Option<Mp4Writer>, Duration), Error> {
             let Some(mut writer) = mp4_writer else {
-                return Ok(Duration::ZERO);
+                return Ok((None, Duration::ZERO));
             };
             let t = Instant::now();
             for rgb in mp4_rx {
                 writer.add_frame(&rgb)?;
             }
-            writer.finish()?;
-            Ok(t.elapsed())
+            Ok((Some(writer), t.elapsed()))
         });
 
         let mut render_busy = Duration::ZERO;
@@ -359,8 +359,16 @@ fn render_frames(
         let mp4 = mp4_thread.join().expect("MP4 thread panicked");
         times.render_s = render_busy.as_secs_f64();
         times.png_s = png?.as_secs_f64();
-        times.gif_s = gif?.as_secs_f64();
-        times.mp4_s = mp4?.as_secs_f64();
+        let (gif_writer, gif_busy) = gif?;
+        let (mp4_writer, mp4_busy) = mp4?;
+        let t = Instant::now();
+        gif_writer.finish()?;
+        times.gif_s = (gif_busy + t.elapsed()).as_secs_f64();
+        let t = Instant::now();
+        if let Some(w) = mp4_writer {
+            w.finish()?;
+        }
+        times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
         Ok(renderer.backend())
     })
 }

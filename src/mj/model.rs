@@ -299,12 +299,6 @@ impl Model {
         if njnt == 0 {
             return Err(Error::Model("the model has no joints to drive".into()));
         }
-        if nu == 0 {
-            return Err(Error::Model(
-                "the model has no actuators: simrun drives each joint through a position servo"
-                    .into(),
-            ));
-        }
         // SAFETY (all slices below): MuJoCo sizes these arrays by njnt or nu (times the
         // per-entry width given in mjmodel.h).
         let (jnt_type, jnt_qposadr, jnt_limited, jnt_range) = unsafe {
@@ -315,6 +309,31 @@ impl Model {
                 std::slice::from_raw_parts(m.jnt_range, 2 * njnt),
             )
         };
+        let joint_name = |j: usize| {
+            self.id2name(ffi::mjOBJ_JOINT, j)
+                .unwrap_or_else(|| format!("#{j}"))
+        };
+        // Joint kinds first: a floating base is the more fundamental mismatch.
+        for (j, &kind) in jnt_type.iter().enumerate() {
+            let kind = kind as u32;
+            if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
+                let what = if kind == ffi::mjJNT_FREE {
+                    "free"
+                } else {
+                    "ball"
+                };
+                return Err(Error::Model(format!(
+                    "joint {} is a {what} joint: simrun drives hinge and slide joints only",
+                    joint_name(j)
+                )));
+            }
+        }
+        if nu == 0 {
+            return Err(Error::Model(
+                "the model has no actuators: simrun drives each joint through a position servo"
+                    .into(),
+            ));
+        }
         let (trntype, trnid, gaintype, gainprm, biastype, biasprm, forcelimited, forcerange) = unsafe {
             (
                 std::slice::from_raw_parts(m.actuator_trntype, nu),
@@ -327,28 +346,12 @@ impl Model {
                 std::slice::from_raw_parts(m.actuator_forcerange, 2 * nu),
             )
         };
-        let joint_name = |j: usize| {
-            self.id2name(ffi::mjOBJ_JOINT, j)
-                .unwrap_or_else(|| format!("#{j}"))
-        };
         let actuator_name = |a: usize| {
             self.id2name(ffi::mjOBJ_ACTUATOR, a)
                 .unwrap_or_else(|| format!("#{a}"))
         };
         let mut servos = Vec::with_capacity(njnt);
         for j in 0..njnt {
-            let kind = jnt_type[j] as u32;
-            if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
-                let what = if kind == ffi::mjJNT_FREE {
-                    "free"
-                } else {
-                    "ball"
-                };
-                return Err(Error::Model(format!(
-                    "joint {} is a {what} joint: simrun drives hinge and slide joints only",
-                    joint_name(j)
-                )));
-            }
             let drivers: Vec<usize> = (0..nu)
                 .filter(|&a| trntype[a] as u32 == ffi::mjTRN_JOINT && trnid[2 * a] as usize == j)
                 .collect();
