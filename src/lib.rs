@@ -37,6 +37,24 @@ pub mod solve;
 pub mod sweep;
 pub mod traj;
 
+/// Ctrl-C and SIGTERM: a flag that long loops (rendering, sweeps) check between frames or
+/// cells, so a run stops promptly with its finished outputs intact.
+pub mod interrupt {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    static REQUESTED: AtomicBool = AtomicBool::new(false);
+
+    /// Routes SIGINT and SIGTERM to the flag. Call once, early; later calls do nothing.
+    pub fn install() {
+        let _ = ctrlc::set_handler(|| REQUESTED.store(true, Ordering::Relaxed));
+    }
+
+    /// Whether a stop was requested.
+    pub fn requested() -> bool {
+        REQUESTED.load(Ordering::Relaxed)
+    }
+}
+
 /// Everything that can go wrong, each with a one-line message.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -61,7 +79,7 @@ pub enum Error {
     /// The simulation diverged.
     #[error("{0}")]
     Unstable(String),
-    /// Stopped by SIGINT or SIGTERM.
+    /// Stopped by SIGINT or SIGTERM (exit code 130).
     #[error("{0}")]
     Interrupted(String),
 }

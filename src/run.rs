@@ -56,6 +56,7 @@ pub struct RunReport {
 /// `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
 pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
     crate::mj::init()?;
+    crate::interrupt::install();
     match &cli.command {
         Some(Command::Solve(args)) => crate::solve::main(args),
         Some(Command::Sweep(args)) => crate::sweep::main(args),
@@ -311,7 +312,12 @@ fn render_frames(
         let mut data = Data::new(model);
         let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(TRAIL_FRAMES + 1);
         let mut rgb = Vec::new();
+        let mut interrupted = false;
         for frame in &sim.frames {
+            if crate::interrupt::requested() {
+                interrupted = true;
+                break;
+            }
             data.qpos_mut().copy_from_slice(&frame.qpos);
             if let Some(i) = mocap {
                 data.set_mocap_pos(i, &frame.goal);
@@ -359,6 +365,14 @@ fn render_frames(
         let mp4 = mp4_thread.join().expect("MP4 thread panicked");
         times.render_s = render_busy.as_secs_f64();
         times.png_s = png?.as_secs_f64();
+        if interrupted {
+            // The unfinished GIF and MP4 are dropped here, which deletes their temporary files.
+            return Err(Error::Interrupted(format!(
+                "interrupted while rendering: {} finished frames kept in {}",
+                std::fs::read_dir(dir.join("frames")).map_or(0, |d| d.count()),
+                dir.display()
+            )));
+        }
         let (gif_writer, gif_busy) = gif?;
         let (mp4_writer, mp4_busy) = mp4?;
         let t = Instant::now();

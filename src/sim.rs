@@ -254,6 +254,11 @@ pub fn simulate(
 
     for tick in 0..=n_ticks {
         let t = tick as f64 * dt;
+        if tick % 4096 == 0 && crate::interrupt::requested() {
+            return Err(Error::Interrupted(format!(
+                "interrupted at t = {t:.3} s of simulated time"
+            )));
+        }
         let goal = traj.target(t);
         if let Some(i) = mocap {
             data.set_mocap_pos(i, &goal.position);

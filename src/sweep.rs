@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, HashSet};
 use std::fs::OpenOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -656,9 +656,6 @@ pub struct SweepReport {
     pub rows: Vec<Row>,
 }
 
-/// Set by a SIGINT/SIGTERM handler to stop handing out cells; cells in flight finish.
-pub static STOP: AtomicBool = AtomicBool::new(false);
-
 /// Runs the cells of `cfg` not yet in its results file, on `cfg.jobs` threads.
 pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
     let (model, ee, trajs) = check(cfg)?;
@@ -687,7 +684,7 @@ pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| loop {
-                if STOP.load(Ordering::Relaxed) || failure.lock().map_or(true, |f| f.is_some()) {
+                if crate::interrupt::requested() || failure.lock().map_or(true, |f| f.is_some()) {
                     return;
                 }
                 let i = next.fetch_add(1, Ordering::Relaxed);
@@ -954,10 +951,9 @@ pub fn main(args: &crate::cli::SweepArgs) -> Result<(), Error> {
         }
         crate::output::plot::ensure_font()?;
     }
-    // Ctrl-C or SIGTERM: stop handing out cells, let the ones in flight finish, keep the file.
-    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
     let report = run_sweep(&cfg)?;
-    if STOP.load(Ordering::Relaxed) {
+    // Ctrl-C or SIGTERM stopped handing out cells; the ones in flight finished.
+    if crate::interrupt::requested() {
         return Err(Error::Interrupted(format!(
             "sweep interrupted: {} of {} cells done in {}; run the same command again to resume",
             report.rows.len(),

@@ -220,3 +220,61 @@ fn a_full_disk_is_an_error_that_leaves_no_partial_file() {
         "{listing:?}"
     );
 }
+
+#[test]
+fn sigint_and_sigterm_while_rendering_stop_promptly_and_keep_finished_frames() {
+    for signal in ["-INT", "-TERM"] {
+        let dir = workdir();
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+            .args(["--traj", "circle", "--out", "run"])
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let sent = std::time::Instant::now();
+        assert!(std::process::Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success());
+        let out = child.wait_with_output().unwrap();
+        let stopped_after = sent.elapsed();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{signal}: {stderr}");
+        assert!(
+            stderr.contains("interrupted") && stderr.lines().count() == 1,
+            "{signal}: {stderr}"
+        );
+        assert!(
+            stopped_after.as_secs_f64() < 2.0,
+            "{signal}: took {stopped_after:?} to stop"
+        );
+        let files = common::files_under(&dir.path().join("run"));
+        assert!(
+            files
+                .iter()
+                .all(|p| !p.to_string_lossy().contains(".partial")),
+            "{signal}: {files:?}"
+        );
+        assert!(
+            !files
+                .iter()
+                .any(|p| p.extension().is_some_and(|e| e == "gif")),
+            "{signal}: a GIF of a cut run"
+        );
+        let frames: Vec<_> = files
+            .iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "png"))
+            .collect();
+        assert!(
+            !frames.is_empty() && frames.len() < 240,
+            "{signal}: {} frames",
+            frames.len()
+        );
+        for f in frames {
+            image::open(f).unwrap_or_else(|e| panic!("{signal}: {} is damaged: {e}", f.display()));
+        }
+    }
+}
