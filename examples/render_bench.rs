@@ -2,7 +2,7 @@
 //! `--model PATH`), the render floor (render + read-back alone, per frame), the whole run's
 //! wall time and its ratio to the floor, the GIF's size and PSNR, and encode time per frame.
 //!
-//! `cargo run --release --example render_bench [-- --model PATH]`
+//! `cargo run --release --example render_bench [-- --model PATH]` (medians of 3)
 
 use std::time::Instant;
 
@@ -56,35 +56,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             std::env::var("MUJOCO_GL").ok().as_deref(),
         )?;
 
-        // The floor: the same frames rendered and read back, nothing else.
-        let floor_ms = {
-            let mut m = load_model(&cfg.model)?;
-            m.ensure_offscreen_size(w, h);
-            let traj = Trajectory::find("circle")?;
-            let ee = EndEffector::find(&m, "wrist_3_link", None)?;
-            let sim = simulate(
-                &m,
-                &traj,
-                ee,
-                traj.start.as_deref().unwrap(),
-                &LoopParams::default(),
-            )?;
-            let camera = simrun::run::frame_the_motion(&m, &sim, &Default::default());
-            let mut renderer = Renderer::new(&m, GlRequest::Auto, w, h, &camera)?;
-            let mut data = Data::new(&m);
-            let mut rgb = Vec::new();
-            let t = Instant::now();
-            for f in &sim.frames {
-                data.qpos_mut().copy_from_slice(&f.qpos);
-                data.kinematics_for_render();
-                renderer.render(&mut data, &mut rgb);
-            }
-            t.elapsed().as_secs_f64() * 1e3 / sim.frames.len() as f64
-        };
+        // Floor and run alternate three times; medians keep the ratio steady on a busy machine.
+        let (mut floors, mut runs, mut last) = (Vec::new(), Vec::new(), None);
+        for _ in 0..3 {
+            // The floor: the same frames rendered and read back, nothing else.
+            let floor_ms = {
+                let mut m = load_model(&cfg.model)?;
+                m.ensure_offscreen_size(w, h);
+                let traj = Trajectory::find("circle")?;
+                let ee = EndEffector::find(&m, "wrist_3_link", None)?;
+                let sim = simulate(
+                    &m,
+                    &traj,
+                    ee,
+                    traj.start.as_deref().unwrap(),
+                    &LoopParams::default(),
+                )?;
+                let camera = simrun::run::frame_the_motion(&m, &sim, &Default::default());
+                let mut renderer = Renderer::new(&m, GlRequest::Auto, w, h, &camera)?;
+                let mut data = Data::new(&m);
+                let mut rgb = Vec::new();
+                let t = Instant::now();
+                for f in &sim.frames {
+                    data.qpos_mut().copy_from_slice(&f.qpos);
+                    data.kinematics_for_render();
+                    renderer.render(&mut data, &mut rgb);
+                }
+                t.elapsed().as_secs_f64() * 1e3 / sim.frames.len() as f64
+            };
 
-        let t = Instant::now();
-        let report = simrun::run::run(&cfg)?;
-        let run_s = t.elapsed().as_secs_f64();
+            let _ = std::fs::remove_dir_all(&out);
+            let t = Instant::now();
+            let report = simrun::run::run(&cfg)?;
+            floors.push(floor_ms);
+            runs.push(t.elapsed().as_secs_f64());
+            last = Some(report);
+        }
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (floor_ms, run_s) = (median(floors), median(runs));
+        let report = last.expect("three runs");
         let frames = report.sim.frames.len() as f64;
         let gif = report.gif.as_ref().expect("rendered");
         let gif_mb = std::fs::metadata(gif)?.len() as f64 / 1e6;
@@ -112,41 +125,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Worst PSNR of the composited GIF frames against the PNG frames they show.
+/// Worst PSNR of the composited GIF frames against the PNG frames they show (every 10th).
 fn gif_psnr(
     gif_path: &std::path::Path,
     frames: &std::path::Path,
 ) -> Result<f64, Box<dyn std::error::Error>> {
-    let mut options = gif::DecodeOptions::new();
-    options.set_color_output(gif::ColorOutput::RGBA);
-    let mut decoder = options.read_info(std::fs::File::open(gif_path)?)?;
-    let w = decoder.width() as usize;
-    let mut canvas = vec![0u8; 3 * w * decoder.height() as usize];
+    let decoded = simrun::output::gif::decode(gif_path)?;
     // Which rendered frame each GIF frame shows: the run's own schedule (4 s at 60 Hz).
     let schedule = simrun::output::gif::schedule(240, 60.0, 4.0);
-    let (mut worst, mut j, mut shown) = (f64::INFINITY, 0usize, 0usize);
-    while let Some(f) = decoder.read_next_frame()? {
-        for y in 0..f.height as usize {
-            for x in 0..f.width as usize {
-                let src = &f.buffer[4 * (y * f.width as usize + x)..][..4];
-                if src[3] != 0 {
-                    let dst = 3 * ((f.top as usize + y) * w + f.left as usize + x);
-                    canvas[dst..dst + 3].copy_from_slice(&src[..3]);
-                }
-            }
-        }
-        if j % 10 == 0 {
-            let png = image::open(frames.join(format!("{shown:05}.png")))?.to_rgb8();
-            let mse = canvas
-                .iter()
-                .zip(png.as_raw())
-                .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
-                .sum::<f64>()
-                / canvas.len() as f64;
-            worst = worst.min(10.0 * (255.0f64.powi(2) / mse.max(1e-12)).log10());
-        }
-        j += 1;
-        shown = schedule.get(j).map_or(usize::MAX, |(k, _)| *k);
+    let mut worst = f64::INFINITY;
+    for (canvas, (k, _)) in decoded.frames.iter().zip(&schedule).step_by(10) {
+        let png = image::open(frames.join(format!("{k:05}.png")))?.to_rgb8();
+        let mse = canvas
+            .iter()
+            .zip(png.as_raw())
+            .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
+            .sum::<f64>()
+            / canvas.len() as f64;
+        worst = worst.min(10.0 * (255.0f64.powi(2) / mse.max(1e-12)).log10());
     }
     Ok(worst)
 }

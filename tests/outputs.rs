@@ -3,7 +3,6 @@
 
 mod common;
 
-use std::fs::File;
 use std::path::Path;
 
 use common::{assert_success, simrun, simrun_env, workdir};
@@ -11,29 +10,9 @@ use nalgebra::Vector3;
 use simrun::config::BUILTIN_MODEL;
 use simrun::mj::{Camera, Data, GlRequest, Model, Renderer};
 
-/// Decodes every GIF frame composited onto the canvas, as a browser shows it.
 fn gif_canvases(path: &Path) -> (Vec<Vec<u8>>, Vec<u16>, u16, u16) {
-    let mut options = gif::DecodeOptions::new();
-    options.set_color_output(gif::ColorOutput::RGBA);
-    let mut decoder = options.read_info(File::open(path).unwrap()).unwrap();
-    let (w, h) = (decoder.width() as usize, decoder.height() as usize);
-    let mut canvas = vec![0u8; 3 * w * h];
-    let (mut frames, mut delays) = (Vec::new(), Vec::new());
-    while let Some(f) = decoder.read_next_frame().unwrap() {
-        for y in 0..f.height as usize {
-            for x in 0..f.width as usize {
-                let src = &f.buffer[4 * (y * f.width as usize + x)..][..4];
-                if src[3] == 0 {
-                    continue; // transparent: the previous frame shows through
-                }
-                let dst = 3 * ((f.top as usize + y) * w + f.left as usize + x);
-                canvas[dst..dst + 3].copy_from_slice(&src[..3]);
-            }
-        }
-        frames.push(canvas.clone());
-        delays.push(f.delay);
-    }
-    (frames, delays, w as u16, h as u16)
+    let d = simrun::output::gif::decode(path).unwrap();
+    (d.frames, d.delays, d.size.0, d.size.1)
 }
 
 fn psnr(a: &[u8], b: &[u8]) -> f64 {

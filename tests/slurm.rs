@@ -17,20 +17,6 @@ const GRID: &[&str] = &[
     "1",
 ];
 
-fn results(dir: &std::path::Path) -> Vec<serde_json::Value> {
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
-    v.as_array()
-        .unwrap()
-        .iter()
-        .cloned()
-        .map(|mut r| {
-            r.as_object_mut().unwrap().remove("wall_s");
-            r
-        })
-        .collect()
-}
-
 #[test]
 fn a_sweep_run_as_a_slurm_job_array_equals_a_local_run() {
     let dir = workdir();
@@ -51,7 +37,7 @@ fn a_sweep_run_as_a_slurm_job_array_equals_a_local_run() {
     local.extend_from_slice(GRID);
     assert_success(&simrun(dir.path(), &local), "local sweep");
     assert_eq!(
-        results(&work.join("sweep")),
-        results(&dir.path().join("local"))
+        common::sweep_results(&work.join("sweep")),
+        common::sweep_results(&dir.path().join("local"))
     );
 }

@@ -13,17 +13,6 @@ fn rows(dir: &Path) -> Vec<serde_json::Value> {
     v.as_array().unwrap().clone()
 }
 
-/// Rows without their wall time, which legitimately differs between runs.
-fn results(dir: &Path) -> Vec<serde_json::Value> {
-    rows(dir)
-        .into_iter()
-        .map(|mut r| {
-            r.as_object_mut().unwrap().remove("wall_s");
-            r
-        })
-        .collect()
-}
-
 const GRID: &[&str] = &[
     "--damping",
     "0.05,0.5",
@@ -103,8 +92,8 @@ fn parallel_and_serial_sweeps_agree_and_write_every_output() {
     assert_success(&sweep(dir.path(), "serial", &["--jobs", "1"]), "serial");
     assert_success(&sweep(dir.path(), "parallel", &["--jobs", "2"]), "parallel");
     let (a, b) = (
-        results(&dir.path().join("serial")),
-        results(&dir.path().join("parallel")),
+        common::sweep_results(&dir.path().join("serial")),
+        common::sweep_results(&dir.path().join("parallel")),
     );
     assert_eq!(a.len(), 16);
     assert_eq!(a, b);
@@ -207,8 +196,8 @@ fn shards_partition_the_grid_and_merge_equals_a_local_run() {
     let merged = simrun(dir.path(), &["sweep", "merge", "sharded"]);
     assert_success(&merged, "merge");
     assert_eq!(
-        results(&dir.path().join("sharded")),
-        results(&dir.path().join("local"))
+        common::sweep_results(&dir.path().join("sharded")),
+        common::sweep_results(&dir.path().join("local"))
     );
 
     // A missing shard is reported, with the cells it held.

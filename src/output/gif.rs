@@ -169,6 +169,53 @@ impl GifWriter {
     }
 }
 
+/// A decoded animation: every frame composited onto the canvas as a viewer shows it.
+#[derive(Debug, Clone)]
+pub struct Decoded {
+    /// Canvas width and height (pixels).
+    pub size: (u16, u16),
+    /// RGB canvases, top row first, one per GIF frame.
+    pub frames: Vec<Vec<u8>>,
+    /// Delay of each frame (centiseconds).
+    pub delays: Vec<u16>,
+}
+
+/// Decodes a GIF, compositing each frame's rectangle (transparent pixels keep the previous
+/// frame), for checks of what a browser will show.
+pub fn decode(path: &Path) -> Result<Decoded, Error> {
+    let bad = |e: &dyn std::fmt::Display| {
+        Error::Output(format!("{} does not decode: {e}", path.display()))
+    };
+    let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options.read_info(file).map_err(|e| bad(&e))?;
+    let (w, h) = (decoder.width(), decoder.height());
+    let mut canvas = vec![0u8; 3 * w as usize * h as usize];
+    let (mut frames, mut delays) = (Vec::new(), Vec::new());
+    while let Some(f) = decoder.read_next_frame().map_err(|e| bad(&e))? {
+        let (left, top, fw) = (f.left as usize, f.top as usize, f.width as usize);
+        if left + fw > w as usize || top + f.height as usize > h as usize {
+            return Err(bad(&"a frame lies outside the canvas"));
+        }
+        for (y, row) in f.buffer.chunks_exact(4 * fw).enumerate() {
+            for (x, px) in row.chunks_exact(4).enumerate() {
+                if px[3] != 0 {
+                    let dst = 3 * ((top + y) * w as usize + left + x);
+                    canvas[dst..dst + 3].copy_from_slice(&px[..3]);
+                }
+            }
+        }
+        frames.push(canvas.clone());
+        delays.push(f.delay);
+    }
+    Ok(Decoded {
+        size: (w, h),
+        frames,
+        delays,
+    })
+}
+
 impl Encoding {
     fn is_first(&self) -> bool {
         self.previous.is_empty()

@@ -72,3 +72,18 @@ pub fn files_under(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// The rows of `DIR/sweep.json` without their wall time, which differs between runs.
+pub fn sweep_results(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("sweep.json")).expect("sweep.json");
+    let rows: serde_json::Value = serde_json::from_str(&text).expect("sweep.json parses");
+    rows.as_array()
+        .expect("an array of rows")
+        .iter()
+        .cloned()
+        .map(|mut r| {
+            r.as_object_mut().expect("a row object").remove("wall_s");
+            r
+        })
+        .collect()
+}
