@@ -249,6 +249,7 @@ fn render_frames(
     let frames_dir = dir.join("frames");
     std::fs::create_dir_all(&frames_dir)
         .map_err(|e| Error::Output(format!("cannot create {}: {e}", frames_dir.display())))?;
+    remove_old_frames(&frames_dir)?;
     let (width, height, fps) = (cfg.width, cfg.height, cfg.params.fps);
     let mut gif_delays = vec![None; sim.frames.len()];
     for (k, delay) in output::gif::schedule(sim.frames.len(), fps, cfg.params.duration) {
@@ -385,6 +386,26 @@ fn render_frames(
         times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
         Ok(renderer.backend())
     })
+}
+
+/// With `--overwrite` the folder may hold an earlier run's frames; a shorter run must not
+/// leave them mixed in with its own. Only files named like frames (`NNNNN.png`) are removed.
+fn remove_old_frames(frames_dir: &Path) -> Result<(), Error> {
+    let entries = std::fs::read_dir(frames_dir)
+        .map_err(|e| Error::Output(format!("cannot read {}: {e}", frames_dir.display())))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let is_frame = name.len() == 9
+            && name.ends_with(".png")
+            && name[..5].bytes().all(|b| b.is_ascii_digit());
+        if is_frame {
+            std::fs::remove_file(entry.path()).map_err(|e| {
+                Error::Output(format!("cannot replace {}: {e}", entry.path().display()))
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// Frames of end-effector path shown as the trail (1 s at 60 Hz).

@@ -207,6 +207,23 @@ fn out_folder_with_files_needs_overwrite() {
         std::fs::read_to_string(dir.path().join("mine/metrics.csv")).unwrap(),
         "precious"
     );
+    // A shorter rendered run replaces the frames of a longer one instead of mixing with them.
+    let longer = simrun(
+        dir.path(),
+        &["--duration", "0.2", "--out", "mine", "--overwrite"],
+    );
+    assert_success(&longer, "12 frames");
+    let shorter = simrun(
+        dir.path(),
+        &["--duration", "0.1", "--out", "mine", "--overwrite"],
+    );
+    assert_success(&shorter, "6 frames");
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("mine/frames"))
+            .unwrap()
+            .count(),
+        6
+    );
 }
 
 /// Each case: non-zero exit, exactly one line on stderr naming the problem, no panic, and
