@@ -187,16 +187,16 @@ impl Trajectory {
         };
         let path = path_from_table(file.path).map_err(|At(span, what)| located(span, &what))?;
         if let Some(start) = &file.start {
-            if !start.get_ref().iter().all(|x| x.is_finite()) {
+            if !start.get_ref().iter().all(|x| bounded(*x)) {
                 return Err(located(
                     start.span(),
-                    "start: every joint angle must be a finite number (rad)",
+                    "start: every joint angle must be a finite number within ±1e6 (rad)",
                 ));
             }
         }
         if let Some(d) = &file.duration {
             let v = *d.get_ref();
-            if !(v.is_finite() && v > 0.0) {
+            if !(bounded(v) && v > 0.0) {
                 return Err(located(
                     d.span(),
                     &format!("duration must be a positive number of seconds, got {v}"),
@@ -310,12 +310,12 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
         return Err(At(kind_span, format!("a {kind} path needs `{key}`")));
     }
     let vec3 = |v: Spanned<[f64; 3]>, key: &str| {
-        if v.get_ref().iter().all(|x| x.is_finite()) {
+        if v.get_ref().iter().all(|x| bounded(*x)) {
             Ok(v.into_inner())
         } else {
             Err(At(
                 v.span(),
-                format!("{key} must be three finite numbers (m)"),
+                format!("{key} must be three finite numbers within ±1e6 (m)"),
             ))
         }
     };
@@ -327,14 +327,14 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
             let radius = t.radius.expect("checked");
             let frequency = t.frequency.expect("checked");
             let r = *radius.get_ref();
-            if !(r.is_finite() && r > 0.0) {
+            if !(bounded(r) && r > 0.0) {
                 return Err(At(
                     radius.span(),
                     format!("radius must be a positive number of metres, got {r}"),
                 ));
             }
             let f = *frequency.get_ref();
-            if !f.is_finite() {
+            if !bounded(f) {
                 return Err(At(
                     frequency.span(),
                     format!("frequency must be a finite number of Hz, got {f}"),
@@ -357,10 +357,10 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
                 ));
             }
             for (i, p) in points.iter().enumerate() {
-                if !p.iter().all(|x| x.is_finite()) {
+                if !p.iter().all(|x| bounded(*x)) {
                     return Err(At(
                         span,
-                        format!("points[{i}] has a value that is not a finite number"),
+                        format!("points[{i}] has a value that is not a finite number within ±1e6"),
                     ));
                 }
                 if i == 0 && p[0] != 0.0 {
@@ -373,6 +373,14 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
             Ok(Path3::Waypoints { points })
         }
     }
+}
+
+/// Largest magnitude accepted for any number in a trajectory file (m, s, Hz, rad). Values
+/// beyond it are typos, and near f64::MAX the goal arithmetic would overflow.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+
+fn bounded(x: f64) -> bool {
+    x.is_finite() && x.abs() <= MAX_MAGNITUDE
 }
 
 /// 1-based line and column of a byte offset.
