@@ -7,9 +7,13 @@ use libfuzzer_sys::fuzz_target;
 use simrun::cli::{Cli, Command};
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     let args = std::iter::once("simrun").chain(text.split('\0'));
-    let Ok(cli) = Cli::try_parse_from(args) else { return };
+    let Ok(cli) = Cli::try_parse_from(args) else {
+        return;
+    };
     let result = match &cli.command {
         None => simrun::config::RunConfig::from_cli(&cli.run, None).map(drop),
         Some(Command::Sweep(sweep)) => simrun::sweep::config_from_args(sweep, |_| None).map(drop),

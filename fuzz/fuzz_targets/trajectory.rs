@@ -6,7 +6,9 @@ use libfuzzer_sys::fuzz_target;
 use simrun::traj::Trajectory;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     match Trajectory::parse(text, "fuzz", "fuzz.toml") {
         Ok(traj) => {
             for t in [0.0, 0.37, 1.0, 4.0, 1e6] {
@@ -16,7 +18,10 @@ fuzz_target!(|data: &[u8]| {
         }
         Err(e) => {
             let msg = e.to_string();
-            assert!(msg.starts_with("fuzz.toml") && !msg.contains('\n'), "{msg:?}");
+            assert!(
+                msg.starts_with("fuzz.toml") && !msg.contains('\n'),
+                "{msg:?}"
+            );
         }
     }
 });
