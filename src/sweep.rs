@@ -691,11 +691,16 @@ pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
                 let Some(cell) = todo.get(i) else { return };
                 let result = run_cell(&model, ee, &trajs[&cell.traj], cell)
                     .and_then(|row| writer.append(&row));
-                if let Err(e) = result {
-                    if let Ok(mut f) = failure.lock() {
-                        f.get_or_insert(e);
+                match result {
+                    Ok(()) => {}
+                    // Ctrl-C reached the cell's own loop: drop the cell, it reruns on resume.
+                    Err(Error::Interrupted(_)) => return,
+                    Err(e) => {
+                        if let Ok(mut f) = failure.lock() {
+                            f.get_or_insert(e);
+                        }
+                        return;
                     }
-                    return;
                 }
             });
         }
