@@ -162,22 +162,7 @@ impl RunConfig {
                 "--duration {duration} s is over the limit of {MAX_DURATION} s"
             )));
         }
-        let gl = match cli.gl {
-            Some(GlArg::Auto) => GlRequest::Auto,
-            Some(GlArg::Egl) => GlRequest::Egl,
-            Some(GlArg::Osmesa) => GlRequest::OsMesa,
-            None => match mujoco_gl.map(str::trim).filter(|v| !v.is_empty()) {
-                None => GlRequest::Auto,
-                Some(v) if v.eq_ignore_ascii_case("egl") => GlRequest::Egl,
-                Some(v) if v.eq_ignore_ascii_case("osmesa") => GlRequest::OsMesa,
-                Some(v) if v.eq_ignore_ascii_case("auto") => GlRequest::Auto,
-                Some(v) => {
-                    return Err(Error::Config(format!(
-                    "MUJOCO_GL={v} is not supported: simrun renders headlessly with egl or osmesa"
-                )))
-                }
-            },
-        };
+        let gl = gl_request(cli.gl, mujoco_gl)?;
         check_arm(&cli.arm)?;
         Ok(RunConfig {
             trajectory,
@@ -213,6 +198,26 @@ impl RunConfig {
             quiet: cli.quiet,
         })
     }
+}
+
+/// The GL backend from `--gl`, else from the `MUJOCO_GL` variable's value, else auto.
+pub fn gl_request(flag: Option<GlArg>, mujoco_gl: Option<&str>) -> Result<GlRequest, Error> {
+    Ok(match flag {
+        Some(GlArg::Auto) => GlRequest::Auto,
+        Some(GlArg::Egl) => GlRequest::Egl,
+        Some(GlArg::Osmesa) => GlRequest::OsMesa,
+        None => match mujoco_gl.map(str::trim).filter(|v| !v.is_empty()) {
+            None => GlRequest::Auto,
+            Some(v) if v.eq_ignore_ascii_case("egl") => GlRequest::Egl,
+            Some(v) if v.eq_ignore_ascii_case("osmesa") => GlRequest::OsMesa,
+            Some(v) if v.eq_ignore_ascii_case("auto") => GlRequest::Auto,
+            Some(v) => {
+                return Err(Error::Config(format!(
+                    "MUJOCO_GL={v} is not supported: simrun renders headlessly with egl or osmesa"
+                )))
+            }
+        },
+    })
 }
 
 /// The first executable called `name` on `PATH`.

@@ -1126,11 +1126,7 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
     let fps = LoopParams::default().fps;
     let frames = cells.iter().map(|(_, s)| s.frames.len()).min().unwrap_or(0);
     let path = cfg.dir.join("contact-sheet.gif");
-    let gl = match std::env::var("MUJOCO_GL").ok().as_deref() {
-        Some("osmesa") => crate::mj::GlRequest::OsMesa,
-        Some("egl") => crate::mj::GlRequest::Egl,
-        _ => crate::mj::GlRequest::Auto,
-    };
+    let gl = crate::config::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
     crate::output::contact_sheet::write_contact_sheet(
         &path,
         &model,
