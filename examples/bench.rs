@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let report = simrun::run::run(&cfg)?;
         let wall = t.elapsed().as_secs_f64();
         let gif_bytes = std::fs::metadata(report.gif.as_ref().expect("rendered"))?.len();
-        frames = report.sim.frames.len();
+        frames = report.frames;
         rows.push(Row {
             times: report.times,
             wall,

@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     traj.start.as_deref().unwrap(),
                     &LoopParams::default(),
                 )?;
-                let camera = simrun::run::frame_the_motion(&m, &sim, &Default::default());
+                let camera = simrun::run::frame_the_motion(&m, &sim.frames, &Default::default());
                 let mut renderer = Renderer::new(&m, GlRequest::Auto, w, h, &camera)?;
                 let mut data = Data::new(&m);
                 let mut rgb = Vec::new();
@@ -98,7 +98,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let (floor_ms, run_s) = (median(floors), median(runs));
         let report = last.expect("three runs");
-        let frames = report.sim.frames.len() as f64;
+        let frames = report.frames as f64;
         let gif = report.gif.as_ref().expect("rendered");
         let gif_mb = std::fs::metadata(gif)?.len() as f64 / 1e6;
         let psnr = gif_psnr(gif, &report.dir.join("frames"))?;

@@ -14,8 +14,10 @@ use crate::cli::{Cli, Command};
 use crate::config::{CameraSpec, ModelSource, RunConfig, BUILTIN_MODEL};
 use crate::kin::EndEffector;
 use crate::mj::{Camera, Data, Decorations, GlBackend, Model, Renderer};
+use crate::output::plot::PlotSeries;
+use crate::output::MetricsCsv;
 use crate::output::{self, gif::GifWriter, mp4::Mp4Writer};
-use crate::sim::{self, SimResult};
+use crate::sim::{self, FrameState, Metrics, Observer, Tick};
 use crate::Error;
 
 /// Wall time per stage of a run.
@@ -42,8 +44,10 @@ pub struct StageTimes {
 pub struct RunReport {
     /// The run folder.
     pub dir: PathBuf,
-    /// Simulation output.
-    pub sim: SimResult,
+    /// Summary figures of the closed loop.
+    pub metrics: Metrics,
+    /// Frames rendered (0 without rendering).
+    pub frames: usize,
     /// Stage times.
     pub times: StageTimes,
     /// GL backend used, when rendering.
@@ -99,8 +103,10 @@ fn start_pose(cfg: &RunConfig, model: &Model) -> Result<Vec<f64>, Error> {
 /// Runs `cfg` and writes the run folder.
 ///
 /// Everything that can fail on bad input or a missing capability (model, names, start pose,
-/// camera, GL context, plot font, an unstable simulation) is settled before the run folder is
-/// created, so a failed run leaves nothing behind.
+/// camera, GL context, plot font) is settled before the run folder is created. The loop then
+/// streams `metrics.csv` into it, so memory does not grow with the run's length; a run that
+/// fails after that (an unstable simulation, a full disk) removes the folder again if it made
+/// it. Only an interrupted render keeps it, for the frames it finished.
 pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let started = Instant::now();
     let mut model = load_model(&cfg.model)?;
@@ -149,11 +155,18 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         None
     };
 
-    let t = Instant::now();
-    let sim = sim::simulate(&model, &cfg.trajectory, ee, &start, &params)?;
-    let simulate_s = t.elapsed().as_secs_f64();
-
     let dir = output::prepare_run_dir(cfg.out.as_deref(), &cfg.trajectory.name, cfg.overwrite)?;
+    let mut observer = RunObserver {
+        csv: MetricsCsv::create(&dir.path().join("metrics.csv"))?,
+        plot: PlotSeries::new(sim::tick_count(params.duration, model.timestep()) + 1),
+        frames: renderer.is_some().then(Vec::new),
+    };
+    let t = Instant::now();
+    let metrics = sim::simulate_with(&model, &cfg.trajectory, ee, &start, &params, &mut observer)?;
+    let simulate_s = t.elapsed().as_secs_f64();
+    let RunObserver { csv, plot, frames } = observer;
+    let frames = frames.unwrap_or_default();
+
     let mut times = StageTimes {
         load_s,
         simulate_s,
@@ -163,35 +176,68 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     if let Some(mut renderer) = renderer {
         let camera = match fixed_camera {
             Some(id) => Camera::Fixed(id),
-            None => frame_the_motion(&model, &sim, &cfg.camera),
+            None => frame_the_motion(&model, &frames, &cfg.camera),
         };
         renderer.set_camera(&camera);
-        outputs.gif = Some(dir.join(format!("{}.gif", cfg.trajectory.name)));
+        outputs.gif = Some(dir.path().join(format!("{}.gif", cfg.trajectory.name)));
         outputs.mp4 = cfg
             .mp4
-            .then(|| dir.join(format!("{}.mp4", cfg.trajectory.name)));
-        outputs.backend = Some(render_frames(
-            cfg, renderer, ee, &sim, &dir, &outputs, &mut times,
-        )?);
+            .then(|| dir.path().join(format!("{}.mp4", cfg.trajectory.name)));
+        match render_frames(cfg, renderer, ee, &frames, dir.path(), &outputs, &mut times) {
+            Ok(backend) => outputs.backend = Some(backend),
+            Err(e @ Error::Interrupted(_)) => {
+                dir.keep();
+                return Err(e);
+            }
+            Err(e) => return Err(e),
+        }
     }
-    output::write_metrics_csv(&dir.join("metrics.csv"), &sim.ticks)?;
+    csv.finish()?;
     let title = format!(
         "simrun: {} ({} controller, {} steps)",
         cfg.trajectory.name,
         json!(params.controller).as_str().unwrap_or(""),
         params.solver_name()
     );
-    output::plot::write_plot(&dir.join("plot.png"), &sim.ticks, params.tol, &title)?;
+    output::plot::write_plot(
+        &dir.path().join("plot.png"),
+        &plot.finish(),
+        params.tol,
+        &title,
+    )?;
     times.total_s = started.elapsed().as_secs_f64();
-    let summary = summary_json(cfg, &model, &sim, &times, &outputs);
-    output::write_json(&dir.join("summary.json"), &summary)?;
+    let summary = summary_json(cfg, &model, &metrics, frames.len(), &times, &outputs);
+    output::write_json(&dir.path().join("summary.json"), &summary)?;
     Ok(RunReport {
-        dir,
-        sim,
+        dir: dir.keep(),
+        metrics,
+        frames: frames.len(),
         times,
         backend: outputs.backend,
         gif: outputs.gif,
     })
+}
+
+/// Where a run's ticks and frames go: `metrics.csv` row by row, the thinned plot series, and
+/// the frame states when rendering.
+struct RunObserver {
+    csv: MetricsCsv,
+    plot: PlotSeries,
+    frames: Option<Vec<FrameState>>,
+}
+
+impl Observer for RunObserver {
+    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
+        self.plot.add(tick);
+        self.csv.row(tick)
+    }
+
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
+        if let Some(frames) = &mut self.frames {
+            frames.push(frame);
+        }
+        Ok(())
+    }
 }
 
 /// Files a rendered run writes besides the frames.
@@ -204,7 +250,7 @@ struct Outputs {
 
 /// A free camera that keeps every body and the goal in view for the whole run, at the model's
 /// azimuth and elevation; flags replace any part of it.
-pub fn frame_the_motion(model: &Model, sim: &SimResult, spec: &CameraSpec) -> Camera {
+pub fn frame_the_motion(model: &Model, frames: &[FrameState], spec: &CameraSpec) -> Camera {
     let mut data = Data::new(model);
     let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
     let mut include = |p: Vector3<f64>| {
@@ -212,7 +258,7 @@ pub fn frame_the_motion(model: &Model, sim: &SimResult, spec: &CameraSpec) -> Ca
         hi = hi.sup(&p);
     };
     // Every 6th frame is plenty to bound the motion.
-    for frame in sim.frames.iter().step_by(6) {
+    for frame in frames.iter().step_by(6) {
         data.qpos_mut().copy_from_slice(&frame.qpos);
         data.kinematics();
         for body in model.bodies().skip(1) {
@@ -241,7 +287,7 @@ fn render_frames(
     cfg: &RunConfig,
     mut renderer: Renderer<'_>,
     ee: EndEffector,
-    sim: &SimResult,
+    frames: &[FrameState],
     dir: &Path,
     outputs: &Outputs,
     times: &mut StageTimes,
@@ -251,8 +297,8 @@ fn render_frames(
         .map_err(|e| Error::Output(format!("cannot create {}: {e}", frames_dir.display())))?;
     remove_old_frames(&frames_dir)?;
     let (width, height, fps) = (cfg.width, cfg.height, cfg.params.fps);
-    let mut gif_delays = vec![None; sim.frames.len()];
-    for (k, delay) in output::gif::schedule(sim.frames.len(), fps, cfg.params.duration) {
+    let mut gif_delays = vec![None; frames.len()];
+    for (k, delay) in output::gif::schedule(frames.len(), fps, cfg.params.duration) {
         gif_delays[k] = Some(delay);
     }
     let mut gif_writer = GifWriter::new(
@@ -267,10 +313,7 @@ fn render_frames(
         .transpose()?;
     let model = renderer.model();
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
-    let mut progress = Progress::new(
-        sim.frames.len(),
-        !cfg.quiet && std::io::stderr().is_terminal(),
-    );
+    let mut progress = Progress::new(frames.len(), !cfg.quiet && std::io::stderr().is_terminal());
 
     std::thread::scope(|scope| {
         // Bounded queues: rendering never runs far ahead of encoding, so memory stays flat.
@@ -314,7 +357,7 @@ fn render_frames(
         let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(TRAIL_FRAMES + 1);
         let mut rgb = Vec::new();
         let mut interrupted = false;
-        for frame in &sim.frames {
+        for frame in frames {
             if crate::interrupt::requested() {
                 interrupted = true;
                 break;
@@ -459,7 +502,8 @@ impl Progress {
 fn summary_json(
     cfg: &RunConfig,
     model: &Model,
-    sim: &SimResult,
+    metrics: &Metrics,
+    frames: usize,
     times: &StageTimes,
     outputs: &Outputs,
 ) -> serde_json::Value {
@@ -492,8 +536,8 @@ fn summary_json(
             "camera": cfg.camera.name,
             "overlay": cfg.overlay,
         },
-        "metrics": sim.metrics,
-        "frames": sim.frames.len(),
+        "metrics": metrics,
+        "frames": frames,
         "gif": outputs.gif.as_deref().and_then(|g| g.file_name()).map(|n| n.to_string_lossy().into_owned()),
         "mp4": outputs.mp4.as_deref().and_then(|g| g.file_name()).map(|n| n.to_string_lossy().into_owned()),
         "plot": "plot.png",
@@ -506,7 +550,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
     if cfg.quiet {
         return;
     }
-    let m = &report.sim.metrics;
+    let m = &report.metrics;
     let t = &report.times;
     if cfg.verbose {
         if let Some(b) = report.backend {
@@ -530,7 +574,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {:.2} mm, tol reached {}",
         report.dir.display(),
         m.ticks,
-        if cfg.render { report.sim.frames.len() } else { 0 },
+        report.frames,
         m.final_error * 1e3,
         m.rms_error_after_1s * 1e3,
         m.time_to_tol.map_or("never".to_string(), |t| format!("at {t:.3} s"))

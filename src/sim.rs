@@ -130,17 +130,18 @@ impl Default for LoopParams {
     }
 }
 
-/// State of one physics tick, as written to `metrics.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TickRecord {
+/// One physics tick as the loop sees it, handed to an [`Observer`]. It borrows the loop's
+/// buffers, so observing a tick allocates nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick<'a> {
     /// Simulated time (s).
     pub t: f64,
     /// Joint positions (rad).
-    pub q: Vec<f64>,
+    pub q: &'a [f64],
     /// Servo inputs sent this tick (rad): the joint targets plus velocity feed-forward.
-    pub ctrl: Vec<f64>,
+    pub ctrl: &'a [f64],
     /// Joint targets of this tick (rad), before feed-forward.
-    pub target: Vec<f64>,
+    pub target: &'a [f64],
     /// End-effector position (m).
     pub ee: Vector3<f64>,
     /// Goal position (m).
@@ -149,6 +150,107 @@ pub struct TickRecord {
     pub error: f64,
     /// Angle between goal and end-effector orientation (rad), for pose targets.
     pub rot_error: Option<f64>,
+}
+
+/// An owned copy of a [`Tick`], as [`simulate`] keeps them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Simulated time (s).
+    pub t: f64,
+    /// Joint positions (rad).
+    pub q: Vec<f64>,
+    /// Servo inputs sent this tick (rad).
+    pub ctrl: Vec<f64>,
+    /// Joint targets of this tick (rad).
+    pub target: Vec<f64>,
+    /// End-effector position (m).
+    pub ee: Vector3<f64>,
+    /// Goal position (m).
+    pub goal: Vector3<f64>,
+    /// ‖goal − ee‖ (m).
+    pub error: f64,
+    /// Orientation error (rad), for pose targets.
+    pub rot_error: Option<f64>,
+}
+
+impl From<&Tick<'_>> for TickRecord {
+    fn from(t: &Tick<'_>) -> TickRecord {
+        TickRecord {
+            t: t.t,
+            q: t.q.to_vec(),
+            ctrl: t.ctrl.to_vec(),
+            target: t.target.to_vec(),
+            ee: t.ee,
+            goal: t.goal,
+            error: t.error,
+            rot_error: t.rot_error,
+        }
+    }
+}
+
+impl TickRecord {
+    /// The borrowed view of this record.
+    pub fn view(&self) -> Tick<'_> {
+        Tick {
+            t: self.t,
+            q: &self.q,
+            ctrl: &self.ctrl,
+            target: &self.target,
+            ee: self.ee,
+            goal: self.goal,
+            error: self.error,
+            rot_error: self.rot_error,
+        }
+    }
+}
+
+/// What a run does with its ticks and frames as they happen: write them, plot them, keep them.
+/// The loop itself keeps nothing per tick, so a run's memory does not grow with its length.
+pub trait Observer {
+    /// Every tick, in order, and once more for the final state at t = duration. An error stops
+    /// the run.
+    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error>;
+    /// Every frame time, in order.
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error>;
+}
+
+/// Keeps nothing: a sweep cell needs only the [`Metrics`].
+impl Observer for () {
+    fn tick(&mut self, _: &Tick<'_>) -> Result<(), Error> {
+        Ok(())
+    }
+    fn frame(&mut self, _: FrameState) -> Result<(), Error> {
+        Ok(())
+    }
+}
+
+/// Keeps the frames only: what rendering needs.
+impl Observer for Vec<FrameState> {
+    fn tick(&mut self, _: &Tick<'_>) -> Result<(), Error> {
+        Ok(())
+    }
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
+        self.push(frame);
+        Ok(())
+    }
+}
+
+/// Keeps every tick and frame, for [`simulate`].
+#[derive(Debug, Default)]
+struct Recorder {
+    ticks: Vec<TickRecord>,
+    frames: Vec<FrameState>,
+}
+
+impl Observer for Recorder {
+    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
+        self.ticks.push(tick.into());
+        Ok(())
+    }
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
+        self.frames.push(frame);
+        Ok(())
+    }
 }
 
 /// What the renderer needs to draw frame `index` at `t = index / fps`.
@@ -185,7 +287,7 @@ pub struct Metrics {
     pub ticks: usize,
 }
 
-/// Result of [`simulate`].
+/// Result of [`simulate`]: everything the run produced, kept in memory.
 #[derive(Debug, Clone)]
 pub struct SimResult {
     /// One record per tick, plus one for the final state at t = duration.
@@ -196,7 +298,8 @@ pub struct SimResult {
     pub metrics: Metrics,
 }
 
-/// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj`.
+/// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj` and keeps
+/// every tick and frame. Long runs should use [`simulate_with`] and stream instead.
 pub fn simulate(
     model: &Model,
     traj: &Trajectory,
@@ -204,6 +307,25 @@ pub fn simulate(
     start: &[f64],
     params: &LoopParams,
 ) -> Result<SimResult, Error> {
+    let mut recorder = Recorder::default();
+    let metrics = simulate_with(model, traj, ee, start, params, &mut recorder)?;
+    Ok(SimResult {
+        ticks: recorder.ticks,
+        frames: recorder.frames,
+        metrics,
+    })
+}
+
+/// Runs the closed loop, handing each tick and frame to `observer` as it happens; returns the
+/// summary figures. Memory use does not depend on the run's length.
+pub fn simulate_with(
+    model: &Model,
+    traj: &Trajectory,
+    ee: EndEffector,
+    start: &[f64],
+    params: &LoopParams,
+    observer: &mut dyn Observer,
+) -> Result<Metrics, Error> {
     let servos = model.position_servos()?;
     let nv = model.nv();
     if start.len() != model.nq() {
@@ -223,7 +345,7 @@ pub fn simulate(
         }
     }
     let dt = model.timestep();
-    let n_ticks = (params.duration / dt).round() as usize;
+    let n_ticks = tick_count(params.duration, dt);
     if n_ticks == 0 {
         return Err(Error::Config(format!(
             "duration {} s is shorter than one timestep ({dt} s)",
@@ -246,10 +368,12 @@ pub fn simulate(
     }
     let mut jac = DMatrix::zeros(rows, nv);
     let mut residual = DVector::zeros(rows);
-    let mut ticks = Vec::with_capacity(n_ticks + 1);
-    let mut frames = Vec::with_capacity(frame_count);
-    let mut hit_joint_limit = false;
-    let mut hit_force_limit = false;
+    // Buffers reused every tick: the loop allocates nothing per tick.
+    let mut previous = target.clone();
+    let mut q_now = vec![0.0; model.nq()];
+    let mut bias = vec![0.0; nv];
+    let mut summary = MetricsAccumulator::new(params.tol);
+    let mut frames_done = 0;
     let warnings_at_start = data.warning_count();
 
     for tick in 0..=n_ticks {
@@ -272,7 +396,7 @@ pub fn simulate(
             .map(|g| rotation_error(&g, &measured.orientation).norm());
         if tick < n_ticks {
             let opts = &params.options;
-            let previous = target.clone();
+            previous.copy_from(&target);
             // The configuration the update starts from: the target itself (kinematic
             // targets) or the measured arm (the blog).
             let updates = if opts.kinematic_targets {
@@ -326,13 +450,13 @@ pub fn simulate(
                 data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr] + feedforward;
             }
             if opts.gravity_compensation {
-                let bias = data.qfrc_bias().to_vec();
+                bias.copy_from_slice(data.qfrc_bias());
                 for s in &servos {
                     data.qfrc_applied_mut()[s.qpos_adr] = bias[s.qpos_adr];
                 }
             }
         }
-        let q_now = data.qpos().to_vec();
+        q_now.copy_from_slice(data.qpos());
         let warned = data.warning_count() > warnings_at_start;
         if warned || !q_now.iter().chain(data.qvel()).all(|v| v.is_finite()) {
             let why = match crate::mj::last_warning().filter(|_| warned) {
@@ -343,26 +467,28 @@ pub fn simulate(
                 "simulation became unstable at t = {t:.3} s: {why}"
             )));
         }
-        hit_joint_limit |= servos.iter().any(|s| {
+        summary.hit_joint_limit |= servos.iter().any(|s| {
             s.range.is_some_and(|(lo, hi)| {
                 q_now[s.qpos_adr] <= lo + 1e-6 || q_now[s.qpos_adr] >= hi - 1e-6
             })
         });
-        ticks.push(TickRecord {
+        let record = Tick {
             t,
-            q: q_now.clone(),
-            ctrl: data.ctrl().to_vec(),
-            target: target.as_slice().to_vec(),
+            q: &q_now,
+            ctrl: data.ctrl(),
+            target: target.as_slice(),
             ee: measured.position,
             goal: goal.position,
             rot_error,
             error: error.norm(),
-        });
+        };
+        summary.add(&record);
+        observer.tick(&record)?;
         if tick == n_ticks {
             break;
         }
         data.step2();
-        hit_force_limit |= servos.iter().any(|s| {
+        summary.hit_force_limit |= servos.iter().any(|s| {
             s.force_range.is_some_and(|(lo, hi)| {
                 let f = data.actuator_force()[s.actuator.0];
                 f <= lo + 1e-9 || f >= hi - 1e-9
@@ -370,9 +496,8 @@ pub fn simulate(
         });
         // Frames whose time falls in [t, t + dt): interpolate between this tick and the next.
         let next_q = data.qpos();
-        while frames.len() < frame_count {
-            let k = frames.len();
-            let t_frame = k as f64 / params.fps;
+        while frames_done < frame_count {
+            let t_frame = frames_done as f64 / params.fps;
             if t_frame >= t + dt - 1e-12 {
                 break;
             }
@@ -382,20 +507,22 @@ pub fn simulate(
                 .zip(next_q)
                 .map(|(a, b)| a + (b - a) * w)
                 .collect();
-            frames.push(FrameState {
-                index: k,
+            observer.frame(FrameState {
+                index: frames_done,
                 t: t_frame,
                 qpos,
                 goal: traj.goal(t_frame),
-            });
+            })?;
+            frames_done += 1;
         }
     }
-    let metrics = summarize(&ticks, params.tol, hit_joint_limit, hit_force_limit);
-    Ok(SimResult {
-        ticks,
-        frames,
-        metrics,
-    })
+    Ok(summary.finish())
+}
+
+/// Physics ticks of a run of `duration` at timestep `dt` (the loop records one more, the
+/// final state).
+pub fn tick_count(duration: f64, dt: f64) -> usize {
+    (duration / dt).round() as usize
 }
 
 /// Frames of a run: frame k at t = k/fps for every t < duration (240 for 4 s at 60 Hz).
@@ -428,34 +555,66 @@ fn clamp_to_ranges(q: &mut DVector<f64>, servos: &[ServoParams]) {
     }
 }
 
-fn summarize(
-    ticks: &[TickRecord],
+/// The summary figures, accumulated tick by tick.
+struct MetricsAccumulator {
     tol: f64,
+    ticks: usize,
+    within: usize,
+    time_to_tol: Option<f64>,
+    final_error: f64,
+    /// Sum of squares and maximum over ticks with t ≥ 1 s, and over all ticks for runs
+    /// shorter than that.
+    late: (f64, f64, usize),
+    all: (f64, f64, usize),
     hit_joint_limit: bool,
     hit_force_limit: bool,
-) -> Metrics {
-    let after: Vec<f64> = {
-        let late: Vec<f64> = ticks
-            .iter()
-            .filter(|r| r.t >= 1.0 - 1e-9)
-            .map(|r| r.error)
-            .collect();
-        if late.is_empty() {
-            ticks.iter().map(|r| r.error).collect()
-        } else {
-            late
+}
+
+impl MetricsAccumulator {
+    fn new(tol: f64) -> MetricsAccumulator {
+        MetricsAccumulator {
+            tol,
+            ticks: 0,
+            within: 0,
+            time_to_tol: None,
+            final_error: f64::NAN,
+            late: (0.0, 0.0, 0),
+            all: (0.0, 0.0, 0),
+            hit_joint_limit: false,
+            hit_force_limit: false,
         }
-    };
-    let rms = (after.iter().map(|e| e * e).sum::<f64>() / after.len() as f64).sqrt();
-    Metrics {
-        final_error: ticks.last().map_or(f64::NAN, |r| r.error),
-        rms_error_after_1s: rms,
-        max_error_after_1s: after.iter().cloned().fold(0.0, f64::max),
-        time_to_tol: ticks.iter().find(|r| r.error < tol).map(|r| r.t),
-        fraction_within_tol: ticks.iter().filter(|r| r.error < tol).count() as f64
-            / ticks.len() as f64,
-        hit_joint_limit,
-        hit_force_limit,
-        ticks: ticks.len().saturating_sub(1),
+    }
+
+    fn add(&mut self, tick: &Tick<'_>) {
+        let e = tick.error;
+        self.ticks += 1;
+        if e < self.tol {
+            self.within += 1;
+            self.time_to_tol.get_or_insert(tick.t);
+        }
+        self.final_error = e;
+        let add_to = |(sum, max, n): &mut (f64, f64, usize)| {
+            *sum += e * e;
+            *max = f64::max(*max, e);
+            *n += 1;
+        };
+        add_to(&mut self.all);
+        if tick.t >= 1.0 - 1e-9 {
+            add_to(&mut self.late);
+        }
+    }
+
+    fn finish(self) -> Metrics {
+        let (sum, max, n) = if self.late.2 > 0 { self.late } else { self.all };
+        Metrics {
+            final_error: self.final_error,
+            rms_error_after_1s: (sum / n as f64).sqrt(),
+            max_error_after_1s: max,
+            time_to_tol: self.time_to_tol,
+            fraction_within_tol: self.within as f64 / self.ticks as f64,
+            hit_joint_limit: self.hit_joint_limit,
+            hit_force_limit: self.hit_force_limit,
+            ticks: self.ticks.saturating_sub(1),
+        }
     }
 }

@@ -19,7 +19,7 @@ use crate::config::{finite, ModelSource};
 use crate::ik::SolverKind;
 use crate::kin::EndEffector;
 use crate::mj::Model;
-use crate::sim::{simulate, Controller, LoopParams, Metrics};
+use crate::sim::{simulate_with, Controller, LoopParams, Metrics};
 use crate::traj::Trajectory;
 use crate::Error;
 
@@ -556,10 +556,10 @@ pub fn run_cell(
             .map_or_else(|| vec![0.0; model.nq()], |k| model.key_qpos(k)),
     };
     let t = Instant::now();
-    let result = simulate(model, traj, ee, &start, &cell_params(cell, traj));
+    let result = simulate_with(model, traj, ee, &start, &cell_params(cell, traj), &mut ());
     let wall = t.elapsed().as_secs_f64();
     match result {
-        Ok(sim) => Ok(Row::from_metrics(cell.clone(), Some(&sim.metrics), wall)),
+        Ok(metrics) => Ok(Row::from_metrics(cell.clone(), Some(&metrics), wall)),
         Err(Error::Unstable(_)) => Ok(Row::from_metrics(cell.clone(), None, wall)),
         Err(e) => Err(e),
     }
@@ -1120,11 +1120,19 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
                 .key("home")
                 .map_or_else(|| vec![0.0; model.nq()], |k| model.key_qpos(k))
         });
-        let sim = simulate(&model, traj, ee, &start, &cell_params(&row.cell, traj))?;
-        cells.push((row.cell.label(&cfg.grid), sim));
+        let mut frames = Vec::new();
+        simulate_with(
+            &model,
+            traj,
+            ee,
+            &start,
+            &cell_params(&row.cell, traj),
+            &mut frames,
+        )?;
+        cells.push((row.cell.label(&cfg.grid), frames));
     }
     let fps = LoopParams::default().fps;
-    let frames = cells.iter().map(|(_, s)| s.frames.len()).min().unwrap_or(0);
+    let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
     let path = cfg.dir.join("contact-sheet.gif");
     let gl = crate::config::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
     crate::output::contact_sheet::write_contact_sheet(

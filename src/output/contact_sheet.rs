@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use crate::mj::{Data, GlRequest, Model, Renderer};
 use crate::output::gif::{schedule, GifWriter};
-use crate::sim::SimResult;
+use crate::sim::FrameState;
 use crate::Error;
 
 /// Most cells a sheet holds.
@@ -21,7 +21,7 @@ pub fn write_contact_sheet(
     path: &Path,
     model: &Model,
     gl: GlRequest,
-    cells: &[(String, SimResult)],
+    cells: &[(String, Vec<FrameState>)],
     fps: f64,
     duration: f64,
 ) -> Result<(), Error> {
@@ -36,7 +36,7 @@ pub fn write_contact_sheet(
     let rows = cells.len().div_ceil(cols);
     let (tw, th) = TILE;
     let (w, h) = (tw * cols as u32, th * rows as u32);
-    let frames = cells.iter().map(|(_, r)| r.frames.len()).min().unwrap_or(0);
+    let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
     let camera = crate::run::frame_the_motion(model, &cells[0].1, &Default::default());
     let mut renderer = Renderer::new(model, gl, tw, th, &camera)?;
     let mut data = Data::new(model);
@@ -46,7 +46,7 @@ pub fn write_contact_sheet(
     let mut sheet = vec![0u8; 3 * (w * h) as usize];
     for (k, delay) in schedule(frames, fps, duration) {
         for (i, (label, run)) in cells.iter().enumerate() {
-            let f = &run.frames[k];
+            let f = &run[k];
             data.qpos_mut().copy_from_slice(&f.qpos);
             if let Some(m) = mocap {
                 data.set_mocap_pos(m, &f.goal);

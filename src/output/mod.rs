@@ -13,7 +13,7 @@ pub mod plot;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use crate::sim::TickRecord;
+use crate::sim::Tick;
 use crate::Error;
 
 /// Writes `path` atomically: `fill` writes into a temporary file next to it, which is renamed
@@ -53,6 +53,37 @@ pub(crate) fn output_permissions() -> std::fs::Permissions {
     std::fs::Permissions::from_mode(0o644)
 }
 
+/// A run folder that is removed again, with everything in it, if the run fails before
+/// [`RunDir::keep`] — but only the folders this run created: a folder the user had is left.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    /// The outermost folder `create_dir_all` made, if any.
+    created: Option<PathBuf>,
+    keep: bool,
+}
+
+impl RunDir {
+    /// The folder.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The run succeeded (or has finished files worth keeping): leave the folder.
+    pub fn keep(mut self) -> PathBuf {
+        self.keep = true;
+        self.path.clone()
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        if let (false, Some(top)) = (self.keep, &self.created) {
+            let _ = std::fs::remove_dir_all(top);
+        }
+    }
+}
+
 /// Chooses and creates the run folder.
 ///
 /// With an explicit `--out`, the folder may exist only if it is empty or `overwrite` is set.
@@ -62,7 +93,7 @@ pub fn prepare_run_dir(
     explicit: Option<&Path>,
     default_name: &str,
     overwrite: bool,
-) -> Result<PathBuf, Error> {
+) -> Result<RunDir, Error> {
     let dir = match explicit {
         Some(dir) => {
             if dir.exists() {
@@ -102,9 +133,20 @@ pub fn prepare_run_dir(
             }
         }
     };
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| Error::Output(format!("cannot create {}: {e}", dir.display())))?;
-    probe_writable(&dir)?;
+    let created = dir
+        .ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+        .last()
+        .map(Path::to_path_buf);
+    // The guard comes first, so a folder made before a failure further down is removed too.
+    let dir = RunDir {
+        path: dir,
+        created,
+        keep: false,
+    };
+    std::fs::create_dir_all(dir.path())
+        .map_err(|e| Error::Output(format!("cannot create {}: {e}", dir.path().display())))?;
+    probe_writable(dir.path())?;
     Ok(dir)
 }
 
@@ -116,46 +158,93 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
         .map_err(|e| Error::Output(format!("cannot write in {}: {e}", dir.display())))
 }
 
-/// Writes one row per tick: `t, q0..qn, ctrl0..ctrln, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z,
-/// error`, and `rot_error` (rad) for pose targets.
-pub fn write_metrics_csv(path: &Path, ticks: &[TickRecord]) -> Result<(), Error> {
-    write_atomic(path, |w| {
-        let nq = ticks.first().map_or(0, |r| r.q.len());
-        let nu = ticks.first().map_or(0, |r| r.ctrl.len());
-        let mut header = vec!["t".to_string()];
-        header.extend((0..nq).map(|i| format!("q{i}")));
-        header.extend((0..nu).map(|i| format!("ctrl{i}")));
-        header.extend(
-            [
-                "ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z", "error",
-            ]
-            .map(String::from),
-        );
-        // Pose targets add the orientation error (rad).
-        let with_rotation = ticks.first().is_some_and(|r| r.rot_error.is_some());
+/// `metrics.csv`, written row by row as the run goes: one row per tick, `t, q0..qn,
+/// ctrl0..ctrln, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
+/// pose targets. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
+/// renames into place; dropped unfinished, it is removed.
+pub struct MetricsCsv {
+    path: PathBuf,
+    writer: BufWriter<tempfile::NamedTempFile>,
+    with_rotation: Option<bool>,
+}
+
+impl MetricsCsv {
+    /// Starts `path`'s temporary file.
+    pub fn create(path: &Path) -> Result<MetricsCsv, Error> {
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let tmp = tempfile::Builder::new()
+            .prefix(".simrun-")
+            .suffix(".partial")
+            .permissions(output_permissions())
+            .tempfile_in(dir)
+            .map_err(|e| Error::Output(format!("cannot write {}: {e}", path.display())))?;
+        Ok(MetricsCsv {
+            path: path.to_path_buf(),
+            writer: BufWriter::with_capacity(1 << 16, tmp),
+            with_rotation: None,
+        })
+    }
+
+    /// Appends one tick; the first one also writes the header.
+    pub fn row(&mut self, r: &Tick<'_>) -> Result<(), Error> {
+        self.write_row(r)
+            .map_err(|e| Error::Output(format!("cannot write {}: {e}", self.path.display())))
+    }
+
+    fn write_row(&mut self, r: &Tick<'_>) -> std::io::Result<()> {
+        let w = &mut self.writer;
+        let with_rotation = match self.with_rotation {
+            Some(with) => with,
+            None => {
+                let mut header = vec!["t".to_string()];
+                header.extend((0..r.q.len()).map(|i| format!("q{i}")));
+                header.extend((0..r.ctrl.len()).map(|i| format!("ctrl{i}")));
+                header.extend(
+                    [
+                        "ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z", "error",
+                    ]
+                    .map(String::from),
+                );
+                // Pose targets add the orientation error (rad).
+                let with = r.rot_error.is_some();
+                if with {
+                    header.push("rot_error".into());
+                }
+                writeln!(w, "{}", header.join(","))?;
+                *self.with_rotation.insert(with)
+            }
+        };
+        // Shortest representation that round-trips, so re-reading gives identical numbers.
+        write!(w, "{}", r.t)?;
+        for v in
+            r.q.iter()
+                .chain(r.ctrl)
+                .chain(r.ee.iter())
+                .chain(r.goal.iter())
+        {
+            write!(w, ",{v}")?;
+        }
+        write!(w, ",{}", r.error)?;
         if with_rotation {
-            header.push("rot_error".into());
+            write!(w, ",{}", r.rot_error.unwrap_or(f64::NAN))?;
         }
-        writeln!(w, "{}", header.join(","))?;
-        for r in ticks {
-            // Shortest representation that round-trips, so re-reading gives identical numbers.
-            write!(w, "{}", r.t)?;
-            for v in
-                r.q.iter()
-                    .chain(&r.ctrl)
-                    .chain(r.ee.iter())
-                    .chain(r.goal.iter())
-            {
-                write!(w, ",{v}")?;
-            }
-            write!(w, ",{}", r.error)?;
-            if with_rotation {
-                write!(w, ",{}", r.rot_error.unwrap_or(f64::NAN))?;
-            }
-            writeln!(w)?;
-        }
+        writeln!(w)
+    }
+
+    /// Flushes and renames the file into place.
+    pub fn finish(self) -> Result<(), Error> {
+        let shown = self.path.display();
+        let tmp = self
+            .writer
+            .into_inner()
+            .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error())))?;
+        tmp.persist(&self.path)
+            .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error)))?;
         Ok(())
-    })
+    }
 }
 
 /// Writes `value` as pretty JSON.

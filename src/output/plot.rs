@@ -5,7 +5,9 @@ use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
-use crate::sim::TickRecord;
+use nalgebra::Vector3;
+
+use crate::sim::Tick;
 use crate::Error;
 
 /// The font plots are labelled with (Debian's fonts-dejavu-core).
@@ -30,21 +32,133 @@ pub fn ensure_font() -> Result<(), Error> {
     .map_err(Error::Setup)
 }
 
+/// One tick as the plot draws it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlotPoint {
+    /// Simulated time (s).
+    pub t: f64,
+    /// Tracking error (m).
+    pub error: f64,
+    /// End-effector position (m).
+    pub ee: Vector3<f64>,
+    /// Goal position (m).
+    pub goal: Vector3<f64>,
+}
+
+impl From<&Tick<'_>> for PlotPoint {
+    fn from(t: &Tick<'_>) -> PlotPoint {
+        PlotPoint {
+            t: t.t,
+            error: t.error,
+            ee: t.ee,
+            goal: t.goal,
+        }
+    }
+}
+
+/// Buckets a run's ticks are thinned to for the error chart: far more than its pixels.
+const BUCKETS: usize = 1500;
+/// Ticks drawn in full in the path chart (12 s at the default 2 ms timestep): thinning a path
+/// would alias with its laps, so a longer run shows its first `PATH_TICKS` ticks.
+const PATH_TICKS: usize = 6000;
+
+/// What [`write_plot`] draws.
+#[derive(Debug, Clone, Default)]
+pub struct PlotData {
+    /// The error chart's points, thinned (see [`PlotSeries`]).
+    pub error: Vec<PlotPoint>,
+    /// The path chart's points: every tick, up to [`PATH_TICKS`].
+    pub path: Vec<PlotPoint>,
+    /// Whether the run had ticks beyond `path`.
+    pub path_cut: bool,
+}
+
+/// The points `plot.png` draws, collected as the run goes and thinned so that their number does
+/// not grow with the run's length: ticks fall into at most [`BUCKETS`] buckets of equal length,
+/// and each bucket keeps its first and last tick and those with its lowest and highest error,
+/// so no spike is lost. A run of up to 2 × `BUCKETS` ticks keeps every tick.
+#[derive(Debug)]
+pub struct PlotSeries {
+    bucket_len: usize,
+    in_bucket: usize,
+    bucket: [Option<(usize, PlotPoint)>; 4],
+    seen: usize,
+    data: PlotData,
+}
+
+impl PlotSeries {
+    /// A series for a run of `ticks` ticks.
+    pub fn new(ticks: usize) -> PlotSeries {
+        let bucket_len = ticks.div_ceil(BUCKETS).max(1);
+        PlotSeries {
+            bucket_len,
+            in_bucket: 0,
+            bucket: [None; 4],
+            seen: 0,
+            data: PlotData {
+                error: Vec::with_capacity(4 * ticks.div_ceil(bucket_len)),
+                path: Vec::with_capacity(ticks.min(PATH_TICKS)),
+                path_cut: false,
+            },
+        }
+    }
+
+    /// Adds the next tick.
+    pub fn add(&mut self, tick: &Tick<'_>) {
+        let p = (self.seen, PlotPoint::from(tick));
+        self.seen += 1;
+        if self.data.path.len() < PATH_TICKS {
+            self.data.path.push(p.1);
+        } else {
+            self.data.path_cut = true;
+        }
+        let [first, low, high, last] = &mut self.bucket;
+        first.get_or_insert(p);
+        if low.is_none_or(|(_, l)| p.1.error < l.error) {
+            *low = Some(p);
+        }
+        if high.is_none_or(|(_, h)| p.1.error > h.error) {
+            *high = Some(p);
+        }
+        *last = Some(p);
+        self.in_bucket += 1;
+        if self.in_bucket == self.bucket_len {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        let mut kept: Vec<(usize, PlotPoint)> =
+            self.bucket.iter_mut().filter_map(Option::take).collect();
+        kept.sort_by_key(|(i, _)| *i);
+        kept.dedup_by_key(|(i, _)| *i);
+        self.data.error.extend(kept.into_iter().map(|(_, p)| p));
+        self.in_bucket = 0;
+    }
+
+    /// The points, in time order.
+    pub fn finish(mut self) -> PlotData {
+        self.flush();
+        self.data
+    }
+}
+
 /// Draws the plot for `ticks` (tolerance `tol`, m) and writes it to `path` atomically.
-pub fn write_plot(path: &Path, ticks: &[TickRecord], tol: f64, title: &str) -> Result<(), Error> {
+pub fn write_plot(path: &Path, plot: &PlotData, tol: f64, title: &str) -> Result<(), Error> {
     ensure_font()?;
     let mut rgb = vec![255u8; 3 * WIDTH as usize * HEIGHT as usize];
-    draw(&mut rgb, ticks, tol, title)
+    draw(&mut rgb, plot, tol, title)
         .map_err(|e| Error::Output(format!("cannot draw {}: {e}", path.display())))?;
     super::write_png(path, &rgb, WIDTH, HEIGHT)
 }
 
 fn draw(
     rgb: &mut [u8],
-    ticks: &[TickRecord],
+    plot: &PlotData,
     tol: f64,
     title: &str,
 ) -> Result<(), Box<dyn std::error::Error>> {
+    let ticks = &plot.error;
     let root = BitMapBackend::with_buffer(rgb, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 22))?;
@@ -98,6 +212,11 @@ fn draw(
         .draw()?;
 
     // Paths seen from above, equal scale on both axes (m).
+    let ticks = &plot.path;
+    let caption = match (plot.path_cut, ticks.last()) {
+        (true, Some(last)) => format!("paths from above, t ≤ {:.1} s", last.t),
+        _ => "paths from above".to_string(),
+    };
     let points = ticks
         .iter()
         .flat_map(|r| [(r.goal.x, r.goal.y), (r.ee.x, r.ee.y)]);
@@ -114,7 +233,7 @@ fn draw(
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .caption("paths from above", ("sans-serif", 18))
+        .caption(caption, ("sans-serif", 18))
         .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))?;
     top.configure_mesh()
         .x_desc("x (m)")
@@ -142,4 +261,62 @@ fn draw(
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tick(t: f64, error: f64) -> Tick<'static> {
+        Tick {
+            t,
+            q: &[],
+            ctrl: &[],
+            target: &[],
+            ee: Vector3::zeros(),
+            goal: Vector3::zeros(),
+            error,
+            rot_error: None,
+        }
+    }
+
+    #[test]
+    fn a_short_run_keeps_every_tick() {
+        let mut s = PlotSeries::new(2001);
+        for k in 0..2001 {
+            s.add(&tick(k as f64, (k % 7) as f64));
+        }
+        let plot = s.finish();
+        let points = plot.error;
+        assert_eq!(points.len(), 2001);
+        assert_eq!(plot.path.len(), 2001);
+        assert!(!plot.path_cut);
+        assert!(points.windows(2).all(|w| w[0].t < w[1].t));
+    }
+
+    #[test]
+    fn a_long_run_is_thinned_but_keeps_its_spikes_and_ends() {
+        let n = 300_001;
+        let mut s = PlotSeries::new(n);
+        for k in 0..n {
+            let error = if k == 123_457 {
+                9.0
+            } else if k == 200_003 {
+                -1.0
+            } else {
+                1.0
+            };
+            s.add(&tick(k as f64, error));
+        }
+        let plot = s.finish();
+        assert_eq!(plot.path.len(), PATH_TICKS);
+        assert!(plot.path_cut);
+        let points = plot.error;
+        assert!(points.len() <= 4 * BUCKETS, "{} points", points.len());
+        assert!(points.windows(2).all(|w| w[0].t < w[1].t));
+        assert_eq!(points.first().unwrap().t, 0.0);
+        assert_eq!(points.last().unwrap().t, (n - 1) as f64);
+        assert!(points.iter().any(|p| p.t == 123_457.0 && p.error == 9.0));
+        assert!(points.iter().any(|p| p.t == 200_003.0 && p.error == -1.0));
+    }
 }
