@@ -7,10 +7,9 @@
 use std::time::Instant;
 
 use simrun::config::{ModelSource, BUILTIN_MODEL};
-use simrun::ik::SolverKind;
 use simrun::kin::EndEffector;
 use simrun::mj::{Data, Model};
-use simrun::sim::{simulate, Controller, LoopParams};
+use simrun::sim::{simulate, LoopParams};
 use simrun::sweep::{run_sweep, Grid, SweepConfig};
 use simrun::traj::Trajectory;
 
@@ -26,14 +25,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .transpose()?
         .unwrap_or(3);
     let grid = Grid {
-        traj: vec!["fixed".into(), "circle".into()],
-        controller: vec![Controller::Default],
-        solver: vec![SolverKind::Lm],
-        updates_per_tick: vec![4],
-        tol: vec![0.01],
-        duration: vec![],
         damping: vec![0.01, 0.05, 0.15, 0.5, 1.0],
         step_size: vec![0.1, 0.25, 0.5, 1.0],
+        ..Grid::default()
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let scratch = tempfile::tempdir()?;

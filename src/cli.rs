@@ -104,6 +104,18 @@ pub struct SweepArgs {
     #[arg(long, value_name = "LIST")]
     pub duration: Option<String>,
 
+    /// Metres per radian of orientation error (trajectories with an orientation).
+    #[arg(long, default_value = "0.3", value_name = "LIST")]
+    pub rotation_weight: String,
+
+    /// Caps on each joint target's change per tick (rad); `none` for no cap.
+    #[arg(long, default_value = "none", value_name = "LIST")]
+    pub max_joint_step: String,
+
+    /// Pull toward the model's home keyframe per update (0 to 1); 0 for none.
+    #[arg(long, default_value = "0", value_name = "LIST")]
+    pub posture_gain: String,
+
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,

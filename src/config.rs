@@ -12,10 +12,92 @@ use crate::Error;
 
 /// Largest frame side simrun renders (pixels).
 pub const MAX_FRAME_SIDE: u32 = 4096;
+
+/// The values a numeric option accepts: finite, at most `max`, and at least `min` (above it
+/// when `above_min`). Every numeric option of a run, a sweep and `simrun solve` is checked
+/// against one of the constants below, so the limits live in one place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// The option, as the user typed it.
+    pub flag: &'static str,
+    /// Lowest value.
+    pub min: f64,
+    /// Whether `min` itself is refused.
+    pub above_min: bool,
+    /// Highest value.
+    pub max: f64,
+}
+
+impl Bounds {
+    const fn new(flag: &'static str, min: f64, above_min: bool, max: f64) -> Bounds {
+        Bounds {
+            flag,
+            min,
+            above_min,
+            max,
+        }
+    }
+
+    /// `v` if it is within bounds, else an error that names the option and the range.
+    pub fn check(&self, v: f64) -> Result<f64, Error> {
+        let low_ok = if self.above_min {
+            v > self.min
+        } else {
+            v >= self.min
+        };
+        if v.is_finite() && low_ok && v <= self.max {
+            return Ok(v);
+        }
+        let open = if self.above_min { "(" } else { "[" };
+        Err(Error::Config(format!(
+            "{} must be a number in {open}{}, {}], got {}",
+            self.flag,
+            show(self.min),
+            show(self.max),
+            show(v)
+        )))
+    }
+}
+
+/// IK step size α: above 2 every update overshoots by more than it corrects.
+pub const STEP_SIZE: Bounds = Bounds::new("--step-size", 0.0, true, 2.0);
+/// LM damping λ (m²): 0 is Gauss-Newton; beyond 1000 the arm barely moves.
+pub const DAMPING: Bounds = Bounds::new("--damping", 0.0, false, 1e3);
+/// Tolerance (m, and rad for `simrun solve`); the arm reaches about 1 m.
+pub const TOL: Bounds = Bounds::new("--tol", 0.0, true, 1.0);
+/// Metres per radian of orientation error.
+pub const ROTATION_WEIGHT: Bounds = Bounds::new("--rotation-weight", 0.0, true, 100.0);
+/// Cap on a joint target's change per tick (rad).
+pub const MAX_JOINT_STEP: Bounds = Bounds::new("--max-joint-step", 0.0, true, 3.0);
+/// Nullspace posture gain per update.
+pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 1.0);
+/// Run length (s of simulated time): at most an hour.
+pub const DURATION: Bounds = Bounds::new("--duration", 0.0, true, 3600.0);
+/// Frame rate (Hz of simulated time).
+pub const FPS: Bounds = Bounds::new("--fps", 0.0, true, 240.0);
+/// Free camera azimuth (deg).
+pub const AZIMUTH: Bounds = Bounds::new("--azimuth", -360.0, false, 360.0);
+/// Free camera elevation (deg).
+pub const ELEVATION: Bounds = Bounds::new("--elevation", -90.0, false, 90.0);
+/// Free camera distance (m).
+pub const DISTANCE: Bounds = Bounds::new("--distance", 0.0, true, 100.0);
+/// A coordinate of a point (m), for `--goal` and `--lookat`. A goal out of reach is a valid run (the
+/// arm stretches toward it); a kilometre away is a typo.
+pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
+/// `simrun solve`'s time budget per target (ms).
+pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
+
 /// Longest run simrun simulates (s of simulated time).
-pub const MAX_DURATION: f64 = 3600.0;
-/// Highest frame rate simrun renders (Hz).
-pub const MAX_FPS: f64 = 240.0;
+pub const MAX_DURATION: f64 = DURATION.max;
+
+/// A number as an error message shows it: short, also when huge or tiny.
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
 
 /// How frames are framed.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -86,14 +168,9 @@ pub struct RunConfig {
 impl RunConfig {
     /// Validates `cli`. `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
     pub fn from_cli(cli: &RunArgs, mujoco_gl: Option<&str>) -> Result<RunConfig, Error> {
-        let step_size = positive("--step-size", cli.step_size)?;
-        let damping = finite("--damping", cli.damping)?;
-        if damping < 0.0 {
-            return Err(Error::Config(format!(
-                "--damping must be ≥ 0, got {damping}"
-            )));
-        }
-        let tol = positive("--tol", cli.tol)?;
+        let step_size = STEP_SIZE.check(cli.step_size)?;
+        let damping = DAMPING.check(cli.damping)?;
+        let tol = TOL.check(cli.tol)?;
         if !(1..=1000).contains(&cli.updates_per_tick) {
             return Err(Error::Config(format!(
                 "--updates-per-tick must be 1 to 1000, got {}",
@@ -105,27 +182,16 @@ impl RunConfig {
             ControllerArg::Default => Controller::Default,
             ControllerArg::Blog => Controller::Blog,
         };
-        let fps = positive("--fps", cli.fps)?;
-        if fps > MAX_FPS {
-            return Err(Error::Config(format!(
-                "--fps must be at most {MAX_FPS}, got {fps}"
-            )));
-        }
+        let fps = FPS.check(cli.fps)?;
         let camera = CameraSpec {
             name: cli.camera.clone(),
-            azimuth: cli.azimuth.map(|v| finite("--azimuth", v)).transpose()?,
-            elevation: cli
-                .elevation
-                .map(|v| finite("--elevation", v))
-                .transpose()?,
-            distance: cli
-                .distance
-                .map(|v| positive("--distance", v))
-                .transpose()?,
+            azimuth: cli.azimuth.map(|v| AZIMUTH.check(v)).transpose()?,
+            elevation: cli.elevation.map(|v| ELEVATION.check(v)).transpose()?,
+            distance: cli.distance.map(|v| DISTANCE.check(v)).transpose()?,
             lookat: cli
                 .lookat
                 .as_deref()
-                .map(|v| parse_vec3("--lookat", v))
+                .map(|v| parse_point("--lookat", v))
                 .transpose()?,
         };
         if cli.mp4 && !cli.no_render {
@@ -137,31 +203,21 @@ impl RunConfig {
         }
         let mut trajectory = Trajectory::find(&cli.traj)?;
         if let Some(goal) = &cli.goal {
-            trajectory.set_fixed_goal(parse_vec3("--goal", goal)?)?;
+            trajectory.set_fixed_goal(parse_point("--goal", goal)?)?;
         }
         if let Some(q) = &cli.quat {
             trajectory.orientation = Some(parse_quat("--quat", q)?);
         }
-        let rotation_weight = positive("--rotation-weight", cli.rotation_weight)?;
+        let rotation_weight = ROTATION_WEIGHT.check(cli.rotation_weight)?;
         let max_joint_step = cli
             .max_joint_step
-            .map(|v| positive("--max-joint-step", v))
+            .map(|v| MAX_JOINT_STEP.check(v))
             .transpose()?;
-        let posture_gain = finite("--posture-gain", cli.posture_gain)?;
-        if !(0.0..=1.0).contains(&posture_gain) {
-            return Err(Error::Config(format!(
-                "--posture-gain must be 0 to 1, got {posture_gain}"
-            )));
-        }
+        let posture_gain = POSTURE_GAIN.check(cli.posture_gain)?;
         let duration = match cli.duration {
-            Some(d) => positive("--duration", d)?,
+            Some(d) => DURATION.check(d)?,
             None => trajectory.duration.unwrap_or(4.0),
         };
-        if duration > MAX_DURATION {
-            return Err(Error::Config(format!(
-                "--duration {duration} s is over the limit of {MAX_DURATION} s"
-            )));
-        }
         let gl = gl_request(cli.gl, mujoco_gl)?;
         check_arm(&cli.arm)?;
         Ok(RunConfig {
@@ -271,16 +327,6 @@ pub fn finite(flag: &str, v: f64) -> Result<f64, Error> {
     }
 }
 
-/// Checks that `v` is finite and > 0.
-pub fn positive(flag: &str, v: f64) -> Result<f64, Error> {
-    let v = finite(flag, v)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(Error::Config(format!("{flag} must be > 0, got {v}")))
-    }
-}
-
 /// Parses `WxH`, each side 1 to [`MAX_FRAME_SIDE`].
 pub fn parse_size(text: &str) -> Result<(u32, u32), Error> {
     let bad = || Error::Config(format!("--size must look like 640x480, got {text:?}"));
@@ -323,6 +369,19 @@ pub fn parse_list(
 pub fn parse_vec3(flag: &str, text: &str) -> Result<[f64; 3], Error> {
     let v = parse_list(flag, text, Some(3), "three comma-separated numbers x,y,z")?;
     Ok([v[0], v[1], v[2]])
+}
+
+/// Parses `x,y,z` into a point whose coordinates are within [`COORDINATE`] bounds.
+pub fn parse_point(flag: &str, text: &str) -> Result<[f64; 3], Error> {
+    let v = parse_vec3(flag, text)?;
+    match v.iter().find(|c| COORDINATE.check(**c).is_err()) {
+        Some(c) => Err(Error::Config(format!(
+            "{flag} coordinates must be within ±{} m, got {}",
+            show(COORDINATE.max),
+            show(*c)
+        ))),
+        None => Ok(v),
+    }
 }
 
 /// Parses `w,x,y,z` into a unit quaternion (scalar first).

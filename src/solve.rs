@@ -7,9 +7,7 @@ use std::time::Duration;
 use serde_json::json;
 
 use crate::cli::SolveArgs;
-use crate::config::{
-    check_arm, model_source, parse_list, parse_quat, parse_vec3, positive, solver_kind,
-};
+use crate::config::{self, check_arm, model_source, parse_list, parse_quat, solver_kind};
 use crate::ik::{self, Solution, SolveOptions, Target};
 use crate::kin::{ArmKinematics, EndEffector};
 use crate::run::load_model;
@@ -21,15 +19,10 @@ const MAX_TARGETS_BYTES: u64 = 64 << 20;
 /// Runs `simrun solve`, printing to stdout.
 pub fn main(args: &SolveArgs) -> Result<(), Error> {
     check_arm(&args.arm)?;
-    let step_size = positive("--step-size", args.step_size)?;
-    let damping = crate::config::finite("--damping", args.damping)?;
-    if damping < 0.0 {
-        return Err(Error::Config(format!(
-            "--damping must be ≥ 0, got {damping}"
-        )));
-    }
-    let tol = positive("--tol", args.tol)?;
-    let rotation_weight = positive("--rotation-weight", args.rotation_weight)?;
+    let step_size = config::STEP_SIZE.check(args.step_size)?;
+    let damping = config::DAMPING.check(args.damping)?;
+    let tol = config::TOL.check(args.tol)?;
+    let rotation_weight = config::ROTATION_WEIGHT.check(args.rotation_weight)?;
     if args.max_iters == 0 || args.max_iters > 1_000_000 {
         return Err(Error::Config(format!(
             "--max-iters must be 1 to 1000000, got {}",
@@ -44,11 +37,11 @@ pub fn main(args: &SolveArgs) -> Result<(), Error> {
     }
     let time_budget = match args.budget_ms {
         None => None,
-        Some(ms) => Some(Duration::from_secs_f64(positive("--budget-ms", ms)? / 1e3)),
+        Some(ms) => Some(Duration::from_secs_f64(config::BUDGET_MS.check(ms)? / 1e3)),
     };
     let targets = match (&args.goal, &args.targets) {
         (Some(goal), _) => {
-            let position = parse_vec3("--goal", goal)?;
+            let position = config::parse_point("--goal", goal)?;
             let orientation = args
                 .quat
                 .as_deref()

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{finite, ModelSource};
+use crate::config::{self, finite, ModelSource};
 use crate::ik::SolverKind;
 use crate::kin::EndEffector;
 use crate::mj::Model;
@@ -45,6 +45,12 @@ pub struct Grid {
     pub damping: Vec<f64>,
     /// Step sizes.
     pub step_size: Vec<f64>,
+    /// Metres per radian of orientation error (for trajectories with an orientation).
+    pub rotation_weight: Vec<f64>,
+    /// Caps on a joint target's change per tick (rad); `None` for no cap.
+    pub max_joint_step: Vec<Option<f64>>,
+    /// Nullspace pull toward the model's `home` keyframe per update; 0 for none.
+    pub posture_gain: Vec<f64>,
 }
 
 /// One cell of the grid: every parameter of one run.
@@ -68,6 +74,12 @@ pub struct Cell {
     pub damping: f64,
     /// Step size.
     pub step_size: f64,
+    /// Metres per radian of orientation error.
+    pub rotation_weight: f64,
+    /// Cap on a joint target's change per tick (rad).
+    pub max_joint_step: Option<f64>,
+    /// Posture gain, 0 for none.
+    pub posture_gain: f64,
 }
 
 impl Cell {
@@ -75,7 +87,7 @@ impl Cell {
     /// so that a changed grid still recognises cells already run).
     pub fn key(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{}",
             self.traj,
             controller_name(self.controller),
             solver_name(self.solver),
@@ -83,7 +95,10 @@ impl Cell {
             self.tol,
             self.duration.map_or(String::new(), |d| d.to_string()),
             self.damping,
-            self.step_size
+            self.step_size,
+            self.rotation_weight,
+            self.max_joint_step.map_or(String::new(), |d| d.to_string()),
+            self.posture_gain
         )
     }
 
@@ -98,6 +113,18 @@ impl Cell {
         }
         if grid.solver.len() > 1 {
             parts.push(solver_name(self.solver).to_string());
+        }
+        if grid.rotation_weight.len() > 1 {
+            parts.push(format!("w={}", self.rotation_weight));
+        }
+        if grid.max_joint_step.len() > 1 {
+            parts.push(match self.max_joint_step {
+                Some(cap) => format!("cap={cap}"),
+                None => "no cap".to_string(),
+            });
+        }
+        if grid.posture_gain.len() > 1 {
+            parts.push(format!("posture={}", self.posture_gain));
         }
         parts.push(format!("λ={} α={}", self.damping, self.step_size));
         parts.join(" ")
@@ -119,6 +146,26 @@ fn solver_name(s: SolverKind) -> &'static str {
     }
 }
 
+/// One cell: a single run with [`LoopParams::default`] on the fixed and circle trajectories.
+impl Default for Grid {
+    fn default() -> Grid {
+        let p = LoopParams::default();
+        Grid {
+            traj: vec!["fixed".into(), "circle".into()],
+            controller: vec![p.controller],
+            solver: vec![p.solver],
+            updates_per_tick: vec![p.updates_per_tick],
+            tol: vec![p.tol],
+            duration: vec![],
+            damping: vec![p.damping],
+            step_size: vec![p.step_size],
+            rotation_weight: vec![p.rotation_weight],
+            max_joint_step: vec![p.max_joint_step],
+            posture_gain: vec![0.0],
+        }
+    }
+}
+
 impl Grid {
     /// Number of cells.
     pub fn len(&self) -> usize {
@@ -131,6 +178,9 @@ impl Grid {
             self.duration.len().max(1),
             self.damping.len(),
             self.step_size.len(),
+            self.rotation_weight.len(),
+            self.max_joint_step.len(),
+            self.posture_gain.len(),
         ]
         .iter()
         .product()
@@ -155,19 +205,28 @@ impl Grid {
                     for &updates_per_tick in &self.updates_per_tick {
                         for &tol in &self.tol {
                             for &duration in &durations {
-                                for &damping in &self.damping {
-                                    for &step_size in &self.step_size {
-                                        cells.push(Cell {
-                                            index: cells.len(),
-                                            traj: traj.clone(),
-                                            controller,
-                                            solver,
-                                            updates_per_tick,
-                                            tol,
-                                            duration,
-                                            damping,
-                                            step_size,
-                                        });
+                                for &rotation_weight in &self.rotation_weight {
+                                    for &max_joint_step in &self.max_joint_step {
+                                        for &posture_gain in &self.posture_gain {
+                                            for &damping in &self.damping {
+                                                for &step_size in &self.step_size {
+                                                    cells.push(Cell {
+                                                        index: cells.len(),
+                                                        traj: traj.clone(),
+                                                        controller,
+                                                        solver,
+                                                        updates_per_tick,
+                                                        tol,
+                                                        duration,
+                                                        damping,
+                                                        step_size,
+                                                        rotation_weight,
+                                                        max_joint_step,
+                                                        posture_gain,
+                                                    });
+                                                }
+                                            }
+                                        }
                                     }
                                 }
                             }
@@ -323,7 +382,7 @@ pub struct Row {
 }
 
 /// The CSV columns, in order.
-pub const COLUMNS: [&str; 18] = [
+pub const COLUMNS: [&str; 21] = [
     "index",
     "traj",
     "controller",
@@ -333,6 +392,9 @@ pub const COLUMNS: [&str; 18] = [
     "duration",
     "damping",
     "step_size",
+    "rotation_weight",
+    "max_joint_step",
+    "posture_gain",
     "finite",
     "final_error",
     "time_to_tol",
@@ -427,20 +489,27 @@ impl Row {
                 },
                 damping: num(f[7])?,
                 step_size: num(f[8])?,
+                rotation_weight: num(f[9])?,
+                max_joint_step: if f[10].is_empty() {
+                    None
+                } else {
+                    Some(num(f[10])?)
+                },
+                posture_gain: num(f[11])?,
             },
-            finite: f[9].parse().ok()?,
-            final_error: num(f[10])?,
-            time_to_tol: if f[11].is_empty() {
+            finite: f[12].parse().ok()?,
+            final_error: num(f[13])?,
+            time_to_tol: if f[14].is_empty() {
                 None
             } else {
-                Some(num(f[11])?)
+                Some(num(f[14])?)
             },
-            rms_error_after_1s: num(f[12])?,
-            max_error_after_1s: num(f[13])?,
-            fraction_within_tol: num(f[14])?,
-            hit_joint_limit: f[15].parse().ok()?,
-            hit_force_limit: f[16].parse().ok()?,
-            wall_s: num(f[17])?,
+            rms_error_after_1s: num(f[15])?,
+            max_error_after_1s: num(f[16])?,
+            fraction_within_tol: num(f[17])?,
+            hit_joint_limit: f[18].parse().ok()?,
+            hit_force_limit: f[19].parse().ok()?,
+            wall_s: num(f[20])?,
         })
     }
 }
@@ -468,6 +537,11 @@ pub fn read_rows(path: &Path, repair: bool) -> Result<Vec<Row>, Error> {
     for (i, line) in text[..complete].lines().enumerate() {
         if i == 0 && line == COLUMNS.join(",") {
             continue;
+        }
+        if i == 0 && line.starts_with("index,") {
+            return Err(Error::Output(format!(
+                "{shown} has the columns of another simrun version; sweep into a new --out"
+            )));
         }
         rows.push(
             Row::from_csv(line)
@@ -527,8 +601,9 @@ pub struct SweepConfig {
     pub dir: PathBuf,
 }
 
-/// The loop parameters of `cell`.
-pub fn cell_params(cell: &Cell, traj: &Trajectory) -> LoopParams {
+/// The loop parameters of `cell`; `posture` is the model's `home` keyframe, which a cell
+/// with a posture gain pulls toward.
+pub fn cell_params(cell: &Cell, traj: &Trajectory, posture: Option<&[f64]>) -> LoopParams {
     LoopParams {
         controller: cell.controller,
         options: cell.controller.options(),
@@ -538,8 +613,19 @@ pub fn cell_params(cell: &Cell, traj: &Trajectory) -> LoopParams {
         duration: cell.duration.or(traj.duration).unwrap_or(4.0),
         damping: cell.damping,
         step_size: cell.step_size,
+        rotation_weight: cell.rotation_weight,
+        max_joint_step: cell.max_joint_step,
+        posture: posture
+            .filter(|_| cell.posture_gain > 0.0)
+            .map(<[f64]>::to_vec),
+        posture_gain: cell.posture_gain,
         ..LoopParams::default()
     }
+}
+
+/// The model's `home` keyframe, which `--posture-gain` pulls toward.
+fn home_pose(model: &Model) -> Option<Vec<f64>> {
+    model.key("home").map(|k| model.key_qpos(k))
 }
 
 /// Runs one cell. An unstable run is a row with `finite = false`, not an error.
@@ -556,7 +642,9 @@ pub fn run_cell(
             .map_or_else(|| vec![0.0; model.nq()], |k| model.key_qpos(k)),
     };
     let t = Instant::now();
-    let result = simulate_with(model, traj, ee, &start, &cell_params(cell, traj), &mut ());
+    let home = home_pose(model);
+    let params = cell_params(cell, traj, home.as_deref());
+    let result = simulate_with(model, traj, ee, &start, &params, &mut ());
     let wall = t.elapsed().as_secs_f64();
     match result {
         Ok(metrics) => Ok(Row::from_metrics(cell.clone(), Some(&metrics), wall)),
@@ -578,32 +666,28 @@ pub fn check(
         ("--tol", g.tol.is_empty()),
         ("--damping", g.damping.is_empty()),
         ("--step-size", g.step_size.is_empty()),
+        ("--rotation-weight", g.rotation_weight.is_empty()),
+        ("--max-joint-step", g.max_joint_step.is_empty()),
+        ("--posture-gain", g.posture_gain.is_empty()),
     ] {
         if empty {
             return Err(Error::Config(format!("{name} has no values")));
         }
     }
-    if let Some(d) = g.damping.iter().find(|d| **d < 0.0) {
-        return Err(Error::Config(format!("--damping must be ≥ 0, got {d}")));
-    }
-    for (name, values) in [
-        ("--step-size", &g.step_size),
-        ("--tol", &g.tol),
-        ("--duration", &g.duration),
+    for (bounds, values) in [
+        (config::DAMPING, &g.damping),
+        (config::STEP_SIZE, &g.step_size),
+        (config::TOL, &g.tol),
+        (config::DURATION, &g.duration),
+        (config::ROTATION_WEIGHT, &g.rotation_weight),
+        (config::POSTURE_GAIN, &g.posture_gain),
     ] {
-        if let Some(v) = values.iter().find(|v| **v <= 0.0) {
-            return Err(Error::Config(format!("{name} must be > 0, got {v}")));
+        for &v in values {
+            bounds.check(v)?;
         }
     }
-    if let Some(d) = g
-        .duration
-        .iter()
-        .find(|d| **d > crate::config::MAX_DURATION)
-    {
-        return Err(Error::Config(format!(
-            "--duration {d} s is over the limit of {} s",
-            crate::config::MAX_DURATION
-        )));
+    for cap in g.max_joint_step.iter().flatten() {
+        config::MAX_JOINT_STEP.check(*cap)?;
     }
     if let Some(u) = g.updates_per_tick.iter().find(|u| !(1..=1000).contains(*u)) {
         return Err(Error::Config(format!(
@@ -619,6 +703,12 @@ pub fn check(
     let model = crate::run::load_model(&cfg.model)?;
     model.position_servos()?;
     let ee = EndEffector::find(&model, &cfg.body, None)?;
+    if g.posture_gain.iter().any(|k| *k > 0.0) && home_pose(&model).is_none() {
+        return Err(Error::Config(
+            "--posture-gain pulls toward the keyframe \"home\", which the model does not have"
+                .into(),
+        ));
+    }
     let mut trajs = BTreeMap::new();
     for name in &g.traj {
         if name.contains(',') {
@@ -860,11 +950,50 @@ pub fn best_per_trajectory(rows: &[Row]) -> BTreeMap<String, &Row> {
     best
 }
 
+impl Cell {
+    /// The parameters the table has no column of, as `name=value` pairs.
+    fn extras(&self) -> [(&'static str, String); 6] {
+        [
+            ("upd", self.updates_per_tick.to_string()),
+            ("tol", self.tol.to_string()),
+            ("T", self.duration.map_or("-".into(), |d| d.to_string())),
+            ("w", self.rotation_weight.to_string()),
+            (
+                "cap",
+                self.max_joint_step.map_or("none".into(), |c| c.to_string()),
+            ),
+            ("posture", self.posture_gain.to_string()),
+        ]
+    }
+}
+
+/// Of the parameters besides trajectory, controller, solver, damping and step size, those
+/// that differ between `rows`, as a function giving a cell's `name=value` pairs of them.
+pub(crate) fn varying_extras(rows: &[Row]) -> impl Fn(&Cell) -> Vec<String> {
+    let varying: Vec<usize> = (0..6)
+        .filter(|&k| {
+            let mut values = rows.iter().map(|r| r.cell.extras()[k].1.clone());
+            let first = values.next();
+            values.any(|v| Some(v) != first)
+        })
+        .collect();
+    move |c: &Cell| {
+        let e = c.extras();
+        varying
+            .iter()
+            .map(|&k| format!("{}={}", e[k].0, e[k].1))
+            .collect()
+    }
+}
+
 /// The table printed at the end of a sweep, best cell of each trajectory marked with `*`.
+/// Parameters without a column of their own are listed last when they vary between rows.
 pub fn table(rows: &[Row]) -> String {
     let best = best_per_trajectory(rows);
+    let extras = varying_extras(rows);
+    let any_extras = rows.first().is_some_and(|r| !extras(&r.cell).is_empty());
     let mut out = format!(
-        "  {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>8} {:>7}\n",
+        "  {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>8} {:>7}  {}\n",
         "traj",
         "control",
         "solver",
@@ -874,7 +1003,8 @@ pub fn table(rows: &[Row]) -> String {
         "RMS>1s (mm)",
         "reach (s)",
         "in tol",
-        "limits"
+        "limits",
+        if any_extras { "other" } else { "" }
     );
     for r in rows {
         let mark = if best.get(&r.cell.traj).is_some_and(|b| std::ptr::eq(*b, r)) {
@@ -889,7 +1019,7 @@ pub fn table(rows: &[Row]) -> String {
             (true, true) => "both",
         };
         out += &format!(
-            "{mark} {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>7.0}% {:>7}\n",
+            "{mark} {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>7.0}% {:>7}  {}\n",
             r.cell.traj,
             controller_name(r.cell.controller),
             solver_name(r.cell.solver),
@@ -907,7 +1037,8 @@ pub fn table(rows: &[Row]) -> String {
             },
             r.time_to_tol.map_or("never".into(), |t| format!("{t:.3}")),
             r.fraction_within_tol * 100.0,
-            limits
+            limits,
+            extras(&r.cell).join(" ")
         );
     }
     out
@@ -1072,6 +1203,20 @@ pub fn config_from_args(
             .unwrap_or_default(),
         damping: parse_values("--damping", &args.damping)?,
         step_size: parse_values("--step-size", &args.step_size)?,
+        rotation_weight: parse_values("--rotation-weight", &args.rotation_weight)?,
+        max_joint_step: args
+            .max_joint_step
+            .split(',')
+            .map(|v| match v.trim() {
+                "none" => Ok(vec![None]),
+                v => Ok(parse_values("--max-joint-step", v)?
+                    .into_iter()
+                    .map(Some)
+                    .collect()),
+            })
+            .collect::<Result<Vec<Vec<_>>, Error>>()?
+            .concat(),
+        posture_gain: parse_values("--posture-gain", &args.posture_gain)?,
     };
     let shard = match &args.shard {
         Some(text) => Some(Shard::parse(text)?),
@@ -1112,6 +1257,7 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
     let mut model = model;
     let (tw, th) = crate::output::contact_sheet::TILE;
     model.ensure_offscreen_size(tw, th);
+    let home = home_pose(&model);
     let mut cells = Vec::new();
     for row in rows.iter().filter(|r| r.finite) {
         let traj = &trajs[&row.cell.traj];
@@ -1126,7 +1272,7 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
             traj,
             ee,
             &start,
-            &cell_params(&row.cell, traj),
+            &cell_params(&row.cell, traj, home.as_deref()),
             &mut frames,
         )?;
         cells.push((row.cell.label(&cfg.grid), frames));
@@ -1177,9 +1323,21 @@ fn render_cells(
         argv.extend([
             "--step-size".into(),
             c.step_size.to_string(),
+            "--rotation-weight".into(),
+            c.rotation_weight.to_string(),
             "--body".into(),
             cfg.body.clone(),
         ]);
+        if let Some(cap) = c.max_joint_step {
+            argv.extend(["--max-joint-step".into(), cap.to_string()]);
+        }
+        if c.posture_gain > 0.0 {
+            argv.extend([
+                "--posture".into(),
+                "--posture-gain".into(),
+                c.posture_gain.to_string(),
+            ]);
+        }
         if let Some(d) = c.duration {
             argv.extend(["--duration".into(), d.to_string()]);
         }
@@ -1250,6 +1408,9 @@ mod tests {
             duration: vec![],
             damping: vec![0.01, 0.05, 0.15, 0.5, 1.0],
             step_size: vec![0.1, 0.25, 0.5, 1.0],
+            rotation_weight: vec![0.3],
+            max_joint_step: vec![None],
+            posture_gain: vec![0.0],
         };
         let cells = g.cells();
         assert_eq!(cells.len(), 40);
@@ -1277,6 +1438,9 @@ mod tests {
             duration: vec![1.0],
             damping: vec![0.1, 0.2, 0.3],
             step_size: vec![0.5, 1.0],
+            rotation_weight: vec![0.3, 1.0],
+            max_joint_step: vec![None, Some(0.01)],
+            posture_gain: vec![0.0, 0.05],
         };
         let cells = g.cells();
         for n in 1..=5 {
@@ -1338,6 +1502,9 @@ mod tests {
             duration: None,
             damping: 0.1 + 0.2,
             step_size: 1.0 / 3.0,
+            rotation_weight: 0.3,
+            max_joint_step: Some(0.01),
+            posture_gain: 0.0,
         };
         let row = Row::from_metrics(cell, None, 0.125);
         let back = Row::from_csv(&row.to_csv()).unwrap();

@@ -278,3 +278,348 @@ fn sigint_and_sigterm_while_rendering_stop_promptly_and_keep_finished_frames() {
         }
     }
 }
+
+/// Every numeric option at 0, negative, NaN, ±inf and absurdly large: either a valid run or
+/// exit 2 with one line naming the option, no panic, and nothing written.
+#[test]
+fn every_numeric_flag_at_zero_negative_nan_inf_and_huge_is_handled() {
+    const VALUES: [&str; 6] = ["0", "-1", "nan", "inf", "-inf", "1e300"];
+    // (option, how a value is spelled, the values among VALUES that make a valid run)
+    type Spell = fn(&str) -> String;
+    let run_flags: &[(&str, Spell, &[&str])] = &[
+        ("--damping", |v| v.into(), &["0"]),
+        ("--step-size", |v| v.into(), &[]),
+        ("--tol", |v| v.into(), &[]),
+        ("--rotation-weight", |v| v.into(), &[]),
+        ("--max-joint-step", |v| v.into(), &[]),
+        ("--posture-gain", |v| v.into(), &["0"]),
+        ("--duration", |v| v.into(), &[]),
+        ("--fps", |v| v.into(), &[]),
+        ("--azimuth", |v| v.into(), &["0", "-1"]),
+        ("--elevation", |v| v.into(), &["0", "-1"]),
+        ("--distance", |v| v.into(), &[]),
+        ("--updates-per-tick", |v| v.into(), &[]),
+        ("--goal", |v| format!("{v},0,0.4"), &["0", "-1"]),
+        ("--lookat", |v| format!("0,{v},0.4"), &["0", "-1"]),
+        ("--quat", |v| format!("{v},0,0,0"), &["-1", "1e300"]), // a direction: any scale
+        ("--size", |v| format!("{v}x480"), &[]),
+    ];
+    let dir = workdir();
+    let d = dir.path();
+    let mut tried = 0;
+    for (flag, spell, valid) in run_flags {
+        for v in VALUES {
+            let value = spell(v);
+            let mut args = vec![
+                format!("{flag}={value}"),
+                "--no-render".into(),
+                "-q".into(),
+                "--out".into(),
+                "run".into(),
+            ];
+            if *flag == "--posture-gain" {
+                args.push("--posture".into());
+            }
+            if *flag != "--duration" {
+                args.extend(["--duration".into(), "0.05".into()]);
+            }
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            check_outcome(d, &args, flag, valid.contains(&v));
+            let _ = std::fs::remove_dir_all(d.join("run"));
+            tried += 1;
+        }
+    }
+    // The same limits hold for every value of a sweep list and for `simrun solve`.
+    for flag in ["--damping", "--step-size", "--tol", "--duration"] {
+        for v in VALUES {
+            let valid = flag == "--damping" && v == "0";
+            let value = format!("{flag}=0.1,{v}");
+            let mut args = vec!["sweep", &value, "--traj", "fixed", "--out", "run"];
+            if flag != "--duration" {
+                args.extend(["--duration", "0.05"]);
+            }
+            check_outcome(d, &args, flag, valid);
+            let _ = std::fs::remove_dir_all(d.join("run"));
+            tried += 1;
+        }
+    }
+    for flag in [
+        "--damping",
+        "--step-size",
+        "--tol",
+        "--rotation-weight",
+        "--budget-ms",
+    ] {
+        for v in VALUES {
+            let valid = flag == "--damping" && v == "0";
+            let value = format!("{flag}={v}");
+            let args = ["solve", "--goal", "0.4,0.1,0.5", &value];
+            check_outcome(d, &args, flag, valid);
+            tried += 1;
+        }
+    }
+    eprintln!("{tried} numeric flag values checked");
+}
+
+fn check_outcome(dir: &std::path::Path, args: &[&str], flag: &str, valid: bool) {
+    let out = simrun(dir, args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let what = format!("simrun {}", args.join(" "));
+    if valid {
+        assert!(out.status.success(), "{what} should run: {stderr}");
+        return;
+    }
+    assert_eq!(out.status.code(), Some(2), "{what}: {stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{what}: {stderr}");
+    assert!(stderr.contains(flag), "{what}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{what}: {stderr}");
+    assert!(!dir.join("run").exists(), "{what} wrote run/");
+}
+
+/// Runs the simrun binary at `binary` with `args` in `dir` under `wrapper` (a command prefix
+/// such as `unshare --mount …`; empty for none) and returns its output.
+fn simrun_under(
+    dir: &std::path::Path,
+    wrapper: &[&str],
+    binary: &std::path::Path,
+    args: &[&str],
+) -> std::process::Output {
+    let mut cmd = match wrapper.split_first() {
+        Some((program, rest)) => {
+            let mut cmd = std::process::Command::new(program);
+            cmd.args(rest).arg(binary);
+            cmd
+        }
+        None => std::process::Command::new(binary),
+    };
+    cmd.args(args)
+        .current_dir(dir)
+        .env_remove("MUJOCO_GL")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn without_gl_libraries_a_render_fails_at_start_naming_the_packages() {
+    // A private mount namespace where the EGL and OSMesa libraries are empty files: what a
+    // machine without libegl1 and libosmesa6 looks like to dlopen (needs root, as CI runs).
+    let libs = "/usr/lib/x86_64-linux-gnu";
+    let hide = format!(
+        "mount --bind /dev/null {libs}/libEGL.so.1.1.0 && mount --bind /dev/null {libs}/libOSMesa.so.8.0.0 && exec \"$0\" \"$@\""
+    );
+    let wrapper = [
+        "unshare",
+        "--mount",
+        "--propagation",
+        "private",
+        "sh",
+        "-c",
+        &hide,
+    ];
+    let bin = std::path::Path::new(env!("CARGO_BIN_EXE_simrun"));
+    let dir = workdir();
+    for (gl, packages) in [
+        ("auto", &["libegl1", "libosmesa6"][..]),
+        ("egl", &["libegl1 libegl-mesa0 libgl1-mesa-dri"][..]),
+        ("osmesa", &["libosmesa6"][..]),
+    ] {
+        let started = std::time::Instant::now();
+        let out = simrun_under(
+            dir.path(),
+            &wrapper,
+            bin,
+            &["--traj", "circle", "--gl", gl, "--out", "run"],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(3), "--gl {gl}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "--gl {gl}: {stderr}");
+        for p in packages {
+            assert!(stderr.contains(p), "--gl {gl}: {p} not named in {stderr}");
+        }
+        assert!(
+            started.elapsed().as_secs_f64() < 2.0,
+            "--gl {gl} failed only after {:?}",
+            started.elapsed()
+        );
+        assert!(!dir.path().join("run").exists(), "--gl {gl} created run/");
+    }
+    // A run without rendering needs no GL at all.
+    let out = simrun_under(
+        dir.path(),
+        &wrapper,
+        bin,
+        &[
+            "--no-render",
+            "--duration",
+            "0.1",
+            "--out",
+            "metrics-only",
+            "-q",
+        ],
+    );
+    common::assert_success(&out, "--no-render without GL libraries");
+    assert!(dir.path().join("metrics-only/metrics.csv").is_file());
+}
+
+#[test]
+fn an_output_folder_that_is_not_writable_is_a_clear_error() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = workdir();
+    let d = dir.path();
+    std::fs::set_permissions(d, std::fs::Permissions::from_mode(0o755)).unwrap();
+    std::fs::create_dir(d.join("locked")).unwrap();
+    std::fs::set_permissions(d.join("locked"), std::fs::Permissions::from_mode(0o555)).unwrap();
+    // A copy of the binary nobody can run wherever the checkout lives.
+    let bin = d.join("simrun");
+    std::fs::copy(env!("CARGO_BIN_EXE_simrun"), &bin).unwrap();
+    // Root writes anywhere, so the permission cases run as nobody.
+    let nobody = [
+        "setpriv",
+        "--reuid=65534",
+        "--regid=65534",
+        "--clear-groups",
+        "--",
+    ];
+    let cases: [(&[&str], &[&str], &str); 3] = [
+        (&nobody, &["--out", "locked"], "cannot write in locked"),
+        (
+            &nobody,
+            &["--out", "locked/run"],
+            "cannot create locked/run",
+        ),
+        (&[], &["--out", "ro/run"], "Read-only file system"),
+    ];
+    // A read-only mount refuses root too.
+    std::fs::create_dir(d.join("ro")).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "ro,size=1m", "tmpfs"])
+        .arg(d.join("ro"))
+        .status()
+        .unwrap();
+    assert!(mounted.success(), "mounting a tmpfs needs root");
+    let mut failures = Vec::new();
+    for (wrapper, args, expected) in cases {
+        let mut args = args.to_vec();
+        args.extend(["--duration", "0.1"]);
+        let out = simrun_under(d, wrapper, &bin, &args);
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        if out.status.code() != Some(4) || stderr.lines().count() != 1 || !stderr.contains(expected)
+        {
+            failures.push(format!(
+                "{args:?}: exit {:?}, {stderr:?}",
+                out.status.code()
+            ));
+        }
+    }
+    let _ = std::process::Command::new("umount")
+        .arg(d.join("ro"))
+        .status();
+    assert!(failures.is_empty(), "{failures:#?}");
+    assert_eq!(std::fs::read_dir(d.join("locked")).unwrap().count(), 0);
+}
+
+/// Runs simrun with `args` and samples its resident memory (KiB) every 50 ms until it exits.
+fn resident_samples(dir: &std::path::Path, args: &[&str]) -> Vec<u64> {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+        .args(args)
+        .current_dir(dir)
+        .env_remove("MUJOCO_GL")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status = format!("/proc/{}/status", child.id());
+    let mut samples = Vec::new();
+    loop {
+        if let Some(exit) = child.try_wait().unwrap() {
+            let mut stderr = String::new();
+            use std::io::Read;
+            child
+                .stderr
+                .take()
+                .unwrap()
+                .read_to_string(&mut stderr)
+                .unwrap();
+            assert!(exit.success(), "simrun {}: {stderr}", args.join(" "));
+            return samples;
+        }
+        let kib = std::fs::read_to_string(&status).ok().and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmRSS:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        });
+        samples.extend(kib);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+/// Growth of resident memory over a run: the peak of its second half against the peak of its
+/// second quarter (after start-up and the first frames have settled the allocators).
+fn growth_kib(samples: &[u64]) -> i64 {
+    let n = samples.len();
+    assert!(n >= 20, "only {n} samples");
+    let peak = |s: &[u64]| *s.iter().max().unwrap() as i64;
+    peak(&samples[n / 2..]) - peak(&samples[n / 4..n / 2])
+}
+
+#[test]
+fn a_ten_minute_simulated_run_keeps_memory_flat() {
+    let dir = workdir();
+    let samples = resident_samples(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "600",
+            "--no-render",
+            "--out",
+            "long",
+        ],
+    );
+    let growth = growth_kib(&samples);
+    eprintln!(
+        "10-minute simulated run: {} samples, peak {} KiB, growth over the second half {growth} KiB",
+        samples.len(),
+        samples.iter().max().unwrap()
+    );
+    // Keeping every tick cost ~450 bytes per tick: 68 MB over the second half of this run.
+    assert!(growth < 4096, "resident memory grew {growth} KiB");
+    let rows = std::fs::read_to_string(dir.path().join("long/metrics.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(rows, 300_002, "header + 300,001 ticks");
+}
+
+#[test]
+fn a_sixty_second_rendered_run_keeps_memory_flat() {
+    let dir = workdir();
+    let samples = resident_samples(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "60",
+            "--size",
+            "320x240",
+            "--out",
+            "long",
+        ],
+    );
+    let growth = growth_kib(&samples);
+    eprintln!(
+        "60-second rendered run: {} samples, peak {} KiB, growth over the second half {growth} KiB",
+        samples.len(),
+        samples.iter().max().unwrap()
+    );
+    assert!(growth < 4096, "resident memory grew {growth} KiB");
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("long/frames"))
+            .unwrap()
+            .count(),
+        3600
+    );
+    assert!(dir.path().join("long/circle.gif").is_file());
+}

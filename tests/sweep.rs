@@ -33,10 +33,32 @@ fn sweep(cwd: &Path, out: &str, extra: &[&str]) -> std::process::Output {
 
 #[test]
 fn a_cell_equals_a_single_run_with_the_same_parameters() {
-    let dir = workdir();
-    let out = simrun(
-        dir.path(),
-        &[
+    // (sweep options, the same parameters as options of a single run)
+    let cases: [(&[&str], &[&str]); 2] = [
+        (&["--solver", "gn"], &["--solver", "gn"]),
+        (
+            &[
+                "--max-joint-step",
+                "0.002",
+                "--posture-gain",
+                "0.1",
+                "--rotation-weight",
+                "1",
+            ],
+            &[
+                "--max-joint-step",
+                "0.002",
+                "--posture",
+                "--posture-gain",
+                "0.1",
+                "--rotation-weight",
+                "1",
+            ],
+        ),
+    ];
+    for (k, (sweep_opts, run_opts)) in cases.iter().enumerate() {
+        let dir = workdir();
+        let mut args = vec![
             "sweep",
             "--damping",
             "0.05",
@@ -44,46 +66,90 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
             "0.25",
             "--traj",
             "circle",
-            "--solver",
-            "gn",
             "--out",
             "s",
-        ],
-    );
-    assert_success(&out, "sweep");
-    let out = simrun(
-        dir.path(),
-        &[
+        ];
+        args.extend_from_slice(sweep_opts);
+        assert_success(&simrun(dir.path(), &args), "sweep");
+        let mut args = vec![
             "--traj",
             "circle",
             "--damping",
             "0.05",
             "--step-size",
             "0.25",
-            "--solver",
-            "gn",
             "--no-render",
             "--out",
             "r",
+        ];
+        args.extend_from_slice(run_opts);
+        assert_success(&simrun(dir.path(), &args), "single run");
+        let cell = &rows(&dir.path().join("s"))[0];
+        let single: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("r/summary.json")).unwrap(),
+        )
+        .unwrap();
+        for key in [
+            "final_error",
+            "rms_error_after_1s",
+            "max_error_after_1s",
+            "time_to_tol",
+            "fraction_within_tol",
+            "hit_joint_limit",
+            "hit_force_limit",
+        ] {
+            assert_eq!(cell[key], single["metrics"][key], "case {k}: {key}");
+        }
+        assert_eq!(cell["finite"], true);
+    }
+}
+
+#[test]
+fn cap_posture_and_rotation_weight_lists_expand_into_the_grid() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--traj",
+            "fixed",
+            "--duration",
+            "2",
+            "--max-joint-step",
+            "none,0.0001",
+            "--posture-gain",
+            "0,0.05",
+            "--rotation-weight",
+            "0.3,1",
+            "--out",
+            "s",
         ],
     );
-    assert_success(&out, "single run");
-    let cell = &rows(&dir.path().join("s"))[0];
-    let single: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("r/summary.json")).unwrap())
-            .unwrap();
-    for key in [
-        "final_error",
-        "rms_error_after_1s",
-        "max_error_after_1s",
-        "time_to_tol",
-        "fraction_within_tol",
-        "hit_joint_limit",
-        "hit_force_limit",
-    ] {
-        assert_eq!(cell[key], single["metrics"][key], "{key}");
+    assert_success(&out, "sweep");
+    let rows = rows(&dir.path().join("s"));
+    assert_eq!(rows.len(), 8);
+    let mut seen = std::collections::HashSet::new();
+    for r in &rows {
+        seen.insert((
+            r["max_joint_step"].to_string(),
+            r["posture_gain"].to_string(),
+            r["rotation_weight"].to_string(),
+        ));
     }
-    assert_eq!(cell["finite"], true);
+    assert_eq!(seen.len(), 8, "{seen:?}");
+    // A cap of 0.1 mrad per tick (0.05 rad/s) keeps the arm from reaching the goal in 2 s.
+    let final_error = |cap: serde_json::Value| {
+        rows.iter().find(|r| r["max_joint_step"] == cap).unwrap()["final_error"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(final_error(0.0001.into()) > 10.0 * final_error(serde_json::Value::Null));
+    let header = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
+    assert!(header
+        .lines()
+        .next()
+        .unwrap()
+        .contains("rotation_weight,max_joint_step,posture_gain"));
 }
 
 #[test]
@@ -100,7 +166,7 @@ fn parallel_and_serial_sweeps_agree_and_write_every_output() {
     let csv = std::fs::read_to_string(dir.path().join("parallel/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 17, "header + 16 rows");
     assert!(csv.lines().next().unwrap().starts_with(
-        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,finite,"
+        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_step,posture_gain,finite,"
     ));
     for name in [
         "rms_error_after_1s",
@@ -176,7 +242,7 @@ fn resume_skips_done_cells_runs_new_ones_and_survives_a_cut_row() {
         .map(String::from)
         .collect();
     assert_eq!(lines.len(), 4);
-    assert!(lines.iter().all(|l| l.split(',').count() == 18));
+    assert!(lines.iter().all(|l| l.split(',').count() == 21));
 }
 
 #[test]
@@ -218,13 +284,23 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
         (&["--damping", ""], "--damping"),
         (&["--damping", "0.1,,0.2"], "empty value"),
         (&["--damping", "abc"], "not a number"),
-        (&["--damping", "-0.1"], "--damping must be ≥ 0"),
+        (
+            &["--damping", "-0.1"],
+            "--damping must be a number in [0, 1000]",
+        ),
         (
             &["--damping", "0.01:1"],
             "neither a number nor START:STOP:N",
         ),
         (&["--damping", "0:1:log5"], "log range"),
-        (&["--step-size", "0"], "--step-size must be > 0"),
+        (
+            &["--step-size", "0"],
+            "--step-size must be a number in (0, 2]",
+        ),
+        (&["--max-joint-step", "0"], "--max-joint-step"),
+        (&["--max-joint-step", "none,x"], "not a number"),
+        (&["--posture-gain", "2"], "--posture-gain"),
+        (&["--rotation-weight", "0,1"], "--rotation-weight"),
         (&["--shard", "5/4"], "--shard"),
         (&["--solver", "newton"], "unknown solver"),
         (&["--traj", "nowhere"], "unknown trajectory"),
@@ -288,7 +364,7 @@ fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
     let csv = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
     let done = csv.lines().count() - 1;
     assert!(done > 0 && done < 100, "{done} rows after the interrupt");
-    assert!(csv.ends_with('\n') && csv.lines().skip(1).all(|l| l.split(',').count() == 18));
+    assert!(csv.ends_with('\n') && csv.lines().skip(1).all(|l| l.split(',').count() == 21));
     let again = simrun(dir.path(), &args);
     assert_success(&again, "resume");
     assert!(String::from_utf8_lossy(&again.stdout).contains(&format!(

@@ -70,9 +70,7 @@ impl GlContext {
                         )));
                     }
                     Inner::OsMesa(OsMesa::new(width, height).map_err(|osm_err| {
-                        Error::Gl(format!(
-                            "no headless OpenGL: {egl_err}; {osm_err}. Install Debian's {EGL_PACKAGES} (EGL) or {OSMESA_PACKAGES} (OSMesa)"
-                        ))
+                        Error::Gl(format!("no headless OpenGL: {egl_err}; {osm_err}"))
                     })?)
                 }
             },
@@ -126,8 +124,14 @@ struct Egl {
     _lib: Library,
 }
 
-fn missing(lib: &str, packages: &str) -> Error {
-    Error::Gl(format!("{lib} not found: install Debian's {packages}"))
+/// A library that would not load, with dlopen's reason ("No such file or directory", "file
+/// too short", …) and the packages that provide it.
+fn missing(lib: &str, packages: &str, err: &libloading::Error) -> Error {
+    let text = err.to_string();
+    let reason = text.rsplit(": ").next().unwrap_or(&text);
+    Error::Gl(format!(
+        "{lib} cannot be loaded ({reason}): install Debian's {packages}"
+    ))
 }
 
 impl Egl {
@@ -135,7 +139,7 @@ impl Egl {
         // A plain, closable dlopen (not RTLD_NODELETE): see the module docs.
         // SAFETY: loading libEGL runs only its initialisers, which have no preconditions.
         let lib = unsafe { Library::open(Some("libEGL.so.1"), RTLD_NOW | RTLD_LOCAL) }
-            .map_err(|_| missing("libEGL.so.1", EGL_PACKAGES))?;
+            .map_err(|e| missing("libEGL.so.1", EGL_PACKAGES, &e))?;
         // SAFETY: every symbol is looked up with the signature of the EGL 1.5 specification.
         unsafe {
             let get_platform_display: libloading::os::unix::Symbol<
@@ -288,7 +292,7 @@ impl OsMesa {
         // SAFETY: loading libOSMesa runs only its initialisers.
         let lib = unsafe { Library::open(Some("libOSMesa.so.8"), RTLD_NOW | RTLD_LOCAL) }
             .or_else(|_| unsafe { Library::open(Some("libOSMesa.so"), RTLD_NOW | RTLD_LOCAL) })
-            .map_err(|_| missing("libOSMesa.so.8", OSMESA_PACKAGES))?;
+            .map_err(|e| missing("libOSMesa.so.8", OSMESA_PACKAGES, &e))?;
         // SAFETY: symbols are looked up with the signatures of Mesa's osmesa.h.
         unsafe {
             let create: libloading::os::unix::Symbol<

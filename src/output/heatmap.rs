@@ -67,18 +67,16 @@ type Panels<'a> = BTreeMap<String, Vec<&'a Row>>;
 
 fn draw(rows: &[Row], metric: &Metric) -> Result<(u32, u32, Vec<u8>), Box<dyn std::error::Error>> {
     let mut panels: Panels = BTreeMap::new();
+    let extras = crate::sweep::varying_extras(rows);
     for r in rows {
         let c = &r.cell;
-        let key = format!(
-            "{} · {} · {} · {} upd · tol {}{}",
-            c.traj,
+        let mut key = vec![
+            c.traj.clone(),
             json_name(&c.controller),
             json_name(&c.solver),
-            c.updates_per_tick,
-            c.tol,
-            c.duration.map_or(String::new(), |d| format!(" · {d} s"))
-        );
-        panels.entry(key).or_default().push(r);
+        ];
+        key.extend(extras(c));
+        panels.entry(key.join(" · ")).or_default().push(r);
     }
     let mut dampings: Vec<f64> = rows.iter().map(|r| r.cell.damping).collect();
     let mut steps: Vec<f64> = rows.iter().map(|r| r.cell.step_size).collect();
