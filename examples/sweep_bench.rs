@@ -6,10 +6,11 @@
 
 use std::time::Instant;
 
+use nalgebra::{DMatrix, DVector};
 use simrun::config::{ModelSource, BUILTIN_MODEL};
-use simrun::kin::EndEffector;
+use simrun::kin::{ArmKinematics, EndEffector};
 use simrun::mj::{Data, Model};
-use simrun::sim::{simulate, LoopParams};
+use simrun::sim::{simulate_with, LoopParams};
 use simrun::sweep::{run_sweep, Grid, SweepConfig};
 use simrun::traj::Trajectory;
 
@@ -57,16 +58,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         parallel / serial
     );
 
-    // Controller share: the circle loop against MuJoCo stepping the same model alone.
+    // Controller share: the circle loop as a sweep cell runs it (nothing kept per tick)
+    // against MuJoCo stepping the same model alone, and the cost of one IK update.
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
     let ee = EndEffector::find(&model, "wrist_3_link", None)?;
     let traj = Trajectory::find("circle")?;
     let start = traj.start.clone().expect("circle has a start");
+    let params = LoopParams::default();
     let mut loop_s = Vec::new();
     let mut step_s = Vec::new();
     for _ in 0..repeats.max(5) {
         let t = Instant::now();
-        simulate(&model, &traj, ee, &start, &LoopParams::default())?;
+        simulate_with(&model, &traj, ee, &start, &params, &mut ())?;
         loop_s.push(t.elapsed().as_secs_f64());
         let mut data = Data::new(&model);
         data.qpos_mut().copy_from_slice(&start);
@@ -83,6 +86,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         l / 2001.0 * 1e6,
         s / 2001.0 * 1e6,
         100.0 * (l - s) / l
+    );
+    // One IK update of the default controller: forward kinematics and Jacobian, then the step.
+    let mut kin = ArmKinematics::new(&model, ee)?;
+    let solver = params.solver.build(params.step_size, params.damping);
+    let goal = traj.target(1.0);
+    let (mut jac, mut residual) = (DMatrix::zeros(3, 6), DVector::zeros(3));
+    let q = DVector::from_column_slice(&start);
+    let n = 200_000;
+    let t = Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(kin.evaluate_at(q.as_slice(), None, &mut jac));
+    }
+    let fk = t.elapsed().as_secs_f64() / n as f64;
+    let pose = kin.evaluate_at(q.as_slice(), None, &mut jac);
+    let t = Instant::now();
+    for _ in 0..n {
+        simrun::ik::linearize(
+            &goal,
+            &pose.position,
+            &pose.orientation,
+            params.rotation_weight,
+            &mut jac,
+            &mut residual,
+        );
+        std::hint::black_box(solver.step(&jac, &residual, 0.0)?);
+    }
+    let step = t.elapsed().as_secs_f64() / n as f64;
+    println!(
+        "  one IK update: {:.2} µs forward kinematics + Jacobian, {:.2} µs LM step; {} updates per tick",
+        fk * 1e6,
+        step * 1e6,
+        params.updates_per_tick
     );
     Ok(())
 }

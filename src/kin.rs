@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 
 use crate::ik::{Kinematics, Pose};
-use crate::mj::{BodyId, Data, Model, SiteId};
+use crate::mj::{BodyId, ChainJoint, Data, Model, SiteId};
 use crate::Error;
 
 /// The point the IK steers: a body's frame or a site.
@@ -62,11 +62,13 @@ impl EndEffector {
     }
 }
 
-/// [`Kinematics`] of a model whose degrees of freedom are all hinge or slide joints.
+/// [`Kinematics`] of a model whose degrees of freedom are all hinge or slide joints: MuJoCo's
+/// forward kinematics (`mj_kinematics`) on a scratch [`Data`], and the Jacobian from the joint
+/// axes of the end effector's chain ([`Data::chain_jacobian`]).
 pub struct ArmKinematics<'m> {
     data: Data<'m>,
     end_effector: EndEffector,
-    body: BodyId,
+    chain: Vec<ChainJoint>,
     limits: Vec<(f64, f64)>,
 }
 
@@ -80,10 +82,14 @@ impl<'m> ArmKinematics<'m> {
                 limits[s.qpos_adr] = range;
             }
         }
+        // position_servos has checked that every joint is a hinge or slide.
+        let chain = model.joint_chain(end_effector.body(model)).ok_or_else(|| {
+            Error::Model("the end effector moves with a free or ball joint".into())
+        })?;
         Ok(ArmKinematics {
             data: Data::new(model),
             end_effector,
-            body: end_effector.body(model),
+            chain,
             limits,
         })
     }
@@ -97,17 +103,17 @@ impl<'m> ArmKinematics<'m> {
         jacobian: &mut DMatrix<f64>,
     ) -> Pose {
         self.data.qpos_mut().copy_from_slice(q);
-        self.data.kinematics();
+        self.data.positions();
         let pose = self.end_effector.pose(&self.data);
         self.data
-            .jacobian(self.body, point.unwrap_or(&pose.position), jacobian);
+            .chain_jacobian(&self.chain, point.unwrap_or(&pose.position), jacobian);
         pose
     }
 
     /// The end-effector pose at `q`, without a Jacobian.
     pub fn pose(&mut self, q: &[f64]) -> Pose {
         self.data.qpos_mut().copy_from_slice(q);
-        self.data.kinematics();
+        self.data.positions();
         self.end_effector.pose(&self.data)
     }
 }

@@ -244,3 +244,52 @@ fn load_errors_are_rust_errors() {
     assert!(model.site("no_such_site").is_none());
     assert!(model.body("with\0nul").is_none());
 }
+
+#[test]
+fn chain_jacobian_equals_mujocos_jacobian() {
+    // The built-in arm, and a chain with a slide joint and an offset, tilted hinge.
+    let slide = Model::from_xml_string(
+        "<mujoco><worldbody><body name=\"cart\"><joint type=\"slide\" axis=\"1 0 0\"/><geom size=\"0.1\"/>\
+         <body name=\"arm\" pos=\"0 0.2 0.1\" euler=\"0.3 0 0.2\"><joint type=\"hinge\" pos=\"0.05 0 0\" axis=\"0 1 1\"/><geom size=\"0.1\"/>\
+         <body name=\"tip\" pos=\"0.4 0 0\"><joint type=\"hinge\" axis=\"0 0 1\"/><geom size=\"0.05\"/></body></body></body></worldbody></mujoco>",
+        "slide.xml",
+    )
+    .unwrap();
+    let models = [(builtin(), "wrist_3_link"), (slide, "tip")];
+    let mut seed = 7u64;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+    };
+    for (model, name) in &models {
+        let body = model.body(name).unwrap();
+        let chain = model.joint_chain(body).unwrap();
+        assert_eq!(chain.len(), model.nv(), "{name}: every joint moves the tip");
+        let mut data = Data::new(model);
+        for _ in 0..50 {
+            for q in data.qpos_mut() {
+                *q = uniform();
+            }
+            data.kinematics();
+            // At the body and at a point away from it (the blog's Jacobian at the goal).
+            for point in [
+                data.body_pos(body),
+                Vector3::new(uniform(), uniform(), uniform()),
+            ] {
+                let (mut theirs, mut ours) =
+                    (DMatrix::zeros(6, model.nv()), DMatrix::zeros(6, model.nv()));
+                data.jacobian(body, &point, &mut theirs);
+                data.chain_jacobian(&chain, &point, &mut ours);
+                assert!(
+                    (&theirs - &ours).amax() < 1e-12,
+                    "{name}: {theirs} vs {ours}"
+                );
+                let mut position_rows = DMatrix::zeros(3, model.nv());
+                data.chain_jacobian(&chain, &point, &mut position_rows);
+                assert_eq!(position_rows, ours.rows(0, 3));
+            }
+        }
+    }
+}

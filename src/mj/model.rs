@@ -43,6 +43,17 @@ pub struct ServoParams {
     pub force_range: Option<(f64, f64)>,
 }
 
+/// A hinge or slide joint on the path from the world to a body (see [`Model::joint_chain`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChainJoint {
+    /// Joint index.
+    pub(crate) joint: usize,
+    /// Its degree of freedom (column of the Jacobian).
+    pub(crate) dof: usize,
+    /// Hinge (rotates about its axis) or slide (moves along it).
+    pub(crate) hinge: bool,
+}
+
 /// A compiled MuJoCo model. Immutable once loaded except for the offscreen buffer size, so it
 /// is shared freely between threads.
 pub struct Model {
@@ -286,6 +297,41 @@ impl Model {
         // SAFETY: body_mocapid has nbody entries.
         let id = unsafe { *m.body_mocapid.add(body.0) };
         usize::try_from(id).ok()
+    }
+
+    /// The joints that move `body`: its own and its ancestors', from the body up to the world.
+    /// `None` if any of them is not a hinge or slide joint.
+    pub fn joint_chain(&self, body: BodyId) -> Option<Vec<ChainJoint>> {
+        let m = self.raw();
+        let (nbody, njnt) = (m.nbody as usize, m.njnt as usize);
+        assert!(body.0 < nbody, "body id from another model");
+        // SAFETY: MuJoCo sizes these arrays by nbody and njnt.
+        let (parent, jntadr, jntnum, jnt_type, dofadr) = unsafe {
+            (
+                std::slice::from_raw_parts(m.body_parentid, nbody),
+                std::slice::from_raw_parts(m.body_jntadr, nbody),
+                std::slice::from_raw_parts(m.body_jntnum, nbody),
+                std::slice::from_raw_parts(m.jnt_type, njnt),
+                std::slice::from_raw_parts(m.jnt_dofadr, njnt),
+            )
+        };
+        let mut chain = Vec::new();
+        let mut b = body.0;
+        while b != 0 {
+            for j in (jntadr[b].max(0) as usize..).take(jntnum[b].max(0) as usize) {
+                let kind = jnt_type[j] as u32;
+                if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
+                    return None;
+                }
+                chain.push(ChainJoint {
+                    joint: j,
+                    dof: dofadr[j] as usize,
+                    hinge: kind == ffi::mjJNT_HINGE,
+                });
+            }
+            b = parent[b] as usize;
+        }
+        Some(chain)
     }
 
     /// The model's joints with the position servo driving each, in joint order.
