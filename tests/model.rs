@@ -7,6 +7,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::{DMatrix, Isometry3, Translation3, UnitQuaternion, Vector3};
 use simrun::config::BUILTIN_MODEL;
+use simrun::kin::{ArmKinematics, EndEffector};
 use simrun::mj::{Data, Model};
 
 fn builtin() -> Model {
@@ -246,16 +247,26 @@ fn load_errors_are_rust_errors() {
 }
 
 #[test]
-fn chain_jacobian_equals_mujocos_jacobian() {
-    // The built-in arm, and a chain with a slide joint and an offset, tilted hinge.
+fn arm_kinematics_equals_mujocos_kinematics_and_jacobian() {
+    // The built-in arm, and a chain with a slide joint, a joint with a reference angle, an
+    // offset tilted hinge, a weld body and a rotated site; the Menagerie UR5e when present.
     let slide = Model::from_xml_string(
-        "<mujoco><worldbody><body name=\"cart\"><joint type=\"slide\" axis=\"1 0 0\"/><geom size=\"0.1\"/>\
-         <body name=\"arm\" pos=\"0 0.2 0.1\" euler=\"0.3 0 0.2\"><joint type=\"hinge\" pos=\"0.05 0 0\" axis=\"0 1 1\"/><geom size=\"0.1\"/>\
-         <body name=\"tip\" pos=\"0.4 0 0\"><joint type=\"hinge\" axis=\"0 0 1\"/><geom size=\"0.05\"/></body></body></body></worldbody></mujoco>",
+        "<mujoco><worldbody><body name=\"cart\" pos=\"0.1 0 0\"><joint name=\"j1\" type=\"slide\" axis=\"1 0 0\"/><geom size=\"0.1\"/>\
+         <body name=\"arm\" pos=\"0 0.2 0.1\" euler=\"0.3 0 0.2\"><joint name=\"j2\" type=\"hinge\" pos=\"0.05 0 0\" axis=\"0 1 1\" ref=\"0.4\"/><geom size=\"0.1\"/>\
+         <body name=\"weld\" pos=\"0.1 0 0\" euler=\"0 0.5 0\"><geom size=\"0.02\"/>\
+         <body name=\"tip\" pos=\"0.4 0 0\"><joint name=\"j3\" type=\"hinge\" axis=\"0 0 1\"/><geom size=\"0.05\"/>\
+         <site name=\"pen\" pos=\"0.1 0.02 0\" euler=\"0.2 0.1 0\"/></body></body></body></body></worldbody>\
+         <actuator><position joint=\"j1\" kp=\"10\"/><position joint=\"j2\" kp=\"10\"/><position joint=\"j3\" kp=\"10\"/></actuator></mujoco>",
         "slide.xml",
-    )
-    .unwrap();
-    let models = [(builtin(), "wrist_3_link"), (slide, "tip")];
+    );
+    let slide = slide.unwrap_or_else(|e| panic!("{e}"));
+    let mut models = vec![
+        (builtin(), "wrist_3_link", None),
+        (slide, "tip", Some("pen")),
+    ];
+    if let Some(scene) = common::menagerie_scene() {
+        models.push((Model::from_xml_path(&scene).unwrap(), "wrist_3_link", None));
+    }
     let mut seed = 7u64;
     let mut uniform = || {
         seed = seed
@@ -263,31 +274,43 @@ fn chain_jacobian_equals_mujocos_jacobian() {
             .wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
     };
-    for (model, name) in &models {
-        let body = model.body(name).unwrap();
-        let chain = model.joint_chain(body).unwrap();
-        assert_eq!(chain.len(), model.nv(), "{name}: every joint moves the tip");
+    for (model, body_name, site) in &models {
+        let ee = EndEffector::find(model, body_name, *site).unwrap();
+        let body = ee.body(model);
+        let mut kin = ArmKinematics::new(model, ee).unwrap();
         let mut data = Data::new(model);
         for _ in 0..50 {
             for q in data.qpos_mut() {
                 *q = uniform();
             }
             data.kinematics();
-            // At the body and at a point away from it (the blog's Jacobian at the goal).
-            for point in [
-                data.body_pos(body),
-                Vector3::new(uniform(), uniform(), uniform()),
-            ] {
-                let (mut theirs, mut ours) =
-                    (DMatrix::zeros(6, model.nv()), DMatrix::zeros(6, model.nv()));
-                data.jacobian(body, &point, &mut theirs);
-                data.chain_jacobian(&chain, &point, &mut ours);
+            let q = data.qpos().to_vec();
+            // At the end effector and at a point away from it (the blog's Jacobian at the goal).
+            for at_goal in [false, true] {
+                let point = Vector3::new(uniform(), uniform(), uniform());
+                let mut ours = DMatrix::zeros(6, model.nv());
+                let pose = kin.evaluate_at(&q, at_goal.then_some(&point), &mut ours);
+                let expected = ee.pose(&data);
+                assert!(
+                    (pose.position - expected.position).norm() < 1e-12,
+                    "{body_name}"
+                );
+                assert!(
+                    pose.orientation.angle_to(&expected.orientation) < 1e-7,
+                    "{body_name}"
+                );
+                let mut theirs = DMatrix::zeros(6, model.nv());
+                data.jacobian(
+                    body,
+                    if at_goal { &point } else { &expected.position },
+                    &mut theirs,
+                );
                 assert!(
                     (&theirs - &ours).amax() < 1e-12,
-                    "{name}: {theirs} vs {ours}"
+                    "{body_name}: {theirs} vs {ours}"
                 );
                 let mut position_rows = DMatrix::zeros(3, model.nv());
-                data.chain_jacobian(&chain, &point, &mut position_rows);
+                kin.evaluate_at(&q, at_goal.then_some(&point), &mut position_rows);
                 assert_eq!(position_rows, ours.rows(0, 3));
             }
         }

@@ -1,6 +1,6 @@
 //! Levenberg-Marquardt (damped least squares).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 use super::{check_finite, pseudo_inverse_step, IkError, Solver};
 
@@ -53,15 +53,33 @@ impl Solver for Lm {
     ) -> Result<DVector<f64>, IkError> {
         check_finite(jacobian, error)?;
         let lambda = self.options.damping + extra_damping;
-        let m = jacobian.nrows();
-        let jjt = jacobian * jacobian.transpose() + DMatrix::identity(m, m) * lambda;
-        let step = match jjt.cholesky() {
-            Some(chol) => jacobian.transpose() * chol.solve(error),
-            // λ = 0 at a singular pose: the minimum-norm least-squares step.
-            None => pseudo_inverse_step(jacobian, error, 1e-10),
+        // Position and pose targets (3 and 6 rows) solve on the stack; the closed loop takes
+        // four such steps per tick.
+        let damped = match jacobian.nrows() {
+            3 => damped_step::<3>(jacobian, error, lambda),
+            6 => damped_step::<6>(jacobian, error, lambda),
+            m => (jacobian * jacobian.transpose() + DMatrix::identity(m, m) * lambda)
+                .cholesky()
+                .map(|chol| jacobian.transpose() * chol.solve(error)),
         };
+        // λ = 0 at a singular pose: the minimum-norm least-squares step.
+        let step = damped.unwrap_or_else(|| pseudo_inverse_step(jacobian, error, 1e-10));
         Ok(step * self.options.step_size)
     }
+}
+
+/// `Jᵀ (JJᵀ + λI)⁻¹ e` for an `M`-row Jacobian, with the `M`×`M` algebra in fixed-size
+/// matrices; `None` when `JJᵀ + λI` is not positive definite.
+fn damped_step<const M: usize>(
+    jacobian: &DMatrix<f64>,
+    error: &DVector<f64>,
+    lambda: f64,
+) -> Option<DVector<f64>> {
+    let j = jacobian.fixed_rows::<M>(0);
+    let jjt: SMatrix<f64, M, M> = j * j.transpose() + SMatrix::<f64, M, M>::identity() * lambda;
+    let e: SVector<f64, M> = error.fixed_rows::<M>(0).into_owned();
+    let y = jjt.cholesky()?.solve(&e);
+    Some(j.transpose() * y)
 }
 
 #[cfg(test)]
@@ -86,6 +104,20 @@ mod tests {
             * (&jt * &e);
         let got = lm(0.15).step(&j, &e, 0.0).unwrap();
         assert!((got - expected).norm() < 1e-12);
+    }
+
+    #[test]
+    fn fixed_size_rows_match_the_general_solve() {
+        for rows in [3, 6] {
+            let j = DMatrix::from_fn(rows, 6, |r, c| ((r * 7 + c * 3) % 5) as f64 - 1.7);
+            let e = DVector::from_fn(rows, |r, _| 0.1 * r as f64 - 0.2);
+            let general = {
+                let jjt = &j * j.transpose() + DMatrix::identity(rows, rows) * 0.15;
+                j.transpose() * jjt.cholesky().unwrap().solve(&e)
+            };
+            let got = lm(0.15).step(&j, &e, 0.0).unwrap();
+            assert!((got - general).norm() < 1e-12, "{rows} rows");
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@ use std::ptr::NonNull;
 use nalgebra::{DMatrix, Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 use super::ffi;
-use super::model::{BodyId, ChainJoint, KeyId, Model, SiteId};
+use super::model::{BodyId, KeyId, Model, SiteId};
 
 /// Simulation state for one model. Borrows the model, so it cannot outlive it.
 pub struct Data<'m> {
@@ -97,13 +97,6 @@ impl<'m> Data<'m> {
             ffi::mj_kinematics(self.model.as_ptr(), self.ptr.as_ptr());
             ffi::mj_comPos(self.model.as_ptr(), self.ptr.as_ptr());
         }
-    }
-
-    /// Forward kinematics of positions alone (`mj_kinematics`): body, site and joint-axis
-    /// poses, which is all [`Data::chain_jacobian`] needs; not enough for [`Data::jacobian`].
-    pub fn positions(&mut self) {
-        // SAFETY: as in step.
-        unsafe { ffi::mj_kinematics(self.model.as_ptr(), self.ptr.as_ptr()) }
     }
 
     /// Everything the renderer reads from positions: [`Data::kinematics`] plus camera and light
@@ -238,44 +231,6 @@ impl<'m> Data<'m> {
         for r in 0..out.nrows() {
             for c in 0..nv {
                 out[(r, c)] = self.jac_rows[r * nv + c];
-            }
-        }
-    }
-
-    /// The same Jacobian as [`Data::jacobian`] for a point moved by the hinge and slide joints
-    /// `chain` ([`Model::joint_chain`] of its body), built from the joints' world anchors and
-    /// axes: a hinge's column is `axis × (point − anchor)` (rotation rows: `axis`), a slide's
-    /// `axis`. Needs only [`Data::positions`], which skips the `mj_comPos` pass `mj_jac`
-    /// depends on; agrees with `mj_jac` to rounding.
-    pub fn chain_jacobian(
-        &self,
-        chain: &[ChainJoint],
-        point: &Vector3<f64>,
-        out: &mut DMatrix<f64>,
-    ) {
-        let njnt = self.model.raw().njnt as usize;
-        assert!(
-            out.ncols() == self.model.nv() && (out.nrows() == 3 || out.nrows() == 6),
-            "Jacobian must be 3×nv or 6×nv"
-        );
-        let anchors = slice_of!(self, xanchor, 3 * njnt);
-        let axes = slice_of!(self, xaxis, 3 * njnt);
-        out.fill(0.0);
-        for c in chain {
-            assert!(
-                c.joint < njnt && c.dof < out.ncols(),
-                "joint from another model"
-            );
-            let axis = Vector3::from_column_slice(&axes[3 * c.joint..3 * c.joint + 3]);
-            let linear = if c.hinge {
-                let anchor = Vector3::from_column_slice(&anchors[3 * c.joint..3 * c.joint + 3]);
-                axis.cross(&(point - anchor))
-            } else {
-                axis
-            };
-            out.fixed_view_mut::<3, 1>(0, c.dof).copy_from(&linear);
-            if out.nrows() == 6 && c.hinge {
-                out.fixed_view_mut::<3, 1>(3, c.dof).copy_from(&axis);
             }
         }
     }

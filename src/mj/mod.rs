@@ -20,7 +20,9 @@ use std::sync::{Mutex, Once};
 
 pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
-pub use model::{ActuatorId, BodyId, CameraId, ChainJoint, KeyId, Model, ServoParams, SiteId};
+pub use model::{
+    ActuatorId, BodyId, CameraId, ChainBody, ChainJoint, KeyId, Model, ServoParams, SiteId,
+};
 pub use render::{Camera, Decorations, Renderer};
 
 use crate::Error;

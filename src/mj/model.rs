@@ -5,6 +5,8 @@ use std::os::raw::c_char;
 use std::path::Path;
 use std::ptr::NonNull;
 
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
 use super::ffi;
 use crate::Error;
 
@@ -44,14 +46,32 @@ pub struct ServoParams {
 }
 
 /// A hinge or slide joint on the path from the world to a body (see [`Model::joint_chain`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainJoint {
-    /// Joint index.
-    pub(crate) joint: usize,
+    /// Its coordinate in `qpos`.
+    pub qpos_adr: usize,
     /// Its degree of freedom (column of the Jacobian).
-    pub(crate) dof: usize,
+    pub dof: usize,
     /// Hinge (rotates about its axis) or slide (moves along it).
-    pub(crate) hinge: bool,
+    pub hinge: bool,
+    /// Anchor in the body's frame (m).
+    pub pos: Vector3<f64>,
+    /// Unit axis in the body's frame.
+    pub axis: Vector3<f64>,
+    /// The coordinate's value in the reference configuration (`qpos0`).
+    pub qpos0: f64,
+}
+
+/// One body on the path from the world to a body: its frame relative to its parent, and its
+/// joints in model order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChainBody {
+    /// Position in the parent's frame (m).
+    pub pos: Vector3<f64>,
+    /// Orientation in the parent's frame.
+    pub quat: UnitQuaternion<f64>,
+    /// Its joints.
+    pub joints: Vec<ChainJoint>,
 }
 
 /// A compiled MuJoCo model. Immutable once loaded except for the offscreen buffer size, so it
@@ -299,39 +319,90 @@ impl Model {
         usize::try_from(id).ok()
     }
 
-    /// The joints that move `body`: its own and its ancestors', from the body up to the world.
-    /// `None` if any of them is not a hinge or slide joint.
-    pub fn joint_chain(&self, body: BodyId) -> Option<Vec<ChainJoint>> {
+    /// The bodies from the world (excluded) down to `body`, with the constants of their frames
+    /// and joints: what forward kinematics of that chain needs. `None` if a joint on the way
+    /// is not a hinge or slide, or a body is a mocap body.
+    pub fn joint_chain(&self, body: BodyId) -> Option<Vec<ChainBody>> {
         let m = self.raw();
-        let (nbody, njnt) = (m.nbody as usize, m.njnt as usize);
+        let (nbody, njnt, nq) = (m.nbody as usize, m.njnt as usize, m.nq as usize);
         assert!(body.0 < nbody, "body id from another model");
-        // SAFETY: MuJoCo sizes these arrays by nbody and njnt.
-        let (parent, jntadr, jntnum, jnt_type, dofadr) = unsafe {
+        // SAFETY: MuJoCo sizes these arrays by nbody, njnt and nq (times the widths given in
+        // mjmodel.h).
+        let (parent, body_pos, body_quat, mocap, jntadr, jntnum) = unsafe {
             (
                 std::slice::from_raw_parts(m.body_parentid, nbody),
+                std::slice::from_raw_parts(m.body_pos, 3 * nbody),
+                std::slice::from_raw_parts(m.body_quat, 4 * nbody),
+                std::slice::from_raw_parts(m.body_mocapid, nbody),
                 std::slice::from_raw_parts(m.body_jntadr, nbody),
                 std::slice::from_raw_parts(m.body_jntnum, nbody),
-                std::slice::from_raw_parts(m.jnt_type, njnt),
-                std::slice::from_raw_parts(m.jnt_dofadr, njnt),
             )
         };
+        let (jnt_type, qposadr, dofadr, jnt_pos, jnt_axis, qpos0) = unsafe {
+            (
+                std::slice::from_raw_parts(m.jnt_type, njnt),
+                std::slice::from_raw_parts(m.jnt_qposadr, njnt),
+                std::slice::from_raw_parts(m.jnt_dofadr, njnt),
+                std::slice::from_raw_parts(m.jnt_pos, 3 * njnt),
+                std::slice::from_raw_parts(m.jnt_axis, 3 * njnt),
+                std::slice::from_raw_parts(m.qpos0, nq),
+            )
+        };
+        let v3 = |a: &[f64], i: usize| Vector3::new(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
         let mut chain = Vec::new();
         let mut b = body.0;
         while b != 0 {
+            if mocap[b] >= 0 {
+                return None;
+            }
+            let mut joints = Vec::new();
             for j in (jntadr[b].max(0) as usize..).take(jntnum[b].max(0) as usize) {
                 let kind = jnt_type[j] as u32;
                 if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
                     return None;
                 }
-                chain.push(ChainJoint {
-                    joint: j,
+                let adr = qposadr[j] as usize;
+                joints.push(ChainJoint {
+                    qpos_adr: adr,
                     dof: dofadr[j] as usize,
                     hinge: kind == ffi::mjJNT_HINGE,
+                    pos: v3(jnt_pos, j),
+                    axis: v3(jnt_axis, j),
+                    qpos0: qpos0[adr],
                 });
             }
+            let q = &body_quat[4 * b..4 * b + 4];
+            chain.push(ChainBody {
+                pos: v3(body_pos, b),
+                quat: UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
+                joints,
+            });
             b = parent[b] as usize;
         }
+        chain.reverse();
         Some(chain)
+    }
+
+    /// A site's frame in its body's frame: position (m) and orientation.
+    pub fn site_frame(&self, site: SiteId) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let m = self.raw();
+        let n = m.nsite as usize;
+        assert!(site.0 < n, "site id from another model");
+        // SAFETY: site_pos and site_quat hold 3 and 4 values per site.
+        let (pos, quat) = unsafe {
+            (
+                std::slice::from_raw_parts(m.site_pos, 3 * n),
+                std::slice::from_raw_parts(m.site_quat, 4 * n),
+            )
+        };
+        let (p, q) = (
+            &pos[3 * site.0..3 * site.0 + 3],
+            &quat[4 * site.0..4 * site.0 + 4],
+        );
+        (
+            Vector3::new(p[0], p[1], p[2]),
+            UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
+        )
     }
 
     /// The model's joints with the position servo driving each, in joint order.
