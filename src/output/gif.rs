@@ -127,17 +127,7 @@ impl GifWriter {
         let quant = NeuQuant::new(10, 255, &rgba);
         let mut palette = quant.color_map_rgb();
         palette.resize(256 * 3, 0);
-        let dir = self
-            .path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let tmp = tempfile::Builder::new()
-            .prefix(".simrun-")
-            .suffix(".partial")
-            .permissions(super::output_permissions())
-            .tempfile_in(dir)
-            .map_err(|e| self.error(e))?;
+        let tmp = super::partial_file_for(&self.path).map_err(|e| self.error(e))?;
         let mut encoder = gif::Encoder::new(BufWriter::new(tmp), self.width, self.height, &palette)
             .map_err(|e| self.error(e))?;
         encoder

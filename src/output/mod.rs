@@ -22,17 +22,9 @@ pub fn write_atomic(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<(), Error> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
     let shown = path.display();
-    let tmp = tempfile::Builder::new()
-        .prefix(".simrun-")
-        .suffix(".partial")
-        .permissions(output_permissions())
-        .tempfile_in(dir)
-        .map_err(|e| Error::Output(format!("cannot write {shown}: {e}")))?;
+    let tmp =
+        partial_file_for(path).map_err(|e| Error::Output(format!("cannot write {shown}: {e}")))?;
     let mut writer = BufWriter::new(tmp);
     fill(&mut writer)
         .and_then(|_| writer.flush())
@@ -45,6 +37,21 @@ pub fn write_atomic(
     tmp.persist(path)
         .map_err(|e| Error::Output(format!("cannot write {shown}: {}", e.error)))?;
     Ok(())
+}
+
+/// The temporary file an output is written to before it is renamed to `path`: hidden, named
+/// `.simrun-*.partial`, in `path`'s folder (so the rename stays on one file system), removed
+/// when dropped.
+pub(crate) fn partial_file_for(path: &Path) -> std::io::Result<tempfile::NamedTempFile> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    tempfile::Builder::new()
+        .prefix(".simrun-")
+        .suffix(".partial")
+        .permissions(output_permissions())
+        .tempfile_in(dir)
 }
 
 /// Outputs are ordinary files (rw-r--r--), not the 0600 of a temporary file.
@@ -171,15 +178,7 @@ pub struct MetricsCsv {
 impl MetricsCsv {
     /// Starts `path`'s temporary file.
     pub fn create(path: &Path) -> Result<MetricsCsv, Error> {
-        let dir = path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let tmp = tempfile::Builder::new()
-            .prefix(".simrun-")
-            .suffix(".partial")
-            .permissions(output_permissions())
-            .tempfile_in(dir)
+        let tmp = partial_file_for(path)
             .map_err(|e| Error::Output(format!("cannot write {}: {e}", path.display())))?;
         Ok(MetricsCsv {
             path: path.to_path_buf(),
