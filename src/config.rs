@@ -87,9 +87,6 @@ pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
 /// `simrun solve`'s time budget per target (ms).
 pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
 
-/// Longest run simrun simulates (s of simulated time).
-pub const MAX_DURATION: f64 = DURATION.max;
-
 /// A number as an error message shows it: short, also when huge or tiny.
 pub fn show(v: f64) -> String {
     if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {

@@ -188,47 +188,26 @@ impl From<&Tick<'_>> for TickRecord {
     }
 }
 
-impl TickRecord {
-    /// The borrowed view of this record.
-    pub fn view(&self) -> Tick<'_> {
-        Tick {
-            t: self.t,
-            q: &self.q,
-            ctrl: &self.ctrl,
-            target: &self.target,
-            ee: self.ee,
-            goal: self.goal,
-            error: self.error,
-            rot_error: self.rot_error,
-        }
-    }
-}
-
 /// What a run does with its ticks and frames as they happen: write them, plot them, keep them.
 /// The loop itself keeps nothing per tick, so a run's memory does not grow with its length.
+/// Both methods ignore what they are given unless an observer overrides them.
 pub trait Observer {
     /// Every tick, in order, and once more for the final state at t = duration. An error stops
     /// the run.
-    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error>;
+    fn tick(&mut self, _tick: &Tick<'_>) -> Result<(), Error> {
+        Ok(())
+    }
     /// Every frame time, in order.
-    fn frame(&mut self, frame: FrameState) -> Result<(), Error>;
+    fn frame(&mut self, _frame: FrameState) -> Result<(), Error> {
+        Ok(())
+    }
 }
 
 /// Keeps nothing: a sweep cell needs only the [`Metrics`].
-impl Observer for () {
-    fn tick(&mut self, _: &Tick<'_>) -> Result<(), Error> {
-        Ok(())
-    }
-    fn frame(&mut self, _: FrameState) -> Result<(), Error> {
-        Ok(())
-    }
-}
+impl Observer for () {}
 
 /// Keeps the frames only: what rendering needs.
 impl Observer for Vec<FrameState> {
-    fn tick(&mut self, _: &Tick<'_>) -> Result<(), Error> {
-        Ok(())
-    }
     fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
         self.push(frame);
         Ok(())
@@ -558,12 +537,11 @@ fn clamp_to_ranges(q: &mut DVector<f64>, servos: &[ServoParams]) {
 /// The summary figures, accumulated tick by tick.
 struct MetricsAccumulator {
     tol: f64,
-    ticks: usize,
     within: usize,
     time_to_tol: Option<f64>,
     final_error: f64,
-    /// Sum of squares and maximum over ticks with t ≥ 1 s, and over all ticks for runs
-    /// shorter than that.
+    /// (sum of squared errors, largest error, ticks) over ticks with t ≥ 1 s, and over all
+    /// ticks (for runs shorter than that, and the tick count).
     late: (f64, f64, usize),
     all: (f64, f64, usize),
     hit_joint_limit: bool,
@@ -574,7 +552,6 @@ impl MetricsAccumulator {
     fn new(tol: f64) -> MetricsAccumulator {
         MetricsAccumulator {
             tol,
-            ticks: 0,
             within: 0,
             time_to_tol: None,
             final_error: f64::NAN,
@@ -587,7 +564,6 @@ impl MetricsAccumulator {
 
     fn add(&mut self, tick: &Tick<'_>) {
         let e = tick.error;
-        self.ticks += 1;
         if e < self.tol {
             self.within += 1;
             self.time_to_tol.get_or_insert(tick.t);
@@ -611,10 +587,10 @@ impl MetricsAccumulator {
             rms_error_after_1s: (sum / n as f64).sqrt(),
             max_error_after_1s: max,
             time_to_tol: self.time_to_tol,
-            fraction_within_tol: self.within as f64 / self.ticks as f64,
+            fraction_within_tol: self.within as f64 / self.all.2 as f64,
             hit_joint_limit: self.hit_joint_limit,
             hit_force_limit: self.hit_force_limit,
-            ticks: self.ticks.saturating_sub(1),
+            ticks: self.all.2.saturating_sub(1),
         }
     }
 }

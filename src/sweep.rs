@@ -950,9 +950,12 @@ pub fn best_per_trajectory(rows: &[Row]) -> BTreeMap<String, &Row> {
     best
 }
 
+/// Parameters the table has no column of.
+const EXTRAS: usize = 6;
+
 impl Cell {
     /// The parameters the table has no column of, as `name=value` pairs.
-    fn extras(&self) -> [(&'static str, String); 6] {
+    fn extras(&self) -> [(&'static str, String); EXTRAS] {
         [
             ("upd", self.updates_per_tick.to_string()),
             ("tol", self.tol.to_string()),
@@ -970,7 +973,7 @@ impl Cell {
 /// Of the parameters besides trajectory, controller, solver, damping and step size, those
 /// that differ between `rows`, as a function giving a cell's `name=value` pairs of them.
 pub(crate) fn varying_extras(rows: &[Row]) -> impl Fn(&Cell) -> Vec<String> {
-    let varying: Vec<usize> = (0..6)
+    let varying: Vec<usize> = (0..EXTRAS)
         .filter(|&k| {
             let mut values = rows.iter().map(|r| r.cell.extras()[k].1.clone());
             let first = values.next();
