@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release --example controller_study`
 
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::EndEffector;
 use simrun::mj::Model;
 use simrun::sim::{simulate, Controller, LoopOptions, LoopParams};

@@ -7,7 +7,7 @@
 
 use std::time::{Duration, Instant};
 
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::ik::{self, SolveOptions, SolverKind, Target};
 use simrun::kin::{ArmKinematics, EndEffector};
 use simrun::mj::Model;
@@ -48,7 +48,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "solver", "target", "success", "median ms", "p95 ms", "median it"
     );
     for kind in [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd] {
-        let solver = kind.build(1.0, 1e-6);
+        let solver = simrun::ik::SolverOptions::for_static_ik(kind).build();
         for full_pose in [false, true] {
             let opts = SolveOptions {
                 tol,

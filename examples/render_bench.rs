@@ -11,7 +11,6 @@ use simrun::cli::Cli;
 use simrun::config::RunConfig;
 use simrun::kin::EndEffector;
 use simrun::mj::{Data, GlRequest, Renderer};
-use simrun::run::load_model;
 use simrun::sim::{simulate, LoopParams};
 use simrun::traj::Trajectory;
 
@@ -61,7 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for _ in 0..3 {
             // The floor: the same frames rendered and read back, nothing else.
             let floor_ms = {
-                let mut m = load_model(&cfg.model)?;
+                let mut m = cfg.arm.model.load()?;
                 m.ensure_offscreen_size(w, h);
                 let traj = Trajectory::find("circle")?;
                 let ee = EndEffector::find(&m, "wrist_3_link", None)?;
@@ -72,7 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     traj.start.as_deref().unwrap(),
                     &LoopParams::default(),
                 )?;
-                let camera = simrun::run::frame_the_motion(&m, &sim.frames, &Default::default());
+                let camera = simrun::render::frame_the_motion(&m, &sim.frames, &Default::default());
                 let mut renderer = Renderer::new(&m, GlRequest::Auto, w, h, &camera)?;
                 let mut data = Data::new(&m);
                 let mut rgb = Vec::new();
@@ -87,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
             let _ = std::fs::remove_dir_all(&out);
             let t = Instant::now();
-            let report = simrun::run::run(&cfg)?;
+            let report = simrun::app::run::run(&cfg)?;
             floors.push(floor_ms);
             runs.push(t.elapsed().as_secs_f64());
             last = Some(report);

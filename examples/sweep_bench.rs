@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
-use simrun::config::{ModelSource, BUILTIN_MODEL};
+use simrun::arm::{ArmSpec, ModelSource, BUILTIN_MODEL};
 use simrun::kin::{ArmKinematics, EndEffector};
 use simrun::mj::{Data, Model};
 use simrun::sim::{simulate_with, LoopParams};
@@ -25,11 +25,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|a| a.parse())
         .transpose()?
         .unwrap_or(3);
-    let grid = Grid {
-        damping: vec![0.01, 0.05, 0.15, 0.5, 1.0],
-        step_size: vec![0.1, 0.25, 0.5, 1.0],
-        ..Grid::default()
-    };
+    let mut grid = Grid::default();
+    for (name, list) in [
+        ("damping", "0.01,0.05,0.15,0.5,1"),
+        ("step-size", "0.1,0.25,0.5,1"),
+    ] {
+        let i = simrun::sweep::grid::param(name).expect("a swept parameter");
+        grid.lists[i] = simrun::sweep::PARAMS[i].parse_list(list)?;
+    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let scratch = tempfile::tempdir()?;
     let rate = |jobs: usize| -> Result<f64, Box<dyn std::error::Error>> {
@@ -37,8 +40,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for r in 0..repeats {
             let cfg = SweepConfig {
                 grid: grid.clone(),
-                model: ModelSource::Builtin,
-                body: "wrist_3_link".into(),
+                arm: ArmSpec {
+                    model: ModelSource::Builtin,
+                    body: "wrist_3_link".into(),
+                    site: None,
+                },
                 jobs,
                 shard: None,
                 dir: scratch.path().join(format!("j{jobs}-{r}")),
@@ -89,17 +95,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     // One IK update of the default controller: forward kinematics and Jacobian, then the step.
     let mut kin = ArmKinematics::new(&model, ee)?;
-    let solver = params.solver.build(params.step_size, params.damping);
+    let solver = params.solver.build();
     let goal = traj.target(1.0);
     let (mut jac, mut residual) = (DMatrix::zeros(3, 6), DVector::zeros(3));
     let q = DVector::from_column_slice(&start);
     let n = 200_000;
     let t = Instant::now();
     for _ in 0..n {
-        std::hint::black_box(kin.evaluate_at(q.as_slice(), None, &mut jac));
+        std::hint::black_box(kin.jacobian_at(q.as_slice(), None, &mut jac));
     }
     let fk = t.elapsed().as_secs_f64() / n as f64;
-    let pose = kin.evaluate_at(q.as_slice(), None, &mut jac);
+    let pose = kin.jacobian_at(q.as_slice(), None, &mut jac);
     let t = Instant::now();
     for _ in 0..n {
         simrun::ik::linearize(

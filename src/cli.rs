@@ -4,6 +4,10 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
+use crate::ik::{SolveOptions, SolverKind, SolverOptions};
+use crate::sim::{Controller, LoopParams};
+use crate::sweep::PARAMS;
+
 const EXAMPLES: &str = "\
 Quaternions are always w,x,y,z (scalar first), as in MuJoCo.
 
@@ -72,49 +76,9 @@ pub struct SweepArgs {
     #[command(subcommand)]
     pub command: Option<SweepCommand>,
 
-    /// Levenberg-Marquardt damping values.
-    #[arg(long, default_value = "0.15", value_name = "LIST")]
-    pub damping: String,
-
-    /// Step sizes.
-    #[arg(long, default_value = "0.5", value_name = "LIST")]
-    pub step_size: String,
-
-    /// Solvers: lm, gn, gd.
-    #[arg(long, default_value = "lm", value_name = "LIST")]
-    pub solver: String,
-
-    /// Controllers: default, blog.
-    #[arg(long, default_value = "default", value_name = "LIST")]
-    pub controller: String,
-
-    /// Trajectories (names or .toml files).
-    #[arg(long, default_value = "fixed,circle", value_name = "LIST")]
-    pub traj: String,
-
-    /// IK updates per tick.
-    #[arg(long, default_value = "4", value_name = "LIST")]
-    pub updates_per_tick: String,
-
-    /// Tolerances (m).
-    #[arg(long, default_value = "0.01", value_name = "LIST")]
-    pub tol: String,
-
-    /// Run lengths (s) [default: each trajectory's own].
-    #[arg(long, value_name = "LIST")]
-    pub duration: Option<String>,
-
-    /// Metres per radian of orientation error (trajectories with an orientation).
-    #[arg(long, default_value = "0.3", value_name = "LIST")]
-    pub rotation_weight: String,
-
-    /// Caps on each joint target's change per tick (rad); `none` for no cap.
-    #[arg(long, default_value = "none", value_name = "LIST")]
-    pub max_joint_step: String,
-
-    /// Pull toward the model's home keyframe per update (0 to 1); 0 for none.
-    #[arg(long, default_value = "0", value_name = "LIST")]
-    pub posture_gain: String,
+    /// The swept parameters' lists, one flag per row of the sweep's table.
+    #[command(flatten)]
+    pub lists: SweepLists,
 
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N")]
@@ -139,6 +103,48 @@ pub struct SweepArgs {
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,
+}
+
+/// The list given for each swept parameter, by its name in [`PARAMS`]; parameters
+/// without a flag are absent. The flags are made from the table, so a new swept parameter
+/// needs no change here.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SweepLists {
+    /// `(parameter name, list text)` for each flag given.
+    pub given: Vec<(&'static str, String)>,
+}
+
+impl clap::FromArgMatches for SweepLists {
+    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        let given = PARAMS
+            .iter()
+            .filter_map(|p| m.get_one::<String>(p.name).map(|v| (p.name, v.clone())))
+            .collect();
+        Ok(SweepLists { given })
+    }
+
+    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
+        *self = SweepLists::from_arg_matches(m)?;
+        Ok(())
+    }
+}
+
+impl clap::Args for SweepLists {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        PARAMS.iter().fold(cmd, |cmd, p| {
+            cmd.arg(
+                clap::Arg::new(p.name)
+                    .long(p.name)
+                    .value_name("LIST")
+                    .allow_hyphen_values(true)
+                    .help(format!("{} [default: {}]", p.help, p.default_text())),
+            )
+        })
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
 }
 
 /// `simrun sweep merge`.
@@ -213,23 +219,23 @@ pub struct SolveArgs {
     pub targets: Option<PathBuf>,
 
     /// Solver.
-    #[arg(long, value_enum, default_value_t = SolverArg::Lm)]
-    pub solver: SolverArg,
+    #[arg(long, value_enum, default_value_t = SolverKind::Lm)]
+    pub solver: SolverKind,
 
     /// Start configuration, one angle per joint (rad) [default: the model's home keyframe, else zeros].
     #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true)]
     pub init: Option<String>,
 
     /// Iterations per attempt.
-    #[arg(long, default_value_t = 100, value_name = "N")]
+    #[arg(long, default_value_t = SolveOptions::default().max_iters, value_name = "N")]
     pub max_iters: usize,
 
     /// Tolerance on position (m) and orientation (rad) error.
-    #[arg(long, default_value_t = 1e-5, value_name = "T")]
+    #[arg(long, default_value_t = SolveOptions::default().tol, value_name = "T")]
     pub tol: f64,
 
     /// Restarts from random configurations when an attempt stalls.
-    #[arg(long, default_value_t = 20, value_name = "N")]
+    #[arg(long, default_value_t = SolveOptions::default().restarts, value_name = "N")]
     pub restarts: usize,
 
     /// Seed for the restarts: the same seed gives bit-identical results.
@@ -241,15 +247,16 @@ pub struct SolveArgs {
     pub budget_ms: Option<f64>,
 
     /// Fraction of each step applied.
-    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    #[arg(long, default_value_t = SolverOptions::for_static_ik(SolverKind::Lm).step_size(), value_name = "S")]
     pub step_size: f64,
 
-    /// Levenberg-Marquardt damping λ (raised automatically after rejected steps).
-    #[arg(long, default_value_t = 1e-6, value_name = "LAMBDA")]
-    pub damping: f64,
+    /// Levenberg-Marquardt damping λ, raised automatically after rejected steps; lm only
+    /// (Gauss-Newton with damping is Levenberg-Marquardt) [default: 1e-6].
+    #[arg(long, value_name = "LAMBDA")]
+    pub damping: Option<f64>,
 
     /// Metres per radian when weighing orientation error against position error.
-    #[arg(long, default_value_t = 0.3, value_name = "M")]
+    #[arg(long, default_value_t = SolveOptions::default().rotation_weight, value_name = "M")]
     pub rotation_weight: f64,
 
     /// Print one JSON object with qpos, iterations, error, converged.
@@ -259,17 +266,6 @@ pub struct SolveArgs {
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,
-}
-
-/// `--solver`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum SolverArg {
-    /// Levenberg-Marquardt (damped least squares).
-    Lm,
-    /// Gauss-Newton (pseudo-inverse).
-    Gn,
-    /// Gradient descent (Jacobian transpose).
-    Gd,
 }
 
 /// Options of a closed-loop run.
@@ -292,12 +288,12 @@ pub struct RunArgs {
     pub arm: ArmArgs,
 
     /// Closed-loop update rule.
-    #[arg(long, value_enum, default_value_t = ControllerArg::Default)]
-    pub controller: ControllerArg,
+    #[arg(long, value_enum, default_value_t = Controller::Default)]
+    pub controller: Controller,
 
     /// IK step of the closed loop.
-    #[arg(long, value_enum, default_value_t = SolverArg::Lm)]
-    pub solver: SolverArg,
+    #[arg(long, value_enum, default_value_t = SolverKind::Lm)]
+    pub solver: SolverKind,
 
     /// Cap on each joint target's change per tick (rad).
     #[arg(long, value_name = "RAD")]
@@ -308,27 +304,28 @@ pub struct RunArgs {
     pub posture: bool,
 
     /// Gain of --posture per update (0 to 1).
-    #[arg(long, default_value_t = 0.05, value_name = "K", requires = "posture")]
+    #[arg(long, default_value_t = LoopParams::default().posture_gain, value_name = "K", requires = "posture")]
     pub posture_gain: f64,
 
     /// Metres per radian when weighing orientation error against position error.
-    #[arg(long, default_value_t = 0.3, value_name = "M")]
+    #[arg(long, default_value_t = LoopParams::default().rotation_weight, value_name = "M")]
     pub rotation_weight: f64,
 
     /// Fraction of each IK step applied (0 < s ≤ 1 is sensible).
-    #[arg(long, default_value_t = 0.5, value_name = "S")]
+    #[arg(long, default_value_t = LoopParams::default().solver.step_size(), value_name = "S")]
     pub step_size: f64,
 
-    /// Levenberg-Marquardt damping λ (m², ≥ 0).
-    #[arg(long, default_value_t = 0.15, value_name = "LAMBDA")]
-    pub damping: f64,
+    /// Levenberg-Marquardt damping λ (m², ≥ 0); lm only: Gauss-Newton with damping is
+    /// Levenberg-Marquardt, so gn and gd refuse it [default: 0.15].
+    #[arg(long, value_name = "LAMBDA")]
+    pub damping: Option<f64>,
 
     /// Error counted as reached, in metres.
-    #[arg(long, default_value_t = 0.01, value_name = "M")]
+    #[arg(long, default_value_t = LoopParams::default().tol, value_name = "M")]
     pub tol: f64,
 
     /// IK updates per physics tick (default controller).
-    #[arg(long, default_value_t = 4, value_name = "N")]
+    #[arg(long, default_value_t = LoopParams::default().updates_per_tick, value_name = "N")]
     pub updates_per_tick: u32,
 
     /// Run length in seconds of simulated time [default: the trajectory's, else 4].
@@ -341,7 +338,7 @@ pub struct RunArgs {
 
     /// Frame rate of the PNG frames and the MP4, in Hz of simulated time (the GIF uses every
     /// k-th frame so that its delays are whole centiseconds of at least 2 cs).
-    #[arg(long, default_value_t = 60.0, value_name = "HZ")]
+    #[arg(long, default_value_t = LoopParams::default().fps, value_name = "HZ")]
     pub fps: f64,
 
     /// Also write an H.264 MP4 (yuv420p) at exactly --fps, through Debian's ffmpeg.
@@ -395,15 +392,6 @@ pub struct RunArgs {
     /// Print nothing but errors (no progress bar).
     #[arg(short, long, conflicts_with = "verbose")]
     pub quiet: bool,
-}
-
-/// `--controller`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ControllerArg {
-    /// Kinematic target solve + velocity feed-forward + gravity compensation.
-    Default,
-    /// The blog's loop: Jacobian at the goal, targets from measured q, no update below tol.
-    Blog,
 }
 
 /// `--gl`.

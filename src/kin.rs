@@ -19,23 +19,22 @@ impl EndEffector {
     /// Looks up `--site` if given, else `--body`; the error lists what the model has.
     pub fn find(model: &Model, body: &str, site: Option<&str>) -> Result<EndEffector, Error> {
         match site {
-            Some(name) => model.site(name).map(EndEffector::Site).ok_or_else(|| {
-                let sites = model.site_names();
-                Error::Config(format!(
-                    "no site named {name:?} in the model (sites: {})",
-                    if sites.is_empty() {
-                        "none".to_string()
-                    } else {
-                        sites.join(", ")
-                    }
-                ))
-            }),
-            None => model.body(body).map(EndEffector::Body).ok_or_else(|| {
-                Error::Config(format!(
-                    "no body named {body:?} in the model (bodies: {})",
-                    model.body_names().join(", ")
-                ))
-            }),
+            Some(name) => model
+                .site(name)
+                .map(EndEffector::Site)
+                .ok_or_else(|| Error::NotFound {
+                    kind: "site",
+                    name: name.to_string(),
+                    available: model.site_names(),
+                }),
+            None => model
+                .body(body)
+                .map(EndEffector::Body)
+                .ok_or_else(|| Error::NotFound {
+                    kind: "body",
+                    name: body.to_string(),
+                    available: model.body_names(),
+                }),
         }
     }
 
@@ -107,9 +106,9 @@ impl ArmKinematics {
         })
     }
 
-    /// The pose at `q` and the Jacobian taken at `point` (world) instead of the end effector.
-    /// The blog's controller takes it at the goal.
-    pub fn evaluate_at(
+    /// The pose at `q` and the Jacobian (3 or 6 rows) taken at `point` (world), or at the
+    /// end effector when `None`.
+    pub fn jacobian_at(
         &mut self,
         q: &[f64],
         point: Option<&Vector3<f64>>,
@@ -170,7 +169,16 @@ impl Kinematics for ArmKinematics {
 
     fn evaluate(&mut self, q: &[f64], rotation: bool, jacobian: &mut DMatrix<f64>) -> Pose {
         debug_assert_eq!(jacobian.nrows(), if rotation { 6 } else { 3 });
-        self.evaluate_at(q, None, jacobian)
+        self.jacobian_at(q, None, jacobian)
+    }
+
+    fn evaluate_at(
+        &mut self,
+        q: &[f64],
+        point: &Vector3<f64>,
+        jacobian: &mut DMatrix<f64>,
+    ) -> Pose {
+        self.jacobian_at(q, Some(point), jacobian)
     }
 }
 

@@ -28,7 +28,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = simrun::run::execute(&cli, std::env::var("MUJOCO_GL").ok().as_deref());
+    let result = simrun::app::execute(&cli, std::env::var("MUJOCO_GL").ok().as_deref());
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

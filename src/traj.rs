@@ -39,7 +39,7 @@ const MAX_FILE_BYTES: u64 = 16 << 20;
 /// A goal path in world coordinates (m, s).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
-pub enum Path3 {
+pub enum GoalPath {
     /// One point, held for the whole run.
     Fixed {
         /// Goal position (m).
@@ -100,7 +100,7 @@ pub struct Trajectory {
     /// One-line description, if the file gives one.
     pub description: Option<String>,
     /// The goal path.
-    pub path: Path3,
+    pub path: GoalPath,
     /// End-effector orientation held along the path (a pose target); `None` for position only.
     pub orientation: Option<UnitQuaternion<f64>>,
     /// Joint angles at t = 0 (rad); `None` means the model's reference pose.
@@ -216,7 +216,7 @@ impl Trajectory {
     /// Replaces a fixed trajectory's goal. Fails for paths that are not fixed.
     pub fn set_fixed_goal(&mut self, goal: [f64; 3]) -> Result<(), Error> {
         match &mut self.path {
-            Path3::Fixed { position } => {
+            GoalPath::Fixed { position } => {
                 *position = goal;
                 Ok(())
             }
@@ -238,8 +238,8 @@ impl Trajectory {
     /// Goal position (m) at time `t` (s).
     pub fn goal(&self, t: f64) -> Vector3<f64> {
         match &self.path {
-            Path3::Fixed { position } => Vector3::from(*position),
-            Path3::Circle {
+            GoalPath::Fixed { position } => Vector3::from(*position),
+            GoalPath::Circle {
                 center,
                 radius,
                 frequency,
@@ -251,7 +251,7 @@ impl Trajectory {
                     center[2],
                 )
             }
-            Path3::Waypoints { points } => {
+            GoalPath::Waypoints { points } => {
                 let at = |p: &[f64; 4]| Vector3::new(p[1], p[2], p[3]);
                 let next = points.partition_point(|p| p[0] <= t);
                 match next {
@@ -268,7 +268,7 @@ impl Trajectory {
     }
 }
 
-fn path_from_table(t: PathTable) -> Result<Path3, At> {
+fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
     let kind_span = t.kind.span();
     let kind = t.kind.into_inner();
     let present: Vec<(&str, std::ops::Range<usize>)> = [
@@ -320,7 +320,7 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
         }
     };
     match kind.as_str() {
-        "fixed" => Ok(Path3::Fixed {
+        "fixed" => Ok(GoalPath::Fixed {
             position: vec3(t.position.expect("checked"), "position")?,
         }),
         "circle" => {
@@ -340,7 +340,7 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
                     format!("frequency must be a finite number of Hz, got {f}"),
                 ));
             }
-            Ok(Path3::Circle {
+            Ok(GoalPath::Circle {
                 center: vec3(t.center.expect("checked"), "center")?,
                 radius: r,
                 frequency: f,
@@ -370,7 +370,7 @@ fn path_from_table(t: PathTable) -> Result<Path3, At> {
                     return Err(At(span, format!("points[{i}]: times must increase")));
                 }
             }
-            Ok(Path3::Waypoints { points })
+            Ok(GoalPath::Waypoints { points })
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The closed loop on the real MuJoCo: the default controller converges and tracks, the blog
 //! controller reproduces its sag and lag.
 
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::EndEffector;
 use simrun::mj::Model;
 use simrun::sim::{simulate, Controller, LoopParams, SimResult};
@@ -12,7 +12,6 @@ fn run(traj: &str, controller: Controller) -> SimResult {
     let traj = Trajectory::find(traj).unwrap();
     let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
     let params = LoopParams {
-        controller,
         options: controller.options(),
         ..LoopParams::default()
     };

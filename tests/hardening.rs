@@ -3,7 +3,7 @@
 mod common;
 
 use common::{simrun, workdir};
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::mj::{Camera, Data, GlRequest, Model, Renderer};
 
 fn resident_kib() -> u64 {

@@ -4,7 +4,7 @@
 mod common;
 
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::ik::{self, Kinematics, Solution, SolveOptions, SolverKind, Target};
 use simrun::kin::{ArmKinematics, EndEffector};
 use simrun::mj::{Data, Model};
@@ -67,7 +67,7 @@ fn check_convergence(pose: bool) {
     let limits = kin.limits().to_vec();
     let configs = random_configurations(&limits, 12, 99);
     for (kind, max_iters, tol) in setups(pose) {
-        let solver = kind.build(1.0, 1e-6);
+        let solver = simrun::ik::SolverOptions::for_static_ik(kind).build();
         for (i, q) in configs.iter().enumerate() {
             let (p, r) = mujoco_pose(&model, q);
             let target = Target {
@@ -121,7 +121,9 @@ fn a_target_beyond_reach_returns_the_closest_pose_not_an_error() {
     let at_start = (mujoco_pose(&model, &start).0 - goal).norm();
     let s = ik::solve(
         &mut kin,
-        SolverKind::Lm.build(1.0, 1e-6).as_ref(),
+        simrun::ik::SolverOptions::for_static_ik(SolverKind::Lm)
+            .build()
+            .as_ref(),
         &Target::position(goal),
         &start,
         &SolveOptions {
@@ -152,14 +154,20 @@ fn the_straight_arm_start_gives_finite_steps() {
     kin.evaluate(&[0.0; 6], true, &mut jac);
     let e = nalgebra::DVector::from_column_slice(&[0.1, -0.1, 0.2, 0.3, 0.0, -0.2]);
     for kind in [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd] {
-        let dq = kind.build(0.5, 0.0).step(&jac, &e, 0.0).unwrap();
+        let dq = simrun::ik::SolverOptions::new(kind, 0.5, None)
+            .unwrap()
+            .build()
+            .step(&jac, &e, 0.0)
+            .unwrap();
         assert!(dq.iter().all(|v| v.is_finite()), "{kind:?}");
     }
     let target = Target::position(Vector3::new(0.4, 0.2, 0.4));
     for (kind, max_iters, tol) in setups(false) {
         let s = ik::solve(
             &mut kin,
-            kind.build(1.0, 1e-6).as_ref(),
+            simrun::ik::SolverOptions::for_static_ik(kind)
+                .build()
+                .as_ref(),
             &target,
             &[0.0; 6],
             &SolveOptions {
@@ -191,7 +199,9 @@ fn the_same_seed_gives_bit_identical_results() {
         };
         ik::solve(
             kin,
-            SolverKind::Lm.build(1.0, 1e-6).as_ref(),
+            simrun::ik::SolverOptions::for_static_ik(SolverKind::Lm)
+                .build()
+                .as_ref(),
             &target,
             &home(&model),
             &opts,
@@ -373,6 +383,18 @@ fn bad_solve_input_is_one_clear_line() {
             "--max-iters",
         ),
         (&["solve", "--goal", "0.4,0,0.5", "--tol", "-1"], "--tol"),
+        (
+            &[
+                "solve",
+                "--goal",
+                "0.4,0,0.5",
+                "--solver",
+                "gn",
+                "--damping",
+                "0.1",
+            ],
+            "lm solver only",
+        ),
         (&["solve", "--targets", "bad.csv"], "bad.csv:2:"),
         (&["solve", "--targets", "none.csv"], "none.csv"),
         (&["solve"], "--goal"),

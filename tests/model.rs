@@ -6,7 +6,7 @@ mod common;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::{DMatrix, Isometry3, Translation3, UnitQuaternion, Vector3};
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::{ArmKinematics, EndEffector};
 use simrun::mj::{Data, Model};
 
@@ -183,10 +183,9 @@ fn step1_then_step2_equals_step() {
 }
 
 #[test]
+#[ignore = "needs the public Menagerie UR5e in ../shared/reference (.ci/run runs it there)"]
 fn default_model_agrees_with_the_menagerie_ur5e() {
-    let Some(scene) = common::menagerie_scene() else {
-        return;
-    };
+    let scene = common::menagerie_scene();
     let menagerie = Model::from_xml_path(&scene).expect("Menagerie scene loads on MuJoCo 2.2");
     let ours = builtin();
     let poses = [
@@ -247,9 +246,20 @@ fn load_errors_are_rust_errors() {
 }
 
 #[test]
+#[ignore = "needs the public Menagerie UR5e in ../shared/reference (.ci/run runs it there)"]
+fn arm_kinematics_equals_mujocos_on_the_menagerie_ur5e() {
+    let scene = common::menagerie_scene();
+    kinematics_agree(vec![(
+        Model::from_xml_path(&scene).unwrap(),
+        "wrist_3_link",
+        None,
+    )]);
+}
+
+#[test]
 fn arm_kinematics_equals_mujocos_kinematics_and_jacobian() {
     // The built-in arm, and a chain with a slide joint, a joint with a reference angle, an
-    // offset tilted hinge, a weld body and a rotated site; the Menagerie UR5e when present.
+    // offset tilted hinge, a weld body and a rotated site.
     let slide = Model::from_xml_string(
         "<mujoco><worldbody><body name=\"cart\" pos=\"0.1 0 0\"><joint name=\"j1\" type=\"slide\" axis=\"1 0 0\"/><geom size=\"0.1\"/>\
          <body name=\"arm\" pos=\"0 0.2 0.1\" euler=\"0.3 0 0.2\"><joint name=\"j2\" type=\"hinge\" pos=\"0.05 0 0\" axis=\"0 1 1\" ref=\"0.4\"/><geom size=\"0.1\"/>\
@@ -260,13 +270,14 @@ fn arm_kinematics_equals_mujocos_kinematics_and_jacobian() {
         "slide.xml",
     );
     let slide = slide.unwrap_or_else(|e| panic!("{e}"));
-    let mut models = vec![
+    kinematics_agree(vec![
         (builtin(), "wrist_3_link", None),
         (slide, "tip", Some("pen")),
-    ];
-    if let Some(scene) = common::menagerie_scene() {
-        models.push((Model::from_xml_path(&scene).unwrap(), "wrist_3_link", None));
-    }
+    ]);
+}
+
+/// simrun's chain kinematics against `mj_kinematics` and `mj_jac` at random poses.
+fn kinematics_agree(models: Vec<(Model, &str, Option<&str>)>) {
     let mut seed = 7u64;
     let mut uniform = || {
         seed = seed
@@ -289,7 +300,7 @@ fn arm_kinematics_equals_mujocos_kinematics_and_jacobian() {
             for at_goal in [false, true] {
                 let point = Vector3::new(uniform(), uniform(), uniform());
                 let mut ours = DMatrix::zeros(6, model.nv());
-                let pose = kin.evaluate_at(&q, at_goal.then_some(&point), &mut ours);
+                let pose = kin.jacobian_at(&q, at_goal.then_some(&point), &mut ours);
                 let expected = ee.pose(&data);
                 assert!(
                     (pose.position - expected.position).norm() < 1e-12,
@@ -310,7 +321,7 @@ fn arm_kinematics_equals_mujocos_kinematics_and_jacobian() {
                     "{body_name}: {theirs} vs {ours}"
                 );
                 let mut position_rows = DMatrix::zeros(3, model.nv());
-                kin.evaluate_at(&q, at_goal.then_some(&point), &mut position_rows);
+                kin.jacobian_at(&q, at_goal.then_some(&point), &mut position_rows);
                 assert_eq!(position_rows, ours.rows(0, 3));
             }
         }

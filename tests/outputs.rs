@@ -7,7 +7,7 @@ use std::path::Path;
 
 use common::{assert_success, simrun, simrun_env, workdir};
 use nalgebra::Vector3;
-use simrun::config::BUILTIN_MODEL;
+use simrun::arm::BUILTIN_MODEL;
 use simrun::mj::{Camera, Data, GlRequest, Model, Renderer};
 
 fn gif_canvases(path: &Path) -> (Vec<Vec<u8>>, Vec<u16>, u16, u16) {

@@ -38,6 +38,8 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
         (&["--solver", "gn"], &["--solver", "gn"]),
         (
             &[
+                "--damping",
+                "0.05",
                 "--max-joint-step",
                 "0.002",
                 "--posture-gain",
@@ -46,6 +48,8 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
                 "1",
             ],
             &[
+                "--damping",
+                "0.05",
                 "--max-joint-step",
                 "0.002",
                 "--posture",
@@ -60,8 +64,6 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
         let dir = workdir();
         let mut args = vec![
             "sweep",
-            "--damping",
-            "0.05",
             "--step-size",
             "0.25",
             "--traj",
@@ -74,8 +76,6 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
         let mut args = vec![
             "--traj",
             "circle",
-            "--damping",
-            "0.05",
             "--step-size",
             "0.25",
             "--no-render",
@@ -306,6 +306,10 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
         (&["--traj", "nowhere"], "unknown trajectory"),
         (&["--jobs", "0"], "--jobs"),
         (&["--updates-per-tick", "1.5"], "whole numbers"),
+        (
+            &["--solver", "lm,gn", "--damping", "0.01,0.1"],
+            "lm solver only",
+        ),
     ];
     for (args, expected) in cases {
         let mut all = vec!["sweep", "--out", "s"];

@@ -16,7 +16,7 @@ fuzz_target!(|data: &[u8]| {
     };
     let result = match &cli.command {
         None => simrun::config::RunConfig::from_cli(&cli.run, None).map(drop),
-        Some(Command::Sweep(sweep)) => simrun::sweep::config_from_args(sweep, |_| None).map(drop),
+        Some(Command::Sweep(sweep)) => simrun::config::sweep::sweep_config(sweep, |_| None).map(drop),
         Some(Command::Solve(_)) => Ok(()),
     };
     if let Err(e) = result {

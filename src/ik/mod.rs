@@ -55,28 +55,154 @@ pub trait Solver: Send + Sync {
     ) -> Result<DVector<f64>, IkError>;
 }
 
-/// Which solver, by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// Which solver, by name: `lm`, `gn` or `gd` on the command line, in sweeps and in files.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
-    /// Levenberg-Marquardt.
+    /// Levenberg-Marquardt (damped least squares).
     Lm,
-    /// Gauss-Newton.
+    /// Gauss-Newton (pseudo-inverse).
     Gn,
     /// Gradient descent (Jacobian transpose).
     Gd,
 }
 
 impl SolverKind {
-    /// The solver with `step_size` and, for LM, `damping`; other options at their defaults.
-    pub fn build(self, step_size: f64, damping: f64) -> Box<dyn Solver> {
+    /// The name users type: `lm`, `gn` or `gd`.
+    pub fn name(self) -> &'static str {
         match self {
-            SolverKind::Lm => Box::new(Lm::new(LmOptions { damping, step_size })),
-            SolverKind::Gn => Box::new(Gn::new(GnOptions {
+            SolverKind::Lm => "lm",
+            SolverKind::Gn => "gn",
+            SolverKind::Gd => "gd",
+        }
+    }
+}
+
+impl std::fmt::Display for SolverKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = IkError;
+    fn from_str(s: &str) -> Result<SolverKind, IkError> {
+        <SolverKind as clap::ValueEnum>::from_str(s, false)
+            .map_err(|_| IkError::Invalid(format!("unknown solver {s:?} (lm, gn, gd)")))
+    }
+}
+
+/// A solver and its options: what a closed loop or a static solve runs.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum SolverOptions {
+    /// Levenberg-Marquardt.
+    Lm(LmOptions),
+    /// Gauss-Newton.
+    Gn(GnOptions),
+    /// Gradient descent.
+    Gd(GdOptions),
+}
+
+impl Default for SolverOptions {
+    /// Levenberg-Marquardt with its defaults: the closed loop's solver.
+    fn default() -> SolverOptions {
+        SolverOptions::Lm(LmOptions::default())
+    }
+}
+
+impl SolverOptions {
+    /// `kind` with `step_size` and, for LM, `damping` (its default when `None`). Damping is
+    /// refused for Gauss-Newton and gradient descent rather than ignored: Gauss-Newton with
+    /// damping is Levenberg-Marquardt, and gradient descent has none.
+    pub fn new(
+        kind: SolverKind,
+        step_size: f64,
+        damping: Option<f64>,
+    ) -> Result<SolverOptions, IkError> {
+        match (kind, damping) {
+            (SolverKind::Lm, damping) => Ok(SolverOptions::Lm(LmOptions {
+                damping: damping.unwrap_or(LmOptions::default().damping),
+                step_size,
+            })),
+            (SolverKind::Gn, None) => Ok(SolverOptions::Gn(GnOptions {
                 step_size,
                 ..GnOptions::default()
             })),
-            SolverKind::Gd => Box::new(Gd::new(GdOptions { step_size })),
+            (SolverKind::Gd, None) => Ok(SolverOptions::Gd(GdOptions { step_size })),
+            (kind, Some(_)) => Err(IkError::Invalid(format!(
+                "--damping applies to the lm solver only, not {kind} (Gauss-Newton with damping is Levenberg-Marquardt: use --solver lm)"
+            ))),
+        }
+    }
+
+    /// The options of a static solve (`simrun solve`): full steps, and for LM a damping of
+    /// 1e-6 that the solve raises after a rejected step.
+    pub fn for_static_ik(kind: SolverKind) -> SolverOptions {
+        let options = SolverOptions::new(kind, 1.0, None).expect("no damping given");
+        match options {
+            SolverOptions::Lm(lm) => SolverOptions::Lm(LmOptions {
+                damping: 1e-6,
+                ..lm
+            }),
+            other => other,
+        }
+    }
+
+    /// Which solver.
+    pub fn kind(&self) -> SolverKind {
+        match self {
+            SolverOptions::Lm(_) => SolverKind::Lm,
+            SolverOptions::Gn(_) => SolverKind::Gn,
+            SolverOptions::Gd(_) => SolverKind::Gd,
+        }
+    }
+
+    /// Fraction of each step applied.
+    pub fn step_size(&self) -> f64 {
+        match self {
+            SolverOptions::Lm(o) => o.step_size,
+            SolverOptions::Gn(o) => o.step_size,
+            SolverOptions::Gd(o) => o.step_size,
+        }
+    }
+
+    /// LM's damping; `None` for the solvers without one.
+    pub fn damping(&self) -> Option<f64> {
+        match self {
+            SolverOptions::Lm(o) => Some(o.damping),
+            _ => None,
+        }
+    }
+
+    /// The same solver with another kind, keeping the step size (and LM's default damping).
+    pub fn with_kind(&self, kind: SolverKind) -> SolverOptions {
+        SolverOptions::new(kind, self.step_size(), None).expect("no damping given")
+    }
+
+    /// The same solver with another step size.
+    pub fn with_step_size(&self, step_size: f64) -> SolverOptions {
+        let mut o = *self;
+        match &mut o {
+            SolverOptions::Lm(o) => o.step_size = step_size,
+            SolverOptions::Gn(o) => o.step_size = step_size,
+            SolverOptions::Gd(o) => o.step_size = step_size,
+        }
+        o
+    }
+
+    /// The same solver with LM damping `damping`; an error for the others.
+    pub fn with_damping(&self, damping: f64) -> Result<SolverOptions, IkError> {
+        SolverOptions::new(self.kind(), self.step_size(), Some(damping))
+    }
+
+    /// The solver.
+    pub fn build(&self) -> Box<dyn Solver> {
+        match *self {
+            SolverOptions::Lm(o) => Box::new(Lm::new(o)),
+            SolverOptions::Gn(o) => Box::new(Gn::new(o)),
+            SolverOptions::Gd(o) => Box::new(Gd::new(o)),
         }
     }
 }
@@ -192,6 +318,37 @@ pub fn pseudo_inverse_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_solver_has_one_name_on_the_command_line_in_files_and_in_messages() {
+        use clap::ValueEnum;
+        for &kind in SolverKind::value_variants() {
+            assert_eq!(kind.to_possible_value().unwrap().get_name(), kind.name());
+            assert_eq!(serde_json::to_value(kind).unwrap(), kind.name());
+            assert_eq!(kind.name().parse::<SolverKind>().unwrap(), kind);
+        }
+    }
+
+    #[test]
+    fn damping_is_for_levenberg_marquardt_only() {
+        assert_eq!(
+            SolverOptions::new(SolverKind::Lm, 0.5, None)
+                .unwrap()
+                .damping(),
+            Some(LmOptions::default().damping)
+        );
+        for kind in [SolverKind::Gn, SolverKind::Gd] {
+            assert!(SolverOptions::new(kind, 0.5, Some(0.1)).is_err());
+            let o = SolverOptions::new(kind, 0.25, None).unwrap();
+            assert_eq!((o.kind(), o.step_size(), o.damping()), (kind, 0.25, None));
+            assert!(o.with_damping(0.1).is_err());
+        }
+        let lm = SolverOptions::default()
+            .with_step_size(0.1)
+            .with_damping(2.0)
+            .unwrap();
+        assert_eq!((lm.step_size(), lm.damping()), (0.1, Some(2.0)));
+    }
 
     #[test]
     fn quaternions_are_w_first_and_normalised() {

@@ -23,6 +23,30 @@ pub trait Kinematics {
     /// The end-effector pose at `q`, and its Jacobian into `jacobian`: 3×n (position) or,
     /// with `rotation`, 6×n (position rows, then angular-velocity rows, world frame).
     fn evaluate(&mut self, q: &[f64], rotation: bool, jacobian: &mut DMatrix<f64>) -> Pose;
+
+    /// As [`Kinematics::evaluate`] with the Jacobian's position rows taken at the world point
+    /// `point`, moving rigidly with the end effector, instead of at the end effector (the
+    /// blog's controller takes it at the goal). `jacobian` has 3 or 6 rows.
+    fn evaluate_at(
+        &mut self,
+        q: &[f64],
+        point: &Vector3<f64>,
+        jacobian: &mut DMatrix<f64>,
+    ) -> Pose {
+        let n = jacobian.ncols();
+        let mut full = DMatrix::zeros(6, n);
+        let pose = self.evaluate(q, true, &mut full);
+        let offset = point - pose.position;
+        for c in 0..n {
+            let omega: Vector3<f64> = full.fixed_view::<3, 1>(3, c).into_owned();
+            let linear = full.fixed_view::<3, 1>(0, c) + omega.cross(&offset);
+            jacobian.fixed_view_mut::<3, 1>(0, c).copy_from(&linear);
+            if jacobian.nrows() == 6 {
+                jacobian.fixed_view_mut::<3, 1>(3, c).copy_from(&omega);
+            }
+        }
+        pose
+    }
 }
 
 /// Options of [`solve`].

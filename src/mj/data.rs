@@ -90,7 +90,7 @@ impl<'m> Data<'m> {
     }
 
     /// Forward kinematics only: body and site poses plus what the Jacobians need.
-    /// Far cheaper than [`Data::forward`]; used by the controller on its own scratch state.
+    /// Far cheaper than [`Data::forward`]; the camera framing uses it on a scratch state.
     pub fn kinematics(&mut self) {
         // SAFETY: as in step. mj_comPos fills cdof and subtree_com, which mj_jac reads.
         unsafe {
@@ -115,11 +115,6 @@ impl<'m> Data<'m> {
         );
         // SAFETY: the key id is in range for this model.
         unsafe { ffi::mj_resetDataKeyframe(self.model.as_ptr(), self.ptr.as_ptr(), key.0 as i32) }
-    }
-
-    /// Simulated time (s).
-    pub fn time(&self) -> f64 {
-        self.raw().time
     }
 
     /// Joint positions (rad or m), length nq.

@@ -4,11 +4,10 @@
 //! once complete, so an interrupted or failed run never leaves a truncated file under a final
 //! name.
 
-pub mod contact_sheet;
 pub mod gif;
-pub mod heatmap;
 pub mod mp4;
 pub mod plot;
+pub mod summary;
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};

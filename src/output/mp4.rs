@@ -12,7 +12,8 @@ use crate::Error;
 pub struct Mp4Writer {
     path: PathBuf,
     partial: PathBuf,
-    child: Child,
+    /// The encoder, until [`Mp4Writer::finish`] waits for it.
+    child: Option<Child>,
     stdin: Option<ChildStdin>,
 }
 
@@ -24,6 +25,7 @@ impl Mp4Writer {
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
         let partial = dir.join(format!(".simrun-{}.partial.mp4", std::process::id()));
+        use std::os::unix::process::CommandExt;
         let mut child = Command::new("ffmpeg")
             .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-y"])
             .args([
@@ -52,6 +54,9 @@ impl Mp4Writer {
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
+            // Its own process group: a terminal's Ctrl-C reaches simrun, which stops ffmpeg
+            // itself, instead of killing the encoder under a run that keeps its frames.
+            .process_group(0)
             .spawn()
             .map_err(|e| {
                 Error::Setup(format!(
@@ -62,7 +67,7 @@ impl Mp4Writer {
         Ok(Mp4Writer {
             path: path.to_path_buf(),
             partial,
-            child,
+            child: Some(child),
             stdin,
         })
     }
@@ -81,7 +86,8 @@ impl Mp4Writer {
     /// Closes the stream, waits for `ffmpeg` and moves the file under its name.
     pub fn finish(mut self) -> Result<(), Error> {
         drop(self.stdin.take());
-        let output = std::mem::replace(&mut self.child, dummy_child()?).wait_with_output();
+        let child = self.child.take().expect("running until finish");
+        let output = child.wait_with_output();
         let output = output
             .map_err(|e| Error::Output(format!("ffmpeg for {}: {e}", self.path.display())))?;
         if !output.status.success() {
@@ -102,21 +108,15 @@ impl Mp4Writer {
     }
 }
 
-/// A finished placeholder process, so `finish` can take the real child out of `self` while
-/// `Drop` still has one to look at.
-fn dummy_child() -> Result<Child, Error> {
-    Command::new("true")
-        .spawn()
-        .map_err(|e| Error::Output(format!("cannot spawn: {e}")))
-}
-
 impl Drop for Mp4Writer {
     fn drop(&mut self) {
         // Unfinished (an error elsewhere): stop ffmpeg and leave nothing behind.
-        if self.stdin.is_some() {
-            let _ = self.child.kill();
+        if let Some(mut child) = self.child.take() {
+            if self.stdin.is_some() {
+                let _ = child.kill();
+            }
+            let _ = child.wait();
         }
-        let _ = self.child.wait();
         let _ = std::fs::remove_file(&self.partial);
     }
 }

@@ -9,18 +9,21 @@ pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The public Menagerie UR5e edited for MuJoCo 2.2, when `../shared/reference` is present.
-pub fn menagerie_scene() -> Option<PathBuf> {
-    let p = repo().join("../shared/reference/menagerie_ur5e/scene_blog_era_mj22.xml");
-    if p.is_file() {
-        Some(p)
-    } else {
-        eprintln!(
-            "note: {} not present; the Menagerie comparison is not run",
-            p.display()
-        );
-        None
-    }
+/// The public models in `../shared/reference`: tests that read them are `#[ignore]`d and
+/// `.ci/run` runs them where the folder exists, so a missing file is a failure, not a skip.
+pub fn shared_reference(relative: &str) -> PathBuf {
+    let p = repo().join("../shared/reference").join(relative);
+    assert!(
+        p.is_file(),
+        "{} is missing: ignored tests need ../shared/reference",
+        p.display()
+    );
+    p
+}
+
+/// The public Menagerie UR5e edited for MuJoCo 2.2.
+pub fn menagerie_scene() -> PathBuf {
+    shared_reference("menagerie_ur5e/scene_blog_era_mj22.xml")
 }
 
 /// Runs the real binary with `args` in `cwd`.

@@ -31,13 +31,13 @@ pub fn write_contact_sheet(
             cells.len()
         )));
     }
-    super::plot::ensure_font()?;
+    crate::output::plot::ensure_font()?;
     let cols = (cells.len() as f64).sqrt().ceil() as usize;
     let rows = cells.len().div_ceil(cols);
     let (tw, th) = TILE;
     let (w, h) = (tw * cols as u32, th * rows as u32);
     let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
-    let camera = crate::run::frame_the_motion(model, &cells[0].1, &Default::default());
+    let camera = crate::render::frame_the_motion(model, &cells[0].1, &Default::default());
     let mut renderer = Renderer::new(model, gl, tw, th, &camera)?;
     let mut data = Data::new(model);
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));

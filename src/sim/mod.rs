@@ -1,86 +1,33 @@
 //! The closed loop: every tick read the arm's state, update the joint targets by differential
-//! IK, send them to the position servos, step the physics. Frames are sampled at a fixed rate
-//! of simulated time for the renderer.
+//! IK ([`controller`]), send them to the position servos, step the physics. Frames are
+//! sampled at a fixed rate of simulated time for the renderer; [`metrics`] sums the run up.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+pub mod controller;
+pub mod metrics;
 
-use crate::ik::{self, rotation_error, SolverKind};
+use nalgebra::{DVector, Vector3};
+
+pub use controller::{Controller, LoopOptions, TargetUpdater, UpdateLaw};
+pub use metrics::Metrics;
+
+use crate::ik::{rotation_error, SolverOptions};
 use crate::kin::{ArmKinematics, EndEffector};
-use crate::mj::{Data, Model, ServoParams};
+use crate::mj::{Data, Model};
 use crate::traj::Trajectory;
 use crate::Error;
-
-/// Which closed-loop update to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Controller {
-    /// Solves for the joint *targets* kinematically: the IK update is applied to the target
-    /// configuration itself (its own forward kinematics, warm-started from the last tick), the
-    /// target velocity is fed forward through the servo (`ctrl = target + kv/kp · q̇_target`),
-    /// and gravity and Coriolis forces are cancelled through `qfrc_applied`. Keeps refining
-    /// below `tol`; there `tol` only marks success in the metrics.
-    Default,
-    /// The blog's loop, kept for comparison: Jacobian at the goal point, targets from the
-    /// measured q, no update while ‖error‖ < tol, no compensation. It sags under gravity.
-    Blog,
-}
-
-/// The ingredients of a closed-loop update, each switchable so its effect can be measured
-/// (`cargo run --release --example controller_study`). [`Controller`] names two presets.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-pub struct LoopOptions {
-    /// Take the Jacobian at the goal point instead of at the end effector (the blog's choice).
-    pub jacobian_at_goal: bool,
-    /// Apply the IK update to the target configuration itself, using the target's own
-    /// forward kinematics warm-started from the last tick, instead of to the measured q.
-    pub kinematic_targets: bool,
-    /// Cancel gravity and Coriolis forces through `qfrc_applied`.
-    pub gravity_compensation: bool,
-    /// Feed the target velocity forward through the servo: `ctrl = target + kv/kp · q̇_target`.
-    pub velocity_feedforward: bool,
-    /// Leave the targets alone while ‖error‖ < tol (the blog's choice).
-    pub hold_below_tol: bool,
-}
-
-impl Controller {
-    /// The options this preset stands for.
-    pub fn options(self) -> LoopOptions {
-        match self {
-            Controller::Default => LoopOptions {
-                jacobian_at_goal: false,
-                kinematic_targets: true,
-                gravity_compensation: true,
-                velocity_feedforward: true,
-                hold_below_tol: false,
-            },
-            Controller::Blog => LoopOptions {
-                jacobian_at_goal: true,
-                kinematic_targets: false,
-                gravity_compensation: false,
-                velocity_feedforward: false,
-                hold_below_tol: true,
-            },
-        }
-    }
-}
+use metrics::MetricsAccumulator;
 
 /// Parameters of the closed loop. Defaults are the blog's.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LoopParams {
-    /// The update rule's name.
-    pub controller: Controller,
-    /// What the update does; `controller.options()` unless a study changes it.
+    /// What the update does; [`Controller`] names the presets. Default: `Controller::Default`.
     pub options: LoopOptions,
-    /// Fraction of the IK step applied per update (0 < α ≤ 1 is sensible). Too small lags,
-    /// too large overshoots near singularities. Default 0.5.
-    pub step_size: f64,
-    /// Levenberg-Marquardt damping λ (m²). Too little: huge steps near singular poses; too
-    /// much: slow convergence. Default 0.15.
-    pub damping: f64,
+    /// The IK step and its options (step size α: too small lags, too large overshoots near
+    /// singularities; LM's damping λ in m²: too little gives huge steps near singular poses,
+    /// too much slow convergence). Default LM, α 0.5, λ 0.15.
+    pub solver: SolverOptions,
     /// Error (m) counted as reached; the blog controller stops updating below it. Default 0.01.
     pub tol: f64,
-    /// The update rule's solver. Default LM.
-    pub solver: SolverKind,
     /// Metres per radian when a trajectory has an orientation. Default 0.3.
     pub rotation_weight: f64,
     /// Largest change of a joint target per tick (rad); `None` for no cap.
@@ -100,12 +47,20 @@ pub struct LoopParams {
 }
 
 impl LoopParams {
-    /// `lm`, `gn` or `gd`.
-    pub fn solver_name(&self) -> &'static str {
-        match self.solver {
-            SolverKind::Lm => "lm",
-            SolverKind::Gn => "gn",
-            SolverKind::Gd => "gd",
+    /// The controller preset's name, or `custom` for options that match none.
+    pub fn controller_name(&self) -> &'static str {
+        self.options.preset().map_or("custom", Controller::name)
+    }
+
+    /// The part of the parameters the update law reads.
+    pub fn law(&self) -> UpdateLaw<'_> {
+        UpdateLaw {
+            options: self.options,
+            rotation_weight: self.rotation_weight,
+            tol: self.tol,
+            updates_per_tick: self.updates_per_tick,
+            max_joint_step: self.max_joint_step,
+            posture: self.posture.as_deref().map(|p| (p, self.posture_gain)),
         }
     }
 }
@@ -113,15 +68,12 @@ impl LoopParams {
 impl Default for LoopParams {
     fn default() -> Self {
         LoopParams {
-            controller: Controller::Default,
-            options: Controller::Default.options(),
-            solver: SolverKind::Lm,
+            options: LoopOptions::default(),
+            solver: SolverOptions::default(),
             rotation_weight: 0.3,
             max_joint_step: None,
             posture: None,
             posture_gain: 0.05,
-            step_size: 0.5,
-            damping: 0.15,
             tol: 0.01,
             updates_per_tick: 4,
             duration: 4.0,
@@ -245,27 +197,6 @@ pub struct FrameState {
     pub goal: Vector3<f64>,
 }
 
-/// Summary figures of a run.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Metrics {
-    /// Error at the end of the run (m).
-    pub final_error: f64,
-    /// RMS of the error over ticks with t ≥ 1 s (m); over the whole run if shorter.
-    pub rms_error_after_1s: f64,
-    /// Largest error over ticks with t ≥ 1 s (m).
-    pub max_error_after_1s: f64,
-    /// First time the error fell below tol (s); `None` when it never did.
-    pub time_to_tol: Option<f64>,
-    /// Fraction of ticks with error < tol.
-    pub fraction_within_tol: f64,
-    /// Whether any joint reached the end of its range.
-    pub hit_joint_limit: bool,
-    /// Whether any actuator reached its force limit.
-    pub hit_force_limit: bool,
-    /// Physics ticks simulated.
-    pub ticks: usize,
-}
-
 /// Result of [`simulate`]: everything the run produced, kept in memory.
 #[derive(Debug, Clone)]
 pub struct SimResult {
@@ -332,7 +263,6 @@ pub fn simulate_with(
         )));
     }
     let frame_count = frame_count(params.duration, params.fps);
-    let solver = params.solver.build(params.step_size, params.damping);
     let rows = if traj.orientation.is_some() { 6 } else { 3 };
 
     let mut data = Data::new(model);
@@ -341,14 +271,13 @@ pub fn simulate_with(
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
 
     let mut target = DVector::from_column_slice(start);
-    clamp_to_ranges(&mut target, &servos);
+    controller::clamp_to_ranges(&mut target, crate::ik::Kinematics::limits(&kin));
     for s in &servos {
         data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr];
     }
-    let mut jac = DMatrix::zeros(rows, nv);
-    let mut residual = DVector::zeros(rows);
+    let mut updater = TargetUpdater::new(&params.solver, rows, nv);
+    let law = params.law();
     // Buffers reused every tick: the loop allocates nothing per tick.
-    let mut previous = target.clone();
     let mut q_now = vec![0.0; model.nq()];
     let mut bias = vec![0.0; nv];
     let mut summary = MetricsAccumulator::new(params.tol);
@@ -374,61 +303,20 @@ pub fn simulate_with(
             .orientation
             .map(|g| rotation_error(&g, &measured.orientation).norm());
         if tick < n_ticks {
-            let opts = &params.options;
-            previous.copy_from(&target);
-            // The configuration the update starts from: the target itself (kinematic
-            // targets) or the measured arm (the blog).
-            let updates = if opts.kinematic_targets {
-                params.updates_per_tick
-            } else {
-                1
-            };
-            if !opts.kinematic_targets {
-                target.copy_from_slice(data.qpos());
-            }
-            let mut moved = false;
-            for _ in 0..updates {
-                let point = opts.jacobian_at_goal.then_some(&goal.position);
-                let pose = kin.evaluate_at(target.as_slice(), point, &mut jac);
-                ik::linearize(
-                    &goal,
-                    &pose.position,
-                    &pose.orientation,
-                    params.rotation_weight,
-                    &mut jac,
-                    &mut residual,
-                );
-                if opts.hold_below_tol && (goal.position - pose.position).norm() < params.tol {
-                    break;
-                }
-                let mut dq = solver
-                    .step(&jac, &residual, 0.0)
-                    .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
-                if let Some(home) = &params.posture {
-                    dq += nullspace_posture(&jac, &target, home, params.posture_gain);
-                }
-                target += dq;
-                clamp_to_ranges(&mut target, &servos);
-                moved = true;
-            }
-            if !opts.kinematic_targets && !moved {
-                target.copy_from(&previous); // the blog holds its last targets below tol
-            }
-            if let Some(cap) = params.max_joint_step {
-                for (t_new, t_old) in target.iter_mut().zip(previous.iter()) {
-                    *t_new = t_new.clamp(t_old - cap, t_old + cap);
-                }
-            }
+            q_now.copy_from_slice(data.qpos());
+            let previous = updater
+                .update(&law, &mut kin, &q_now, &goal, &mut target)
+                .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
             for s in &servos {
                 let velocity = (target[s.qpos_adr] - previous[s.qpos_adr]) / dt;
-                let feedforward = if opts.velocity_feedforward {
+                let feedforward = if law.options.velocity_feedforward {
                     s.kv / s.kp * velocity
                 } else {
                     0.0
                 };
                 data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr] + feedforward;
             }
-            if opts.gravity_compensation {
+            if law.options.gravity_compensation {
                 bias.copy_from_slice(data.qfrc_bias());
                 for s in &servos {
                     data.qfrc_applied_mut()[s.qpos_adr] = bias[s.qpos_adr];
@@ -507,90 +395,4 @@ pub fn tick_count(duration: f64, dt: f64) -> usize {
 /// Frames of a run: frame k at t = k/fps for every t < duration (240 for 4 s at 60 Hz).
 pub fn frame_count(duration: f64, fps: f64) -> usize {
     ((duration * fps - 1e-9).floor() as usize) + 1
-}
-
-/// Motion toward `home` that leaves the end effector (to first order) where it is:
-/// `(I − J⁺J) · gain · (home − q)`.
-fn nullspace_posture(
-    jac: &DMatrix<f64>,
-    q: &DVector<f64>,
-    home: &[f64],
-    gain: f64,
-) -> DVector<f64> {
-    let n = q.len();
-    let pinv = jac
-        .clone()
-        .pseudo_inverse(1e-9)
-        .unwrap_or_else(|_| DMatrix::zeros(n, jac.nrows()));
-    let projector = DMatrix::identity(n, n) - pinv * jac;
-    projector * (DVector::from_column_slice(home) - q) * gain
-}
-
-fn clamp_to_ranges(q: &mut DVector<f64>, servos: &[ServoParams]) {
-    for s in servos {
-        if let Some((lo, hi)) = s.range {
-            q[s.qpos_adr] = q[s.qpos_adr].clamp(lo, hi);
-        }
-    }
-}
-
-/// The summary figures, accumulated tick by tick.
-struct MetricsAccumulator {
-    tol: f64,
-    within: usize,
-    time_to_tol: Option<f64>,
-    final_error: f64,
-    /// (sum of squared errors, largest error, ticks) over ticks with t ≥ 1 s, and over all
-    /// ticks (for runs shorter than that, and the tick count).
-    late: (f64, f64, usize),
-    all: (f64, f64, usize),
-    hit_joint_limit: bool,
-    hit_force_limit: bool,
-}
-
-impl MetricsAccumulator {
-    fn new(tol: f64) -> MetricsAccumulator {
-        MetricsAccumulator {
-            tol,
-            within: 0,
-            time_to_tol: None,
-            final_error: f64::NAN,
-            late: (0.0, 0.0, 0),
-            all: (0.0, 0.0, 0),
-            hit_joint_limit: false,
-            hit_force_limit: false,
-        }
-    }
-
-    fn add(&mut self, tick: &Tick<'_>) {
-        let e = tick.error;
-        if e < self.tol {
-            self.within += 1;
-            self.time_to_tol.get_or_insert(tick.t);
-        }
-        self.final_error = e;
-        let add_to = |(sum, max, n): &mut (f64, f64, usize)| {
-            *sum += e * e;
-            *max = f64::max(*max, e);
-            *n += 1;
-        };
-        add_to(&mut self.all);
-        if tick.t >= 1.0 - 1e-9 {
-            add_to(&mut self.late);
-        }
-    }
-
-    fn finish(self) -> Metrics {
-        let (sum, max, n) = if self.late.2 > 0 { self.late } else { self.all };
-        Metrics {
-            final_error: self.final_error,
-            rms_error_after_1s: (sum / n as f64).sqrt(),
-            max_error_after_1s: max,
-            time_to_tol: self.time_to_tol,
-            fraction_within_tol: self.within as f64 / self.all.2 as f64,
-            hit_joint_limit: self.hit_joint_limit,
-            hit_force_limit: self.hit_force_limit,
-            ticks: self.all.2.saturating_sub(1),
-        }
-    }
 }

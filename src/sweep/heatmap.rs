@@ -7,7 +7,9 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::sweep::Row;
+use super::grid::{Value, PARAMS};
+use super::results::Row;
+use super::table::{extras_of, varying_extras};
 use crate::Error;
 
 /// A metric that can be drawn: its file-name stem, title, unit scale and whether lower is
@@ -53,12 +55,12 @@ pub const METRICS: [Metric; 4] = [
 
 /// Writes `heatmap-<metric>.png` into `dir` for every metric.
 pub fn write_heatmaps(dir: &Path, rows: &[Row]) -> Result<(), Error> {
-    super::plot::ensure_font()?;
+    crate::output::plot::ensure_font()?;
     for metric in &METRICS {
         let path = dir.join(format!("heatmap-{}.png", metric.name));
         let (w, h, rgb) = draw(rows, metric)
             .map_err(|e| Error::Output(format!("cannot draw {}: {e}", path.display())))?;
-        super::write_png(&path, &rgb, w, h)?;
+        crate::output::write_png(&path, &rgb, w, h)?;
     }
     Ok(())
 }
@@ -67,23 +69,30 @@ type Panels<'a> = BTreeMap<String, Vec<&'a Row>>;
 
 fn draw(rows: &[Row], metric: &Metric) -> Result<(u32, u32, Vec<u8>), Box<dyn std::error::Error>> {
     let mut panels: Panels = BTreeMap::new();
-    let extras = crate::sweep::varying_extras(rows);
+    // Panels: one per combination of the parameters with a table column (other than the
+    // axes) and of the others that vary.
+    let extras = varying_extras(rows);
+    let (x_axis, y_axis) = (axis("damping"), axis("step-size"));
     for r in rows {
         let c = &r.cell;
-        let mut key = vec![
-            c.traj.clone(),
-            json_name(&c.controller),
-            json_name(&c.solver),
-        ];
-        key.extend(extras(c));
+        let mut key: Vec<String> = (0..PARAMS.len())
+            .filter(|&i| PARAMS[i].column && i != x_axis && i != y_axis)
+            .map(|i| c.values[i].to_string())
+            .collect();
+        key.extend(extras_of(c, &extras));
         panels.entry(key.join(" · ")).or_default().push(r);
     }
-    let mut dampings: Vec<f64> = rows.iter().map(|r| r.cell.damping).collect();
-    let mut steps: Vec<f64> = rows.iter().map(|r| r.cell.step_size).collect();
-    for v in [&mut dampings, &mut steps] {
-        v.sort_by(f64::total_cmp);
+    let axis_values = |i: usize| -> Vec<Value> {
+        let mut v: Vec<Value> = rows.iter().map(|r| r.cell.values[i].clone()).collect();
+        v.sort_by(|a, b| {
+            a.number()
+                .unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&b.number().unwrap_or(f64::NEG_INFINITY))
+        });
         v.dedup();
-    }
+        v
+    };
+    let (dampings, steps) = (axis_values(x_axis), axis_values(y_axis));
     let values: Vec<f64> = rows
         .iter()
         .filter_map(metric.value)
@@ -137,23 +146,23 @@ fn draw(rows: &[Row], metric: &Metric) -> Result<(u32, u32, Vec<u8>), Box<dyn st
                 .x_label_formatter(&|v| {
                     centre(v)
                         .and_then(|i| dampings.get(i))
-                        .map_or(String::new(), |v| format!("{v}"))
+                        .map_or(String::new(), shown)
                 })
                 .y_label_formatter(&|v| {
                     centre(v)
                         .and_then(|i| steps.get(i))
-                        .map_or(String::new(), |v| format!("{v}"))
+                        .map_or(String::new(), shown)
                 })
                 .label_style(("sans-serif", 12))
                 .draw()?;
             for r in cells {
                 let x = dampings
                     .iter()
-                    .position(|d| *d == r.cell.damping)
+                    .position(|d| *d == r.cell.values[x_axis])
                     .unwrap_or(0);
                 let y = steps
                     .iter()
-                    .position(|s| *s == r.cell.step_size)
+                    .position(|s| *s == r.cell.values[y_axis])
                     .unwrap_or(0);
                 let value = (metric.value)(r).filter(|v| v.is_finite());
                 let colour = match value {
@@ -202,9 +211,15 @@ fn centre(v: &SegmentValue<usize>) -> Option<usize> {
     }
 }
 
-fn json_name<T: serde::Serialize>(v: &T) -> String {
-    serde_json::to_value(v)
-        .ok()
-        .and_then(|v| v.as_str().map(String::from))
-        .unwrap_or_default()
+/// The index of an axis parameter in [`PARAMS`].
+fn axis(name: &str) -> usize {
+    super::grid::param(name).expect("an axis is a swept parameter")
+}
+
+/// An axis label: the value, or `-` when absent.
+fn shown(v: &Value) -> String {
+    match v {
+        Value::Absent => "-".to_string(),
+        v => v.to_string(),
+    }
 }

@@ -1,139 +1,29 @@
-//! Turns parsed command-line arguments into a validated [`RunConfig`]: every number, size,
-//! name and path is checked here, once, before anything is simulated or written.
+//! Turns parsed command-line arguments into validated configurations: every number, size,
+//! name and path of a run is checked here, once, before anything is simulated or written;
+//! [`sweep`] and [`solve`] do the same for their subcommands, with the same [`limits`].
+
+pub mod solve;
+pub mod sweep;
 
 use std::path::PathBuf;
 
-use crate::cli::{ArmArgs, ControllerArg, GlArg, RunArgs, SolverArg};
-use crate::ik::SolverKind;
+use crate::arm::{ArmSpec, ModelSource};
+use crate::cli::{ArmArgs, GlArg, RunArgs};
+use crate::ik::SolverOptions;
+use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
 use crate::mj::GlRequest;
-use crate::sim::{Controller, LoopParams};
+use crate::render::CameraSpec;
+use crate::sim::LoopParams;
 use crate::traj::Trajectory;
 use crate::Error;
-
-/// Largest frame side simrun renders (pixels).
-pub const MAX_FRAME_SIDE: u32 = 4096;
-
-/// The values a numeric option accepts: finite, at most `max`, and at least `min` (above it
-/// when `above_min`). Every numeric option of a run, a sweep and `simrun solve` is checked
-/// against one of the constants below, so the limits live in one place.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Bounds {
-    /// The option, as the user typed it.
-    pub flag: &'static str,
-    /// Lowest value.
-    pub min: f64,
-    /// Whether `min` itself is refused.
-    pub above_min: bool,
-    /// Highest value.
-    pub max: f64,
-}
-
-impl Bounds {
-    const fn new(flag: &'static str, min: f64, above_min: bool, max: f64) -> Bounds {
-        Bounds {
-            flag,
-            min,
-            above_min,
-            max,
-        }
-    }
-
-    /// `v` if it is within bounds, else an error that names the option and the range.
-    pub fn check(&self, v: f64) -> Result<f64, Error> {
-        let low_ok = if self.above_min {
-            v > self.min
-        } else {
-            v >= self.min
-        };
-        if v.is_finite() && low_ok && v <= self.max {
-            return Ok(v);
-        }
-        let open = if self.above_min { "(" } else { "[" };
-        Err(Error::Config(format!(
-            "{} must be a number in {open}{}, {}], got {}",
-            self.flag,
-            show(self.min),
-            show(self.max),
-            show(v)
-        )))
-    }
-}
-
-/// IK step size α: above 2 every update overshoots by more than it corrects.
-pub const STEP_SIZE: Bounds = Bounds::new("--step-size", 0.0, true, 2.0);
-/// LM damping λ (m²): 0 is Gauss-Newton; beyond 1000 the arm barely moves.
-pub const DAMPING: Bounds = Bounds::new("--damping", 0.0, false, 1e3);
-/// Tolerance (m, and rad for `simrun solve`); the arm reaches about 1 m.
-pub const TOL: Bounds = Bounds::new("--tol", 0.0, true, 1.0);
-/// Metres per radian of orientation error.
-pub const ROTATION_WEIGHT: Bounds = Bounds::new("--rotation-weight", 0.0, true, 100.0);
-/// Cap on a joint target's change per tick (rad).
-pub const MAX_JOINT_STEP: Bounds = Bounds::new("--max-joint-step", 0.0, true, 3.0);
-/// Nullspace posture gain per update.
-pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 1.0);
-/// Run length (s of simulated time): at most an hour.
-pub const DURATION: Bounds = Bounds::new("--duration", 0.0, true, 3600.0);
-/// Frame rate (Hz of simulated time).
-pub const FPS: Bounds = Bounds::new("--fps", 0.0, true, 240.0);
-/// Free camera azimuth (deg).
-pub const AZIMUTH: Bounds = Bounds::new("--azimuth", -360.0, false, 360.0);
-/// Free camera elevation (deg).
-pub const ELEVATION: Bounds = Bounds::new("--elevation", -90.0, false, 90.0);
-/// Free camera distance (m).
-pub const DISTANCE: Bounds = Bounds::new("--distance", 0.0, true, 100.0);
-/// A coordinate of a point (m), for `--goal` and `--lookat`. A goal out of reach is a valid run (the
-/// arm stretches toward it); a kilometre away is a typo.
-pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
-/// `simrun solve`'s time budget per target (ms).
-pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
-
-/// A number as an error message shows it: short, also when huge or tiny.
-pub fn show(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
-
-/// How frames are framed.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct CameraSpec {
-    /// A camera of the model, by name.
-    pub name: Option<String>,
-    /// Free camera azimuth (deg).
-    pub azimuth: Option<f64>,
-    /// Free camera elevation (deg).
-    pub elevation: Option<f64>,
-    /// Free camera distance (m).
-    pub distance: Option<f64>,
-    /// Free camera target (m).
-    pub lookat: Option<[f64; 3]>,
-}
-
-/// Where the model comes from.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ModelSource {
-    /// The UR5e shipped inside the binary (`models/ur5e.xml`).
-    Builtin,
-    /// An MJCF file.
-    File(PathBuf),
-}
-
-/// Text of the built-in model.
-pub const BUILTIN_MODEL: &str = include_str!("../models/ur5e.xml");
 
 /// Everything a run needs, validated.
 #[derive(Debug, Clone)]
 pub struct RunConfig {
     /// Goal trajectory (with `--goal` applied).
     pub trajectory: Trajectory,
-    /// The arm.
-    pub model: ModelSource,
-    /// End-effector body name.
-    pub body: String,
-    /// End-effector site name, used instead of the body when given.
-    pub site: Option<String>,
+    /// The arm and its end effector.
+    pub arm: ArmSpec,
     /// Pull toward the model's `home` keyframe in the nullspace.
     pub posture: bool,
     /// Loop parameters.
@@ -165,26 +55,26 @@ pub struct RunConfig {
 impl RunConfig {
     /// Validates `cli`. `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
     pub fn from_cli(cli: &RunArgs, mujoco_gl: Option<&str>) -> Result<RunConfig, Error> {
-        let step_size = STEP_SIZE.check(cli.step_size)?;
-        let damping = DAMPING.check(cli.damping)?;
-        let tol = TOL.check(cli.tol)?;
-        if !(1..=1000).contains(&cli.updates_per_tick) {
-            return Err(Error::Config(format!(
-                "--updates-per-tick must be 1 to 1000, got {}",
-                cli.updates_per_tick
-            )));
-        }
+        let defaults = LoopParams::default();
+        let step_size = limits::STEP_SIZE.check(cli.step_size)?;
+        let damping = cli.damping.map(|d| limits::DAMPING.check(d)).transpose()?;
+        let solver = SolverOptions::new(cli.solver, step_size, damping)
+            .map_err(|e| Error::Config(e.to_string()))?;
+        let tol = limits::TOL.check(cli.tol)?;
+        let updates_per_tick = limits::UPDATES_PER_TICK.check_whole(cli.updates_per_tick as f64)?;
         let (width, height) = parse_size(&cli.size)?;
-        let controller = match cli.controller {
-            ControllerArg::Default => Controller::Default,
-            ControllerArg::Blog => Controller::Blog,
-        };
-        let fps = FPS.check(cli.fps)?;
+        let fps = limits::FPS.check(cli.fps)?;
         let camera = CameraSpec {
             name: cli.camera.clone(),
-            azimuth: cli.azimuth.map(|v| AZIMUTH.check(v)).transpose()?,
-            elevation: cli.elevation.map(|v| ELEVATION.check(v)).transpose()?,
-            distance: cli.distance.map(|v| DISTANCE.check(v)).transpose()?,
+            azimuth: cli.azimuth.map(|v| limits::AZIMUTH.check(v)).transpose()?,
+            elevation: cli
+                .elevation
+                .map(|v| limits::ELEVATION.check(v))
+                .transpose()?,
+            distance: cli
+                .distance
+                .map(|v| limits::DISTANCE.check(v))
+                .transpose()?,
             lookat: cli
                 .lookat
                 .as_deref()
@@ -205,36 +95,30 @@ impl RunConfig {
         if let Some(q) = &cli.quat {
             trajectory.orientation = Some(parse_quat("--quat", q)?);
         }
-        let rotation_weight = ROTATION_WEIGHT.check(cli.rotation_weight)?;
+        let rotation_weight = limits::ROTATION_WEIGHT.check(cli.rotation_weight)?;
         let max_joint_step = cli
             .max_joint_step
-            .map(|v| MAX_JOINT_STEP.check(v))
+            .map(|v| limits::MAX_JOINT_STEP.check(v))
             .transpose()?;
-        let posture_gain = POSTURE_GAIN.check(cli.posture_gain)?;
+        let posture_gain = limits::POSTURE_GAIN.check(cli.posture_gain)?;
         let duration = match cli.duration {
-            Some(d) => DURATION.check(d)?,
-            None => trajectory.duration.unwrap_or(4.0),
+            Some(d) => limits::DURATION.check(d)?,
+            None => trajectory.duration.unwrap_or(defaults.duration),
         };
         let gl = gl_request(cli.gl, mujoco_gl)?;
-        check_arm(&cli.arm)?;
         Ok(RunConfig {
             trajectory,
-            model: model_source(&cli.arm),
-            body: cli.arm.body.clone(),
-            site: cli.arm.site.clone(),
+            arm: arm_spec(&cli.arm)?,
             posture: cli.posture,
             params: LoopParams {
-                controller,
-                options: controller.options(),
-                solver: solver_kind(cli.solver),
+                options: cli.controller.options(),
+                solver,
                 rotation_weight,
                 max_joint_step,
                 posture: None,
                 posture_gain,
-                step_size,
-                damping,
                 tol,
-                updates_per_tick: cli.updates_per_tick,
+                updates_per_tick,
                 duration,
                 fps,
             },
@@ -286,31 +170,19 @@ pub fn find_program(name: &str) -> Option<PathBuf> {
     })
 }
 
-/// The model a set of arm flags names.
-pub fn model_source(arm: &ArmArgs) -> ModelSource {
-    arm.model
-        .clone()
-        .map_or(ModelSource::Builtin, ModelSource::File)
-}
-
-/// Names must not be empty.
-pub fn check_arm(arm: &ArmArgs) -> Result<(), Error> {
+/// The arm that `--model`, `--body` and `--site` name; names must not be empty.
+pub fn arm_spec(arm: &ArmArgs) -> Result<ArmSpec, Error> {
     if arm.body.is_empty() {
         return Err(Error::Config("--body needs a body name".into()));
     }
     if arm.site.as_deref() == Some("") {
         return Err(Error::Config("--site needs a site name".into()));
     }
-    Ok(())
-}
-
-/// `--solver` as the IK module's kind.
-pub fn solver_kind(arg: SolverArg) -> SolverKind {
-    match arg {
-        SolverArg::Lm => SolverKind::Lm,
-        SolverArg::Gn => SolverKind::Gn,
-        SolverArg::Gd => SolverKind::Gd,
-    }
+    Ok(ArmSpec {
+        model: ModelSource::from_flag(arm.model.as_ref()),
+        body: arm.body.clone(),
+        site: arm.site.clone(),
+    })
 }
 
 /// Checks that `v` is finite.

@@ -1,0 +1,29 @@
+//! The subcommands: a closed-loop run ([`run`]), `simrun solve` ([`solve`]) and
+//! `simrun sweep` ([`sweep`]). Each validates its flags through [`crate::config`], does its
+//! work through the layers below and prints what it did.
+
+pub mod run;
+pub mod solve;
+pub mod sweep;
+
+use crate::cli::{Cli, Command};
+use crate::config::solve::SolveConfig;
+use crate::config::RunConfig;
+use crate::Error;
+
+/// What `simrun` does with its parsed command line. `mujoco_gl` is the value of the
+/// `MUJOCO_GL` environment variable.
+pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
+    crate::mj::init()?;
+    crate::interrupt::install();
+    match &cli.command {
+        Some(Command::Solve(args)) => solve::main(&SolveConfig::from_args(args)?),
+        Some(Command::Sweep(args)) => sweep::main(args),
+        None => {
+            let cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
+            let report = run::run(&cfg)?;
+            run::print_report(&cfg, &report);
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! `simrun sweep` and `simrun sweep merge`: run or join a grid, print its table, and render
+//! chosen cells or a contact sheet afterwards.
+
+use std::path::{Path, PathBuf};
+
+use crate::cli::{RenderWhich, SweepArgs, SweepCommand};
+use crate::config::sweep::sweep_config;
+use crate::config::RunConfig;
+use crate::render::CameraSpec;
+use crate::sim::LoopParams;
+use crate::sweep::results::{best_per_trajectory, merge, write_json_rows, write_rows_sorted, Row};
+use crate::sweep::{contact_sheet, heatmap, run_sweep, table, Prepared, SweepConfig};
+use crate::Error;
+
+/// Runs `simrun sweep` (or `simrun sweep merge`), printing the table to stdout.
+pub fn main(args: &SweepArgs) -> Result<(), Error> {
+    if let Some(SweepCommand::Merge { dir }) = &args.command {
+        let report = merge(dir)?;
+        finish_outputs(dir, &report.rows)?;
+        print!("{}", table(&report.rows));
+        println!("{}: merged {} cells", dir.display(), report.rows.len());
+        if !report.duplicates.is_empty() {
+            println!("duplicate cells (kept the last): {:?}", report.duplicates);
+        }
+        if !report.missing.is_empty() {
+            return Err(Error::Output(format!(
+                "{} of {} cells are missing: {:?}{}",
+                report.missing.len(),
+                report.rows.len() + report.missing.len(),
+                &report.missing[..report.missing.len().min(20)],
+                if report.missing.len() > 20 {
+                    " …"
+                } else {
+                    ""
+                }
+            )));
+        }
+        return Ok(());
+    }
+    let cfg = sweep_config(args, |k| std::env::var(k).ok())?;
+    if args.contact_sheet {
+        if cfg.shard.is_some() {
+            return Err(Error::Config(
+                "--contact-sheet needs the whole grid: run it without --shard (or after merging)"
+                    .into(),
+            ));
+        }
+        let max = contact_sheet::MAX_CELLS;
+        if cfg.grid.len() > max {
+            return Err(Error::Config(format!(
+                "--contact-sheet holds at most {max} cells; this grid has {}",
+                cfg.grid.len()
+            )));
+        }
+        crate::output::plot::ensure_font()?;
+    }
+    let report = run_sweep(&cfg)?;
+    // Ctrl-C or SIGTERM stopped handing out cells; the ones in flight finished.
+    if crate::interrupt::requested() {
+        return Err(Error::Interrupted(format!(
+            "sweep interrupted: {} of {} cells done in {}; run the same command again to resume",
+            report.rows.len(),
+            report.cells,
+            cfg.dir.display()
+        )));
+    }
+    let rate = report.ran as f64 / report.wall_s.max(1e-9);
+    match cfg.shard {
+        Some(s) => {
+            println!(
+                "{}: shard {}/{}: {} cells ({} run now, {} already done), {:.1} cells/s",
+                cfg.dir.display(),
+                s.index,
+                s.count,
+                report.cells,
+                report.ran,
+                report.skipped,
+                rate
+            );
+        }
+        None => {
+            write_rows_sorted(&cfg.dir.join("sweep.csv"), &report.rows)?;
+            finish_outputs(&cfg.dir, &report.rows)?;
+            print!("{}", table(&report.rows));
+            println!(
+                "{}: {} cells ({} run now, {} already done) on {} threads, {:.1} cells/s; * = best RMS error after 1 s per trajectory",
+                cfg.dir.display(),
+                report.cells,
+                report.ran,
+                report.skipped,
+                cfg.jobs,
+                rate
+            );
+            if let Some(which) = args.render {
+                render_cells(&cfg, &report.rows, which)?;
+            }
+            if args.contact_sheet {
+                let path = write_sheet(&cfg, &report.rows)?;
+                println!("contact sheet: {}", path.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `sweep.json` and the heatmaps, from the rows of a complete sweep.
+fn finish_outputs(dir: &Path, rows: &[Row]) -> Result<(), Error> {
+    write_json_rows(&dir.join("sweep.json"), rows)?;
+    heatmap::write_heatmaps(dir, rows)
+}
+
+/// Re-simulates the finite cells and tiles them into `DIR/contact-sheet.gif`.
+fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
+    let mut prepared = Prepared::new(cfg)?;
+    let (tw, th) = contact_sheet::TILE;
+    prepared.arm.model.ensure_offscreen_size(tw, th);
+    let mut cells = Vec::new();
+    for row in rows.iter().filter(|r| r.finite) {
+        let mut frames = Vec::new();
+        prepared.simulate(&row.cell, &mut frames)?;
+        cells.push((row.cell.label(&cfg.grid), frames));
+    }
+    let fps = LoopParams::default().fps;
+    let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
+    let path = cfg.dir.join("contact-sheet.gif");
+    let gl = crate::config::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
+    contact_sheet::write_contact_sheet(
+        &path,
+        &prepared.arm.model,
+        gl,
+        &cells,
+        fps,
+        frames as f64 / fps,
+    )?;
+    Ok(path)
+}
+
+/// Renders chosen cells as ordinary runs under `DIR/render/`, each built straight from the
+/// cell's values.
+fn render_cells(cfg: &SweepConfig, rows: &[Row], which: RenderWhich) -> Result<(), Error> {
+    let chosen: Vec<&Row> = match which {
+        RenderWhich::Best => best_per_trajectory(rows).into_values().collect(),
+        RenderWhich::All => rows.iter().collect(),
+    };
+    let prepared = Prepared::new(cfg)?;
+    let gl = crate::config::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
+    for row in chosen {
+        let c = &row.cell;
+        let (traj, _, mut params) = prepared.setup(c)?;
+        let posture = params.posture.is_some();
+        params.posture = None;
+        let run_cfg = RunConfig {
+            trajectory: traj.clone(),
+            arm: cfg.arm.clone(),
+            posture,
+            params,
+            width: 640,
+            height: 480,
+            mp4: false,
+            overlay: true,
+            camera: CameraSpec::default(),
+            gl,
+            out: Some(cfg.dir.join("render").join(format!("cell-{:05}", c.index))),
+            overwrite: true,
+            render: true,
+            verbose: false,
+            quiet: true,
+        };
+        let report = crate::app::run::run(&run_cfg)?;
+        println!(
+            "rendered {} -> {}",
+            c.label(&cfg.grid),
+            report.dir.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,177 @@
+//! `simrun solve`'s flags into a validated [`SolveConfig`].
+
+use std::path::Path;
+use std::time::Duration;
+
+use crate::arm::ArmSpec;
+use crate::cli::SolveArgs;
+use crate::ik::{SolveOptions, SolverOptions, Target};
+use crate::limits;
+use crate::Error;
+
+/// Largest targets file read.
+const MAX_TARGETS_BYTES: u64 = 64 << 20;
+
+/// Everything `simrun solve` needs, validated.
+#[derive(Debug, Clone)]
+pub struct SolveConfig {
+    /// The arm and its end effector.
+    pub arm: ArmSpec,
+    /// The targets, in input order.
+    pub targets: Vec<Target>,
+    /// The solver and its options.
+    pub solver: SolverOptions,
+    /// Iterations, tolerance, restarts.
+    pub options: SolveOptions,
+    /// `--init`: the start configuration, when given.
+    pub init: Option<Vec<f64>>,
+    /// Print JSON (always with `--targets`).
+    pub json: bool,
+}
+
+impl SolveConfig {
+    /// Validates `args`.
+    pub fn from_args(args: &SolveArgs) -> Result<SolveConfig, Error> {
+        let arm = super::arm_spec(&args.arm)?;
+        let defaults = SolverOptions::for_static_ik(args.solver);
+        let step_size = limits::STEP_SIZE.check(args.step_size)?;
+        let damping = args
+            .damping
+            .map(|d| limits::DAMPING.check(d))
+            .transpose()?
+            .or(defaults.damping());
+        let solver = match args.damping {
+            Some(_) => SolverOptions::new(args.solver, step_size, damping),
+            None => Ok(defaults.with_step_size(step_size)),
+        }
+        .map_err(|e| Error::Config(e.to_string()))?;
+        let options = SolveOptions {
+            max_iters: limits::MAX_ITERS.check_whole(args.max_iters as f64)? as usize,
+            tol: limits::TOL.check(args.tol)?,
+            rotation_weight: limits::ROTATION_WEIGHT.check(args.rotation_weight)?,
+            restarts: limits::RESTARTS.check_whole(args.restarts as f64)? as usize,
+            seed: args.seed,
+            time_budget: args
+                .budget_ms
+                .map(|ms| {
+                    limits::BUDGET_MS
+                        .check(ms)
+                        .map(|ms| Duration::from_secs_f64(ms / 1e3))
+                })
+                .transpose()?,
+        };
+        let targets = match (&args.goal, &args.targets) {
+            (Some(goal), _) => {
+                let position = super::parse_point("--goal", goal)?;
+                let orientation = args
+                    .quat
+                    .as_deref()
+                    .map(|q| super::parse_quat("--quat", q))
+                    .transpose()?;
+                vec![Target {
+                    position: position.into(),
+                    orientation,
+                }]
+            }
+            (None, Some(file)) => read_targets(file)?,
+            (None, None) => {
+                return Err(Error::Config("give --goal x,y,z or --targets FILE".into()))
+            }
+        };
+        let init = args
+            .init
+            .as_deref()
+            .map(|text| super::parse_list("--init", text, None, ""))
+            .transpose()?;
+        Ok(SolveConfig {
+            arm,
+            targets,
+            solver,
+            options,
+            init,
+            json: args.json || args.targets.is_some(),
+        })
+    }
+}
+
+/// Reads `x,y,z[,qw,qx,qy,qz]` per line; blank lines and `#` comments are skipped.
+pub fn read_targets(path: &Path) -> Result<Vec<Target>, Error> {
+    let shown = path.display();
+    let meta = std::fs::metadata(path)
+        .map_err(|e| Error::Config(format!("cannot read targets {shown}: {e}")))?;
+    if !meta.is_file() || meta.len() > MAX_TARGETS_BYTES {
+        return Err(Error::Config(format!(
+            "targets {shown} must be a file of at most {MAX_TARGETS_BYTES} bytes"
+        )));
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::Config(format!("cannot read targets {shown}: {e}")))?;
+    parse_targets(&text, &shown.to_string())
+}
+
+/// Parses target CSV text; `origin` names it in errors (`origin:line: …`).
+pub fn parse_targets(text: &str, origin: &str) -> Result<Vec<Target>, Error> {
+    let mut targets = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let at = |what: String| Error::Config(format!("{origin}:{}: {what}", i + 1));
+        let values: Vec<f64> = line
+            .split(',')
+            .map(|v| {
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|_| at(format!("{:?} is not a number", v.trim())))
+            })
+            .collect::<Result<_, _>>()?;
+        let target = match values.as_slice() {
+            [x, y, z] => Target::new([*x, *y, *z], None),
+            [x, y, z, w, qx, qy, qz] => Target::new([*x, *y, *z], Some([*w, *qx, *qy, *qz])),
+            _ => {
+                return Err(at(format!(
+                    "expected x,y,z or x,y,z,qw,qx,qy,qz, got {} values",
+                    values.len()
+                )))
+            }
+        }
+        .map_err(|e| at(e.to_string()))?;
+        targets.push(target);
+    }
+    if targets.is_empty() {
+        return Err(Error::Config(format!("{origin}: no targets")));
+    }
+    Ok(targets)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn targets_csv() {
+        let t = parse_targets(
+            "# x,y,z\n0.4,0.1,0.5\n\n0.3, 0.2, 0.4, 0, 1, 0, 0\n",
+            "t.csv",
+        )
+        .unwrap();
+        assert_eq!(t.len(), 2);
+        assert!(t[0].orientation.is_none() && t[1].orientation.is_some());
+        let e = parse_targets("0.4,0.1\n", "t.csv").unwrap_err().to_string();
+        assert!(e.starts_with("t.csv:1:"), "{e}");
+        let e = parse_targets("0.4,0.1,0.5\n0.4,x,0.5\n", "t.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("t.csv:2:"), "{e}");
+        let e = parse_targets("0.4,0.1,nan\n", "t.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("non-finite"), "{e}");
+        let e = parse_targets("0.4,0.1,0.5,0,0,0,0\n", "t.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("zero length"), "{e}");
+        assert!(parse_targets("# nothing\n", "t.csv").is_err());
+    }
+}

@@ -1,0 +1,111 @@
+//! The values every numeric option accepts, in one place: a run, a sweep's lists and
+//! `simrun solve` check their numbers against these constants.
+
+use crate::Error;
+
+/// Largest frame side simrun renders (pixels).
+pub const MAX_FRAME_SIDE: u32 = 4096;
+
+/// The values a numeric option accepts: finite, at most `max`, and at least `min` (above it
+/// when `above_min`). Every numeric option of a run, a sweep and `simrun solve` is checked
+/// against one of the constants below, so the limits live in one place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// The option, as the user typed it.
+    pub flag: &'static str,
+    /// Lowest value.
+    pub min: f64,
+    /// Whether `min` itself is refused.
+    pub above_min: bool,
+    /// Highest value.
+    pub max: f64,
+}
+
+impl Bounds {
+    const fn new(flag: &'static str, min: f64, above_min: bool, max: f64) -> Bounds {
+        Bounds {
+            flag,
+            min,
+            above_min,
+            max,
+        }
+    }
+
+    /// `v` if it is a whole number within bounds, else an error naming the option and range.
+    pub fn check_whole(&self, v: f64) -> Result<u32, Error> {
+        if v.fract() == 0.0 && self.check(v).is_ok() {
+            return Ok(v as u32);
+        }
+        Err(Error::Config(format!(
+            "{} must be whole numbers {} to {}, got {}",
+            self.flag,
+            show(self.min),
+            show(self.max),
+            show(v)
+        )))
+    }
+
+    /// `v` if it is within bounds, else an error that names the option and the range.
+    pub fn check(&self, v: f64) -> Result<f64, Error> {
+        let low_ok = if self.above_min {
+            v > self.min
+        } else {
+            v >= self.min
+        };
+        if v.is_finite() && low_ok && v <= self.max {
+            return Ok(v);
+        }
+        let open = if self.above_min { "(" } else { "[" };
+        Err(Error::Config(format!(
+            "{} must be a number in {open}{}, {}], got {}",
+            self.flag,
+            show(self.min),
+            show(self.max),
+            show(v)
+        )))
+    }
+}
+
+/// IK step size α: above 2 every update overshoots by more than it corrects.
+pub const STEP_SIZE: Bounds = Bounds::new("--step-size", 0.0, true, 2.0);
+/// LM damping λ (m²): 0 is Gauss-Newton; beyond 1000 the arm barely moves.
+pub const DAMPING: Bounds = Bounds::new("--damping", 0.0, false, 1e3);
+/// Tolerance (m, and rad for `simrun solve`); the arm reaches about 1 m.
+pub const TOL: Bounds = Bounds::new("--tol", 0.0, true, 1.0);
+/// Metres per radian of orientation error.
+pub const ROTATION_WEIGHT: Bounds = Bounds::new("--rotation-weight", 0.0, true, 100.0);
+/// Cap on a joint target's change per tick (rad).
+pub const MAX_JOINT_STEP: Bounds = Bounds::new("--max-joint-step", 0.0, true, 3.0);
+/// Nullspace posture gain per update.
+pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 1.0);
+/// Run length (s of simulated time): at most an hour.
+pub const DURATION: Bounds = Bounds::new("--duration", 0.0, true, 3600.0);
+/// Frame rate (Hz of simulated time).
+pub const FPS: Bounds = Bounds::new("--fps", 0.0, true, 240.0);
+/// Free camera azimuth (deg).
+pub const AZIMUTH: Bounds = Bounds::new("--azimuth", -360.0, false, 360.0);
+/// Free camera elevation (deg).
+pub const ELEVATION: Bounds = Bounds::new("--elevation", -90.0, false, 90.0);
+/// Free camera distance (m).
+pub const DISTANCE: Bounds = Bounds::new("--distance", 0.0, true, 100.0);
+/// A coordinate of a point (m), for `--goal` and `--lookat`. A goal out of reach is a valid run (the
+/// arm stretches toward it); a kilometre away is a typo.
+pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
+/// `simrun solve`'s time budget per target (ms).
+pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
+
+/// IK updates per physics tick: whole numbers.
+pub const UPDATES_PER_TICK: Bounds = Bounds::new("--updates-per-tick", 1.0, false, 1000.0);
+/// `simrun solve`'s iterations per attempt: whole numbers.
+pub const MAX_ITERS: Bounds = Bounds::new("--max-iters", 1.0, false, 1e6);
+/// `simrun solve`'s restarts: whole numbers.
+pub const RESTARTS: Bounds = Bounds::new("--restarts", 0.0, false, 1e5);
+
+/// A number as an error message shows it: short, also when huge or tiny.
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}

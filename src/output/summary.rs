@@ -1,0 +1,117 @@
+//! `summary.json`: what a run was asked to do, what it measured and how long each stage took.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use crate::ik::SolverKind;
+use crate::sim::Metrics;
+use crate::traj::GoalPath;
+use crate::Error;
+
+/// Wall time per stage of a run (s).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StageTimes {
+    /// Model loading and validation.
+    pub load_s: f64,
+    /// The closed loop.
+    pub simulate_s: f64,
+    /// Rendering and read-back, on the render thread.
+    pub render_s: f64,
+    /// PNG encoding and writing, on its own thread.
+    pub png_s: f64,
+    /// GIF encoding and writing, on its own thread.
+    pub gif_s: f64,
+    /// MP4 encoding through ffmpeg, on its own thread; 0 without `--mp4`.
+    pub mp4_s: f64,
+    /// The whole run.
+    pub total_s: f64,
+}
+
+/// Every parameter of a run, as `summary.json` records it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Parameters {
+    /// Trajectory name.
+    pub trajectory: String,
+    /// The trajectory's goal path.
+    pub path: GoalPath,
+    /// `builtin:models/ur5e.xml` or the model file.
+    pub model: String,
+    /// End-effector body.
+    pub body: String,
+    /// End-effector site, when one was steered instead of the body.
+    pub site: Option<String>,
+    /// IK step.
+    pub solver: SolverKind,
+    /// Goal orientation held along the trajectory, `w, x, y, z`.
+    pub orientation: Option<[f64; 4]>,
+    /// Metres per radian in the pose residual.
+    pub rotation_weight: f64,
+    /// Cap on a joint target's change per tick (rad).
+    pub max_joint_step: Option<f64>,
+    /// Posture gain, when `--posture` was on.
+    pub posture_gain: Option<f64>,
+    /// Controller preset, or `custom`.
+    pub controller: &'static str,
+    /// Fraction of each IK step applied.
+    pub step_size: f64,
+    /// LM damping; `null` for solvers without one.
+    pub damping: Option<f64>,
+    /// Error counted as reached (m).
+    pub tol: f64,
+    /// IK updates per tick.
+    pub updates_per_tick: u32,
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Physics timestep (s).
+    pub timestep_s: f64,
+    /// Frame rate (Hz of simulated time).
+    pub fps: f64,
+    /// Frame width (px).
+    pub width: u32,
+    /// Frame height (px).
+    pub height: u32,
+    /// GL backend used, when rendering.
+    pub gl: Option<String>,
+    /// Model camera rendered from, if any.
+    pub camera: Option<String>,
+    /// Whether frames carry the time and error overlay.
+    pub overlay: bool,
+}
+
+/// The whole of `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// simrun's version.
+    pub simrun_version: &'static str,
+    /// MuJoCo's version, as the library reports it.
+    pub mujoco_version: String,
+    /// The run's parameters.
+    pub parameters: Parameters,
+    /// Its summary figures.
+    pub metrics: Metrics,
+    /// Frames rendered.
+    pub frames: usize,
+    /// The GIF's file name, when rendered.
+    pub gif: Option<String>,
+    /// The MP4's file name, when written.
+    pub mp4: Option<String>,
+    /// The plot's file name.
+    pub plot: &'static str,
+    /// Wall time per stage.
+    pub wall_time: StageTimes,
+}
+
+impl Summary {
+    /// Writes the summary as pretty JSON, keys in alphabetical order.
+    pub fn write(&self, path: &std::path::Path) -> Result<(), Error> {
+        let value = serde_json::to_value(self).map_err(|e| Error::output(path, e))?;
+        super::write_json(path, &value)
+    }
+}
+
+/// A file's name, as the summary records outputs beside it.
+pub fn file_name(path: Option<&PathBuf>) -> Option<String> {
+    path.and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+}

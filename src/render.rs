@@ -1,0 +1,315 @@
+//! Rendering a run's frames: a camera that frames the whole motion, and the render loop that
+//! feeds the PNG, GIF and MP4 encoders on their own threads.
+
+use std::collections::VecDeque;
+use std::io::IsTerminal;
+use std::path::Path;
+use std::sync::mpsc::sync_channel;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+
+use crate::kin::EndEffector;
+use crate::mj::{Camera, Data, Decorations, GlBackend, Model, Renderer};
+use crate::output::{self, gif::GifWriter, mp4::Mp4Writer};
+use crate::sim::FrameState;
+use crate::Error;
+
+/// How the free camera is placed; `None` fields are chosen to frame the whole motion.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CameraSpec {
+    /// A camera of the model, by name.
+    pub name: Option<String>,
+    /// Free camera azimuth (deg).
+    pub azimuth: Option<f64>,
+    /// Free camera elevation (deg).
+    pub elevation: Option<f64>,
+    /// Free camera distance (m).
+    pub distance: Option<f64>,
+    /// Free camera target (m).
+    pub lookat: Option<[f64; 3]>,
+}
+
+/// What the render loop draws and where its encoders write.
+#[derive(Debug, Clone)]
+pub struct RenderJob<'a> {
+    /// The run folder; frames go to `frames/` inside it.
+    pub dir: &'a Path,
+    /// The GIF's final path.
+    pub gif: &'a Path,
+    /// The MP4's final path, when one is wanted.
+    pub mp4: Option<&'a Path>,
+    /// Frame rate of the frames (Hz of simulated time).
+    pub fps: f64,
+    /// Run length (s), for the GIF's delays.
+    pub duration: f64,
+    /// Draw time and error on the frames.
+    pub overlay: bool,
+    /// Draw the progress bar (on a terminal, when not quiet).
+    pub progress: bool,
+}
+
+/// Wall time of the render loop's stages (s): rendering on this thread, each encoder on its own.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RenderTimes {
+    /// Rendering and read-back.
+    pub render_s: f64,
+    /// PNG encoding and writing.
+    pub png_s: f64,
+    /// GIF encoding and writing.
+    pub gif_s: f64,
+    /// MP4 encoding through ffmpeg; 0 without one.
+    pub mp4_s: f64,
+}
+
+/// A free camera that keeps every body and the goal in view for the whole run, at the model's
+/// azimuth and elevation; flags replace any part of it.
+pub fn frame_the_motion(model: &Model, frames: &[FrameState], spec: &CameraSpec) -> Camera {
+    let mut data = Data::new(model);
+    let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
+    let mut include = |p: Vector3<f64>| {
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    };
+    // Every 6th frame is plenty to bound the motion.
+    for frame in frames.iter().step_by(6) {
+        data.qpos_mut().copy_from_slice(&frame.qpos);
+        data.kinematics();
+        for body in model.bodies().skip(1) {
+            include(data.body_pos(body));
+        }
+        include(frame.goal);
+    }
+    include(Vector3::zeros());
+    let centre = (lo + hi) / 2.0;
+    let radius = ((hi - lo).norm() / 2.0).max(0.1);
+    let (fovy, azimuth, elevation) = model.free_camera_angles();
+    let distance = 1.1 * radius / (fovy.to_radians() / 2.0).sin();
+    Camera::Free {
+        lookat: spec.lookat.map_or(centre, Vector3::from),
+        distance: spec.distance.unwrap_or(distance),
+        azimuth: spec.azimuth.unwrap_or(azimuth),
+        elevation: spec.elevation.unwrap_or(elevation),
+    }
+}
+
+/// One rendered frame on its way to the encoders.
+type Frame = Arc<Vec<u8>>;
+
+/// Renders every frame on this thread while PNG, GIF and MP4 encoding run on their own threads.
+///
+/// Interrupted, it keeps the finished frames and drops the unfinished GIF and MP4.
+pub fn render_frames(
+    job: &RenderJob<'_>,
+    mut renderer: Renderer<'_>,
+    ee: EndEffector,
+    frames: &[FrameState],
+    times: &mut RenderTimes,
+) -> Result<GlBackend, Error> {
+    let dir = job.dir;
+    let frames_dir = dir.join("frames");
+    std::fs::create_dir_all(&frames_dir)
+        .map_err(|e| Error::Output(format!("cannot create {}: {e}", frames_dir.display())))?;
+    remove_old_frames(&frames_dir)?;
+    let (width, height) = renderer.size();
+    let fps = job.fps;
+    let mut gif_delays = vec![None; frames.len()];
+    for (k, delay) in output::gif::schedule(frames.len(), fps, job.duration) {
+        gif_delays[k] = Some(delay);
+    }
+    let mut gif_writer = GifWriter::new(job.gif, width, height)?;
+    let mp4_writer = job
+        .mp4
+        .map(|p| Mp4Writer::new(p, width, height, fps))
+        .transpose()?;
+    let model = renderer.model();
+    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
+    let mut progress = Progress::new(
+        frames.len(),
+        job.progress && std::io::stderr().is_terminal(),
+    );
+
+    std::thread::scope(|scope| {
+        // Bounded queues: rendering never runs far ahead of encoding, so memory stays flat.
+        let (png_tx, png_rx) = sync_channel::<(usize, Frame)>(8);
+        let (gif_tx, gif_rx) = sync_channel::<(Frame, u16)>(8);
+        let (mp4_tx, mp4_rx) = sync_channel::<Frame>(8);
+        let png_thread = scope.spawn(move || -> Result<Duration, Error> {
+            let mut busy = Duration::ZERO;
+            for (k, rgb) in png_rx {
+                let t = Instant::now();
+                output::write_png(&frames_dir.join(format!("{k:05}.png")), &rgb, width, height)?;
+                busy += t.elapsed();
+            }
+            Ok(busy)
+        });
+        // The GIF and MP4 threads hand their writers back unfinished: they are completed (moved
+        // under their names) only once every frame made it, so a failed run never leaves a
+        // short animation that looks whole.
+        let gif_thread = scope.spawn(move || -> Result<(GifWriter, Duration), Error> {
+            let mut busy = Duration::ZERO;
+            for (rgb, delay) in gif_rx {
+                let t = Instant::now();
+                gif_writer.add_frame(&rgb, delay)?;
+                busy += t.elapsed();
+            }
+            Ok((gif_writer, busy))
+        });
+        let mp4_thread = scope.spawn(move || -> Result<(Option<Mp4Writer>, Duration), Error> {
+            let Some(mut writer) = mp4_writer else {
+                return Ok((None, Duration::ZERO));
+            };
+            let t = Instant::now();
+            for rgb in mp4_rx {
+                writer.add_frame(&rgb)?;
+            }
+            Ok((Some(writer), t.elapsed()))
+        });
+
+        let mut render_busy = Duration::ZERO;
+        let mut data = Data::new(model);
+        let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(TRAIL_FRAMES + 1);
+        let mut rgb = Vec::new();
+        let mut interrupted = false;
+        for frame in frames {
+            if crate::interrupt::requested() {
+                interrupted = true;
+                break;
+            }
+            data.qpos_mut().copy_from_slice(&frame.qpos);
+            if let Some(i) = mocap {
+                data.set_mocap_pos(i, &frame.goal);
+            }
+            data.kinematics_for_render();
+            let ee_pos = ee.pose(&data).position;
+            trail.push_back(ee_pos);
+            if trail.len() > TRAIL_FRAMES {
+                trail.pop_front();
+            }
+            let overlay = job.overlay.then(|| {
+                format!(
+                    "t = {:.2} s\nerror = {:.1} mm",
+                    frame.t,
+                    (frame.goal - ee_pos).norm() * 1e3
+                )
+            });
+            let decor = Decorations {
+                goal_marker: mocap.is_none().then_some(frame.goal),
+                trail: trail.make_contiguous(),
+                overlay: overlay.as_deref(),
+            };
+            let t = Instant::now();
+            renderer.render_decorated(&mut data, &decor, &mut rgb);
+            render_busy += t.elapsed();
+            progress.tick();
+            let shared = Arc::new(std::mem::take(&mut rgb));
+            // A closed channel means that encoder failed; its error is reported below.
+            if png_tx.send((frame.index, shared.clone())).is_err() {
+                break;
+            }
+            if let Some(delay) = gif_delays[frame.index] {
+                if gif_tx.send((shared.clone(), delay)).is_err() {
+                    break;
+                }
+            }
+            if job.mp4.is_some() && mp4_tx.send(shared).is_err() {
+                break;
+            }
+        }
+        progress.finish();
+        drop((png_tx, gif_tx, mp4_tx));
+        let png = png_thread.join().expect("PNG thread panicked");
+        let gif = gif_thread.join().expect("GIF thread panicked");
+        let mp4 = mp4_thread.join().expect("MP4 thread panicked");
+        times.render_s = render_busy.as_secs_f64();
+        times.png_s = png?.as_secs_f64();
+        if interrupted {
+            // The unfinished GIF and MP4 are dropped here, which deletes their temporary files.
+            return Err(Error::Interrupted(format!(
+                "interrupted while rendering: {} finished frames kept in {}",
+                std::fs::read_dir(dir.join("frames")).map_or(0, |d| d.count()),
+                dir.display()
+            )));
+        }
+        let (gif_writer, gif_busy) = gif?;
+        let (mp4_writer, mp4_busy) = mp4?;
+        let t = Instant::now();
+        gif_writer.finish()?;
+        times.gif_s = (gif_busy + t.elapsed()).as_secs_f64();
+        let t = Instant::now();
+        if let Some(w) = mp4_writer {
+            w.finish()?;
+        }
+        times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
+        Ok(renderer.backend())
+    })
+}
+
+/// With `--overwrite` the folder may hold an earlier run's frames; a shorter run must not
+/// leave them mixed in with its own. Only files named like frames (`NNNNN.png`) are removed.
+fn remove_old_frames(frames_dir: &Path) -> Result<(), Error> {
+    let entries = std::fs::read_dir(frames_dir)
+        .map_err(|e| Error::Output(format!("cannot read {}: {e}", frames_dir.display())))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let is_frame = name.len() == 9
+            && name.ends_with(".png")
+            && name[..5].bytes().all(|b| b.is_ascii_digit());
+        if is_frame {
+            std::fs::remove_file(entry.path()).map_err(|e| {
+                Error::Output(format!("cannot replace {}: {e}", entry.path().display()))
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// Frames of end-effector path shown as the trail (1 s at 60 Hz).
+const TRAIL_FRAMES: usize = 60;
+
+/// A one-line progress bar on stderr, redrawn in place; silent when disabled.
+struct Progress {
+    total: usize,
+    done: usize,
+    started: Instant,
+    enabled: bool,
+}
+
+impl Progress {
+    fn new(total: usize, enabled: bool) -> Progress {
+        Progress {
+            total,
+            done: 0,
+            started: Instant::now(),
+            enabled,
+        }
+    }
+
+    fn tick(&mut self) {
+        self.done += 1;
+        if !self.enabled {
+            return;
+        }
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let rate = self.done as f64 / elapsed.max(1e-9);
+        let left = (self.total - self.done) as f64 / rate.max(1e-9);
+        let filled = 30 * self.done / self.total.max(1);
+        eprint!(
+            "\r[{}{}] {}/{} frames, {:.1} fps, {:.0} s left ",
+            "#".repeat(filled),
+            ".".repeat(30 - filled),
+            self.done,
+            self.total,
+            rate,
+            left
+        );
+    }
+
+    fn finish(&self) {
+        if self.enabled {
+            eprint!("\r\x1b[2K");
+        }
+    }
+}

@@ -1,0 +1,437 @@
+//! A sweep's results: one row per finished cell in `sweep.csv` (or a shard's part), the
+//! sweep's definition in `grid.json`, and merging the parts of a job array.
+//!
+//! The columns are `index`, one per row of [`PARAMS`], then the outcome's; a row is written
+//! with one `write` on an append-only file, so a kill can cut only the row in flight, and a
+//! cut last line is dropped when the file is read again.
+
+use std::collections::BTreeMap;
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+
+use super::grid::{Cell, Grid, Value, PARAMS};
+use crate::arm::{ArmSpec, ModelSource};
+use crate::sim::Metrics;
+use crate::Error;
+
+/// One finished cell: its parameters and metrics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// The cell.
+    pub cell: Cell,
+    /// Whether the run stayed finite (no MuJoCo warning, no NaN).
+    pub finite: bool,
+    /// Error at the end (m).
+    pub final_error: f64,
+    /// First time within tol (s); `None` when never.
+    pub time_to_tol: Option<f64>,
+    /// RMS error after 1 s (m).
+    pub rms_error_after_1s: f64,
+    /// Largest error after 1 s (m).
+    pub max_error_after_1s: f64,
+    /// Fraction of ticks within tol.
+    pub fraction_within_tol: f64,
+    /// A joint reached its range.
+    pub hit_joint_limit: bool,
+    /// An actuator reached its force limit.
+    pub hit_force_limit: bool,
+    /// Wall time of the cell (s).
+    pub wall_s: f64,
+}
+
+/// The outcome's columns, after the parameters'.
+const OUTCOME: [&str; 9] = [
+    "finite",
+    "final_error",
+    "time_to_tol",
+    "rms_error_after_1s",
+    "max_error_after_1s",
+    "fraction_within_tol",
+    "hit_joint_limit",
+    "hit_force_limit",
+    "wall_s",
+];
+
+/// The header of a results file.
+pub fn header() -> String {
+    let mut columns = vec!["index".to_string()];
+    columns.extend(PARAMS.iter().map(|p| p.column_name()));
+    columns.extend(OUTCOME.iter().map(|c| c.to_string()));
+    columns.join(",")
+}
+
+impl Row {
+    /// The row of a finished cell; `None` metrics for a run that became unstable.
+    pub fn new(cell: Cell, m: Option<&Metrics>, wall_s: f64) -> Row {
+        match m {
+            Some(m) => Row {
+                cell,
+                finite: true,
+                final_error: m.final_error,
+                time_to_tol: m.time_to_tol,
+                rms_error_after_1s: m.rms_error_after_1s,
+                max_error_after_1s: m.max_error_after_1s,
+                fraction_within_tol: m.fraction_within_tol,
+                hit_joint_limit: m.hit_joint_limit,
+                hit_force_limit: m.hit_force_limit,
+                wall_s,
+            },
+            None => Row {
+                cell,
+                finite: false,
+                final_error: f64::NAN,
+                time_to_tol: None,
+                rms_error_after_1s: f64::NAN,
+                max_error_after_1s: f64::NAN,
+                fraction_within_tol: 0.0,
+                hit_joint_limit: false,
+                hit_force_limit: false,
+                wall_s,
+            },
+        }
+    }
+
+    /// The outcome's fields as text, in [`OUTCOME`] order.
+    fn outcome(&self) -> [String; 9] {
+        [
+            self.finite.to_string(),
+            self.final_error.to_string(),
+            self.time_to_tol.map_or(String::new(), |t| t.to_string()),
+            self.rms_error_after_1s.to_string(),
+            self.max_error_after_1s.to_string(),
+            self.fraction_within_tol.to_string(),
+            self.hit_joint_limit.to_string(),
+            self.hit_force_limit.to_string(),
+            self.wall_s.to_string(),
+        ]
+    }
+
+    /// The row as one CSV line (no newline). Numbers use the shortest text that reads back
+    /// exactly; no field can hold a comma (list values are split at commas).
+    pub fn to_csv(&self) -> String {
+        format!(
+            "{},{},{}",
+            self.cell.index,
+            self.cell.key(),
+            self.outcome().join(",")
+        )
+    }
+
+    /// Parses a line written by [`Row::to_csv`]; `None` for anything else (a partial line).
+    pub fn from_csv(line: &str) -> Option<Row> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 1 + PARAMS.len() + OUTCOME.len() {
+            return None;
+        }
+        let values = PARAMS
+            .iter()
+            .zip(&f[1..])
+            .map(|(p, text)| p.parse_field(text))
+            .collect::<Option<Vec<Value>>>()?;
+        let o = &f[1 + PARAMS.len()..];
+        let num = |s: &str| s.parse::<f64>().ok();
+        Some(Row {
+            cell: Cell {
+                index: f[0].parse().ok()?,
+                values,
+            },
+            finite: o[0].parse().ok()?,
+            final_error: num(o[1])?,
+            time_to_tol: if o[2].is_empty() {
+                None
+            } else {
+                Some(num(o[2])?)
+            },
+            rms_error_after_1s: num(o[3])?,
+            max_error_after_1s: num(o[4])?,
+            fraction_within_tol: num(o[5])?,
+            hit_joint_limit: o[6].parse().ok()?,
+            hit_force_limit: o[7].parse().ok()?,
+            wall_s: num(o[8])?,
+        })
+    }
+
+    /// The row as `sweep.json` holds it: the index, every parameter and the outcome.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut map = serde_json::Map::new();
+        map.insert("index".into(), self.cell.index.into());
+        for (p, v) in PARAMS.iter().zip(&self.cell.values) {
+            map.insert(p.column_name(), v.to_json());
+        }
+        let number = |v: f64| serde_json::json!(v);
+        map.insert("finite".into(), self.finite.into());
+        map.insert("final_error".into(), number(self.final_error));
+        map.insert("time_to_tol".into(), serde_json::json!(self.time_to_tol));
+        map.insert("rms_error_after_1s".into(), number(self.rms_error_after_1s));
+        map.insert("max_error_after_1s".into(), number(self.max_error_after_1s));
+        map.insert(
+            "fraction_within_tol".into(),
+            number(self.fraction_within_tol),
+        );
+        map.insert("hit_joint_limit".into(), self.hit_joint_limit.into());
+        map.insert("hit_force_limit".into(), self.hit_force_limit.into());
+        map.insert("wall_s".into(), number(self.wall_s));
+        serde_json::Value::Object(map)
+    }
+}
+
+/// Reads the complete rows of a results file. A last line without its newline (a write cut
+/// short by a kill) is dropped and, with `repair`, the file truncated to the last complete
+/// row, so appends continue from a clean end; a damaged line elsewhere is an error.
+pub fn read_rows(path: &Path, repair: bool) -> Result<Vec<Row>, Error> {
+    let shown = path.display();
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::Output(format!("cannot read {shown}: {e}"))),
+    };
+    let complete = text.rfind('\n').map_or(0, |i| i + 1);
+    if complete < text.len() && repair {
+        let file = OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| Error::Output(format!("cannot repair {shown}: {e}")))?;
+        file.set_len(complete as u64)
+            .map_err(|e| Error::Output(format!("cannot repair {shown}: {e}")))?;
+    }
+    let header = header();
+    let mut rows = Vec::new();
+    for (i, line) in text[..complete].lines().enumerate() {
+        if i == 0 && line == header {
+            continue;
+        }
+        if i == 0 && line.starts_with("index,") {
+            return Err(Error::Output(format!(
+                "{shown} has the columns of another simrun version; sweep into a new --out"
+            )));
+        }
+        rows.push(
+            Row::from_csv(line)
+                .ok_or_else(|| Error::Output(format!("{shown}:{}: not a sweep row", i + 1)))?,
+        );
+    }
+    Ok(rows)
+}
+
+/// An append-only results file, written a whole row at a time.
+pub struct RowWriter {
+    file: Mutex<std::fs::File>,
+    path: PathBuf,
+}
+
+impl RowWriter {
+    /// Opens `path` for appending; a new or empty file gets the header first.
+    pub fn open(path: &Path) -> Result<RowWriter, Error> {
+        let fresh = std::fs::metadata(path).map_or(true, |m| m.len() == 0);
+        let mut file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| Error::output(path, e))?;
+        if fresh {
+            writeln!(file, "{}", header()).map_err(|e| Error::output(path, e))?;
+        }
+        Ok(RowWriter {
+            file: Mutex::new(file),
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Appends one row.
+    pub fn append(&self, row: &Row) -> Result<(), Error> {
+        // One write per row on an O_APPEND file: a kill can cut only the row in flight.
+        let line = format!("{}\n", row.to_csv());
+        let mut file = self.file.lock().expect("row writer poisoned");
+        file.write_all(line.as_bytes())
+            .map_err(|e| Error::output(&self.path, e))
+    }
+}
+
+/// Rewrites a results file in grid order (atomically).
+pub fn write_rows_sorted(path: &Path, rows: &[Row]) -> Result<(), Error> {
+    crate::output::write_atomic(path, |w| {
+        writeln!(w, "{}", header())?;
+        for r in rows {
+            writeln!(w, "{}", r.to_csv())?;
+        }
+        Ok(())
+    })
+}
+
+/// `sweep.json`: every row.
+pub fn write_json_rows(path: &Path, rows: &[Row]) -> Result<(), Error> {
+    let value = serde_json::Value::Array(rows.iter().map(Row::to_json).collect());
+    crate::output::write_json(path, &value)
+}
+
+/// `grid.json` as written: each parameter's list as the flag would take it.
+#[derive(Debug, Serialize, Deserialize)]
+struct GridFile {
+    lists: BTreeMap<String, Vec<String>>,
+    model: String,
+    body: String,
+    site: Option<String>,
+}
+
+/// Writes the sweep's definition into `dir/grid.json`.
+pub fn write_grid(dir: &Path, grid: &Grid, arm: &ArmSpec) -> Result<(), Error> {
+    let lists = PARAMS
+        .iter()
+        .zip(&grid.lists)
+        .filter(|(_, l)| !l.is_empty())
+        .map(|(p, l)| {
+            let texts = l
+                .iter()
+                .map(|v| match v {
+                    Value::Absent => "none".to_string(),
+                    v => v.to_string(),
+                })
+                .collect();
+            (p.name.to_string(), texts)
+        })
+        .collect();
+    let file = GridFile {
+        lists,
+        model: match &arm.model {
+            ModelSource::Builtin => String::new(),
+            ModelSource::File(p) => p.display().to_string(),
+        },
+        body: arm.body.clone(),
+        site: arm.site.clone(),
+    };
+    let path = dir.join("grid.json");
+    let value = serde_json::to_value(&file).map_err(|e| Error::output(&path, e))?;
+    crate::output::write_json(&path, &value)
+}
+
+/// Reads the grid and arm a sweep folder was made with.
+pub fn read_grid(dir: &Path) -> Result<(Grid, ArmSpec), Error> {
+    let path = dir.join("grid.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        Error::Config(format!(
+            "cannot read {}: {e} (is {} a sweep folder?)",
+            path.display(),
+            dir.display()
+        ))
+    })?;
+    let file: GridFile = serde_json::from_str(&text).map_err(|e| {
+        Error::Config(format!(
+            "{}: {e} (made by another simrun version?)",
+            path.display()
+        ))
+    })?;
+    let mut grid = Grid {
+        lists: vec![Vec::new(); PARAMS.len()],
+    };
+    for (name, texts) in &file.lists {
+        let i = super::grid::param(name).ok_or_else(|| {
+            Error::Config(format!("{}: unknown parameter {name:?}", path.display()))
+        })?;
+        grid.lists[i] = PARAMS[i].parse_list(&texts.join(","))?;
+    }
+    let model = if file.model.is_empty() {
+        ModelSource::Builtin
+    } else {
+        ModelSource::File(file.model.into())
+    };
+    Ok((
+        grid,
+        ArmSpec {
+            model,
+            body: file.body,
+            site: file.site,
+        },
+    ))
+}
+
+/// What [`merge`] found.
+#[derive(Debug)]
+pub struct MergeReport {
+    /// Rows merged, in grid order.
+    pub rows: Vec<Row>,
+    /// Grid cells with no row in any part.
+    pub missing: Vec<usize>,
+    /// Cells with rows in more than one part (or twice in one).
+    pub duplicates: Vec<usize>,
+}
+
+/// Joins `DIR/parts/*.csv` into `DIR/sweep.csv`.
+pub fn merge(dir: &Path) -> Result<MergeReport, Error> {
+    let (grid, _) = read_grid(dir)?;
+    let parts_dir = dir.join("parts");
+    let mut parts: Vec<PathBuf> = std::fs::read_dir(&parts_dir)
+        .map_err(|e| Error::Config(format!("cannot read {}: {e}", parts_dir.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .collect();
+    parts.sort();
+    let keys: BTreeMap<String, usize> = grid
+        .cells()?
+        .into_iter()
+        .map(|c| (c.key(), c.index))
+        .collect();
+    let mut by_index: BTreeMap<usize, Row> = BTreeMap::new();
+    let mut duplicates = Vec::new();
+    for part in &parts {
+        for mut row in read_rows(part, false)? {
+            let Some(&i) = keys.get(&row.cell.key()) else {
+                continue;
+            };
+            row.cell.index = i;
+            if by_index.insert(i, row).is_some() {
+                duplicates.push(i);
+            }
+        }
+    }
+    let missing: Vec<usize> = (0..grid.len())
+        .filter(|i| !by_index.contains_key(i))
+        .collect();
+    let rows: Vec<Row> = by_index.into_values().collect();
+    write_rows_sorted(&dir.join("sweep.csv"), &rows)?;
+    Ok(MergeReport {
+        rows,
+        missing,
+        duplicates,
+    })
+}
+
+/// The best row of each trajectory by RMS error after 1 s (finite runs only).
+pub fn best_per_trajectory(rows: &[Row]) -> BTreeMap<String, &Row> {
+    let mut best: BTreeMap<String, &Row> = BTreeMap::new();
+    for r in rows
+        .iter()
+        .filter(|r| r.finite && r.rms_error_after_1s.is_finite())
+    {
+        let slot = best.entry(r.cell.traj().to_string()).or_insert(r);
+        if r.rms_error_after_1s < slot.rms_error_after_1s {
+            *slot = r;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_through_csv() {
+        let mut grid = Grid::default();
+        let i = super::super::grid::param("max-joint-step").unwrap();
+        grid.lists[i] = PARAMS[i].parse_list("0.01").unwrap();
+        let cell = grid.cells().unwrap().remove(1);
+        let row = Row::new(cell, None, 0.125);
+        let back = Row::from_csv(&row.to_csv()).unwrap();
+        assert_eq!(back.cell, row.cell);
+        assert!(!back.finite && back.final_error.is_nan());
+        assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
+        assert_eq!(
+            header(),
+            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_step,posture_gain,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s"
+        );
+    }
+}

@@ -1,0 +1,234 @@
+//! Running a sweep: every cell of this process's slice not yet in its results file, on a pool
+//! of worker threads that share one model (each cell has its own MuJoCo data).
+
+use std::collections::{BTreeMap, HashSet};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use super::grid::{Cell, Grid, Shard, MAX_CELLS};
+use super::results::{read_rows, write_grid, Row, RowWriter};
+use crate::arm::{Arm, ArmSpec};
+use crate::sim::{simulate_with, LoopParams, Observer};
+use crate::traj::Trajectory;
+use crate::Error;
+
+/// Everything a sweep needs.
+#[derive(Debug, Clone)]
+pub struct SweepConfig {
+    /// The grid.
+    pub grid: Grid,
+    /// The arm and its end effector.
+    pub arm: ArmSpec,
+    /// Worker threads.
+    pub jobs: usize,
+    /// Slice of the grid, for job arrays.
+    pub shard: Option<Shard>,
+    /// The sweep folder.
+    pub dir: PathBuf,
+}
+
+impl SweepConfig {
+    /// The results file of this process: `sweep.csv`, or its shard's part.
+    pub fn results_path(&self) -> PathBuf {
+        match self.shard {
+            None => self.dir.join("sweep.csv"),
+            Some(s) => self
+                .dir
+                .join("parts")
+                .join(format!("shard-{}-of-{}.csv", s.index, s.count)),
+        }
+    }
+}
+
+/// A sweep's arm, trajectories and cells, checked before any cell runs.
+pub struct Prepared {
+    /// The arm.
+    pub arm: Arm,
+    /// Each trajectory of the grid, by name.
+    pub trajectories: BTreeMap<String, Trajectory>,
+    /// Every cell of the grid.
+    pub cells: Vec<Cell>,
+}
+
+impl Prepared {
+    /// Loads the arm and the trajectories and expands the grid.
+    pub fn new(cfg: &SweepConfig) -> Result<Prepared, Error> {
+        if cfg.grid.len() > MAX_CELLS {
+            return Err(Error::Config(format!(
+                "the grid has {} cells; the limit is {MAX_CELLS}",
+                cfg.grid.len()
+            )));
+        }
+        let cells = cfg.grid.cells()?;
+        let arm = Arm::load(&cfg.arm)?;
+        let mut trajectories = BTreeMap::new();
+        for cell in &cells {
+            let name = cell.traj();
+            if trajectories.contains_key(name) {
+                continue;
+            }
+            let t = Trajectory::find(name)?;
+            if let Some(start) = &t.start {
+                arm.check_pose(
+                    start,
+                    &format!("the start joint angles of trajectory {name}"),
+                )?;
+            }
+            trajectories.insert(name.to_string(), t);
+        }
+        let wants_posture = cells
+            .iter()
+            .any(|c| c.run().is_ok_and(|r| r.params.posture_gain > 0.0));
+        if wants_posture {
+            arm.posture_target("--posture-gain")?;
+        }
+        Ok(Prepared {
+            arm,
+            trajectories,
+            cells,
+        })
+    }
+
+    /// The start pose and loop parameters of `cell`.
+    pub fn setup(&self, cell: &Cell) -> Result<(&Trajectory, Vec<f64>, LoopParams), Error> {
+        let run = cell.run()?;
+        let traj = &self.trajectories[&run.traj];
+        let start = self
+            .arm
+            .start_pose(traj.start.as_deref(), "the start pose")?;
+        let mut params = run.params;
+        params.duration = run
+            .duration
+            .or(traj.duration)
+            .unwrap_or(LoopParams::default().duration);
+        if params.posture_gain > 0.0 {
+            params.posture = self.arm.home();
+        }
+        Ok((traj, start, params))
+    }
+
+    /// Simulates `cell`, handing its ticks and frames to `observer`.
+    pub fn simulate(
+        &self,
+        cell: &Cell,
+        observer: &mut dyn Observer,
+    ) -> Result<crate::sim::Metrics, Error> {
+        let (traj, start, params) = self.setup(cell)?;
+        simulate_with(
+            &self.arm.model,
+            traj,
+            self.arm.ee,
+            &start,
+            &params,
+            observer,
+        )
+    }
+
+    /// Runs one cell. An unstable run is a row with `finite = false`, not an error.
+    pub fn run_cell(&self, cell: &Cell) -> Result<Row, Error> {
+        let t = Instant::now();
+        let result = self.simulate(cell, &mut ());
+        let wall = t.elapsed().as_secs_f64();
+        match result {
+            Ok(metrics) => Ok(Row::new(cell.clone(), Some(&metrics), wall)),
+            Err(Error::Unstable(_)) => Ok(Row::new(cell.clone(), None, wall)),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// What [`run_sweep`] did.
+#[derive(Debug)]
+pub struct SweepReport {
+    /// Cells of this process's slice.
+    pub cells: usize,
+    /// Cells skipped because their rows already existed.
+    pub skipped: usize,
+    /// Cells run now.
+    pub ran: usize,
+    /// Wall time of the cells run now (s).
+    pub wall_s: f64,
+    /// All rows of this slice, in grid order.
+    pub rows: Vec<Row>,
+}
+
+/// Runs the cells of `cfg` not yet in its results file, on `cfg.jobs` threads.
+pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
+    let prepared = Prepared::new(cfg)?;
+    std::fs::create_dir_all(&cfg.dir)
+        .map_err(|e| Error::Output(format!("cannot create {}: {e}", cfg.dir.display())))?;
+    write_grid(&cfg.dir, &cfg.grid, &cfg.arm)?;
+    let results = cfg.results_path();
+    if let Some(parent) = results.parent() {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| Error::Output(format!("cannot create {}: {e}", parent.display())))?;
+    }
+    let existing = read_rows(&results, true)?;
+    let done: HashSet<String> = existing.iter().map(|r| r.cell.key()).collect();
+    let mine: Vec<&Cell> = prepared
+        .cells
+        .iter()
+        .filter(|c| cfg.shard.is_none_or(|s| s.contains(c)))
+        .collect();
+    let todo: Vec<&Cell> = mine
+        .iter()
+        .copied()
+        .filter(|c| !done.contains(&c.key()))
+        .collect();
+    let writer = RowWriter::open(&results)?;
+    let next = AtomicUsize::new(0);
+    let failure: Mutex<Option<Error>> = Mutex::new(None);
+    let started = Instant::now();
+    let jobs = cfg.jobs.clamp(1, todo.len().max(1));
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                if crate::interrupt::requested() || failure.lock().map_or(true, |f| f.is_some()) {
+                    return;
+                }
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(cell) = todo.get(i) else { return };
+                let result = prepared.run_cell(cell).and_then(|row| writer.append(&row));
+                match result {
+                    Ok(()) => {}
+                    // Ctrl-C reached the cell's own loop: drop the cell, it reruns on resume.
+                    Err(Error::Interrupted(_)) => return,
+                    Err(e) => {
+                        if let Ok(mut f) = failure.lock() {
+                            f.get_or_insert(e);
+                        }
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    let ran = next.load(Ordering::Relaxed).min(todo.len());
+    // Rows of this slice in grid order; rows of cells no longer in the grid are kept in the
+    // file but not reported.
+    let keys: BTreeMap<String, usize> = mine.iter().map(|c| (c.key(), c.index)).collect();
+    let mut rows: Vec<Row> = read_rows(&results, false)?
+        .into_iter()
+        .filter_map(|mut r| {
+            keys.get(&r.cell.key()).map(|&i| {
+                r.cell.index = i;
+                r
+            })
+        })
+        .collect();
+    rows.sort_by_key(|r| r.cell.index);
+    rows.dedup_by_key(|r| r.cell.index);
+    Ok(SweepReport {
+        cells: mine.len(),
+        skipped: mine.len() - todo.len(),
+        ran,
+        wall_s,
+        rows,
+    })
+}
