@@ -2,9 +2,14 @@
 //! `simrun solve` all load an arm here, so each rule has one copy.
 
 use std::path::PathBuf;
+use std::sync::OnceLock;
 
-use crate::kin::EndEffector;
+use nalgebra::Vector3;
+
+use crate::ik::Kinematics;
+use crate::kin::{ArmKinematics, EndEffector};
 use crate::mj::{Model, ServoParams};
+use crate::traj::{Placement, Trajectory};
 use crate::Error;
 
 /// Text of the built-in model.
@@ -61,20 +66,71 @@ pub struct Arm {
     pub model: Model,
     /// The point the IK steers.
     pub ee: EndEffector,
-    /// The servo of each joint.
+    /// The servo of each joint of the end effector's chain, root first: the arm's joints.
     pub servos: Vec<ServoParams>,
+    /// Whether this is the built-in UR5e, for which the built-in trajectories were written.
+    pub builtin: bool,
+}
+
+/// Where a run's start pose came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartFrom {
+    /// The trajectory's `start`, or `--init`.
+    Given,
+    /// The model's `home` keyframe.
+    Home,
+    /// The model's reference configuration `qpos0`.
+    Qpos0,
+}
+
+impl std::fmt::Display for StartFrom {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StartFrom::Given => "the given start pose",
+            StartFrom::Home => "the keyframe \"home\"",
+            StartFrom::Qpos0 => "the model's qpos0 (it has no keyframe \"home\")",
+        })
+    }
+}
+
+/// A trajectory made ready for an arm: placed for it, with the start pose.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The trajectory, placed for the arm when it is a built-in one on another model.
+    pub trajectory: Trajectory,
+    /// The start configuration (all `nq` values).
+    pub start: Vec<f64>,
+    /// Where the start pose came from.
+    pub start_from: StartFrom,
 }
 
 impl Arm {
-    /// Loads `spec`, checks that every joint has a position servo and finds the end effector.
+    /// Loads `spec`, finds the end effector and the position servo of each joint on its
+    /// chain. The rest of the scene (objects, grippers, passive joints) is simulated as
+    /// MuJoCo would, not driven.
     pub fn load(spec: &ArmSpec) -> Result<Arm, Error> {
         let model = spec.model.load()?;
-        let servos = model.position_servos()?;
+        if model.njnt() == 0 {
+            return Err(Error::Model("the model has no joints to drive".into()));
+        }
         let ee = EndEffector::find(&model, &spec.body, spec.site.as_deref())?;
-        Ok(Arm { model, ee, servos })
+        let chain = model.joint_chain(ee.body(&model))?;
+        if model.nu() == 0 {
+            return Err(Error::Model(
+                "the model has no actuators: simrun drives the arm's joints through position servos"
+                    .into(),
+            ));
+        }
+        let servos = model.chain_servos(&chain)?;
+        Ok(Arm {
+            model,
+            ee,
+            servos,
+            builtin: spec.model == ModelSource::Builtin,
+        })
     }
 
-    /// The model's `home` keyframe, which `--posture` pulls toward.
+    /// The model's `home` keyframe (all `nq` values), which `--posture` pulls toward.
     pub fn home(&self) -> Option<Vec<f64>> {
         self.model.key("home").map(|k| self.model.key_qpos(k))
     }
@@ -89,28 +145,122 @@ impl Arm {
         })
     }
 
-    /// The start configuration: `given` (a trajectory's start, `--init`), else the model's
-    /// `home` keyframe, else all zeros. `what` names `given` in the error when its length
-    /// does not match the model.
-    pub fn start_pose(&self, given: Option<&[f64]>, what: &str) -> Result<Vec<f64>, Error> {
-        match given {
-            Some(q) => {
-                self.check_pose(q, what)?;
-                Ok(q.to_vec())
-            }
-            None => Ok(self.home().unwrap_or_else(|| vec![0.0; self.model.nq()])),
-        }
+    /// The chain joints' values in a full configuration `qpos`.
+    pub fn chain_q(&self, qpos: &[f64]) -> Vec<f64> {
+        self.servos.iter().map(|s| qpos[s.qpos_adr]).collect()
     }
 
-    /// Checks that `q` has one value per joint position of the model.
+    /// The start configuration (all `nq` values): the model's `home` keyframe, else `qpos0`,
+    /// with the chain joints set to `given` (one angle per chain joint, root first) when it
+    /// is given. `what` names `given` in the errors: when its length is not the number of
+    /// chain joints, or when a chain joint of it (or of `home`) is outside its range.
+    pub fn start_pose(
+        &self,
+        given: Option<&[f64]>,
+        what: &str,
+    ) -> Result<(Vec<f64>, StartFrom), Error> {
+        let (mut q, mut from) = match self.home() {
+            Some(home) => (home, StartFrom::Home),
+            None => (self.model.qpos0(), StartFrom::Qpos0),
+        };
+        if from == StartFrom::Home {
+            self.check_ranges(&q, "the keyframe \"home\"")?;
+        }
+        if let Some(given) = given {
+            self.check_pose(given, what)?;
+            for (s, v) in self.servos.iter().zip(given) {
+                q[s.qpos_adr] = *v;
+            }
+            self.check_ranges(&q, what)?;
+            from = StartFrom::Given;
+        }
+        Ok((q, from))
+    }
+
+    /// Checks that `q` has one value per chain joint.
     pub fn check_pose(&self, q: &[f64], what: &str) -> Result<(), Error> {
-        if q.len() != self.model.nq() {
+        if q.len() != self.servos.len() {
             return Err(Error::Config(format!(
-                "{what} has {} values; the model has {}",
+                "{what} has {} values; the arm has {} joints ({})",
                 q.len(),
-                self.model.nq()
+                self.servos.len(),
+                self.servos
+                    .iter()
+                    .map(|s| s.joint.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
         Ok(())
     }
+
+    /// Checks that every chain joint of `qpos` is within its range (to 1e-9, rounding in a
+    /// file).
+    fn check_ranges(&self, qpos: &[f64], what: &str) -> Result<(), Error> {
+        for s in &self.servos {
+            if let Some((lo, hi)) = s.range {
+                let v = qpos[s.qpos_adr];
+                if !(lo - 1e-9..=hi + 1e-9).contains(&v) {
+                    return Err(Error::Config(format!(
+                        "{what} puts joint {} at {v}, outside its range [{lo}, {hi}]",
+                        s.joint
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The first chain joint's world anchor and the end effector's position at `qpos`.
+    fn reach(&self, qpos: &[f64]) -> Result<(Vector3<f64>, Vector3<f64>), Error> {
+        let mut kin = ArmKinematics::new(&self.model, self.ee)?;
+        let mut jac = nalgebra::DMatrix::zeros(3, kin.joints());
+        let ee = kin.evaluate(&self.chain_q(qpos), false, &mut jac).position;
+        let base = kin.anchors().next().expect("a chain has a joint");
+        Ok((base, ee))
+    }
+
+    /// `traj` made ready for this arm. A built-in trajectory on another model than the
+    /// built-in UR5e starts from the model's own start pose (`home`, else `qpos0`) and is
+    /// placed by [`Placement`]: from the UR5e at its `home` pose onto this arm at its start.
+    /// Any other trajectory is used as written, from its `start` when it has one.
+    pub fn setup(&self, traj: &Trajectory) -> Result<Setup, Error> {
+        if traj.builtin && !self.builtin {
+            let (start, start_from) = self.start_pose(None, "")?;
+            let (ur_base, ur_ee) = ur5e_reach()?;
+            let (base, ee) = self.reach(&start)?;
+            let placement = Placement::between(ur_base, ur_ee, base, ee);
+            return Ok(Setup {
+                trajectory: traj.placed(&placement),
+                start,
+                start_from,
+            });
+        }
+        let (start, start_from) = self.start_pose(
+            traj.start.as_deref(),
+            &format!("the start joint angles of trajectory {}", traj.name),
+        )?;
+        Ok(Setup {
+            trajectory: traj.clone(),
+            start,
+            start_from,
+        })
+    }
+}
+
+/// The built-in UR5e's first joint anchor and end effector (`wrist_3_link`) at its `home`
+/// pose: where the built-in trajectories are placed from.
+fn ur5e_reach() -> Result<(Vector3<f64>, Vector3<f64>), Error> {
+    static REACH: OnceLock<(Vector3<f64>, Vector3<f64>)> = OnceLock::new();
+    if let Some(r) = REACH.get() {
+        return Ok(*r);
+    }
+    let arm = Arm::load(&ArmSpec {
+        model: ModelSource::Builtin,
+        body: "wrist_3_link".into(),
+        site: None,
+    })?;
+    let home = arm.home().expect("the built-in UR5e has a home keyframe");
+    let reach = arm.reach(&home)?;
+    Ok(*REACH.get_or_init(|| reach))
 }

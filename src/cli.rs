@@ -179,7 +179,7 @@ Examples:
 /// Which model and end effector.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ArmArgs {
-    /// MJCF model of an arm whose joints are driven by position servos [default: the built-in UR5e, models/ur5e.xml].
+    /// MJCF scene; the joints from the world to the end effector need position servos, the rest is simulated [default: the built-in UR5e, models/ur5e.xml].
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
 

@@ -61,7 +61,8 @@ impl EndEffector {
     }
 }
 
-/// [`Kinematics`] of a model whose degrees of freedom are all hinge or slide joints.
+/// [`Kinematics`] of the end effector's chain: the hinge and slide joints from the world to
+/// it, whatever else the model holds.
 ///
 /// The IK updates evaluate the end effector several times a tick at configurations that are
 /// not the simulated state, so this computes the forward kinematics of the end effector's
@@ -74,36 +75,42 @@ pub struct ArmKinematics {
     chain: Vec<ChainBody>,
     /// The end effector's frame in the frame of the last body of the chain.
     tip: (Vector3<f64>, UnitQuaternion<f64>),
-    /// World anchor and axis of each joint at the last evaluation, with its column and kind.
+    /// World anchor and axis of each joint at the last evaluation, with its column (its index
+    /// in the chain) and kind.
     axes: Vec<(usize, bool, Vector3<f64>, Vector3<f64>)>,
     limits: Vec<(f64, f64)>,
 }
 
 impl ArmKinematics {
-    /// Kinematics of `model` for `end_effector`; joint limits from the model's ranges.
+    /// Kinematics of the chain from the world to `end_effector`, in the chain's own
+    /// coordinates: one value per chain joint, root first (what [`Model::arm_servos`]
+    /// lists). Joint limits are the joint ranges, narrowed to what each servo's control range
+    /// can command.
     pub fn new(model: &Model, end_effector: EndEffector) -> Result<ArmKinematics, Error> {
-        let servos = model.position_servos()?;
-        let mut limits = vec![(f64::NEG_INFINITY, f64::INFINITY); model.nq()];
-        for s in &servos {
-            if let Some(range) = s.range {
-                limits[s.qpos_adr] = range;
-            }
-        }
-        // position_servos has checked that every joint is a hinge or slide.
-        let chain = model.joint_chain(end_effector.body(model)).ok_or_else(|| {
-            Error::Model("the end effector moves with a mocap body, free or ball joint".into())
-        })?;
+        let chain = model.joint_chain(end_effector.body(model))?;
+        let servos = model.chain_servos(&chain)?;
+        let limits = servos.iter().map(|s| s.target_range()).collect();
         let tip = match end_effector {
             EndEffector::Body(_) => (Vector3::zeros(), UnitQuaternion::identity()),
             EndEffector::Site(s) => model.site_frame(s),
         };
-        let joints = chain.iter().map(|b| b.joints.len()).sum();
+        let joints = servos.len();
         Ok(ArmKinematics {
             chain,
             tip,
             axes: Vec::with_capacity(joints),
             limits,
         })
+    }
+
+    /// Number of chain joints: the length of `q` and the Jacobian's columns.
+    pub fn joints(&self) -> usize {
+        self.limits.len()
+    }
+
+    /// The world anchor of each chain joint at the last evaluated configuration, root first.
+    pub fn anchors(&self) -> impl Iterator<Item = Vector3<f64>> + '_ {
+        self.axes.iter().map(|a| a.2)
     }
 
     /// The pose at `q` and the Jacobian (3 or 6 rows) taken at `point` (world), or at the
@@ -137,13 +144,14 @@ impl ArmKinematics {
         let mut pos = Vector3::zeros();
         let mut quat = UnitQuaternion::identity();
         self.axes.clear();
+        let mut k = 0;
         for body in &self.chain {
             pos += quat * body.pos;
             quat *= body.quat;
             for j in &body.joints {
                 let axis = quat * j.axis;
                 let anchor = quat * j.pos + pos;
-                let value = q[j.qpos_adr] - j.qpos0;
+                let value = q[k] - j.qpos0;
                 if j.hinge {
                     // A turn about the axis through the anchor (the axis is a unit vector).
                     quat *= UnitQuaternion::from_axis_angle(&Unit::new_unchecked(j.axis), value);
@@ -151,7 +159,8 @@ impl ArmKinematics {
                 } else {
                     pos += axis * value;
                 }
-                self.axes.push((j.dof, j.hinge, anchor, axis));
+                self.axes.push((k, j.hinge, anchor, axis));
+                k += 1;
             }
             quat.renormalize_fast();
         }

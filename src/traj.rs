@@ -107,6 +107,93 @@ pub struct Trajectory {
     pub start: Option<Vec<f64>>,
     /// Suggested run length (s).
     pub duration: Option<f64>,
+    /// Whether it is one of the built-in trajectories, found by name (`fixed`, `circle`,
+    /// `square`): written for the built-in UR5e, and placed for other arms ([`Placement`]).
+    pub builtin: bool,
+}
+
+/// How a built-in trajectory, written for the built-in UR5e, is carried over to another arm:
+/// every point `g` becomes `to + scale · Rz(yaw) · (g − from)`, where `from` and `to` are the
+/// two arms' first joint anchors, `scale` the ratio of their reaches (anchor to end effector
+/// at the start pose) and `yaw` the turn about the vertical between the directions in which
+/// they reach. Horizontal paths stay horizontal; the built-in UR5e maps onto itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// The UR5e's first joint anchor (m).
+    pub from: Vector3<f64>,
+    /// The arm's first joint anchor (m).
+    pub to: Vector3<f64>,
+    /// Ratio of the arm's reach to the UR5e's.
+    pub scale: f64,
+    /// Turn about the vertical (rad).
+    pub yaw: f64,
+}
+
+impl Placement {
+    /// The placement that carries an arm reaching from `from` to `from_ee` onto one reaching
+    /// from `to` to `to_ee`.
+    pub fn between(
+        from: Vector3<f64>,
+        from_ee: Vector3<f64>,
+        to: Vector3<f64>,
+        to_ee: Vector3<f64>,
+    ) -> Placement {
+        let (a, b) = (from_ee - from, to_ee - to);
+        Placement {
+            from,
+            to,
+            scale: b.norm() / a.norm().max(1e-9),
+            yaw: b.y.atan2(b.x) - a.y.atan2(a.x),
+        }
+    }
+
+    fn turn(&self) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw)
+    }
+
+    /// Where the point `g` (m) goes.
+    pub fn point(&self, g: [f64; 3]) -> [f64; 3] {
+        let p = self.to + self.turn() * (Vector3::from(g) - self.from) * self.scale;
+        [p.x, p.y, p.z]
+    }
+}
+
+impl Trajectory {
+    /// The same trajectory carried over by `placement`: positions moved, lengths scaled, a
+    /// held orientation turned with it; no start pose (the arm starts from its own).
+    pub fn placed(&self, placement: &Placement) -> Trajectory {
+        let path = match &self.path {
+            GoalPath::Fixed { position } => GoalPath::Fixed {
+                position: placement.point(*position),
+            },
+            GoalPath::Circle {
+                center,
+                radius,
+                frequency,
+            } => GoalPath::Circle {
+                center: placement.point(*center),
+                radius: radius * placement.scale,
+                frequency: *frequency,
+            },
+            GoalPath::Waypoints { points } => GoalPath::Waypoints {
+                points: points
+                    .iter()
+                    .map(|p| {
+                        let q = placement.point([p[1], p[2], p[3]]);
+                        [p[0], q[0], q[1], q[2]]
+                    })
+                    .collect(),
+            },
+        };
+        Trajectory {
+            path,
+            orientation: self.orientation.map(|q| placement.turn() * q),
+            start: None,
+            // Placed: its points are now this arm's, used as written.
+            builtin: false,
+            ..self.clone()
+        }
+    }
 }
 
 impl Trajectory {
@@ -118,12 +205,19 @@ impl Trajectory {
         if spec.ends_with(".toml") || as_path.is_file() {
             return Self::from_file(as_path);
         }
+        let builtin = BUILTIN.iter().any(|(name, _)| *name == spec);
         let local: PathBuf = Path::new("trajectories").join(format!("{spec}.toml"));
         if local.is_file() {
-            return Self::from_file(&local);
+            let mut t = Self::from_file(&local)?;
+            t.builtin = builtin;
+            return Ok(t);
         }
         match BUILTIN.iter().find(|(name, _)| *name == spec) {
-            Some((name, text)) => Self::parse(text, name, &format!("builtin trajectory {name}")),
+            Some((name, text)) => {
+                let mut t = Self::parse(text, name, &format!("builtin trajectory {name}"))?;
+                t.builtin = true;
+                Ok(t)
+            }
             None => Err(Error::Trajectory(format!(
                 "unknown trajectory {spec:?}: use one of {} or a path to a .toml file",
                 BUILTIN
@@ -210,6 +304,7 @@ impl Trajectory {
             orientation,
             start: file.start.map(Spanned::into_inner),
             duration: file.duration.map(Spanned::into_inner),
+            builtin: false,
         })
     }
 

@@ -64,12 +64,12 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
     .unwrap();
     std::fs::write(
         d.join("no_actuators.xml"),
-        "<mujoco><worldbody><body><joint type=\"hinge\"/><geom size=\"0.1\"/></body></worldbody></mujoco>",
+        "<mujoco><worldbody><body name=\"link\"><joint type=\"hinge\"/><geom size=\"0.1\"/></body></worldbody></mujoco>",
     )
     .unwrap();
     std::fs::write(
         d.join("motor.xml"),
-        "<mujoco><worldbody><body><joint name=\"j\" type=\"hinge\"/><geom size=\"0.1\"/></body></worldbody><actuator><motor joint=\"j\"/></actuator></mujoco>",
+        "<mujoco><worldbody><body name=\"link\"><joint name=\"j\" type=\"hinge\"/><geom size=\"0.1\"/></body></worldbody><actuator><motor joint=\"j\"/></actuator></mujoco>",
     )
     .unwrap();
     std::fs::write(
@@ -96,9 +96,15 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         (&["--model", "absent.xml"], "absent.xml"),
         (&["--model", "not_xml.xml"], "not_xml.xml"),
         (&["--model", "rejected.xml"], "rejected.xml"),
-        (&["--model", "no_actuators.xml"], "no actuators"),
+        (
+            &["--model", "no_actuators.xml", "--body", "link"],
+            "no actuators",
+        ),
         (&["--model", "newer.xml"], "use integrator=\"implicit\""),
-        (&["--model", "motor.xml"], "not a position servo"),
+        (
+            &["--model", "motor.xml", "--body", "link"],
+            "not a position servo",
+        ),
         (&["--body", "gripper"], "no body named \"gripper\""),
         (&["--damping", "-0.1"], "--damping"),
         (&["--damping", "nan"], "--damping"),
@@ -149,7 +155,7 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
     // A servo far too stiff for its timestep: MuJoCo warns, simrun stops with the time.
     std::fs::write(
         d.join("unstable.xml"),
-        "<mujoco><option timestep=\"0.05\" integrator=\"Euler\"/><worldbody><body><joint name=\"j\" type=\"hinge\" axis=\"0 1 0\"/>\
+        "<mujoco><option timestep=\"0.05\" integrator=\"Euler\"/><worldbody><body name=\"link\"><joint name=\"j\" type=\"hinge\" axis=\"0 1 0\"/>\
          <geom type=\"capsule\" fromto=\"0 0 0 0.5 0 0\" size=\"0.02\" mass=\"0.01\"/><body name=\"tip\" pos=\"0.5 0 0\"/></body></worldbody>\
          <actuator><position joint=\"j\" kp=\"1e9\"/></actuator></mujoco>",
     )

@@ -88,7 +88,9 @@ fn ticks_are_counted_with_integers_and_frames_are_at_60_hz() {
 #[test]
 fn joint_targets_stay_inside_the_ranges() {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
-    let servos = model.position_servos().unwrap();
+    let servos = model
+        .arm_servos(model.body("wrist_3_link").unwrap())
+        .unwrap();
     // A goal beyond reach drives joints toward their limits.
     let mut traj = Trajectory::find("fixed").unwrap();
     traj.set_fixed_goal([2.0, 0.0, 0.5]).unwrap();

@@ -376,7 +376,7 @@ fn bad_solve_input_is_one_clear_line() {
         ),
         (
             &["solve", "--goal", "0.4,0,0.5", "--init", "0,0,0"],
-            "--init has 3 values; the model has 6",
+            "--init has 3 values; the arm has 6 joints",
         ),
         (
             &["solve", "--goal", "0.4,0,0.5", "--max-iters", "0"],

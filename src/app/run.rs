@@ -40,13 +40,11 @@ pub struct RunReport {
 pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let started = Instant::now();
     let mut arm = Arm::load(&cfg.arm)?;
-    let start = arm.start_pose(
-        cfg.trajectory.start.as_deref(),
-        &format!(
-            "the start joint angles of trajectory {}",
-            cfg.trajectory.name
-        ),
-    )?;
+    let setup = arm.setup(&cfg.trajectory)?;
+    if cfg.verbose {
+        eprintln!("simrun: starting from {}", setup.start_from);
+    }
+    let (trajectory, start) = (&setup.trajectory, &setup.start);
     let mut params = cfg.params.clone();
     if cfg.posture {
         params.posture = Some(arm.posture_target("--posture")?);
@@ -84,7 +82,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         frames: renderer.is_some().then(Vec::new),
     };
     let t = Instant::now();
-    let metrics = sim::simulate_with(&model, &cfg.trajectory, ee, &start, &params, &mut observer)?;
+    let metrics = sim::simulate_with(&model, trajectory, ee, start, &params, &mut observer)?;
     let simulate_s = t.elapsed().as_secs_f64();
     let RunObserver { csv, plot, frames } = observer;
     let frames = frames.unwrap_or_default();
@@ -148,7 +146,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let summary = Summary {
         simrun_version: env!("CARGO_PKG_VERSION"),
         mujoco_version: crate::mj::version_text(crate::mj::library_version()),
-        parameters: parameters(cfg, &params, model.timestep(), backend),
+        parameters: parameters(cfg, trajectory, &params, model.timestep(), backend),
         metrics: metrics.clone(),
         frames: frames.len(),
         gif: file_name(gif.as_ref()),
@@ -171,18 +169,19 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
 /// posture resolved.
 fn parameters(
     cfg: &RunConfig,
+    trajectory: &crate::traj::Trajectory,
     params: &sim::LoopParams,
     timestep_s: f64,
     backend: Option<GlBackend>,
 ) -> Parameters {
     Parameters {
-        trajectory: cfg.trajectory.name.clone(),
-        path: cfg.trajectory.path.clone(),
+        trajectory: trajectory.name.clone(),
+        path: trajectory.path.clone(),
         model: cfg.arm.model.describe(),
         body: cfg.arm.body.clone(),
         site: cfg.arm.site.clone(),
         solver: params.solver.kind(),
-        orientation: cfg.trajectory.orientation.map(|q| crate::kin::wxyz(&q)),
+        orientation: trajectory.orientation.map(|q| crate::kin::wxyz(&q)),
         rotation_weight: params.rotation_weight,
         max_joint_step: params.max_joint_step,
         posture_gain: cfg.posture.then_some(params.posture_gain),

@@ -14,7 +14,8 @@ use crate::Error;
 pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
     let arm = Arm::load(&cfg.arm)?;
     let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
-    let start = arm.start_pose(cfg.init.as_deref(), "--init")?;
+    let (start, _) = arm.start_pose(cfg.init.as_deref(), "--init")?;
+    let start = arm.chain_q(&start);
     let solver = cfg.solver.build();
     let stdout = std::io::stdout();
     let mut out = stdout.lock();

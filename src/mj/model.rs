@@ -26,13 +26,17 @@ pub struct KeyId(pub(crate) usize);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CameraId(pub(crate) usize);
 
-/// One joint driven by a position servo: `force = kp·(ctrl − q) − kv·q̇`.
+/// One joint driven by a position servo through a gear `g`: the actuator's length is `g·q`,
+/// its force `kp·(ctrl − g·q) − kv·g·q̇`, and the joint feels `g` times that force. So
+/// `ctrl = g·q*` holds the joint at `q*` ([`ServoParams::command`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoParams {
     /// Joint name as written in the model.
     pub joint: String,
-    /// Index of the joint's coordinate in `qpos` (and, for hinges and slides, in `qvel`).
+    /// Index of the joint's coordinate in `qpos`.
     pub qpos_adr: usize,
+    /// Index of the joint's degree of freedom in `qvel`, `qfrc_*` and Jacobian columns.
+    pub dof_adr: usize,
     /// Actuator driving the joint.
     pub actuator: ActuatorId,
     /// Position gain (N·m/rad).
@@ -43,11 +47,37 @@ pub struct ServoParams {
     pub range: Option<(f64, f64)>,
     /// Actuator force range (N·m); `None` when unlimited.
     pub force_range: Option<(f64, f64)>,
+    /// Transmission gear (the actuator's `gear`, first entry); never 0.
+    pub gear: f64,
+    /// The actuator's control range, when it is limited (MuJoCo clamps `ctrl` to it).
+    pub ctrl_range: Option<(f64, f64)>,
+}
+
+impl ServoParams {
+    /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s)
+    /// fed forward through the servo's damping.
+    pub fn command(&self, target: f64, velocity: f64) -> f64 {
+        self.gear * (target + self.kv / self.kp * velocity)
+    }
+
+    /// The joint targets the servo can be sent: the joint range, within the control range
+    /// divided by the gear.
+    pub fn target_range(&self) -> (f64, f64) {
+        let (mut lo, mut hi) = self.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        if let Some((c_lo, c_hi)) = self.ctrl_range {
+            let (a, b) = (c_lo / self.gear, c_hi / self.gear);
+            lo = lo.max(a.min(b));
+            hi = hi.min(a.max(b));
+        }
+        (lo, hi)
+    }
 }
 
 /// A hinge or slide joint on the path from the world to a body (see [`Model::joint_chain`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainJoint {
+    /// The joint's id.
+    pub id: usize,
     /// Its coordinate in `qpos`.
     pub qpos_adr: usize,
     /// Its degree of freedom (column of the Jacobian).
@@ -184,6 +214,10 @@ impl Model {
         self.ptr.as_ptr()
     }
 
+    /// Number of joints.
+    pub fn njnt(&self) -> usize {
+        self.raw().njnt as usize
+    }
     /// Number of generalized coordinates.
     pub fn nq(&self) -> usize {
         self.raw().nq as usize
@@ -320,9 +354,9 @@ impl Model {
     }
 
     /// The bodies from the world (excluded) down to `body`, with the constants of their frames
-    /// and joints: what forward kinematics of that chain needs. `None` if a joint on the way
-    /// is not a hinge or slide, or a body is a mocap body.
-    pub fn joint_chain(&self, body: BodyId) -> Option<Vec<ChainBody>> {
+    /// and joints: what forward kinematics of that chain needs. An error naming the joint or
+    /// body if a joint on the way is not a hinge or slide, or a body is a mocap body.
+    pub fn joint_chain(&self, body: BodyId) -> Result<Vec<ChainBody>, Error> {
         let m = self.raw();
         let (nbody, njnt, nq) = (m.nbody as usize, m.njnt as usize, m.nq as usize);
         assert!(body.0 < nbody, "body id from another model");
@@ -353,16 +387,30 @@ impl Model {
         let mut b = body.0;
         while b != 0 {
             if mocap[b] >= 0 {
-                return None;
+                return Err(Error::Model(format!(
+                    "the end effector moves with mocap body {}: simrun drives joints",
+                    self.id2name(ffi::mjOBJ_BODY, b)
+                        .unwrap_or_else(|| format!("#{b}"))
+                )));
             }
             let mut joints = Vec::new();
             for j in (jntadr[b].max(0) as usize..).take(jntnum[b].max(0) as usize) {
                 let kind = jnt_type[j] as u32;
                 if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
-                    return None;
+                    let what = if kind == ffi::mjJNT_FREE {
+                        "free"
+                    } else {
+                        "ball"
+                    };
+                    return Err(Error::Model(format!(
+                        "joint {} on the end effector's chain is a {what} joint: simrun drives hinge and slide joints",
+                        self.id2name(ffi::mjOBJ_JOINT, j)
+                            .unwrap_or_else(|| format!("#{j}"))
+                    )));
                 }
                 let adr = qposadr[j] as usize;
                 joints.push(ChainJoint {
+                    id: j,
                     qpos_adr: adr,
                     dof: dofadr[j] as usize,
                     hinge: kind == ffi::mjJNT_HINGE,
@@ -380,7 +428,12 @@ impl Model {
             b = parent[b] as usize;
         }
         chain.reverse();
-        Some(chain)
+        if chain.iter().all(|b| b.joints.is_empty()) {
+            return Err(Error::Model(
+                "the end effector's chain has no joints: it is fixed to the world".into(),
+            ));
+        }
+        Ok(chain)
     }
 
     /// A site's frame in its body's frame: position (m) and orientation.
@@ -405,52 +458,23 @@ impl Model {
         )
     }
 
-    /// The model's joints with the position servo driving each, in joint order.
+    /// The position servo driving each joint of `chain` (from [`Model::joint_chain`]), in
+    /// chain order. Joints off the chain and the actuators driving them are not looked at.
     ///
-    /// Fails unless every degree of freedom is a hinge or slide joint driven by exactly one
-    /// position servo (`gaintype fixed`, `biastype affine`, bias `0 −kp −kv`).
-    pub fn position_servos(&self) -> Result<Vec<ServoParams>, Error> {
+    /// Fails, naming the joint, unless each chain joint is driven by exactly one position
+    /// servo (`gaintype fixed`, `biastype affine`, bias `0 −kp −kv`) with a non-zero gear.
+    pub fn chain_servos(&self, chain: &[ChainBody]) -> Result<Vec<ServoParams>, Error> {
         let m = self.raw();
         let njnt = m.njnt as usize;
         let nu = m.nu as usize;
-        if njnt == 0 {
-            return Err(Error::Model("the model has no joints to drive".into()));
-        }
         // SAFETY (all slices below): MuJoCo sizes these arrays by njnt or nu (times the
         // per-entry width given in mjmodel.h).
-        let (jnt_type, jnt_qposadr, jnt_limited, jnt_range) = unsafe {
+        let (jnt_limited, jnt_range) = unsafe {
             (
-                std::slice::from_raw_parts(m.jnt_type, njnt),
-                std::slice::from_raw_parts(m.jnt_qposadr, njnt),
                 std::slice::from_raw_parts(m.jnt_limited, njnt),
                 std::slice::from_raw_parts(m.jnt_range, 2 * njnt),
             )
         };
-        let joint_name = |j: usize| {
-            self.id2name(ffi::mjOBJ_JOINT, j)
-                .unwrap_or_else(|| format!("#{j}"))
-        };
-        // Joint kinds first: a floating base is the more fundamental mismatch.
-        for (j, &kind) in jnt_type.iter().enumerate() {
-            let kind = kind as u32;
-            if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
-                let what = if kind == ffi::mjJNT_FREE {
-                    "free"
-                } else {
-                    "ball"
-                };
-                return Err(Error::Model(format!(
-                    "joint {} is a {what} joint: simrun drives hinge and slide joints only",
-                    joint_name(j)
-                )));
-            }
-        }
-        if nu == 0 {
-            return Err(Error::Model(
-                "the model has no actuators: simrun drives each joint through a position servo"
-                    .into(),
-            ));
-        }
         let (trntype, trnid, gaintype, gainprm, biastype, biasprm, forcelimited, forcerange) = unsafe {
             (
                 std::slice::from_raw_parts(m.actuator_trntype, nu),
@@ -463,12 +487,24 @@ impl Model {
                 std::slice::from_raw_parts(m.actuator_forcerange, 2 * nu),
             )
         };
+        let (gear, ctrllimited, ctrlrange) = unsafe {
+            (
+                std::slice::from_raw_parts(m.actuator_gear, 6 * nu),
+                std::slice::from_raw_parts(m.actuator_ctrllimited, nu),
+                std::slice::from_raw_parts(m.actuator_ctrlrange, 2 * nu),
+            )
+        };
+        let joint_name = |j: usize| {
+            self.id2name(ffi::mjOBJ_JOINT, j)
+                .unwrap_or_else(|| format!("#{j}"))
+        };
         let actuator_name = |a: usize| {
             self.id2name(ffi::mjOBJ_ACTUATOR, a)
                 .unwrap_or_else(|| format!("#{a}"))
         };
-        let mut servos = Vec::with_capacity(njnt);
-        for j in 0..njnt {
+        let mut servos = Vec::new();
+        for cj in chain.iter().flat_map(|b| &b.joints) {
+            let j = cj.id;
             let drivers: Vec<usize> = (0..nu)
                 .filter(|&a| trntype[a] as u32 == ffi::mjTRN_JOINT && trnid[2 * a] as usize == j)
                 .collect();
@@ -476,15 +512,13 @@ impl Model {
                 [a] => *a,
                 [] => {
                     return Err(Error::Model(format!(
-                        "joint {} has no actuator: every joint needs a position servo ({} actuators for {} joints)",
-                        joint_name(j),
-                        nu,
-                        njnt
+                        "joint {} on the end effector's chain has no actuator: simrun drives each chain joint through a position servo",
+                        joint_name(j)
                     )))
                 }
                 _ => {
                     return Err(Error::Model(format!(
-                        "joint {} is driven by {} actuators; simrun needs exactly one position servo per joint",
+                        "joint {} is driven by {} actuators; simrun needs exactly one position servo per chain joint",
                         joint_name(j),
                         drivers.len()
                     )))
@@ -505,23 +539,51 @@ impl Model {
                     joint_name(j)
                 )));
             }
+            let gear = gear[6 * a];
+            if !gear.is_finite() || gear == 0.0 {
+                return Err(Error::Model(format!(
+                    "actuator {} on joint {} has gear {gear}: it cannot move the joint",
+                    actuator_name(a),
+                    joint_name(j)
+                )));
+            }
             servos.push(ServoParams {
                 joint: joint_name(j),
-                qpos_adr: jnt_qposadr[j] as usize,
+                qpos_adr: cj.qpos_adr,
+                dof_adr: cj.dof,
                 actuator: ActuatorId(a),
                 kp,
                 kv: -b[2],
                 range: (jnt_limited[j] != 0).then(|| (jnt_range[2 * j], jnt_range[2 * j + 1])),
                 force_range: (forcelimited[a] != 0)
                     .then(|| (forcerange[2 * a], forcerange[2 * a + 1])),
+                gear,
+                ctrl_range: (ctrllimited[a] != 0).then(|| (ctrlrange[2 * a], ctrlrange[2 * a + 1])),
             });
         }
-        if nu != njnt {
-            return Err(Error::Model(format!(
-                "the model has {nu} actuators for {njnt} joints; simrun needs one position servo per joint"
-            )));
-        }
         Ok(servos)
+    }
+
+    /// The position servos of the chain from the world to `body`: [`Model::joint_chain`]
+    /// then [`Model::chain_servos`].
+    pub fn arm_servos(&self, body: BodyId) -> Result<Vec<ServoParams>, Error> {
+        self.chain_servos(&self.joint_chain(body)?)
+    }
+
+    /// The reference configuration `qpos0` (all `nq` values).
+    pub fn qpos0(&self) -> Vec<f64> {
+        let m = self.raw();
+        // SAFETY: qpos0 holds nq values.
+        unsafe { std::slice::from_raw_parts(m.qpos0, self.nq()) }.to_vec()
+    }
+
+    /// The keyframe's controls (all `nu` values).
+    pub fn key_ctrl(&self, key: KeyId) -> Vec<f64> {
+        let m = self.raw();
+        assert!(key.0 < m.nkey as usize, "keyframe id from another model");
+        let nu = self.nu();
+        // SAFETY: key_ctrl holds nkey×nu values; key.0 < nkey.
+        unsafe { std::slice::from_raw_parts(m.key_ctrl.add(key.0 * nu), nu) }.to_vec()
     }
 }
 

@@ -215,35 +215,8 @@ pub fn clamp_to_ranges(q: &mut DVector<f64>, limits: &[(f64, f64)]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ik::Pose;
-    use nalgebra::{UnitQuaternion, Vector3};
-
-    /// Two unit links in the xy-plane.
-    struct Planar {
-        limits: Vec<(f64, f64)>,
-    }
-
-    impl Kinematics for Planar {
-        fn limits(&self) -> &[(f64, f64)] {
-            &self.limits
-        }
-        fn evaluate(&mut self, q: &[f64], rotation: bool, jac: &mut DMatrix<f64>) -> Pose {
-            let (a, b) = (q[0], q[0] + q[1]);
-            jac.fill(0.0);
-            jac[(0, 0)] = -a.sin() - b.sin();
-            jac[(0, 1)] = -b.sin();
-            jac[(1, 0)] = a.cos() + b.cos();
-            jac[(1, 1)] = b.cos();
-            if rotation {
-                jac[(5, 0)] = 1.0;
-                jac[(5, 1)] = 1.0;
-            }
-            Pose {
-                position: Vector3::new(a.cos() + b.cos(), a.sin() + b.sin(), 0.0),
-                orientation: UnitQuaternion::from_euler_angles(0.0, 0.0, b),
-            }
-        }
-    }
+    use crate::ik::testing::Planar;
+    use nalgebra::Vector3;
 
     fn law(options: LoopOptions) -> UpdateLaw<'static> {
         UpdateLaw {

@@ -88,9 +88,9 @@ impl Default for LoopParams {
 pub struct Tick<'a> {
     /// Simulated time (s).
     pub t: f64,
-    /// Joint positions (rad).
+    /// The chain joints' positions (rad or m), root first.
     pub q: &'a [f64],
-    /// Servo inputs sent this tick (rad): the joint targets plus velocity feed-forward.
+    /// The chain servos' inputs sent this tick: gear × (joint target + velocity feed-forward).
     pub ctrl: &'a [f64],
     /// Joint targets of this tick (rad), before feed-forward.
     pub target: &'a [f64],
@@ -236,24 +236,27 @@ pub fn simulate_with(
     params: &LoopParams,
     observer: &mut dyn Observer,
 ) -> Result<Metrics, Error> {
-    let servos = model.position_servos()?;
-    let nv = model.nv();
+    let servos = model.arm_servos(ee.body(model))?;
+    let n = servos.len();
     if start.len() != model.nq() {
         return Err(Error::Config(format!(
-            "start pose has {} values, the model has {} joints",
+            "start pose has {} values, the model has {} joint positions",
             start.len(),
             model.nq()
         )));
     }
-    if let Some(p) = &params.posture {
-        if p.len() != model.nq() {
+    // The posture pull, in the chain's coordinates.
+    let posture: Option<Vec<f64>> = match &params.posture {
+        Some(p) if p.len() != model.nq() => {
             return Err(Error::Config(format!(
-                "posture has {} values, the model has {} joints",
+                "posture has {} values, the model has {} joint positions",
                 p.len(),
                 model.nq()
-            )));
+            )))
         }
-    }
+        Some(p) => Some(servos.iter().map(|s| p[s.qpos_adr]).collect()),
+        None => None,
+    };
     let dt = model.timestep();
     let n_ticks = tick_count(params.duration, dt);
     if n_ticks == 0 {
@@ -270,16 +273,26 @@ pub fn simulate_with(
     let mut kin = ArmKinematics::new(model, ee)?;
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
 
-    let mut target = DVector::from_column_slice(start);
-    controller::clamp_to_ranges(&mut target, crate::ik::Kinematics::limits(&kin));
-    for s in &servos {
-        data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr];
+    // Actuators off the chain (a gripper) hold the home keyframe's controls.
+    if let Some(home) = model.key("home") {
+        data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
     }
-    let mut updater = TargetUpdater::new(&params.solver, rows, nv);
-    let law = params.law();
-    // Buffers reused every tick: the loop allocates nothing per tick.
-    let mut q_now = vec![0.0; model.nq()];
-    let mut bias = vec![0.0; nv];
+    let mut target = DVector::from_iterator(n, servos.iter().map(|s| start[s.qpos_adr]));
+    controller::clamp_to_ranges(&mut target, crate::ik::Kinematics::limits(&kin));
+    for (k, s) in servos.iter().enumerate() {
+        data.ctrl_mut()[s.actuator.0] = s.command(target[k], 0.0);
+    }
+    let mut updater = TargetUpdater::new(&params.solver, rows, n);
+    let law = UpdateLaw {
+        posture: posture.as_deref().map(|p| (p, params.posture_gain)),
+        ..params.law()
+    };
+    // Buffers reused every tick: the loop allocates nothing per tick. `q_now` and `ctrl_now`
+    // are the chain's joints and servo inputs; `qpos_now` the whole state, for the frames.
+    let mut q_now = vec![0.0; n];
+    let mut ctrl_now = vec![0.0; n];
+    let mut qpos_now = vec![0.0; model.nq()];
+    let mut bias = vec![0.0; model.nv()];
     let mut summary = MetricsAccumulator::new(params.tol);
     let mut frames_done = 0;
     let warnings_at_start = data.warning_count();
@@ -303,29 +316,35 @@ pub fn simulate_with(
             .orientation
             .map(|g| rotation_error(&g, &measured.orientation).norm());
         if tick < n_ticks {
-            q_now.copy_from_slice(data.qpos());
+            for (q, s) in q_now.iter_mut().zip(&servos) {
+                *q = data.qpos()[s.qpos_adr];
+            }
             let previous = updater
                 .update(&law, &mut kin, &q_now, &goal, &mut target)
                 .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
-            for s in &servos {
-                let velocity = (target[s.qpos_adr] - previous[s.qpos_adr]) / dt;
-                let feedforward = if law.options.velocity_feedforward {
-                    s.kv / s.kp * velocity
+            for (k, s) in servos.iter().enumerate() {
+                let velocity = if law.options.velocity_feedforward {
+                    (target[k] - previous[k]) / dt
                 } else {
                     0.0
                 };
-                data.ctrl_mut()[s.actuator.0] = target[s.qpos_adr] + feedforward;
+                data.ctrl_mut()[s.actuator.0] = s.command(target[k], velocity);
             }
+            // Gravity and Coriolis compensation on the chain's degrees of freedom only.
             if law.options.gravity_compensation {
                 bias.copy_from_slice(data.qfrc_bias());
                 for s in &servos {
-                    data.qfrc_applied_mut()[s.qpos_adr] = bias[s.qpos_adr];
+                    data.qfrc_applied_mut()[s.dof_adr] = bias[s.dof_adr];
                 }
             }
         }
-        q_now.copy_from_slice(data.qpos());
+        qpos_now.copy_from_slice(data.qpos());
+        for (k, s) in servos.iter().enumerate() {
+            q_now[k] = qpos_now[s.qpos_adr];
+            ctrl_now[k] = data.ctrl()[s.actuator.0];
+        }
         let warned = data.warning_count() > warnings_at_start;
-        if warned || !q_now.iter().chain(data.qvel()).all(|v| v.is_finite()) {
+        if warned || !qpos_now.iter().chain(data.qvel()).all(|v| v.is_finite()) {
             let why = match crate::mj::last_warning().filter(|_| warned) {
                 Some(w) => format!("MuJoCo warning: {w}"),
                 None => "joint state is no longer finite".to_string(),
@@ -334,15 +353,14 @@ pub fn simulate_with(
                 "simulation became unstable at t = {t:.3} s: {why}"
             )));
         }
-        summary.hit_joint_limit |= servos.iter().any(|s| {
-            s.range.is_some_and(|(lo, hi)| {
-                q_now[s.qpos_adr] <= lo + 1e-6 || q_now[s.qpos_adr] >= hi - 1e-6
-            })
+        summary.hit_joint_limit |= servos.iter().zip(&q_now).any(|(s, q)| {
+            s.range
+                .is_some_and(|(lo, hi)| *q <= lo + 1e-6 || *q >= hi - 1e-6)
         });
         let record = Tick {
             t,
             q: &q_now,
-            ctrl: data.ctrl(),
+            ctrl: &ctrl_now,
             target: target.as_slice(),
             ee: measured.position,
             goal: goal.position,
@@ -369,7 +387,7 @@ pub fn simulate_with(
                 break;
             }
             let w = ((t_frame - t) / dt).clamp(0.0, 1.0);
-            let qpos = q_now
+            let qpos = qpos_now
                 .iter()
                 .zip(next_q)
                 .map(|(a, b)| a + (b - a) * w)

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use super::grid::{Cell, Grid, Shard, MAX_CELLS};
 use super::results::{read_rows, write_grid, Row, RowWriter};
-use crate::arm::{Arm, ArmSpec};
+use crate::arm::{Arm, ArmSpec, Setup};
 use crate::sim::{simulate_with, LoopParams, Observer};
 use crate::traj::Trajectory;
 use crate::Error;
@@ -46,8 +46,8 @@ impl SweepConfig {
 pub struct Prepared {
     /// The arm.
     pub arm: Arm,
-    /// Each trajectory of the grid, by name.
-    pub trajectories: BTreeMap<String, Trajectory>,
+    /// Each trajectory of the grid, by name, made ready for the arm.
+    pub trajectories: BTreeMap<String, Setup>,
     /// Every cell of the grid.
     pub cells: Vec<Cell>,
 }
@@ -70,13 +70,7 @@ impl Prepared {
                 continue;
             }
             let t = Trajectory::find(name)?;
-            if let Some(start) = &t.start {
-                arm.check_pose(
-                    start,
-                    &format!("the start joint angles of trajectory {name}"),
-                )?;
-            }
-            trajectories.insert(name.to_string(), t);
+            trajectories.insert(name.to_string(), arm.setup(&t)?);
         }
         let wants_posture = cells
             .iter()
@@ -94,10 +88,8 @@ impl Prepared {
     /// The start pose and loop parameters of `cell`.
     pub fn setup(&self, cell: &Cell) -> Result<(&Trajectory, Vec<f64>, LoopParams), Error> {
         let run = cell.run()?;
-        let traj = &self.trajectories[&run.traj];
-        let start = self
-            .arm
-            .start_pose(traj.start.as_deref(), "the start pose")?;
+        let setup = &self.trajectories[&run.traj];
+        let (traj, start) = (&setup.trajectory, setup.start.clone());
         let mut params = run.params;
         params.duration = run
             .duration

@@ -1,0 +1,345 @@
+//! Arms as models write them: servo gears and control ranges honoured, start poses checked
+//! against the joint ranges, 7-DoF arms, grippers off the chain, free objects in the scene,
+//! and the built-in trajectories placed for arms other than the built-in UR5e.
+
+mod common;
+
+use simrun::arm::{Arm, ArmSpec, ModelSource, BUILTIN_MODEL};
+use simrun::kin::EndEffector;
+use simrun::mj::Model;
+use simrun::sim::{simulate, LoopParams, Metrics};
+use simrun::traj::Trajectory;
+
+use common::{assert_success, repo, simrun, workdir};
+
+/// A built-in trajectory on the arm of `spec`, as `simrun --model … --traj NAME` runs it.
+fn run_arm(spec: &ArmSpec, traj: &str) -> (Metrics, simrun::sim::SimResult) {
+    let arm = Arm::load(spec).unwrap_or_else(|e| panic!("{e}"));
+    let setup = arm.setup(&Trajectory::find(traj).unwrap()).unwrap();
+    let r = simulate(
+        &arm.model,
+        &setup.trajectory,
+        arm.ee,
+        &setup.start,
+        &LoopParams::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    (r.metrics.clone(), r)
+}
+
+fn test_model(name: &str, body: &str, site: Option<&str>) -> ArmSpec {
+    ArmSpec {
+        model: ModelSource::File(repo().join("tests/models").join(name)),
+        body: body.into(),
+        site: site.map(String::from),
+    }
+}
+
+#[test]
+fn a_seven_joint_arm_runs_the_built_in_trajectories() {
+    let spec = test_model("arm7.xml", "link7", None);
+    let (fixed, _) = run_arm(&spec, "fixed");
+    assert!(
+        fixed.final_error < 1e-3,
+        "fixed: {:.2} mm",
+        fixed.final_error * 1e3
+    );
+    let (circle, r) = run_arm(&spec, "circle");
+    assert!(
+        circle.rms_error_after_1s < 2e-3,
+        "circle: RMS {:.2} mm",
+        circle.rms_error_after_1s * 1e3
+    );
+    assert!(!fixed.hit_joint_limit && !circle.hit_joint_limit);
+    assert_eq!(r.ticks[0].q.len(), 7, "seven joints driven");
+    // The circle was placed for this arm: it moves, visibly (radius above 5 cm).
+    let (lo, hi) = r.ticks.iter().fold((f64::MAX, f64::MIN), |(lo, hi), t| {
+        (lo.min(t.goal.x), hi.max(t.goal.x))
+    });
+    assert!(hi - lo > 0.1, "circle spans {:.3} m in x", hi - lo);
+}
+
+#[test]
+fn a_gripper_off_the_chain_holds_its_home_control() {
+    let spec = test_model("gripper_arm.xml", "hand", Some("grip"));
+    let arm = Arm::load(&spec).unwrap();
+    assert_eq!(arm.servos.len(), 7, "the fingers are not arm joints");
+    assert_eq!(arm.model.nq(), 9);
+    let (circle, r) = run_arm(&spec, "circle");
+    assert!(
+        circle.rms_error_after_1s < 2.5e-3,
+        "circle: RMS {:.2} mm",
+        circle.rms_error_after_1s * 1e3
+    );
+    let last = r.frames.last().unwrap();
+    for finger in [7, 8] {
+        assert!(
+            (last.qpos[finger] - 0.03).abs() < 2e-3,
+            "finger {finger} at {} m, home control 0.03 m",
+            last.qpos[finger]
+        );
+    }
+}
+
+#[test]
+fn a_free_cube_beside_the_arm_falls_and_the_arm_tracks_as_without_it() {
+    // The built-in UR5e with a 6 cm cube dropped from 30 cm beside it: nq = 13, nv = 12.
+    let scene = BUILTIN_MODEL
+        .replace(
+            "</worldbody>",
+            "<body name=\"cube\" pos=\"0 -0.6 0.3\"><freejoint name=\"cube\"/><geom type=\"box\" size=\"0.03 0.03 0.03\" mass=\"0.2\"/></body></worldbody>",
+        )
+        .replace(
+            "qpos=\"-1.5708 -1.5708 1.5708 -1.5708 -1.5708 0\"",
+            "qpos=\"-1.5708 -1.5708 1.5708 -1.5708 -1.5708 0 0 -0.6 0.3 1 0 0 0\"",
+        );
+    let dir = workdir();
+    std::fs::write(dir.path().join("cube.xml"), &scene).unwrap();
+    let spec = ArmSpec {
+        model: ModelSource::File(dir.path().join("cube.xml")),
+        body: "wrist_3_link".into(),
+        site: None,
+    };
+    let arm = Arm::load(&spec).unwrap();
+    assert_eq!((arm.model.nq(), arm.model.nv()), (13, 12));
+    let traj = Trajectory::find("circle").unwrap();
+    let start_of = |model: &Model| {
+        let mut q = model.key_qpos(model.key("home").unwrap());
+        q[..6].copy_from_slice(traj.start.as_deref().unwrap());
+        q
+    };
+    let with = simulate(
+        &arm.model,
+        &traj,
+        arm.ee,
+        &start_of(&arm.model),
+        &LoopParams::default(),
+    )
+    .unwrap();
+    let plain = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let ee = EndEffector::find(&plain, "wrist_3_link", None).unwrap();
+    let without = simulate(
+        &plain,
+        &traj,
+        ee,
+        traj.start.as_deref().unwrap(),
+        &LoopParams::default(),
+    )
+    .unwrap();
+    let (a, b) = (
+        with.metrics.rms_error_after_1s,
+        without.metrics.rms_error_after_1s,
+    );
+    assert!((a - b).abs() < 1e-5, "RMS with the cube {a}, without {b}");
+    // The cube fell from 30 cm and rests on the floor (its centre 3 cm up).
+    let z = with.frames.last().unwrap().qpos[8];
+    assert!((z - 0.03).abs() < 5e-3, "cube centre at z = {z} m");
+}
+
+#[test]
+fn a_model_arm_on_the_command_line_writes_a_run() {
+    let dir = workdir();
+    let model = repo().join("tests/models/arm7.xml");
+    let out = simrun(
+        dir.path(),
+        &[
+            "--model",
+            model.to_str().unwrap(),
+            "--body",
+            "link7",
+            "--traj",
+            "circle",
+            "--no-render",
+            "--out",
+            "r",
+            "-v",
+        ],
+    );
+    assert_success(&out, "7-DoF circle");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("starting from the keyframe \"home\""),
+        "{stderr}"
+    );
+    let csv = std::fs::read_to_string(dir.path().join("r/metrics.csv")).unwrap();
+    assert!(
+        csv.starts_with("t,q0,q1,q2,q3,q4,q5,q6,ctrl0,"),
+        "{}",
+        &csv[..80]
+    );
+    // A sweep and simrun solve on the same arm.
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--model",
+            model.to_str().unwrap(),
+            "--body",
+            "link7",
+            "--step-size",
+            "0.5,1",
+            "--duration",
+            "1",
+            "--out",
+            "s",
+        ],
+    );
+    assert_success(&out, "7-DoF sweep");
+    let out = simrun(
+        dir.path(),
+        &[
+            "solve",
+            "--model",
+            model.to_str().unwrap(),
+            "--body",
+            "link7",
+            "--goal",
+            "0.3,0.2,0.6",
+            "--json",
+        ],
+    );
+    assert_success(&out, "7-DoF solve");
+    let solution: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(solution["qpos"].as_array().unwrap().len(), 7);
+    assert_eq!(solution["converged"], true);
+}
+
+fn fixed_run(xml: &str) -> simrun::sim::SimResult {
+    let model = Model::from_xml_string(xml, "arm.xml").unwrap_or_else(|e| panic!("{e}"));
+    let traj = Trajectory::find("fixed").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    simulate(
+        &model,
+        &traj,
+        ee,
+        traj.start.as_deref().unwrap(),
+        &LoopParams::default(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_geared_servo_still_reaches_the_goal() {
+    // gear 2 on every servo, control ranges doubled so the joint targets keep their range.
+    let geared = BUILTIN_MODEL
+        .replace(
+            "biastype=\"affine\" ctrlrange=\"-6.28319 6.28319\"",
+            "biastype=\"affine\" gear=\"2\" ctrlrange=\"-12.56638 12.56638\"",
+        )
+        .replace(
+            "<general ctrlrange=\"-3.14159 3.14159\"/>",
+            "<general ctrlrange=\"-6.28318 6.28318\"/>",
+        );
+    assert!(geared.contains("gear=\"2\""));
+    let plain = fixed_run(BUILTIN_MODEL).metrics.final_error;
+    let r = fixed_run(&geared);
+    assert!(
+        r.metrics.final_error < 1e-3,
+        "gear 2: final error {:.1} mm (gear 1: {:.3} mm)",
+        r.metrics.final_error * 1e3,
+        plain * 1e3
+    );
+    // The servo input is twice the joint target once the arm has settled.
+    let last = r.ticks.last().unwrap();
+    for (ctrl, target) in last.ctrl.iter().zip(&last.target) {
+        assert!((ctrl - 2.0 * target).abs() < 1e-6, "{ctrl} vs 2 × {target}");
+    }
+}
+
+#[test]
+fn targets_stay_within_what_the_control_range_can_command() {
+    // The shoulder lift's servo accepts only ±0.3 rad although its joint turns ±2π.
+    let narrow = BUILTIN_MODEL.replace(
+        "<general class=\"big_joint\" name=\"shoulder_lift\" joint=\"shoulder_lift_joint\"/>",
+        "<general class=\"big_joint\" name=\"shoulder_lift\" joint=\"shoulder_lift_joint\" ctrlrange=\"-0.3 0.3\"/>",
+    );
+    let model = Model::from_xml_string(&narrow, "arm.xml").unwrap();
+    let traj = Trajectory::find("circle").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let start = [0.0; 6];
+    let r = simulate(&model, &traj, ee, &start, &LoopParams::default()).unwrap();
+    let widest = r
+        .ticks
+        .iter()
+        .map(|t| t.target[1].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        widest <= 0.3 + 1e-12,
+        "shoulder lift target reached {widest} rad"
+    );
+    assert!(
+        widest > 0.29,
+        "the circle pulls the shoulder to its servo's limit: {widest}"
+    );
+}
+
+#[test]
+fn a_start_pose_outside_the_joint_ranges_is_an_error_naming_the_joint() {
+    let dir = workdir();
+    std::fs::write(
+        dir.path().join("far.toml"),
+        "start = [0.0, 0.0, 4.0, 0.0, 0.0, 0.0]\n[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.5]\n",
+    )
+    .unwrap();
+    let out = simrun(dir.path(), &["--traj", "far.toml", "--no-render"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("elbow_joint") && stderr.contains("outside its range"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(!dir.path().join("out").exists(), "nothing written");
+    // The same pose as --init of simrun solve.
+    let out = simrun(
+        dir.path(),
+        &["solve", "--goal", "0.4,0.1,0.5", "--init", "0,0,4,0,0,0"],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--init") && stderr.contains("elbow_joint"),
+        "{stderr}"
+    );
+}
+
+/// The public Menagerie arms edited for MuJoCo 2.2 (../shared/reference/menagerie_arms), each
+/// with its end effector: the built-in fixed goal is reached within 1 mm, the circle tracked
+/// within 2 mm RMS after 1 s, and no joint reaches its range.
+#[test]
+#[ignore = "needs the public Menagerie arms in ../shared/reference (.ci/run runs it there)"]
+fn menagerie_arms_run_the_built_in_trajectories() {
+    let arms: [(&str, &str, Option<&str>); 5] = [
+        ("iiwa14_mj22.xml", "", Some("attachment_site")),
+        ("panda_nohand_mj22.xml", "", Some("attachment_site")),
+        ("ur10e_mj22.xml", "", Some("attachment_site")),
+        ("xarm7_mj22.xml", "", Some("link_tcp")),
+        ("so_arm100_mj22.xml", "Fixed_Jaw", None),
+    ];
+    let mut report = Vec::new();
+    for (file, body, site) in arms {
+        let spec = ArmSpec {
+            model: ModelSource::File(common::shared_reference(&format!("menagerie_arms/{file}"))),
+            body: if body.is_empty() {
+                "world".into()
+            } else {
+                body.into()
+            },
+            site: site.map(String::from),
+        };
+        let (fixed, _) = run_arm(&spec, "fixed");
+        let (circle, _) = run_arm(&spec, "circle");
+        report.push(format!(
+            "{file}: fixed {:.3} mm, circle RMS {:.2} mm, joint limit hit {}",
+            fixed.final_error * 1e3,
+            circle.rms_error_after_1s * 1e3,
+            fixed.hit_joint_limit || circle.hit_joint_limit
+        ));
+        let ok = fixed.final_error < 1e-3
+            && circle.rms_error_after_1s < 2e-3
+            && !fixed.hit_joint_limit
+            && !circle.hit_joint_limit;
+        assert!(ok, "{}", report.join("\n"));
+    }
+    eprintln!("{}", report.join("\n"));
+}
