@@ -1,8 +1,15 @@
-//! Generates FFI bindings for Debian's MuJoCo 2.2.2 (`libmujoco-dev`) and links `libmujoco`.
+//! Generates FFI bindings for MuJoCo and links `libmujoco`.
 //!
-//! Debian ships no pkg-config file for MuJoCo, so the header and library are looked for in the
-//! standard system locations (override with `MUJOCO_INCLUDE_DIR` / `MUJOCO_LIB_DIR`). A missing
-//! system package stops the build with one line that names the package to install.
+//! The default build uses Debian's MuJoCo 2.2.2 (`libmujoco-dev`). Debian ships no pkg-config
+//! file for MuJoCo, so the header and library are looked for in the standard system locations
+//! (override with `MUJOCO_INCLUDE_DIR` / `MUJOCO_LIB_DIR`). A missing system package stops the
+//! build with one line that names the package to install.
+//!
+//! `MUJOCO_DIR` builds against current MuJoCo instead: the folder of the PyPI `mujoco` wheel,
+//! which holds `libmujoco.so.X.Y.Z` and `include/mujoco/*.h`. The library has no unversioned
+//! name there, so a `libmujoco.so` link to it is made in the build's own folder, and the
+//! binary gets an rpath to `MUJOCO_DIR` so it finds the library without `LD_LIBRARY_PATH`.
+//! Headers of MuJoCo 3 or later set the `mujoco3` cfg, which `src/mj/` reads.
 
 use std::env;
 use std::path::{Path, PathBuf};
@@ -31,18 +38,76 @@ fn find_dir(var: &str, defaults: &[&str], wanted: &str) -> Option<PathBuf> {
     candidates.into_iter().find(|dir| dir.join(wanted).exists())
 }
 
+/// The include folder and the folder holding a `libmujoco.so` of the `MUJOCO_DIR` build.
+fn current_mujoco(dir: &Path, out: &Path) -> (PathBuf, PathBuf) {
+    let include = dir.join("include");
+    if !include.join("mujoco/mujoco.h").is_file() {
+        fail(&format!(
+            "MUJOCO_DIR={}: no include/mujoco/mujoco.h there (point it at the folder of the PyPI mujoco package: python -c 'import mujoco,os;print(os.path.dirname(mujoco.__file__))')",
+            dir.display()
+        ));
+    }
+    let library = std::fs::read_dir(dir)
+        .ok()
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("libmujoco.so"))
+        })
+        .max()
+        .unwrap_or_else(|| {
+            fail(&format!(
+                "MUJOCO_DIR={}: no libmujoco.so.* there",
+                dir.display()
+            ))
+        });
+    let link = out.join("libmujoco.so");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&library, &link)
+        .unwrap_or_else(|e| fail(&format!("cannot link {}: {e}", link.display())));
+    println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());
+    (include, out.to_path_buf())
+}
+
+/// `mjVERSION_HEADER` of a `mujoco.h`.
+fn header_version(header: &Path) -> i64 {
+    std::fs::read_to_string(header)
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find_map(|l| l.trim().strip_prefix("#define mjVERSION_HEADER"))
+                .and_then(|v| v.trim().parse().ok())
+        })
+        .unwrap_or(0)
+}
+
 fn main() {
-    let include = find_dir("MUJOCO_INCLUDE_DIR", INCLUDE_DIRS, "mujoco/mujoco.h").unwrap_or_else(
-        || fail("MuJoCo headers not found (mujoco/mujoco.h): install Debian's libmujoco-dev (apt-get install libmujoco-dev)"),
-    );
-    let lib = find_dir("MUJOCO_LIB_DIR", LIB_DIRS, "libmujoco.so").unwrap_or_else(|| {
-        fail("libmujoco.so not found: install Debian's libmujoco-dev (apt-get install libmujoco-dev)")
-    });
+    println!("cargo:rerun-if-env-changed=MUJOCO_DIR");
+    println!("cargo:rustc-check-cfg=cfg(mujoco3)");
+    let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    let (include, lib) = match env::var_os("MUJOCO_DIR") {
+        Some(dir) => current_mujoco(Path::new(&dir), &out),
+        None => (
+            find_dir("MUJOCO_INCLUDE_DIR", INCLUDE_DIRS, "mujoco/mujoco.h").unwrap_or_else(
+                || fail("MuJoCo headers not found (mujoco/mujoco.h): install Debian's libmujoco-dev (apt-get install libmujoco-dev)"),
+            ),
+            find_dir("MUJOCO_LIB_DIR", LIB_DIRS, "libmujoco.so").unwrap_or_else(|| {
+                fail("libmujoco.so not found: install Debian's libmujoco-dev (apt-get install libmujoco-dev)")
+            }),
+        ),
+    };
     if env::var_os("LIBCLANG_PATH").is_none() && !libclang_present() {
         fail("libclang not found (bindgen needs it): install Debian's libclang1-14 and libclang-common-14-dev");
     }
     let header = include.join("mujoco/mujoco.h");
     println!("cargo:rerun-if-changed={}", header.display());
+    // MuJoCo 3 numbered its headers 3xx; 4.0.1 writes 4000001.
+    if header_version(&header) >= 300 {
+        println!("cargo:rustc-cfg=mujoco3");
+    }
     println!("cargo:rustc-link-search=native={}", lib.display());
     println!("cargo:rustc-link-lib=dylib=mujoco");
 
@@ -63,7 +128,6 @@ fn main() {
             fail(&bindgen_failure(&text))
         }
     };
-    let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     bindings
         .write_to_file(out.join("mujoco_bindings.rs"))
         .unwrap_or_else(|e| fail(&format!("cannot write bindings to {}: {e}", out.display())));

@@ -99,7 +99,7 @@ pub enum Error {
     Interrupted(String),
     /// A name (body, site, camera, keyframe) that the model does not have; `available` lists
     /// what it has, so a caller can offer the closest.
-    #[error("no {kind} named {name:?} in the model ({kind}s: {})", if available.is_empty() { "none".to_string() } else { available.join(", ") })]
+    #[error("no {kind} named {name:?} in the model ({}: {})", plural(kind), if available.is_empty() { "none".to_string() } else { available.join(", ") })]
     NotFound {
         /// What was looked up: `body`, `site`, `camera`.
         kind: &'static str,
@@ -108,6 +108,14 @@ pub enum Error {
         /// The names the model has.
         available: Vec<String>,
     },
+}
+
+/// `bodies`, `sites`, `cameras`.
+fn plural(kind: &str) -> String {
+    match kind.strip_suffix('y') {
+        Some(stem) => format!("{stem}ies"),
+        None => format!("{kind}s"),
+    }
 }
 
 impl Error {

@@ -1,10 +1,20 @@
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 use simrun::cli::Cli;
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    // `--version` names the MuJoCo library simrun runs on, as well as simrun's own version.
+    let version = format!(
+        "{} (MuJoCo {})",
+        env!("CARGO_PKG_VERSION"),
+        simrun::mj::version_text(simrun::mj::library_version())
+    );
+    let parsed = Cli::command()
+        .version(&*Box::leak(version.into_boxed_str())) // once per process
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {
             // --help and --version

@@ -87,6 +87,11 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         "start = [0, 0]\n[path]\nkind = \"fixed\"\nposition = [0.4, 0, 0.4]\n",
     )
     .unwrap();
+    let newer = if simrun::mj::HEADER_VERSION >= 300 {
+        "no joints to drive"
+    } else {
+        "newer than MuJoCo 2.2"
+    };
     let cases: &[(&[&str], &str)] = &[
         (&["--bogus"], "--bogus"),
         (&["--traj", "nowhere"], "unknown trajectory"),
@@ -100,7 +105,8 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
             &["--model", "no_actuators.xml", "--body", "link"],
             "no actuators",
         ),
-        (&["--model", "newer.xml"], "use integrator=\"implicit\""),
+        // Debian's 2.2 rejects implicitfast, naming it; current MuJoCo loads it.
+        (&["--model", "newer.xml"], newer),
         (
             &["--model", "motor.xml", "--body", "link"],
             "not a position servo",

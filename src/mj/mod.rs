@@ -8,6 +8,7 @@
 //! error anyway, simrun prints it on one line and exits with [`EXIT_MUJOCO_FATAL`] instead of
 //! blocking on stdin as the default handler does.
 
+mod compat;
 mod data;
 mod ffi;
 mod gl;
@@ -89,7 +90,12 @@ pub fn init() -> Result<(), Error> {
     Ok(())
 }
 
-/// "2.2.2" for 222.
+/// "2.2.2" for 222 (MuJoCo 2 and 3 number versions with three digits), "4.0.1" for 4000001
+/// (MuJoCo 4: major × 10⁶ + minor × 10³ + patch).
 pub fn version_text(v: i32) -> String {
-    format!("{}.{}.{}", v / 100, (v / 10) % 10, v % 10)
+    if v >= 1_000_000 {
+        format!("{}.{}.{}", v / 1_000_000, (v / 1000) % 1000, v % 1000)
+    } else {
+        format!("{}.{}.{}", v / 100, (v / 10) % 10, v % 10)
+    }
 }

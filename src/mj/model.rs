@@ -7,6 +7,7 @@ use std::ptr::NonNull;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
+use super::compat::Flag;
 use super::ffi;
 use crate::Error;
 
@@ -151,38 +152,12 @@ impl Model {
         super::init()?;
         let file_name = CString::new(name)
             .ok()
-            .filter(|n| n.as_bytes().len() < ffi::mjMAXVFSNAME as usize)
+            .filter(|n| n.as_bytes().len() < super::compat::MAX_VFS_NAME)
             .ok_or_else(|| Error::Model(format!("invalid virtual model name {name:?}")))?;
-        let size = i32::try_from(xml.len())
-            .map_err(|_| Error::Model(format!("model text {name} is too large")))?;
-        // mjVFS is about 2 MB: allocate it zeroed on the heap, never on the stack.
-        let mut vfs: Box<ffi::mjVFS> = unsafe {
-            // SAFETY: mjVFS is plain data (ints, chars, pointers); all-zero is a valid value.
-            Box::<ffi::mjVFS>::new_zeroed().assume_init()
-        };
         let mut err = [0 as c_char; ERROR_LEN];
-        // SAFETY: vfs points to a valid mjVFS; the file name is NUL-terminated and shorter than
-        // mjMAXVFSNAME; after mj_makeEmptyFileVFS returns 0 the last slot holds `size` writable
-        // bytes. mj_deleteVFS frees what mj_makeEmptyFileVFS allocated.
-        let raw = unsafe {
-            ffi::mj_defaultVFS(&mut *vfs);
-            if ffi::mj_makeEmptyFileVFS(&mut *vfs, file_name.as_ptr(), size) != 0 {
-                ffi::mj_deleteVFS(&mut *vfs);
-                return Err(Error::Model(format!(
-                    "cannot stage model text {name} in memory"
-                )));
-            }
-            let slot = (vfs.nfile - 1) as usize;
-            std::ptr::copy_nonoverlapping(xml.as_ptr(), vfs.filedata[slot] as *mut u8, xml.len());
-            let raw = ffi::mj_loadXML(
-                file_name.as_ptr(),
-                &*vfs,
-                err.as_mut_ptr(),
-                ERROR_LEN as i32,
-            );
-            ffi::mj_deleteVFS(&mut *vfs);
-            raw
-        };
+        // SAFETY: err is writable for its whole length.
+        let raw = unsafe { super::compat::load_xml_from_memory(xml, &file_name, &mut err) }
+            .map_err(|why| Error::Model(format!("{name}: {why}")))?;
         Self::from_raw(raw, &err, name)
     }
 
@@ -191,16 +166,13 @@ impl Model {
             Some(ptr) => Ok(Model { ptr }),
             None => {
                 // SAFETY: MuJoCo writes a NUL-terminated message into the buffer it was given.
-                let text = unsafe { CStr::from_ptr(err.as_ptr()) }.to_string_lossy();
-                let hint = if text.contains("implicitfast") {
-                    " (the model was written for a newer MuJoCo: 2.2 has no integrator=\"implicitfast\"; use integrator=\"implicit\")"
-                } else {
-                    ""
-                };
-                Err(Error::Model(format!(
-                    "MuJoCo rejected {shown}: {}{hint}",
-                    one_line(&text)
-                )))
+                let text = one_line(&unsafe { CStr::from_ptr(err.as_ptr()) }.to_string_lossy());
+                Err(Error::Model(
+                    match super::compat::newer_feature(&text, shown) {
+                        Some(hint) => hint,
+                        None => format!("MuJoCo rejected {shown}: {text}"),
+                    },
+                ))
             }
         }
     }
@@ -554,11 +526,16 @@ impl Model {
                 actuator: ActuatorId(a),
                 kp,
                 kv: -b[2],
-                range: (jnt_limited[j] != 0).then(|| (jnt_range[2 * j], jnt_range[2 * j + 1])),
-                force_range: (forcelimited[a] != 0)
+                range: jnt_limited[j]
+                    .is_set()
+                    .then(|| (jnt_range[2 * j], jnt_range[2 * j + 1])),
+                force_range: forcelimited[a]
+                    .is_set()
                     .then(|| (forcerange[2 * a], forcerange[2 * a + 1])),
                 gear,
-                ctrl_range: (ctrllimited[a] != 0).then(|| (ctrlrange[2 * a], ctrlrange[2 * a + 1])),
+                ctrl_range: ctrllimited[a]
+                    .is_set()
+                    .then(|| (ctrlrange[2 * a], ctrlrange[2 * a + 1])),
             });
         }
         Ok(servos)

@@ -270,7 +270,7 @@ impl Renderer<'_> {
                 continue;
             }
             self.push_geom(|g| {
-                // SAFETY: as above; mjv_makeConnector only writes into g.
+                // SAFETY: as above; the connector only writes into g, which mjv_initGeom initialised.
                 unsafe {
                     ffi::mjv_initGeom(
                         g,
@@ -280,17 +280,7 @@ impl Renderer<'_> {
                         identity.as_ptr(),
                         rgba.as_ptr(),
                     );
-                    ffi::mjv_makeConnector(
-                        g,
-                        ffi::mjGEOM_LINE as i32,
-                        TRAIL_WIDTH_PX,
-                        a.x,
-                        a.y,
-                        a.z,
-                        b.x,
-                        b.y,
-                        b.z,
-                    );
+                    super::compat::connector(g, TRAIL_WIDTH_PX, [a.x, a.y, a.z], [b.x, b.y, b.z]);
                 }
             });
         }

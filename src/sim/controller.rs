@@ -172,6 +172,7 @@ impl TargetUpdater {
             if let Some((home, gain)) = law.posture {
                 dq += nullspace_posture(&self.jacobian, target, home, gain);
             }
+            self.hold_at_limits(law, kin.limits(), target, &mut dq)?;
             *target += dq;
             clamp_to_ranges(target, kin.limits());
             moved = true;
@@ -185,6 +186,64 @@ impl TargetUpdater {
             }
         }
         Ok(&self.previous)
+    }
+}
+
+impl TargetUpdater {
+    /// Keeps `dq` inside the joint ranges without giving up the task: a joint the step would
+    /// take past its range is held at the range's end, its column taken out of J, and the
+    /// step solved again over the other joints (which, on a redundant arm, take over its
+    /// share; the posture pull then moves only them). Repeats until no joint is pushed out.
+    /// Allocates only when a joint is pushed out.
+    fn hold_at_limits(
+        &self,
+        law: &UpdateLaw<'_>,
+        limits: &[(f64, f64)],
+        target: &DVector<f64>,
+        dq: &mut DVector<f64>,
+    ) -> Result<(), IkError> {
+        let n = target.len();
+        let outside = |k: usize, step: f64| {
+            let (lo, hi) = limits[k];
+            let v = target[k] + step;
+            v < lo || v > hi
+        };
+        if !(0..n).any(|k| outside(k, dq[k])) {
+            return Ok(());
+        }
+        let mut held: Vec<Option<f64>> = vec![None; n];
+        for _ in 0..n {
+            let mut newly = false;
+            for k in 0..n {
+                if held[k].is_none() && outside(k, dq[k]) {
+                    let (lo, hi) = limits[k];
+                    held[k] = Some((target[k] + dq[k]).clamp(lo, hi) - target[k]);
+                    newly = true;
+                }
+            }
+            if !newly {
+                break;
+            }
+            let mut jacobian = self.jacobian.clone();
+            let mut residual = self.residual.clone();
+            for (k, step) in held.iter().enumerate() {
+                if let Some(step) = step {
+                    residual -= jacobian.column(k) * *step;
+                    jacobian.column_mut(k).fill(0.0);
+                }
+            }
+            let mut free = self.solver.step(&jacobian, &residual, 0.0)?;
+            if let Some((home, gain)) = law.posture {
+                free += nullspace_posture(&jacobian, target, home, gain);
+            }
+            for (k, step) in held.iter().enumerate() {
+                if let Some(step) = step {
+                    free[k] = *step;
+                }
+            }
+            *dq = free;
+        }
+        Ok(())
     }
 }
 

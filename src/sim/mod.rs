@@ -353,10 +353,18 @@ pub fn simulate_with(
                 "simulation became unstable at t = {t:.3} s: {why}"
             )));
         }
-        summary.hit_joint_limit |= servos.iter().zip(&q_now).any(|(s, q)| {
-            s.range
-                .is_some_and(|(lo, hi)| *q <= lo + 1e-6 || *q >= hi - 1e-6)
-        });
+        // A limit is hit when a joint reaches its range, or when the controller had to hold
+        // its target at the range's end (the servo then keeps the joint a hair inside).
+        summary.hit_joint_limit |=
+            servos
+                .iter()
+                .zip(&q_now)
+                .zip(target.iter())
+                .any(|((s, q), t)| {
+                    s.range.is_some_and(|(lo, hi)| {
+                        *q <= lo + 1e-6 || *q >= hi - 1e-6 || *t <= lo + 1e-9 || *t >= hi - 1e-9
+                    })
+                });
         let record = Tick {
             t,
             q: &q_now,
