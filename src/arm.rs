@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 
 use crate::ik::Kinematics;
 use crate::kin::{ArmKinematics, EndEffector};
-use crate::mj::{Model, ServoParams};
+use crate::mj::{JointDrive, Model};
 use crate::traj::{Placement, Trajectory};
 use crate::Error;
 
@@ -67,7 +67,7 @@ pub struct Arm {
     /// The point the IK steers.
     pub ee: EndEffector,
     /// The servo of each joint of the end effector's chain, root first: the arm's joints.
-    pub servos: Vec<ServoParams>,
+    pub servos: Vec<JointDrive>,
     /// Whether this is the built-in UR5e, for which the built-in trajectories were written.
     pub builtin: bool,
 }

@@ -328,6 +328,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = LoopParams::default().updates_per_tick, value_name = "N")]
     pub updates_per_tick: u32,
 
+    /// Bandwidth (rad/s) of the joint loop simrun closes around torque motors (critically damped, gains from the mass matrix); servos ignore it.
+    #[arg(long, default_value_t = LoopParams::default().motor_bandwidth, value_name = "RAD_S")]
+    pub motor_bandwidth: f64,
+
     /// Run length in seconds of simulated time [default: the trajectory's, else 4].
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,

@@ -94,6 +94,8 @@ pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
 /// `simrun solve`'s time budget per target (ms).
 pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
 
+/// Bandwidth of the joint loop around a torque motor (rad/s).
+pub const MOTOR_BANDWIDTH: Bounds = Bounds::new("--motor-bandwidth", 0.0, true, 500.0);
 /// IK updates per physics tick: whole numbers.
 pub const UPDATES_PER_TICK: Bounds = Bounds::new("--updates-per-tick", 1.0, false, 1000.0);
 /// `simrun solve`'s iterations per attempt: whole numbers.

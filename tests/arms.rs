@@ -75,6 +75,41 @@ fn a_seven_joint_arm_runs_the_built_in_trajectories() {
 }
 
 #[test]
+fn a_torque_driven_arm_tracks_as_well_as_the_servo_driven_one() {
+    let motors = test_model("arm7_motors.xml", "link7", None);
+    let arm = Arm::load(&motors).unwrap();
+    assert!(
+        arm.servos.iter().all(|s| s.motor_gain.is_some()),
+        "seven motors"
+    );
+    let (fixed, _) = run_arm(&motors, "fixed");
+    assert!(
+        fixed.final_error < 1e-3,
+        "fixed: {:.2} mm",
+        fixed.final_error * 1e3
+    );
+    let (circle, r) = run_arm(&motors, "circle");
+    let (servo, _) = run_arm(&test_model("arm7.xml", "link7", None), "circle");
+    assert!(
+        circle.rms_error_after_1s <= servo.rms_error_after_1s * 1.05,
+        "circle RMS: motors {:.2} mm, servos {:.2} mm",
+        circle.rms_error_after_1s * 1e3,
+        servo.rms_error_after_1s * 1e3
+    );
+    // Torques stay within each motor's control range.
+    for tick in &r.ticks {
+        for (s, c) in arm.servos.iter().zip(tick.ctrl.iter()) {
+            let (lo, hi) = s.ctrl_range.unwrap();
+            assert!(
+                (lo..=hi).contains(c),
+                "{} torque {c} outside [{lo}, {hi}]",
+                s.joint
+            );
+        }
+    }
+}
+
+#[test]
 fn a_gripper_off_the_chain_holds_its_home_control() {
     let spec = test_model("gripper_arm.xml", "hand", Some("grip"));
     let arm = Arm::load(&spec).unwrap();
@@ -382,6 +417,29 @@ fn menagerie_arms_run_the_built_in_trajectories() {
         };
         let ok = fixed.final_error < fixed_tol && circle.rms_error_after_1s < 2e-3;
         assert!(ok, "{}", report.join("\n"));
+        // A sweep and simrun solve on the same arm, through the binary.
+        let dir = workdir();
+        let model = common::shared_reference(&file);
+        let mut ee: Vec<&str> = match site {
+            Some(site) => vec!["--site", site],
+            None => vec!["--body", body],
+        };
+        let mut args = vec!["--model", model.to_str().unwrap()];
+        args.append(&mut ee);
+        let sweep: Vec<&str> = ["sweep", "--traj", "circle", "--step-size", "0.5,1"]
+            .into_iter()
+            .chain(args.iter().copied())
+            .chain(["--duration", "1", "--out", "s"])
+            .collect();
+        assert_success(&simrun(dir.path(), &sweep), &format!("{name}: sweep"));
+        let solve: Vec<&str> = ["solve", "--goal", "0.3,0.1,0.4", "--json"]
+            .into_iter()
+            .chain(args.iter().copied())
+            .collect();
+        let out = simrun(dir.path(), &solve);
+        assert_success(&out, &format!("{name}: solve"));
+        let solution: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(solution["qpos"].is_array(), "{name}: {solution}");
     }
     eprintln!("{}", report.join("\n"));
 }

@@ -69,7 +69,7 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
     .unwrap();
     std::fs::write(
         d.join("motor.xml"),
-        "<mujoco><worldbody><body name=\"link\"><joint name=\"j\" type=\"hinge\"/><geom size=\"0.1\"/></body></worldbody><actuator><motor joint=\"j\"/></actuator></mujoco>",
+        "<mujoco><worldbody><body name=\"link\"><joint name=\"j\" type=\"hinge\"/><geom size=\"0.1\"/></body></worldbody><actuator><velocity joint=\"j\" kv=\"10\"/></actuator></mujoco>",
     )
     .unwrap();
     std::fs::write(
@@ -109,7 +109,7 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         (&["--model", "newer.xml"], newer),
         (
             &["--model", "motor.xml", "--body", "link"],
-            "not a position servo",
+            "neither a position servo",
         ),
         (&["--body", "gripper"], "no body named \"gripper\""),
         (&["--damping", "-0.1"], "--damping"),

@@ -299,6 +299,7 @@ fn every_numeric_flag_at_zero_negative_nan_inf_and_huge_is_handled() {
         ("--elevation", |v| v.into(), &["0", "-1"]),
         ("--distance", |v| v.into(), &[]),
         ("--updates-per-tick", |v| v.into(), &[]),
+        ("--motor-bandwidth", |v| v.into(), &[]),
         ("--goal", |v| format!("{v},0,0.4"), &["0", "-1"]),
         ("--lookat", |v| format!("0,{v},0.4"), &["0", "-1"]),
         ("--quat", |v| format!("{v},0,0,0"), &["-1", "1e300"]), // a direction: any scale

@@ -61,6 +61,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     if cfg.render {
         arm.model.ensure_offscreen_size(cfg.width, cfg.height);
     }
+    let motors = arm.servos.iter().any(|s| s.motor_gain.is_some());
     let Arm { model, ee, .. } = arm;
     let load_s = started.elapsed().as_secs_f64();
     let renderer = if cfg.render {
@@ -146,7 +147,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let summary = Summary {
         simrun_version: env!("CARGO_PKG_VERSION"),
         mujoco_version: crate::mj::version_text(crate::mj::library_version()),
-        parameters: parameters(cfg, trajectory, &params, model.timestep(), backend),
+        parameters: parameters(motors, cfg, trajectory, &params, model.timestep(), backend),
         metrics: metrics.clone(),
         frames: frames.len(),
         gif: file_name(gif.as_ref()),
@@ -168,6 +169,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
 /// The run's parameters as the summary records them; `params` are the loop's, with the
 /// posture resolved.
 fn parameters(
+    motors: bool,
     cfg: &RunConfig,
     trajectory: &crate::traj::Trajectory,
     params: &sim::LoopParams,
@@ -190,6 +192,7 @@ fn parameters(
         damping: params.solver.damping(),
         tol: params.tol,
         updates_per_tick: params.updates_per_tick,
+        motor_bandwidth: motors.then_some(params.motor_bandwidth),
         duration_s: params.duration,
         timestep_s,
         fps: params.fps,

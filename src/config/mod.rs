@@ -121,6 +121,7 @@ impl RunConfig {
                 updates_per_tick,
                 duration,
                 fps,
+                motor_bandwidth: limits::MOTOR_BANDWIDTH.check(cli.motor_bandwidth)?,
             },
             width,
             height,

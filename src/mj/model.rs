@@ -27,11 +27,12 @@ pub struct KeyId(pub(crate) usize);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CameraId(pub(crate) usize);
 
-/// One joint driven by a position servo through a gear `g`: the actuator's length is `g·q`,
-/// its force `kp·(ctrl − g·q) − kv·g·q̇`, and the joint feels `g` times that force. So
-/// `ctrl = g·q*` holds the joint at `q*` ([`ServoParams::command`]).
+/// One chain joint and the actuator driving it, through a gear `g`: either a position servo
+/// (the actuator's length is `g·q`, its force `kp·(ctrl − g·q) − kv·g·q̇`, and the joint feels
+/// `g` times that force, so `ctrl = g·q*` holds the joint at `q*`: [`JointDrive::command`]),
+/// or a torque motor (force `gain·ctrl`), whose loop simrun closes itself.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ServoParams {
+pub struct JointDrive {
     /// Joint name as written in the model.
     pub joint: String,
     /// Index of the joint's coordinate in `qpos`.
@@ -52,20 +53,34 @@ pub struct ServoParams {
     pub gear: f64,
     /// The actuator's control range, when it is limited (MuJoCo clamps `ctrl` to it).
     pub ctrl_range: Option<(f64, f64)>,
+    /// For a torque motor, its gain (force per unit of ctrl); `None` for a position servo,
+    /// whose `kp` and `kv` are then the model's (a motor's are 0 here: simrun chooses them).
+    pub motor_gain: Option<f64>,
 }
 
-impl ServoParams {
+impl JointDrive {
     /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s)
     /// fed forward through the servo's damping.
     pub fn command(&self, target: f64, velocity: f64) -> f64 {
         self.gear * (target + self.kv / self.kp * velocity)
     }
 
-    /// The joint targets the servo can be sent: the joint range, within the control range
-    /// divided by the gear.
+    /// The motor input that applies the joint torque (or force) `torque`, within the control
+    /// range; for a servo, [`JointDrive::command`] applies.
+    pub fn motor_command(&self, torque: f64) -> f64 {
+        let gain = self.motor_gain.unwrap_or(1.0);
+        let ctrl = torque / (self.gear * gain);
+        match self.ctrl_range {
+            Some((lo, hi)) => ctrl.clamp(lo, hi),
+            None => ctrl,
+        }
+    }
+
+    /// The joint targets the drive can be sent: the joint range, and for a servo within its
+    /// control range divided by the gear (a motor's control range bounds torque, not position).
     pub fn target_range(&self) -> (f64, f64) {
         let (mut lo, mut hi) = self.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-        if let Some((c_lo, c_hi)) = self.ctrl_range {
+        if let Some((c_lo, c_hi)) = self.ctrl_range.filter(|_| self.motor_gain.is_none()) {
             let (a, b) = (c_lo / self.gear, c_hi / self.gear);
             lo = lo.max(a.min(b));
             hi = hi.min(a.max(b));
@@ -435,7 +450,7 @@ impl Model {
     ///
     /// Fails, naming the joint, unless each chain joint is driven by exactly one position
     /// servo (`gaintype fixed`, `biastype affine`, bias `0 −kp −kv`) with a non-zero gear.
-    pub fn chain_servos(&self, chain: &[ChainBody]) -> Result<Vec<ServoParams>, Error> {
+    pub fn chain_servos(&self, chain: &[ChainBody]) -> Result<Vec<JointDrive>, Error> {
         let m = self.raw();
         let njnt = m.njnt as usize;
         let nu = m.nu as usize;
@@ -504,9 +519,13 @@ impl Model {
                 && kp > 0.0
                 && b[0] == 0.0
                 && (b[1] + kp).abs() <= 1e-9 * kp;
-            if !is_servo {
+            // A torque motor: force = gain · ctrl, no bias.
+            let is_motor = gaintype[a] as u32 == ffi::mjGAIN_FIXED
+                && biastype[a] as u32 == ffi::mjBIAS_NONE
+                && kp > 0.0;
+            if !is_servo && !is_motor {
                 return Err(Error::Model(format!(
-                    "actuator {} on joint {} is not a position servo (need gaintype=\"fixed\" biastype=\"affine\" biasprm=\"0 -kp -kv\" with kp = gainprm)",
+                    "actuator {} on joint {} is neither a position servo (gaintype=\"fixed\" biastype=\"affine\" biasprm=\"0 -kp -kv\" with kp = gainprm) nor a torque motor (<motor>)",
                     actuator_name(a),
                     joint_name(j)
                 )));
@@ -519,13 +538,14 @@ impl Model {
                     joint_name(j)
                 )));
             }
-            servos.push(ServoParams {
+            servos.push(JointDrive {
+                motor_gain: is_motor.then_some(kp),
                 joint: joint_name(j),
                 qpos_adr: cj.qpos_adr,
                 dof_adr: cj.dof,
                 actuator: ActuatorId(a),
-                kp,
-                kv: -b[2],
+                kp: if is_motor { 0.0 } else { kp },
+                kv: if is_motor { 0.0 } else { -b[2] },
                 range: jnt_limited[j]
                     .is_set()
                     .then(|| (jnt_range[2 * j], jnt_range[2 * j + 1])),
@@ -543,7 +563,7 @@ impl Model {
 
     /// The position servos of the chain from the world to `body`: [`Model::joint_chain`]
     /// then [`Model::chain_servos`].
-    pub fn arm_servos(&self, body: BodyId) -> Result<Vec<ServoParams>, Error> {
+    pub fn arm_servos(&self, body: BodyId) -> Result<Vec<JointDrive>, Error> {
         self.chain_servos(&self.joint_chain(body)?)
     }
 

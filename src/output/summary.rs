@@ -61,6 +61,9 @@ pub struct Parameters {
     pub tol: f64,
     /// IK updates per tick.
     pub updates_per_tick: u32,
+    /// Bandwidth of the loop around torque motors (rad/s); absent for an arm of servos.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motor_bandwidth: Option<f64>,
     /// Simulated time (s).
     pub duration_s: f64,
     /// Physics timestep (s).

@@ -44,6 +44,12 @@ pub struct LoopParams {
     pub duration: f64,
     /// Frame rate for rendering (Hz of simulated time). Default 60.
     pub fps: f64,
+    /// Bandwidth ω (rad/s) of the joint loop simrun closes around a torque motor: gains
+    /// `kp = M·ω²`, `kv = 2·M·ω` (critically damped) from the mass matrix's diagonal M
+    /// (armature included) at the start pose. Default 60: too low lags (30 leaves 4.9 mm RMS on
+    /// the 7-DoF test arm's circle, 60 1.9 mm, as its servos do); too high rings, and
+    /// the loop is explicit, so ω·timestep must stay well below 1. Servos ignore it.
+    pub motor_bandwidth: f64,
 }
 
 impl LoopParams {
@@ -78,6 +84,7 @@ impl Default for LoopParams {
             updates_per_tick: 4,
             duration: 4.0,
             fps: 60.0,
+            motor_bandwidth: 60.0,
         }
     }
 }
@@ -277,10 +284,25 @@ pub fn simulate_with(
     if let Some(home) = model.key("home") {
         data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
     }
+    // Gains of the loops simrun closes around torque motors, from the start pose's inertia.
+    let motor_gains: Vec<(f64, f64)> = if servos.iter().any(|s| s.motor_gain.is_some()) {
+        let mut scratch = Data::new(model);
+        scratch.qpos_mut().copy_from_slice(start);
+        let mass = scratch.mass_diagonal();
+        let w = params.motor_bandwidth;
+        servos
+            .iter()
+            .map(|s| (mass[s.dof_adr] * w * w, 2.0 * mass[s.dof_adr] * w))
+            .collect()
+    } else {
+        vec![(0.0, 0.0); n]
+    };
     let mut target = DVector::from_iterator(n, servos.iter().map(|s| start[s.qpos_adr]));
     controller::clamp_to_ranges(&mut target, crate::ik::Kinematics::limits(&kin));
     for (k, s) in servos.iter().enumerate() {
-        data.ctrl_mut()[s.actuator.0] = s.command(target[k], 0.0);
+        if s.motor_gain.is_none() {
+            data.ctrl_mut()[s.actuator.0] = s.command(target[k], 0.0);
+        }
     }
     let mut updater = TargetUpdater::new(&params.solver, rows, n);
     let law = UpdateLaw {
@@ -328,7 +350,16 @@ pub fn simulate_with(
                 } else {
                     0.0
                 };
-                data.ctrl_mut()[s.actuator.0] = s.command(target[k], velocity);
+                let ctrl = match s.motor_gain {
+                    None => s.command(target[k], velocity),
+                    // PD toward the target; gravity and Coriolis are compensated below.
+                    Some(_) => {
+                        let (kp, kv) = motor_gains[k];
+                        let (q, qd) = (data.qpos()[s.qpos_adr], data.qvel()[s.dof_adr]);
+                        s.motor_command(kp * (target[k] - q) + kv * (velocity - qd))
+                    }
+                };
+                data.ctrl_mut()[s.actuator.0] = ctrl;
             }
             // Gravity and Coriolis compensation on the chain's degrees of freedom only.
             if law.options.gravity_compensation {

@@ -145,7 +145,7 @@ fn name(v: &Value) -> &str {
 
 /// Every swept parameter, in the order of the results file's columns. Parameters are written
 /// into a cell in this order, so the solver comes before its step size and damping.
-pub const PARAMS: [Param; 11] = [
+pub const PARAMS: [Param; 12] = [
     Param {
         name: "traj",
         help: "Trajectories (names or .toml files)",
@@ -245,7 +245,7 @@ pub const PARAMS: [Param; 11] = [
         short: "λ",
         absent: "-",
         column: true,
-        nest: 9,
+        nest: 10,
         default_list: None,
         get: |c| c.params.solver.damping().map_or(Value::Absent, Value::Number),
         set: |c, v| {
@@ -262,7 +262,7 @@ pub const PARAMS: [Param; 11] = [
         short: "α",
         absent: "-",
         column: true,
-        nest: 10,
+        nest: 11,
         default_list: None,
         get: |c| Value::Number(c.params.solver.step_size()),
         set: |c, v| {
@@ -312,6 +312,21 @@ pub const PARAMS: [Param; 11] = [
         get: |c| Value::Number(c.params.posture_gain),
         set: |c, v| {
             c.params.posture_gain = number_of(v);
+            Ok(())
+        },
+    },
+    Param {
+        name: "motor-bandwidth",
+        help: "Bandwidths (rad/s) of the loop around torque motors",
+        kind: Kind::Number(limits::MOTOR_BANDWIDTH),
+        short: "ω",
+        absent: "-",
+        column: false,
+        nest: 9,
+        default_list: None,
+        get: |c| Value::Number(c.params.motor_bandwidth),
+        set: |c, v| {
+            c.params.motor_bandwidth = number_of(v);
             Ok(())
         },
     },
@@ -763,7 +778,7 @@ mod tests {
         assert_eq!(keys.len(), 40);
         assert_eq!(
             cells[0].key(),
-            "fixed,default,lm,4,0.01,,0.01,0.1,0.3,,0",
+            "fixed,default,lm,4,0.01,,0.01,0.1,0.3,,0,60",
             "the results file's key"
         );
     }
