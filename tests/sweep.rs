@@ -31,6 +31,12 @@ fn sweep(cwd: &Path, out: &str, extra: &[&str]) -> std::process::Output {
     simrun(cwd, &args)
 }
 
+
+/// Fields of a results row: the index, one per swept parameter, nine of outcome.
+fn columns() -> usize {
+    1 + simrun::sweep::PARAMS.len() + 9
+}
+
 #[test]
 fn a_cell_equals_a_single_run_with_the_same_parameters() {
     // (sweep options, the same parameters as options of a single run)
@@ -242,7 +248,7 @@ fn resume_skips_done_cells_runs_new_ones_and_survives_a_cut_row() {
         .map(String::from)
         .collect();
     assert_eq!(lines.len(), 4);
-    assert!(lines.iter().all(|l| l.split(',').count() == 21));
+    assert!(lines.iter().all(|l| l.split(',').count() == columns()));
 }
 
 #[test]
@@ -368,7 +374,7 @@ fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
     let csv = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
     let done = csv.lines().count() - 1;
     assert!(done > 0 && done < 100, "{done} rows after the interrupt");
-    assert!(csv.ends_with('\n') && csv.lines().skip(1).all(|l| l.split(',').count() == 21));
+    assert!(csv.ends_with('\n') && csv.lines().skip(1).all(|l| l.split(',').count() == columns()));
     let again = simrun(dir.path(), &args);
     assert_success(&again, "resume");
     assert!(String::from_utf8_lossy(&again.stdout).contains(&format!(
