@@ -31,7 +31,6 @@ fn sweep(cwd: &Path, out: &str, extra: &[&str]) -> std::process::Output {
     simrun(cwd, &args)
 }
 
-
 /// Fields of a results row: the index, one per swept parameter, nine of outcome.
 fn columns() -> usize {
     1 + simrun::sweep::PARAMS.len() + 9
@@ -374,7 +373,13 @@ fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
     let csv = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
     let done = csv.lines().count() - 1;
     assert!(done > 0 && done < 100, "{done} rows after the interrupt");
-    assert!(csv.ends_with('\n') && csv.lines().skip(1).all(|l| l.split(',').count() == columns()));
+    assert!(
+        csv.ends_with('\n')
+            && csv
+                .lines()
+                .skip(1)
+                .all(|l| l.split(',').count() == columns())
+    );
     let again = simrun(dir.path(), &args);
     assert_success(&again, "resume");
     assert!(String::from_utf8_lossy(&again.stdout).contains(&format!(
