@@ -74,7 +74,7 @@ impl Prepared {
         }
         let wants_posture = cells
             .iter()
-            .any(|c| c.run().is_ok_and(|r| r.params.posture_gain > 0.0));
+            .any(|c| c.value("posture-gain").number().is_some_and(|k| k > 0.0));
         if wants_posture {
             arm.posture_target("--posture-gain")?;
         }
