@@ -69,6 +69,11 @@ fn current_mujoco(dir: &Path, out: &Path) -> (PathBuf, PathBuf) {
     std::os::unix::fs::symlink(&library, &link)
         .unwrap_or_else(|e| fail(&format!("cannot link {}: {e}", link.display())));
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());
+    // Tests that run a copy of the binary as another user give it a readable copy of this.
+    println!(
+        "cargo:rustc-env=SIMRUN_MUJOCO_LIBRARY={}",
+        library.display()
+    );
     (include, out.to_path_buf())
 }
 

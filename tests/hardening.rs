@@ -385,6 +385,17 @@ fn simrun_under(
     binary: &std::path::Path,
     args: &[&str],
 ) -> std::process::Output {
+    simrun_under_env(dir, wrapper, binary, args, &[])
+}
+
+/// As [`simrun_under`], with extra environment variables.
+fn simrun_under_env(
+    dir: &std::path::Path,
+    wrapper: &[&str],
+    binary: &std::path::Path,
+    args: &[&str],
+    env: &[(&str, &std::path::Path)],
+) -> std::process::Output {
     let mut cmd = match wrapper.split_first() {
         Some((program, rest)) => {
             let mut cmd = std::process::Command::new(program);
@@ -393,11 +404,11 @@ fn simrun_under(
         }
         None => std::process::Command::new(binary),
     };
-    cmd.args(args)
-        .current_dir(dir)
-        .env_remove("MUJOCO_GL")
-        .output()
-        .unwrap()
+    cmd.args(args).current_dir(dir).env_remove("MUJOCO_GL");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().unwrap()
 }
 
 #[test]
@@ -473,6 +484,14 @@ fn an_output_folder_that_is_not_writable_is_a_clear_error() {
     // A copy of the binary nobody can run wherever the checkout lives.
     let bin = d.join("simrun");
     std::fs::copy(env!("CARGO_BIN_EXE_simrun"), &bin).unwrap();
+    // The current-MuJoCo build finds its library through an rpath into the checkout, which
+    // nobody may be unable to read (a clone in a private temp folder): give it a copy here.
+    let lib_dir = d.join("lib");
+    std::fs::create_dir(&lib_dir).unwrap();
+    if let Some(library) = option_env!("SIMRUN_MUJOCO_LIBRARY") {
+        let library = std::path::Path::new(library);
+        std::fs::copy(library, lib_dir.join(library.file_name().unwrap())).unwrap();
+    }
     // Root writes anywhere, so the permission cases run as nobody.
     let nobody = [
         "setpriv",
@@ -502,7 +521,7 @@ fn an_output_folder_that_is_not_writable_is_a_clear_error() {
     for (wrapper, args, expected) in cases {
         let mut args = args.to_vec();
         args.extend(["--duration", "0.1"]);
-        let out = simrun_under(d, wrapper, &bin, &args);
+        let out = simrun_under_env(d, wrapper, &bin, &args, &[("LD_LIBRARY_PATH", &lib_dir)]);
         let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
         if out.status.code() != Some(4) || stderr.lines().count() != 1 || !stderr.contains(expected)
         {
