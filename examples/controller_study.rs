@@ -1,12 +1,13 @@
 //! Measures what each ingredient of the closed-loop update contributes, starting from the
-//! blog's loop: fixed-goal error at 4 s (from q = 0) and circle RMS error after 1 s.
+//! blog's loop: fixed-goal error at 4 s (from q = 0) and circle RMS error after 1 s, on the
+//! built-in UR5e.
 //!
 //! `cargo run --release --example controller_study`
 
 use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::EndEffector;
 use simrun::mj::Model;
-use simrun::sim::{simulate, Controller, LoopOptions, LoopParams};
+use simrun::sim::{simulate, Controller, LoopOptions, LoopParams, PerJoint};
 use simrun::traj::Trajectory;
 
 fn main() -> Result<(), simrun::Error> {
@@ -16,104 +17,155 @@ fn main() -> Result<(), simrun::Error> {
     let circle = Trajectory::find("circle")?;
     let blog = Controller::Blog.options();
     let all = Controller::Default.options();
-    let variants: Vec<(&str, LoopOptions, u32)> = vec![
-        ("blog", blog, 1),
+    let base = LoopParams::default();
+    let with = |options: LoopOptions| LoopParams {
+        options,
+        ..LoopParams::default()
+    };
+    let variants: Vec<(&str, LoopParams)> = vec![
         (
-            "blog + Jacobian at the end effector",
-            LoopOptions {
-                jacobian_at_goal: false,
-                ..blog
+            "blog",
+            LoopParams {
+                updates_per_tick: 1,
+                ..with(blog)
             },
-            1,
-        ),
-        (
-            "blog + keep refining below tol",
-            LoopOptions {
-                hold_below_tol: false,
-                ..blog
-            },
-            1,
-        ),
-        (
-            "blog + gravity compensation",
-            LoopOptions {
-                gravity_compensation: true,
-                ..blog
-            },
-            1,
         ),
         (
             "blog + velocity feed-forward",
-            LoopOptions {
-                velocity_feedforward: true,
-                ..blog
+            LoopParams {
+                updates_per_tick: 1,
+                ..with(LoopOptions {
+                    velocity_feedforward: true,
+                    ..blog
+                })
             },
-            1,
         ),
         (
             "blog + kinematic targets",
-            LoopOptions {
-                kinematic_targets: true,
-                ..blog
+            LoopParams {
+                updates_per_tick: 1,
+                ..with(LoopOptions {
+                    kinematic_targets: true,
+                    ..blog
+                })
             },
-            1,
         ),
         (
-            "all but kinematic targets",
-            LoopOptions {
+            "velocity feed-forward only (last release)",
+            with(LoopOptions {
+                acceleration_feedforward: false,
+                computed_torque: false,
+                ..all
+            }),
+        ),
+        (
+            "+ acceleration feed-forward",
+            with(LoopOptions {
+                computed_torque: false,
+                ..all
+            }),
+        ),
+        (
+            "default without kinematic targets",
+            with(LoopOptions {
                 kinematic_targets: false,
                 ..all
-            },
-            1,
+            }),
         ),
         (
-            "all but gravity compensation",
-            LoopOptions {
+            "default without gravity compensation",
+            with(LoopOptions {
                 gravity_compensation: false,
                 ..all
-            },
-            1,
+            }),
         ),
         (
-            "all but velocity feed-forward",
-            LoopOptions {
+            "default without velocity feed-forward",
+            with(LoopOptions {
                 velocity_feedforward: false,
                 ..all
-            },
-            1,
+            }),
         ),
-        ("all, 1 update per tick", all, 1),
-        ("all, 2 updates per tick", all, 2),
-        ("all, 4 updates per tick (default)", all, 4),
-        ("all, 8 updates per tick", all, 8),
+        (
+            "default without acceleration feed-forward",
+            with(LoopOptions {
+                acceleration_feedforward: false,
+                ..all
+            }),
+        ),
+        (
+            "default without computed torque",
+            with(LoopOptions {
+                computed_torque: false,
+                ..all
+            }),
+        ),
+        (
+            "default without implicit inertia",
+            with(LoopOptions {
+                implicit_inertia: false,
+                ..all
+            }),
+        ),
+        (
+            "default without singularity damping",
+            with(LoopOptions {
+                singularity_damping: false,
+                ..all
+            }),
+        ),
+        (
+            "default without rate limits",
+            LoopParams {
+                max_joint_vel: Some(PerJoint::All(1e3)),
+                max_joint_acc: Some(PerJoint::All(1e6)),
+                ..base.clone()
+            },
+        ),
+        (
+            "default, bandwidth 20 rad/s",
+            LoopParams {
+                bandwidth: 20.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "default, bandwidth 80 rad/s",
+            LoopParams {
+                bandwidth: 80.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "default, 1 update per tick",
+            LoopParams {
+                updates_per_tick: 1,
+                ..base.clone()
+            },
+        ),
+        (
+            "default, 8 updates per tick",
+            LoopParams {
+                updates_per_tick: 8,
+                ..base.clone()
+            },
+        ),
+        ("default", base.clone()),
     ];
     println!(
-        "{:<38} {:>18} {:>22}",
+        "{:<44} {:>17} {:>21}",
         "controller", "fixed final (mm)", "circle RMS >1 s (mm)"
     );
-    for (name, options, updates) in variants {
-        let params = LoopParams {
-            options,
-            updates_per_tick: updates,
-            ..LoopParams::default()
-        };
-        let run = |traj: &Trajectory| -> Result<f64, simrun::Error> {
+    for (name, params) in variants {
+        let run = |traj: &Trajectory| {
             let start = traj.start.clone().unwrap_or_else(|| vec![0.0; 6]);
-            Ok(simulate(&model, traj, ee, &start, &params)?
-                .metrics
-                .rms_error_after_1s)
-        };
-        let fixed_final = {
-            let start = fixed.start.clone().unwrap_or_else(|| vec![0.0; 6]);
-            simulate(&model, &fixed, ee, &start, &params)?
-                .metrics
-                .final_error
+            simulate(&model, traj, ee, &start, &params).map(|r| r.metrics)
         };
         println!(
-            "{:<38} {:>18.2} {:>22.2}",
+            "{:<44} {:>17.3} {:>21.3}",
             name,
-            fixed_final * 1e3,
-            run(&circle)? * 1e3
+            run(&fixed)?.final_error * 1e3,
+            run(&circle)?.rms_error_after_1s * 1e3
         );
     }
     Ok(())

@@ -271,7 +271,7 @@ pub struct SolveArgs {
 /// Options of a closed-loop run.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
-    /// Trajectory: a builtin name (fixed, circle, square), trajectories/NAME.toml, or a path to a .toml file.
+    /// Trajectory: a builtin name (fixed, circle, square, circle_down), trajectories/NAME.toml, or a path to a .toml file.
     #[arg(long, default_value = "fixed", value_name = "NAME|FILE")]
     pub traj: String,
 
@@ -295,9 +295,19 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value_t = SolverKind::Lm)]
     pub solver: SolverKind,
 
-    /// Cap on each joint target's change per tick (rad).
-    #[arg(long, value_name = "RAD")]
-    pub max_joint_step: Option<f64>,
+    /// Joint target speed limit (rad/s; m/s for a slide): one value for every joint, or one
+    /// per chain joint, comma-separated [default: π rad/s for a hinge, 1 m/s for a slide].
+    #[arg(long, value_name = "V[,V...]")]
+    pub max_joint_vel: Option<String>,
+
+    /// Joint target acceleration limit (rad/s²; m/s² for a slide), as --max-joint-vel
+    /// [default: 20 rad/s² for a hinge, 5 m/s² for a slide].
+    #[arg(long, value_name = "A[,A...]")]
+    pub max_joint_acc: Option<String>,
+
+    /// Removed: use --max-joint-vel (rad/s).
+    #[arg(long, hide = true, value_name = "RAD")]
+    pub max_joint_step: Option<String>,
 
     /// Pull the arm toward the model's home keyframe in the directions the target leaves free.
     #[arg(long)]
@@ -328,9 +338,11 @@ pub struct RunArgs {
     #[arg(long, default_value_t = LoopParams::default().updates_per_tick, value_name = "N")]
     pub updates_per_tick: u32,
 
-    /// Bandwidth (rad/s) of the joint loop simrun closes around torque motors (critically damped, gains from the mass matrix); servos ignore it.
-    #[arg(long, default_value_t = LoopParams::default().motor_bandwidth, value_name = "RAD_S")]
-    pub motor_bandwidth: f64,
+    /// Natural frequency (rad/s) of the joint loop simrun closes, critically damped, through
+    /// the mass matrix (around servos with the default controller, and always around torque
+    /// motors).
+    #[arg(long, alias = "motor-bandwidth", default_value_t = LoopParams::default().bandwidth, value_name = "RAD_S")]
+    pub bandwidth: f64,
 
     /// Run length in seconds of simulated time [default: the trajectory's, else 4].
     #[arg(long, value_name = "S")]

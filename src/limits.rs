@@ -74,8 +74,10 @@ pub const DAMPING: Bounds = Bounds::new("--damping", 0.0, false, 1e3);
 pub const TOL: Bounds = Bounds::new("--tol", 0.0, true, 1.0);
 /// Metres per radian of orientation error.
 pub const ROTATION_WEIGHT: Bounds = Bounds::new("--rotation-weight", 0.0, true, 100.0);
-/// Cap on a joint target's change per tick (rad).
-pub const MAX_JOINT_STEP: Bounds = Bounds::new("--max-joint-step", 0.0, true, 3.0);
+/// Joint target speed limit (rad/s or m/s): above 0; 1000 rad/s is no limit at all.
+pub const MAX_JOINT_VEL: Bounds = Bounds::new("--max-joint-vel", 0.0, true, 1e3);
+/// Joint target acceleration limit (rad/s² or m/s²).
+pub const MAX_JOINT_ACC: Bounds = Bounds::new("--max-joint-acc", 0.0, true, 1e6);
 /// Nullspace posture gain per update.
 pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 1.0);
 /// Run length (s of simulated time): at most an hour.
@@ -94,8 +96,8 @@ pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
 /// `simrun solve`'s time budget per target (ms).
 pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
 
-/// Bandwidth of the joint loop around a torque motor (rad/s).
-pub const MOTOR_BANDWIDTH: Bounds = Bounds::new("--motor-bandwidth", 0.0, true, 500.0);
+/// Natural frequency of the joint loop simrun closes (rad/s).
+pub const BANDWIDTH: Bounds = Bounds::new("--bandwidth", 0.0, true, 500.0);
 /// IK updates per physics tick: whole numbers.
 pub const UPDATES_PER_TICK: Bounds = Bounds::new("--updates-per-tick", 1.0, false, 1000.0);
 /// `simrun solve`'s iterations per attempt: whole numbers.

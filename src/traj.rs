@@ -31,6 +31,10 @@ const BUILTIN: &[(&str, &str)] = &[
     ("fixed", include_str!("../trajectories/fixed.toml")),
     ("circle", include_str!("../trajectories/circle.toml")),
     ("square", include_str!("../trajectories/square.toml")),
+    (
+        "circle_down",
+        include_str!("../trajectories/circle_down.toml"),
+    ),
 ];
 
 /// Largest trajectory file simrun reads.
@@ -332,33 +336,72 @@ impl Trajectory {
 
     /// Goal position (m) at time `t` (s).
     pub fn goal(&self, t: f64) -> Vector3<f64> {
+        self.motion(t).position
+    }
+
+    /// The goal's position, velocity and acceleration at time `t` (s), from the path's own
+    /// derivatives: exact for a circle; a waypoint path moves at constant velocity along each
+    /// segment (its corners are velocity steps, which the controller's limits smooth).
+    pub fn motion(&self, t: f64) -> GoalMotion {
         match &self.path {
-            GoalPath::Fixed { position } => Vector3::from(*position),
+            GoalPath::Fixed { position } => GoalMotion::at_rest(Vector3::from(*position)),
             GoalPath::Circle {
                 center,
                 radius,
                 frequency,
             } => {
-                let phase = TAU * frequency * t;
-                Vector3::new(
-                    center[0] + radius * phase.cos(),
-                    center[1] + radius * phase.sin(),
-                    center[2],
-                )
+                let w = TAU * frequency;
+                let (s, c) = (w * t).sin_cos();
+                GoalMotion {
+                    position: Vector3::new(
+                        center[0] + radius * c,
+                        center[1] + radius * s,
+                        center[2],
+                    ),
+                    velocity: Vector3::new(-radius * w * s, radius * w * c, 0.0),
+                    acceleration: Vector3::new(-radius * w * w * c, -radius * w * w * s, 0.0),
+                }
             }
             GoalPath::Waypoints { points } => {
                 let at = |p: &[f64; 4]| Vector3::new(p[1], p[2], p[3]);
                 let next = points.partition_point(|p| p[0] <= t);
                 match next {
-                    0 => at(&points[0]),
-                    n if n == points.len() => at(&points[n - 1]),
+                    0 => GoalMotion::at_rest(at(&points[0])),
+                    n if n == points.len() => GoalMotion::at_rest(at(&points[n - 1])),
                     n => {
                         let (a, b) = (&points[n - 1], &points[n]);
-                        let w = (t - a[0]) / (b[0] - a[0]);
-                        at(a) * (1.0 - w) + at(b) * w
+                        let span = b[0] - a[0];
+                        let w = (t - a[0]) / span;
+                        GoalMotion {
+                            position: at(a) * (1.0 - w) + at(b) * w,
+                            velocity: (at(b) - at(a)) / span,
+                            acceleration: Vector3::zeros(),
+                        }
                     }
                 }
             }
+        }
+    }
+}
+
+/// Where the goal is and how it moves at one instant (m, m/s, m/s²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalMotion {
+    /// Position (m).
+    pub position: Vector3<f64>,
+    /// Velocity (m/s).
+    pub velocity: Vector3<f64>,
+    /// Acceleration (m/s²).
+    pub acceleration: Vector3<f64>,
+}
+
+impl GoalMotion {
+    /// A goal standing still at `position`.
+    pub fn at_rest(position: Vector3<f64>) -> GoalMotion {
+        GoalMotion {
+            position,
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         }
     }
 }

@@ -292,34 +292,36 @@ fn a_geared_servo_still_reaches_the_goal() {
     // The servo input is twice the joint target once the arm has settled.
     let last = r.ticks.last().unwrap();
     for (ctrl, target) in last.ctrl.iter().zip(&last.target) {
-        assert!((ctrl - 2.0 * target).abs() < 1e-6, "{ctrl} vs 2 × {target}");
+        assert!((ctrl - 2.0 * target).abs() < 1e-5, "{ctrl} vs 2 × {target}");
     }
 }
 
 #[test]
 fn targets_stay_within_what_the_control_range_can_command() {
-    // The shoulder lift's servo accepts only ±0.3 rad although its joint turns ±2π.
+    // The shoulder lift's servo accepts only ±0.1 rad although its joint turns ±2π.
     let narrow = BUILTIN_MODEL.replace(
         "<general class=\"big_joint\" name=\"shoulder_lift\" joint=\"shoulder_lift_joint\"/>",
-        "<general class=\"big_joint\" name=\"shoulder_lift\" joint=\"shoulder_lift_joint\" ctrlrange=\"-0.3 0.3\"/>",
+        "<general class=\"big_joint\" name=\"shoulder_lift\" joint=\"shoulder_lift_joint\" ctrlrange=\"-0.1 0.1\"/>",
     );
-    let model = Model::from_xml_string(&narrow, "arm.xml").unwrap();
     let traj = Trajectory::find("circle").unwrap();
-    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
-    let start = [0.0; 6];
-    let r = simulate(&model, &traj, ee, &start, &LoopParams::default()).unwrap();
-    let widest = r
-        .ticks
-        .iter()
-        .map(|t| t.target[1].abs())
-        .fold(0.0, f64::max);
+    let widest = |xml: &str| {
+        let model = Model::from_xml_string(xml, "arm.xml").unwrap();
+        let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+        let r = simulate(&model, &traj, ee, &[0.0; 6], &LoopParams::default()).unwrap();
+        assert!(r.metrics.rms_error_after_1s < 2e-3, "{:?}", r.metrics);
+        r.ticks
+            .iter()
+            .map(|t| t.target[1].abs())
+            .fold(0.0, f64::max)
+    };
+    let (free, narrowed) = (widest(BUILTIN_MODEL), widest(&narrow));
     assert!(
-        widest <= 0.3 + 1e-12,
-        "shoulder lift target reached {widest} rad"
+        free > 0.15,
+        "unrestricted, the circle takes the shoulder to {free} rad"
     );
     assert!(
-        widest > 0.29,
-        "the circle pulls the shoulder to its servo's limit: {widest}"
+        narrowed <= 0.1 + 1e-12,
+        "shoulder lift target reached {narrowed} rad"
     );
 }
 

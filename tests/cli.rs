@@ -115,6 +115,12 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         (&["--damping", "-0.1"], "--damping"),
         (&["--damping", "nan"], "--damping"),
         (&["--step-size", "0"], "--step-size"),
+        (&["--max-joint-step", "0.01"], "replaced by --max-joint-vel"),
+        (
+            &["--max-joint-vel", "1,2"],
+            "gives 2 values; the arm has 6 joints",
+        ),
+        (&["--max-joint-acc", "0"], "--max-joint-acc"),
         (&["--step-size", "-1"], "--step-size"),
         (&["--step-size", "inf"], "--step-size"),
         (&["--tol", "0"], "--tol"),
@@ -180,6 +186,8 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
             "tip",
             "--traj",
             "above.toml",
+            "--controller",
+            "blog",
             "--no-render",
         ],
     );

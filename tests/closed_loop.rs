@@ -36,13 +36,14 @@ fn default_controller_reaches_the_fixed_goal_within_a_millimetre() {
 }
 
 #[test]
-fn default_controller_tracks_the_circle_within_two_millimetres_rms() {
+fn default_controller_tracks_the_circle_within_a_tenth_of_a_millimetre_rms() {
     let r = run("circle", Controller::Default);
     assert!(
-        r.metrics.rms_error_after_1s <= 2e-3,
+        r.metrics.rms_error_after_1s <= 1e-4,
         "RMS {} m",
         r.metrics.rms_error_after_1s
     );
+    assert_eq!(r.metrics.rms_rot_error_after_1s, None, "a position goal");
     // It really moves along the circle: the end effector spans the 0.2 m diameter.
     let xs: Vec<f64> = r
         .ticks
@@ -53,6 +54,34 @@ fn default_controller_tracks_the_circle_within_two_millimetres_rms() {
     let span =
         xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
     assert!((span - 0.2).abs() < 0.01, "x span {span}");
+}
+
+#[test]
+fn the_tool_held_pointing_down_along_the_circle_stays_within_a_milliradian() {
+    let r = run("circle_down", Controller::Default);
+    let m = &r.metrics;
+    let rot = m.rms_rot_error_after_1s.expect("a pose goal");
+    assert!(rot <= 1e-3, "orientation RMS {rot} rad");
+    assert!(
+        m.rms_error_after_1s <= 1e-4,
+        "position RMS {} m",
+        m.rms_error_after_1s
+    );
+    // Without the feed-forward of acceleration through the implicit inertia (the last
+    // release's controller), the same run is far off both.
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let traj = Trajectory::find("circle_down").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let before = LoopParams {
+        options: simrun::sim::LoopOptions {
+            acceleration_feedforward: false,
+            computed_torque: false,
+            ..LoopParams::default().options
+        },
+        ..LoopParams::default()
+    };
+    let old = simulate(&model, &traj, ee, traj.start.as_deref().unwrap(), &before).unwrap();
+    assert!(old.metrics.rms_error_after_1s > 10.0 * m.rms_error_after_1s);
 }
 
 #[test]
@@ -118,36 +147,115 @@ fn same_inputs_give_identical_runs() {
     assert_eq!(a.ticks, b.ticks);
 }
 
+/// The largest joint target speed and acceleration of a run, per joint (from the targets
+/// tick to tick: what was commanded, whatever the controller believed).
+fn target_rates(r: &simrun::sim::SimResult, dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = r.ticks[0].target.len();
+    let (mut v_max, mut a_max) = (vec![0.0f64; n], vec![0.0f64; n]);
+    // The final record repeats the last targets: leave it out.
+    let ticks = &r.ticks[..r.ticks.len() - 1];
+    let v: Vec<Vec<f64>> = ticks
+        .windows(2)
+        .map(|w| {
+            (0..n)
+                .map(|k| (w[1].target[k] - w[0].target[k]) / dt)
+                .collect()
+        })
+        .collect();
+    for (i, vi) in v.iter().enumerate() {
+        for k in 0..n {
+            v_max[k] = v_max[k].max(vi[k].abs());
+            if i > 0 {
+                a_max[k] = a_max[k].max(((vi[k] - v[i - 1][k]) / dt).abs());
+            }
+        }
+    }
+    (v_max, a_max)
+}
+
 #[test]
-fn the_joint_step_cap_and_the_posture_pull_hold() {
+fn no_joint_target_moves_faster_or_accelerates_harder_than_its_limit() {
+    use simrun::sim::PerJoint;
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let dt = model.timestep();
+    let (v_lim, a_lim) = (0.5, 2.0);
+    let tight = LoopParams {
+        max_joint_vel: Some(PerJoint::All(v_lim)),
+        max_joint_acc: Some(PerJoint::All(a_lim)),
+        ..LoopParams::default()
+    };
+    // Trying to make them be exceeded: a big first move onto the circle, the stretched-out
+    // singular start at q = 0 to a goal far away, and the defaults on the same.
+    let circle = Trajectory::find("circle").unwrap();
+    let fixed = Trajectory::find("fixed").unwrap();
+    let cases: [(&Trajectory, &[f64], &LoopParams, f64, f64); 3] = [
+        (
+            &circle,
+            circle.start.as_deref().unwrap(),
+            &tight,
+            v_lim,
+            a_lim,
+        ),
+        (&fixed, &[0.0; 6], &tight, v_lim, a_lim),
+        (
+            &fixed,
+            &[0.0; 6],
+            &LoopParams::default(),
+            simrun::sim::DEFAULT_MAX_JOINT_VEL.0,
+            simrun::sim::DEFAULT_MAX_JOINT_ACC.0,
+        ),
+    ];
+    for (traj, start, params, v_cap, a_cap) in cases {
+        let r = simulate(&model, traj, ee, start, params).unwrap();
+        let (v, a) = target_rates(&r, dt);
+        for k in 0..6 {
+            assert!(
+                v[k] <= v_cap * (1.0 + 1e-9),
+                "{}: joint {k} at {} rad/s",
+                traj.name,
+                v[k]
+            );
+            assert!(
+                a[k] <= a_cap * (1.0 + 1e-6),
+                "{}: joint {k} at {} rad/s²",
+                traj.name,
+                a[k]
+            );
+        }
+        let bound: usize = r
+            .metrics
+            .limit_ticks
+            .iter()
+            .map(|l| l.velocity + l.acceleration)
+            .sum();
+        assert!(bound > 0, "{}: the limits should bind", traj.name);
+        assert_eq!(r.metrics.limit_ticks.len(), 6);
+        assert_eq!(r.metrics.limit_ticks[0].joint, "shoulder_pan_joint");
+    }
+    // Within the limits the fixed goal is still reached, and the circle tracked.
+    let r = simulate(&model, &fixed, ee, &[0.0; 6], &LoopParams::default()).unwrap();
+    assert!(r.metrics.final_error < 1e-3, "{}", r.metrics.final_error);
+    let r = simulate(
+        &model,
+        &circle,
+        ee,
+        circle.start.as_deref().unwrap(),
+        &tight,
+    )
+    .unwrap();
+    let (v, _) = target_rates(&r, dt);
+    assert!(
+        v.iter().any(|v| *v > 0.99 * v_lim),
+        "the speed limit binds: {v:?}"
+    );
+}
+
+#[test]
+fn the_posture_pull_holds() {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
     let traj = Trajectory::find("circle").unwrap();
     let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
-    let cap = 0.002;
-    let params = LoopParams {
-        max_joint_step: Some(cap),
-        ..LoopParams::default()
-    };
-    let r = simulate(&model, &traj, ee, traj.start.as_deref().unwrap(), &params).unwrap();
-    let largest = r
-        .ticks
-        .windows(2)
-        .flat_map(|w| {
-            w[0].target
-                .iter()
-                .zip(&w[1].target)
-                .map(|(a, b)| (b - a).abs())
-        })
-        .fold(0.0, f64::max);
-    assert!(
-        largest <= cap + 1e-12,
-        "largest target change {largest} rad"
-    );
-    assert!(
-        largest > cap * 0.5,
-        "the cap should bind on the circle's first move"
-    );
-
     // Pulling toward home in the nullspace moves the redundant joints toward it while the
     // circle is still tracked.
     let home = model.key_qpos(model.key("home").unwrap());
@@ -186,5 +294,102 @@ fn the_joint_step_cap_and_the_posture_pull_hold() {
         d_pulled < d_free - 0.1,
         "posture: {d_pulled} vs {d_free} rad from home"
     );
-    assert!(pulled.metrics.rms_error_after_1s < 5e-3);
+    assert!(
+        pulled.metrics.rms_error_after_1s < 5e-3,
+        "{:?}",
+        pulled.metrics
+    );
+}
+
+/// The largest joint target speed of a run, over all joints (rad/s).
+fn peak_speed(r: &SimResult, dt: f64) -> f64 {
+    target_rates(r, dt).0.into_iter().fold(0.0, f64::max)
+}
+
+/// A straight line through the UR5e's wrist singularity (wrist_2 at π: wrist_1 and wrist_3
+/// aligned), the tool's orientation held: the damping that grows near the singularity keeps
+/// the joint speeds well below their limit, where a fixed damping needs all of it.
+#[test]
+fn a_path_through_the_wrist_singularity_keeps_joint_speeds_down() {
+    use simrun::ik::Kinematics;
+    use simrun::kin::ArmKinematics;
+    use simrun::sim::LoopOptions;
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let pi = std::f64::consts::PI;
+    let singular = [1.5 * pi, -0.5 * pi, 0.5 * pi, 1.5 * pi, pi, 0.0];
+    let mut kin = ArmKinematics::new(&model, ee).unwrap();
+    let pose = kin.evaluate(&singular, true, &mut nalgebra::DMatrix::zeros(6, 6));
+    let (a, b) = (
+        pose.position - nalgebra::Vector3::new(0.0, 0.1, 0.0),
+        pose.position + nalgebra::Vector3::new(0.0, 0.1, 0.0),
+    );
+    let o = pose.orientation;
+    let text = format!(
+        "start = {singular:?}\n[path]\nkind = \"waypoints\"\npoints = [[0, {}, {}, {}], [1, {}, {}, {}], [3, {}, {}, {}]]\norientation = [{}, {}, {}, {}]\n",
+        a.x, a.y, a.z, a.x, a.y, a.z, b.x, b.y, b.z, o.w, o.i, o.j, o.k
+    );
+    let traj = Trajectory::parse(&text, "wrist", "test").unwrap();
+    let dt = model.timestep();
+    let limit = simrun::sim::DEFAULT_MAX_JOINT_VEL.0;
+    let damped = simulate(&model, &traj, ee, &singular, &LoopParams::default()).unwrap();
+    let fixed = LoopParams {
+        options: LoopOptions {
+            singularity_damping: false,
+            ..LoopParams::default().options
+        },
+        ..LoopParams::default()
+    };
+    let plain = simulate(&model, &traj, ee, &singular, &fixed).unwrap();
+    let (peak_damped, peak_plain) = (peak_speed(&damped, dt), peak_speed(&plain, dt));
+    assert!(
+        peak_plain <= limit * (1.0 + 1e-9) && peak_plain > 0.99 * limit,
+        "{peak_plain}"
+    );
+    assert!(peak_damped < 0.8 * limit, "{peak_damped} rad/s");
+    // It does pass through: the task Jacobian is singular on the way, and the summary says so.
+    assert!(
+        damped.metrics.min_manipulability < 1e-6,
+        "{:?}",
+        damped.metrics
+    );
+    assert!(damped.metrics.final_error.is_finite());
+}
+
+/// A goal 20 cm beyond the arm's reach: the arm stretches to the closest point it can reach,
+/// stays there without a joint speed spike, and the summary says "unreachable" and how far.
+#[test]
+fn a_goal_out_of_reach_settles_at_the_closest_point_and_says_so() {
+    use simrun::sim::Reach;
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let run_to = |goal: nalgebra::Vector3<f64>| {
+        let mut traj = Trajectory::find("fixed").unwrap();
+        traj.set_fixed_goal(goal.into()).unwrap();
+        simulate(&model, &traj, ee, &[0.0; 6], &LoopParams::default()).unwrap()
+    };
+    // The closest point toward a goal far away: the edge of the workspace in that direction.
+    let far = nalgebra::Vector3::new(2.0, 0.3, 0.5);
+    let edge = run_to(far).ticks.last().unwrap().ee;
+    let goal = edge + (far - edge).normalize() * 0.2;
+    let r = run_to(goal);
+    let m = &r.metrics;
+    assert_eq!(m.reach, Reach::Unreachable, "{m:?}");
+    assert!((m.unreachable_distance - 0.2).abs() < 5e-3, "{m:?}");
+    assert!(
+        (m.final_error - m.unreachable_distance).abs() < 1e-3,
+        "the arm settles where its targets are: {m:?}"
+    );
+    // Settled: the last second barely moves.
+    let late: Vec<_> = r.ticks.iter().filter(|t| t.t >= 3.0).collect();
+    let drift = (late[0].ee - late.last().unwrap().ee).norm();
+    assert!(drift < 1e-3, "still moving {drift} m in the last second");
+    assert!(
+        peak_speed(&r, model.timestep()) <= simrun::sim::DEFAULT_MAX_JOINT_VEL.0 * (1.0 + 1e-9)
+    );
+    // A reachable goal says "reached".
+    assert_eq!(
+        run_to(edge - (far - edge).normalize() * 0.1).metrics.reach,
+        Reach::Reached
+    );
 }

@@ -291,7 +291,8 @@ fn every_numeric_flag_at_zero_negative_nan_inf_and_huge_is_handled() {
         ("--step-size", |v| v.into(), &[]),
         ("--tol", |v| v.into(), &[]),
         ("--rotation-weight", |v| v.into(), &[]),
-        ("--max-joint-step", |v| v.into(), &[]),
+        ("--max-joint-vel", |v| v.into(), &[]),
+        ("--max-joint-acc", |v| v.into(), &[]),
         ("--posture-gain", |v| v.into(), &["0"]),
         ("--duration", |v| v.into(), &[]),
         ("--fps", |v| v.into(), &[]),
@@ -299,7 +300,7 @@ fn every_numeric_flag_at_zero_negative_nan_inf_and_huge_is_handled() {
         ("--elevation", |v| v.into(), &["0", "-1"]),
         ("--distance", |v| v.into(), &[]),
         ("--updates-per-tick", |v| v.into(), &[]),
-        ("--motor-bandwidth", |v| v.into(), &[]),
+        ("--bandwidth", |v| v.into(), &[]),
         ("--goal", |v| format!("{v},0,0.4"), &["0", "-1"]),
         ("--lookat", |v| format!("0,{v},0.4"), &["0", "-1"]),
         ("--quat", |v| format!("{v},0,0,0"), &["-1", "1e300"]), // a direction: any scale

@@ -346,14 +346,14 @@ fn closed_loop_runs_with_each_solver_and_with_pose_targets() {
             "--traj",
             "circle",
             "--posture",
-            "--max-joint-step",
-            "0.01",
+            "--max-joint-vel",
+            "2",
             "--no-render",
             "--out",
             "posture",
         ],
     );
-    assert_success(&out, "--posture --max-joint-step");
+    assert_success(&out, "--posture --max-joint-vel");
 }
 
 #[test]

@@ -45,8 +45,8 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
             &[
                 "--damping",
                 "0.05",
-                "--max-joint-step",
-                "0.002",
+                "--max-joint-vel",
+                "1",
                 "--posture-gain",
                 "0.1",
                 "--rotation-weight",
@@ -55,8 +55,8 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
             &[
                 "--damping",
                 "0.05",
-                "--max-joint-step",
-                "0.002",
+                "--max-joint-vel",
+                "1",
                 "--posture",
                 "--posture-gain",
                 "0.1",
@@ -110,7 +110,7 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
 }
 
 #[test]
-fn cap_posture_and_rotation_weight_lists_expand_into_the_grid() {
+fn speed_limit_posture_and_rotation_weight_lists_expand_into_the_grid() {
     let dir = workdir();
     let out = simrun(
         dir.path(),
@@ -120,8 +120,8 @@ fn cap_posture_and_rotation_weight_lists_expand_into_the_grid() {
             "fixed",
             "--duration",
             "2",
-            "--max-joint-step",
-            "none,0.0001",
+            "--max-joint-vel",
+            "none,0.05",
             "--posture-gain",
             "0,0.05",
             "--rotation-weight",
@@ -136,25 +136,25 @@ fn cap_posture_and_rotation_weight_lists_expand_into_the_grid() {
     let mut seen = std::collections::HashSet::new();
     for r in &rows {
         seen.insert((
-            r["max_joint_step"].to_string(),
+            r["max_joint_vel"].to_string(),
             r["posture_gain"].to_string(),
             r["rotation_weight"].to_string(),
         ));
     }
     assert_eq!(seen.len(), 8, "{seen:?}");
-    // A cap of 0.1 mrad per tick (0.05 rad/s) keeps the arm from reaching the goal in 2 s.
+    // A speed limit of 0.05 rad/s keeps the arm from reaching the goal in 2 s.
     let final_error = |cap: serde_json::Value| {
-        rows.iter().find(|r| r["max_joint_step"] == cap).unwrap()["final_error"]
+        rows.iter().find(|r| r["max_joint_vel"] == cap).unwrap()["final_error"]
             .as_f64()
             .unwrap()
     };
-    assert!(final_error(0.0001.into()) > 10.0 * final_error(serde_json::Value::Null));
+    assert!(final_error(0.05.into()) > 10.0 * final_error(serde_json::Value::Null));
     let header = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
     assert!(header
         .lines()
         .next()
         .unwrap()
-        .contains("rotation_weight,max_joint_step,posture_gain"));
+        .contains("rotation_weight,max_joint_vel,posture_gain"));
 }
 
 #[test]
@@ -171,7 +171,7 @@ fn parallel_and_serial_sweeps_agree_and_write_every_output() {
     let csv = std::fs::read_to_string(dir.path().join("parallel/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 17, "header + 16 rows");
     assert!(csv.lines().next().unwrap().starts_with(
-        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_step,posture_gain,motor_bandwidth,finite,"
+        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,finite,"
     ));
     for name in [
         "rms_error_after_1s",
@@ -302,8 +302,8 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
             &["--step-size", "0"],
             "--step-size must be a number in (0, 2]",
         ),
-        (&["--max-joint-step", "0"], "--max-joint-step"),
-        (&["--max-joint-step", "none,x"], "not a number"),
+        (&["--max-joint-vel", "0"], "--max-joint-vel"),
+        (&["--max-joint-vel", "none,x"], "not a number"),
         (&["--posture-gain", "2"], "--posture-gain"),
         (&["--rotation-weight", "0,1"], "--rotation-weight"),
         (&["--shard", "5/4"], "--shard"),

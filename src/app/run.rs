@@ -62,6 +62,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         arm.model.ensure_offscreen_size(cfg.width, cfg.height);
     }
     let motors = arm.servos.iter().any(|s| s.motor_gain.is_some());
+    let rates = sim::rate_limits(&arm.servos, &cfg.params)?;
     let Arm { model, ee, .. } = arm;
     let load_s = started.elapsed().as_secs_f64();
     let renderer = if cfg.render {
@@ -147,7 +148,15 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let summary = Summary {
         simrun_version: env!("CARGO_PKG_VERSION"),
         mujoco_version: crate::mj::version_text(crate::mj::library_version()),
-        parameters: parameters(motors, cfg, trajectory, &params, model.timestep(), backend),
+        parameters: parameters(
+            motors,
+            &rates,
+            cfg,
+            trajectory,
+            &params,
+            model.timestep(),
+            backend,
+        ),
         metrics: metrics.clone(),
         frames: frames.len(),
         gif: file_name(gif.as_ref()),
@@ -170,6 +179,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
 /// posture resolved.
 fn parameters(
     motors: bool,
+    rates: &sim::RateLimits,
     cfg: &RunConfig,
     trajectory: &crate::traj::Trajectory,
     params: &sim::LoopParams,
@@ -185,14 +195,16 @@ fn parameters(
         solver: params.solver.kind(),
         orientation: trajectory.orientation.map(|q| crate::kin::wxyz(&q)),
         rotation_weight: params.rotation_weight,
-        max_joint_step: params.max_joint_step,
+        max_joint_vel: rates.velocity.clone(),
+        max_joint_acc: rates.acceleration.clone(),
         posture_gain: cfg.posture.then_some(params.posture_gain),
         controller: params.controller_name(),
         step_size: params.solver.step_size(),
         damping: params.solver.damping(),
         tol: params.tol,
         updates_per_tick: params.updates_per_tick,
-        motor_bandwidth: motors.then_some(params.motor_bandwidth),
+        bandwidth: (motors || params.options.computed_torque)
+            .then(|| params.effective_bandwidth(timestep_s)),
         duration_s: params.duration,
         timestep_s,
         fps: params.fps,

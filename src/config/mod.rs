@@ -13,7 +13,7 @@ use crate::ik::SolverOptions;
 use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
 use crate::mj::GlRequest;
 use crate::render::CameraSpec;
-use crate::sim::LoopParams;
+use crate::sim::{LoopParams, PerJoint};
 use crate::traj::Trajectory;
 use crate::Error;
 
@@ -96,9 +96,20 @@ impl RunConfig {
             trajectory.orientation = Some(parse_quat("--quat", q)?);
         }
         let rotation_weight = limits::ROTATION_WEIGHT.check(cli.rotation_weight)?;
-        let max_joint_step = cli
-            .max_joint_step
-            .map(|v| limits::MAX_JOINT_STEP.check(v))
+        if cli.max_joint_step.is_some() {
+            return Err(Error::Config(
+                "--max-joint-step was replaced by --max-joint-vel (rad/s; the step per tick times the rate of ticks)".into(),
+            ));
+        }
+        let max_joint_vel = cli
+            .max_joint_vel
+            .as_deref()
+            .map(|v| per_joint("--max-joint-vel", v, limits::MAX_JOINT_VEL))
+            .transpose()?;
+        let max_joint_acc = cli
+            .max_joint_acc
+            .as_deref()
+            .map(|v| per_joint("--max-joint-acc", v, limits::MAX_JOINT_ACC))
             .transpose()?;
         let posture_gain = limits::POSTURE_GAIN.check(cli.posture_gain)?;
         let duration = match cli.duration {
@@ -114,14 +125,15 @@ impl RunConfig {
                 options: cli.controller.options(),
                 solver,
                 rotation_weight,
-                max_joint_step,
+                max_joint_vel,
+                max_joint_acc,
                 posture: None,
                 posture_gain,
                 tol,
                 updates_per_tick,
                 duration,
                 fps,
-                motor_bandwidth: limits::MOTOR_BANDWIDTH.check(cli.motor_bandwidth)?,
+                bandwidth: limits::BANDWIDTH.check(cli.bandwidth)?,
             },
             width,
             height,
@@ -233,6 +245,19 @@ pub fn parse_list(
             finite(flag, v)
         })
         .collect()
+}
+
+/// Parses a per-joint option: one value for every joint, or a comma-separated value per joint,
+/// each within `bounds`.
+fn per_joint(flag: &str, text: &str, bounds: limits::Bounds) -> Result<PerJoint, Error> {
+    let values = parse_list(flag, text, None, "")?;
+    for &v in &values {
+        bounds.check(v)?;
+    }
+    Ok(match values.as_slice() {
+        [one] => PerJoint::All(*one),
+        _ => PerJoint::Each(values),
+    })
 }
 
 /// Parses `x,y,z` into three finite numbers.

@@ -88,6 +88,23 @@ impl<'m> Data<'m> {
         diagonal
     }
 
+    /// `out = M·v` with the joint-space mass matrix (armature included) of the current
+    /// positions, as the last `step1` or `forward` computed it. Both slices hold nv values.
+    pub fn mul_mass(&self, v: &[f64], out: &mut [f64]) {
+        let nv = self.model.nv();
+        assert!(v.len() == nv && out.len() == nv, "mul_mass needs nv values");
+        // SAFETY: both buffers hold nv values (checked); mj_mulM reads qM, which mj_step1 and
+        // mj_forward compute and which is always allocated.
+        unsafe {
+            ffi::mj_mulM(
+                self.model.as_ptr(),
+                self.ptr.as_ptr(),
+                out.as_mut_ptr(),
+                v.as_ptr(),
+            )
+        };
+    }
+
     /// Advances the simulation by one timestep.
     pub fn step(&mut self) {
         // SAFETY: model and data belong together (the borrow guarantees it).
@@ -172,6 +189,12 @@ impl<'m> Data<'m> {
     /// Valid after [`Data::step1`] or [`Data::forward`].
     pub fn qfrc_bias(&self) -> &[f64] {
         slice_of!(self, qfrc_bias, self.model.nv())
+    }
+    /// Passive forces (joint springs and damping, fluid forces, and body gravity compensation
+    /// where the build has it) for the current state, length nv. Valid after
+    /// [`Data::step1`] or [`Data::forward`].
+    pub fn qfrc_passive(&self) -> &[f64] {
+        slice_of!(self, qfrc_passive, self.model.nv())
     }
     /// Generalized forces applied by the user, length nv.
     pub fn qfrc_applied_mut(&mut self) -> &mut [f64] {

@@ -22,7 +22,8 @@ use std::sync::{Mutex, Once};
 pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
 pub use model::{
-    ActuatorId, BodyId, CameraId, ChainBody, ChainJoint, JointDrive, KeyId, Model, SiteId,
+    ActuatorId, BodyId, CameraId, ChainBody, ChainJoint, Integrator, JointDrive, KeyId, Model,
+    SiteId,
 };
 pub use render::{Camera, Decorations, Renderer};
 

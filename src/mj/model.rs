@@ -56,6 +56,10 @@ pub struct JointDrive {
     /// For a torque motor, its gain (force per unit of ctrl); `None` for a position servo,
     /// whose `kp` and `kv` are then the model's (a motor's are 0 here: simrun chooses them).
     pub motor_gain: Option<f64>,
+    /// Hinge (rad) or slide (m).
+    pub hinge: bool,
+    /// The joint's own damping (`dof_damping`, N·m·s/rad).
+    pub damping: f64,
 }
 
 impl JointDrive {
@@ -63,6 +67,28 @@ impl JointDrive {
     /// fed forward through the servo's damping.
     pub fn command(&self, target: f64, velocity: f64) -> f64 {
         self.gear * (target + self.kv / self.kp * velocity)
+    }
+
+    /// The input that makes the drive apply the joint torque (or force) `torque` with the joint
+    /// at `q`, moving at `qd`: for a servo `ctrl = g·q + (τ/g + kv·g·q̇)/kp` (its force is
+    /// `kp·(ctrl − g·q) − kv·g·q̇`, the joint feels g times that); for a motor
+    /// [`JointDrive::motor_command`].
+    pub fn torque_command(&self, torque: f64, q: f64, qd: f64) -> f64 {
+        if self.motor_gain.is_some() {
+            return self.motor_command(torque);
+        }
+        let g = self.gear;
+        g * q + (torque / g + self.kv * g * qd) / self.kp
+    }
+
+    /// The damping (N·m·s/rad) the integrator treats implicitly for this joint: the joint's own,
+    /// and under `implicit` integrators the servo's `kv` through the gear (g²·kv).
+    pub fn implicit_damping(&self, integrator: Integrator) -> f64 {
+        match integrator {
+            Integrator::Rk4 => 0.0,
+            Integrator::Euler => self.damping,
+            Integrator::Implicit => self.damping + self.gear * self.gear * self.kv,
+        }
     }
 
     /// The motor input that applies the joint torque (or force) `torque`, within the control
@@ -87,6 +113,17 @@ impl JointDrive {
         }
         (lo, hi)
     }
+}
+
+/// A model's integrator, as far as the controller cares: which damping it treats implicitly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Semi-implicit Euler: joint damping implicit.
+    Euler,
+    /// Runge-Kutta 4: everything explicit.
+    Rk4,
+    /// `implicit` (and `implicitfast`): joint damping and actuator velocity gains implicit.
+    Implicit,
 }
 
 /// A hinge or slide joint on the path from the world to a body (see [`Model::joint_chain`]).
@@ -224,6 +261,16 @@ impl Model {
     /// Physics timestep (s).
     pub fn timestep(&self) -> f64 {
         self.raw().opt.timestep
+    }
+
+    /// How the model integrates in time.
+    pub fn integrator(&self) -> Integrator {
+        match self.raw().opt.integrator as u32 {
+            0 => Integrator::Euler,
+            1 => Integrator::Rk4,
+            // implicit, and implicitfast where the build has it: both treat damping implicitly.
+            _ => Integrator::Implicit,
+        }
     }
 
     /// The free camera's vertical field of view, azimuth and elevation (deg) from
@@ -474,6 +521,8 @@ impl Model {
                 std::slice::from_raw_parts(m.actuator_forcerange, 2 * nu),
             )
         };
+        // SAFETY: dof_damping has nv entries.
+        let dof_damping = unsafe { std::slice::from_raw_parts(m.dof_damping, m.nv as usize) };
         let (gear, ctrllimited, ctrlrange) = unsafe {
             (
                 std::slice::from_raw_parts(m.actuator_gear, 6 * nu),
@@ -556,6 +605,8 @@ impl Model {
                 ctrl_range: ctrllimited[a]
                     .is_set()
                     .then(|| (ctrlrange[2 * a], ctrlrange[2 * a + 1])),
+                hinge: cj.hinge,
+                damping: dof_damping[cj.dof],
             });
         }
         Ok(servos)

@@ -47,8 +47,10 @@ pub struct Parameters {
     pub orientation: Option<[f64; 4]>,
     /// Metres per radian in the pose residual.
     pub rotation_weight: f64,
-    /// Cap on a joint target's change per tick (rad).
-    pub max_joint_step: Option<f64>,
+    /// Joint target speed limits (rad/s or m/s), one per chain joint.
+    pub max_joint_vel: Vec<f64>,
+    /// Joint target acceleration limits (rad/s² or m/s²), one per chain joint.
+    pub max_joint_acc: Vec<f64>,
     /// Posture gain, when `--posture` was on.
     pub posture_gain: Option<f64>,
     /// Controller preset, or `custom`.
@@ -61,9 +63,9 @@ pub struct Parameters {
     pub tol: f64,
     /// IK updates per tick.
     pub updates_per_tick: u32,
-    /// Bandwidth of the loop around torque motors (rad/s); absent for an arm of servos.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub motor_bandwidth: Option<f64>,
+    /// Natural frequency of the joint loop simrun closes (rad/s); `null` when it closes none
+    /// (servos with a controller that leaves them their own loop).
+    pub bandwidth: Option<f64>,
     /// Simulated time (s).
     pub duration_s: f64,
     /// Physics timestep (s).

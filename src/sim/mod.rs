@@ -7,12 +7,12 @@ pub mod metrics;
 
 use nalgebra::{DVector, Vector3};
 
-pub use controller::{Controller, LoopOptions, TargetUpdater, UpdateLaw};
-pub use metrics::Metrics;
+pub use controller::{Bound, Controller, LoopOptions, RateLimits, TargetUpdater, UpdateLaw};
+pub use metrics::{JointLimitTicks, Metrics, Reach};
 
 use crate::ik::{rotation_error, SolverOptions};
 use crate::kin::{ArmKinematics, EndEffector};
-use crate::mj::{Data, Model};
+use crate::mj::{Data, JointDrive, Model};
 use crate::traj::Trajectory;
 use crate::Error;
 use metrics::MetricsAccumulator;
@@ -30,8 +30,12 @@ pub struct LoopParams {
     pub tol: f64,
     /// Metres per radian when a trajectory has an orientation. Default 0.3.
     pub rotation_weight: f64,
-    /// Largest change of a joint target per tick (rad); `None` for no cap.
-    pub max_joint_step: Option<f64>,
+    /// Largest speed of each joint target (rad/s, m/s for a slide); `None` for
+    /// [`DEFAULT_MAX_JOINT_VEL`].
+    pub max_joint_vel: Option<PerJoint>,
+    /// Largest acceleration of each joint target (rad/s², m/s²); `None` for
+    /// [`DEFAULT_MAX_JOINT_ACC`].
+    pub max_joint_acc: Option<PerJoint>,
     /// Posture (rad) the arm is drawn toward in the directions the target leaves free
     /// (the nullspace of J); `None` for none.
     pub posture: Option<Vec<f64>>,
@@ -44,13 +48,48 @@ pub struct LoopParams {
     pub duration: f64,
     /// Frame rate for rendering (Hz of simulated time). Default 60.
     pub fps: f64,
-    /// Bandwidth ω (rad/s) of the joint loop simrun closes around a torque motor: gains
-    /// `kp = M·ω²`, `kv = 2·M·ω` (critically damped) from the mass matrix's diagonal M
-    /// (armature included) at the start pose. Default 60: too low lags (30 leaves 4.9 mm RMS on
-    /// the 7-DoF test arm's circle, 60 1.9 mm, as its servos do); too high rings, and
-    /// the loop is explicit, so ω·timestep must stay well below 1. Servos ignore it.
-    pub motor_bandwidth: f64,
+    /// Natural frequency ω (rad/s) of the joint loop simrun closes (through a servo with
+    /// [`LoopOptions::computed_torque`], and always around a torque motor): the joint error
+    /// obeys ë + 2ωė + ω²e = 0, critically damped. Default 40: higher tracks closer (the
+    /// error on the circle halves as ω doubles) but the loop is explicit, so ω·timestep must
+    /// stay well below 1.
+    pub bandwidth: f64,
 }
+
+/// One value for every joint, or one per joint (chain order).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(untagged)]
+pub enum PerJoint {
+    /// The same for every joint.
+    All(f64),
+    /// One per chain joint.
+    Each(Vec<f64>),
+}
+
+impl PerJoint {
+    /// The values for `n` joints; `what` names the option in the error.
+    pub fn resolve(&self, n: usize, what: &str) -> Result<Vec<f64>, Error> {
+        match self {
+            PerJoint::All(v) => Ok(vec![*v; n]),
+            PerJoint::Each(v) if v.len() == n => Ok(v.clone()),
+            PerJoint::Each(v) => Err(Error::Config(format!(
+                "{what} gives {} values; the arm has {n} joints (give one value for all, or one per joint)",
+                v.len()
+            ))),
+        }
+    }
+}
+
+/// Largest ω·timestep of the joint loop (see [`LoopParams::effective_bandwidth`]).
+pub const MAX_BANDWIDTH_TIMESTEP: f64 = 0.25;
+
+/// Joint target speed limit when neither a flag nor the model gives one: π rad/s for a hinge
+/// (the UR5e's datasheet figure for every joint), 1 m/s for a slide.
+pub const DEFAULT_MAX_JOINT_VEL: (f64, f64) = (std::f64::consts::PI, 1.0);
+/// Joint target acceleration limit by default: 20 rad/s² for a hinge, 5 m/s² for a slide
+/// (at 10 the 7-DoF test arm still closes in on the circle after 1 s: 3.7 mm RMS, 0.015 mm at
+/// 20).
+pub const DEFAULT_MAX_JOINT_ACC: (f64, f64) = (20.0, 5.0);
 
 impl LoopParams {
     /// The controller preset's name, or `custom` for options that match none.
@@ -58,14 +97,23 @@ impl LoopParams {
         self.options.preset().map_or("custom", Controller::name)
     }
 
+    /// The joint loop's natural frequency on a model stepping at `dt`: `bandwidth`, at most
+    /// `MAX_BANDWIDTH_TIMESTEP / dt`. The loop is explicit (its torque is computed from the
+    /// state at the start of the tick), so a coarse timestep needs a slower loop to stay
+    /// stable; 40 rad/s needs dt ≤ 6 ms.
+    pub fn effective_bandwidth(&self, dt: f64) -> f64 {
+        self.bandwidth.min(MAX_BANDWIDTH_TIMESTEP / dt)
+    }
+
     /// The part of the parameters the update law reads.
-    pub fn law(&self) -> UpdateLaw<'_> {
+    pub fn law<'a>(&'a self, rates: &'a RateLimits, dt: f64) -> UpdateLaw<'a> {
         UpdateLaw {
             options: self.options,
             rotation_weight: self.rotation_weight,
             tol: self.tol,
             updates_per_tick: self.updates_per_tick,
-            max_joint_step: self.max_joint_step,
+            dt,
+            rates,
             posture: self.posture.as_deref().map(|p| (p, self.posture_gain)),
         }
     }
@@ -77,14 +125,15 @@ impl Default for LoopParams {
             options: LoopOptions::default(),
             solver: SolverOptions::default(),
             rotation_weight: 0.3,
-            max_joint_step: None,
+            max_joint_vel: None,
+            max_joint_acc: None,
             posture: None,
             posture_gain: 0.05,
             tol: 0.01,
             updates_per_tick: 4,
             duration: 4.0,
             fps: 60.0,
-            motor_bandwidth: 60.0,
+            bandwidth: 40.0,
         }
     }
 }
@@ -284,19 +333,6 @@ pub fn simulate_with(
     if let Some(home) = model.key("home") {
         data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
     }
-    // Gains of the loops simrun closes around torque motors, from the start pose's inertia.
-    let motor_gains: Vec<(f64, f64)> = if servos.iter().any(|s| s.motor_gain.is_some()) {
-        let mut scratch = Data::new(model);
-        scratch.qpos_mut().copy_from_slice(start);
-        let mass = scratch.mass_diagonal();
-        let w = params.motor_bandwidth;
-        servos
-            .iter()
-            .map(|s| (mass[s.dof_adr] * w * w, 2.0 * mass[s.dof_adr] * w))
-            .collect()
-    } else {
-        vec![(0.0, 0.0); n]
-    };
     let mut target = DVector::from_iterator(n, servos.iter().map(|s| start[s.qpos_adr]));
     controller::clamp_to_ranges(&mut target, crate::ik::Kinematics::limits(&kin));
     for (k, s) in servos.iter().enumerate() {
@@ -304,11 +340,30 @@ pub fn simulate_with(
             data.ctrl_mut()[s.actuator.0] = s.command(target[k], 0.0);
         }
     }
+    let rates = rate_limits(&servos, params)?;
     let mut updater = TargetUpdater::new(&params.solver, rows, n);
     let law = UpdateLaw {
         posture: posture.as_deref().map(|p| (p, params.posture_gain)),
-        ..params.law()
+        ..params.law(&rates, dt)
     };
+    let opts = law.options;
+    // The joint loop's gains (ë + 2ωė + ω²e = 0) and the damping the integrator treats
+    // implicitly, which the arm's effective inertia includes.
+    let omega = params.effective_bandwidth(dt);
+    let (kp, kd) = (omega * omega, 2.0 * omega);
+    let integrator = model.integrator();
+    let implicit: Vec<f64> = servos
+        .iter()
+        .map(|s| {
+            if opts.implicit_inertia {
+                s.implicit_damping(integrator)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let mut accel = vec![0.0; model.nv()];
+    let mut torque = vec![0.0; model.nv()];
     // Buffers reused every tick: the loop allocates nothing per tick. `q_now` and `ctrl_now`
     // are the chain's joints and servo inputs; `qpos_now` the whole state, for the frames.
     let mut q_now = vec![0.0; n];
@@ -327,6 +382,7 @@ pub fn simulate_with(
             )));
         }
         let goal = traj.target(t);
+        let motion = traj.motion(t);
         if let Some(i) = mocap {
             data.set_mocap_pos(i, &goal.position);
         }
@@ -341,29 +397,57 @@ pub fn simulate_with(
             for (q, s) in q_now.iter_mut().zip(&servos) {
                 *q = data.qpos()[s.qpos_adr];
             }
-            let previous = updater
-                .update(&law, &mut kin, &q_now, &goal, &mut target)
+            updater
+                .update(&law, &mut kin, &q_now, &goal, &motion, &mut target)
                 .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
+            summary.add_update(&updater);
+            let (v_ref, a_ref) = (updater.velocity(), updater.acceleration());
+            // The joint acceleration asked for: the targets' own, plus (where simrun closes
+            // the loop) the PD toward them. M_eff times it is the torque to apply.
+            accel.fill(0.0);
             for (k, s) in servos.iter().enumerate() {
-                let velocity = if law.options.velocity_feedforward {
-                    (target[k] - previous[k]) / dt
+                let (q, qd) = (data.qpos()[s.qpos_adr], data.qvel()[s.dof_adr]);
+                let velocity = if opts.velocity_feedforward {
+                    v_ref[k]
                 } else {
                     0.0
                 };
-                let ctrl = match s.motor_gain {
-                    None => s.command(target[k], velocity),
-                    // PD toward the target; gravity and Coriolis are compensated below.
-                    Some(_) => {
-                        let (kp, kv) = motor_gains[k];
-                        let (q, qd) = (data.qpos()[s.qpos_adr], data.qvel()[s.dof_adr]);
-                        s.motor_command(kp * (target[k] - q) + kv * (velocity - qd))
-                    }
+                let mut a = if opts.acceleration_feedforward {
+                    a_ref[k]
+                } else {
+                    0.0
+                };
+                if opts.computed_torque || s.motor_gain.is_some() {
+                    a += kd * (velocity - qd) + kp * (target[k] - q);
+                }
+                accel[s.dof_adr] = a;
+            }
+            data.mul_mass(&accel, &mut torque);
+            for (k, s) in servos.iter().enumerate() {
+                let (q, qd) = (data.qpos()[s.qpos_adr], data.qvel()[s.dof_adr]);
+                let tau = torque[s.dof_adr] + model.timestep() * implicit[k] * accel[s.dof_adr];
+                let ctrl = if opts.computed_torque || s.motor_gain.is_some() {
+                    s.torque_command(tau, q, qd)
+                } else {
+                    // The servo's own loop toward the target, with the targets' velocity and
+                    // the feed-forward torque added to its input.
+                    let velocity = if opts.velocity_feedforward {
+                        v_ref[k]
+                    } else {
+                        0.0
+                    };
+                    s.command(target[k], velocity) + tau / (s.gear * s.kp)
                 };
                 data.ctrl_mut()[s.actuator.0] = ctrl;
             }
-            // Gravity and Coriolis compensation on the chain's degrees of freedom only.
-            if law.options.gravity_compensation {
+            // Gravity, Coriolis and passive forces cancelled on the chain's degrees of freedom
+            // only: what is left is the actuators' torque.
+            if opts.gravity_compensation {
                 bias.copy_from_slice(data.qfrc_bias());
+                let passive = data.qfrc_passive();
+                for (b, p) in bias.iter_mut().zip(passive) {
+                    *b -= p;
+                }
                 for s in &servos {
                     data.qfrc_applied_mut()[s.dof_adr] = bias[s.dof_adr];
                 }
@@ -440,7 +524,39 @@ pub fn simulate_with(
             frames_done += 1;
         }
     }
-    Ok(summary.finish())
+    Ok(summary.finish(&servos))
+}
+
+/// The chain joints' target speed and acceleration limits: from the flags, else the defaults
+/// for hinges and slides.
+pub fn rate_limits(servos: &[JointDrive], params: &LoopParams) -> Result<RateLimits, Error> {
+    let n = servos.len();
+    let default = |(hinge, slide): (f64, f64)| -> Vec<f64> {
+        servos
+            .iter()
+            .map(|s| if s.hinge { hinge } else { slide })
+            .collect()
+    };
+    let velocity = match &params.max_joint_vel {
+        Some(v) => v.resolve(n, "--max-joint-vel")?,
+        None => default(DEFAULT_MAX_JOINT_VEL),
+    };
+    let acceleration = match &params.max_joint_acc {
+        Some(v) => v.resolve(n, "--max-joint-acc")?,
+        None => default(DEFAULT_MAX_JOINT_ACC),
+    };
+    for (what, values) in [
+        ("--max-joint-vel", &velocity),
+        ("--max-joint-acc", &acceleration),
+    ] {
+        if let Some(v) = values.iter().find(|v| !(**v > 0.0)) {
+            return Err(Error::Config(format!("{what} {v} must be above 0")));
+        }
+    }
+    Ok(RateLimits {
+        velocity,
+        acceleration,
+    })
 }
 
 /// Physics ticks of a run of `duration` at timestep `dt` (the loop records one more, the

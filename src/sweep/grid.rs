@@ -11,7 +11,7 @@ use std::fmt;
 
 use crate::ik::SolverKind;
 use crate::limits::{self, Bounds};
-use crate::sim::{Controller, LoopParams};
+use crate::sim::{Controller, LoopParams, PerJoint};
 use crate::Error;
 
 /// Largest grid simrun expands.
@@ -286,17 +286,20 @@ pub const PARAMS: [Param; 12] = [
         },
     },
     Param {
-        name: "max-joint-step",
-        help: "Caps on each joint target's change per tick (rad); `none` for no cap",
-        kind: Kind::OptionalNumber(limits::MAX_JOINT_STEP),
-        short: "cap",
+        name: "max-joint-vel",
+        help: "Joint target speed limits (rad/s, one value for every joint); `none` for the defaults (π rad/s for a hinge)",
+        kind: Kind::OptionalNumber(limits::MAX_JOINT_VEL),
+        short: "vmax",
         absent: "none",
         column: false,
         nest: 7,
         default_list: None,
-        get: |c| c.params.max_joint_step.map_or(Value::Absent, Value::Number),
+        get: |c| match &c.params.max_joint_vel {
+            Some(PerJoint::All(v)) => Value::Number(*v),
+            _ => Value::Absent,
+        },
         set: |c, v| {
-            c.params.max_joint_step = v.number();
+            c.params.max_joint_vel = v.number().map(PerJoint::All);
             Ok(())
         },
     },
@@ -316,17 +319,17 @@ pub const PARAMS: [Param; 12] = [
         },
     },
     Param {
-        name: "motor-bandwidth",
-        help: "Bandwidths (rad/s) of the loop around torque motors",
-        kind: Kind::Number(limits::MOTOR_BANDWIDTH),
+        name: "bandwidth",
+        help: "Natural frequencies (rad/s) of the joint loop simrun closes",
+        kind: Kind::Number(limits::BANDWIDTH),
         short: "ω",
         absent: "-",
         column: false,
         nest: 9,
         default_list: None,
-        get: |c| Value::Number(c.params.motor_bandwidth),
+        get: |c| Value::Number(c.params.bandwidth),
         set: |c, v| {
-            c.params.motor_bandwidth = number_of(v);
+            c.params.bandwidth = number_of(v);
             Ok(())
         },
     },
@@ -741,7 +744,7 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("whole numbers"));
-        let cap = &PARAMS[param("max-joint-step").unwrap()];
+        let cap = &PARAMS[param("max-joint-vel").unwrap()];
         assert_eq!(
             cap.parse_list("none,0.01").unwrap(),
             vec![Value::Absent, Value::Number(0.01)]
@@ -778,7 +781,7 @@ mod tests {
         assert_eq!(keys.len(), 40);
         assert_eq!(
             cells[0].key(),
-            "fixed,default,lm,4,0.01,,0.01,0.1,0.3,,0,60",
+            "fixed,default,lm,4,0.01,,0.01,0.1,0.3,,0,40",
             "the results file's key"
         );
     }
@@ -788,14 +791,14 @@ mod tests {
         let g = grid(&[
             ("solver", "gn"),
             ("step-size", "0.25"),
-            ("max-joint-step", "0.02"),
+            ("max-joint-vel", "2"),
         ]);
         let cell = &g.cells().unwrap()[1];
         let run = cell.run().unwrap();
         assert_eq!(run.traj, "circle");
         assert_eq!(run.params.solver.kind(), SolverKind::Gn);
         assert_eq!(run.params.solver.step_size(), 0.25);
-        assert_eq!(run.params.max_joint_step, Some(0.02));
+        assert_eq!(run.params.max_joint_vel, Some(PerJoint::All(2.0)));
         assert_eq!(*cell.value("damping"), Value::Absent, "gn has no damping");
     }
 
@@ -816,7 +819,7 @@ mod tests {
             ("damping", "0.1,0.2,0.3"),
             ("step-size", "0.5,1"),
             ("rotation-weight", "0.3,1"),
-            ("max-joint-step", "none,0.01"),
+            ("max-joint-vel", "none,1"),
             ("posture-gain", "0,0.05"),
         ]);
         let cells = g.cells().unwrap();

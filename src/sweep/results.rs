@@ -421,8 +421,8 @@ mod tests {
     #[test]
     fn rows_round_trip_through_csv() {
         let mut grid = Grid::default();
-        let i = super::super::grid::param("max-joint-step").unwrap();
-        grid.lists[i] = PARAMS[i].parse_list("0.01").unwrap();
+        let i = super::super::grid::param("max-joint-vel").unwrap();
+        grid.lists[i] = PARAMS[i].parse_list("2").unwrap();
         let cell = grid.cells().unwrap().remove(1);
         let row = Row::new(cell, None, 0.125);
         let back = Row::from_csv(&row.to_csv()).unwrap();
@@ -431,7 +431,7 @@ mod tests {
         assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
         assert_eq!(
             header(),
-            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_step,posture_gain,motor_bandwidth,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s"
+            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s"
         );
     }
 }
