@@ -101,6 +101,14 @@ fn main() -> Result<(), simrun::Error> {
             }),
         ),
         (
+            "default without computed torque or gravity compensation",
+            with(LoopOptions {
+                computed_torque: false,
+                gravity_compensation: false,
+                ..all
+            }),
+        ),
+        (
             "default without implicit inertia",
             with(LoopOptions {
                 implicit_inertia: false,
@@ -144,16 +152,16 @@ fn main() -> Result<(), simrun::Error> {
             },
         ),
         (
-            "default, 8 updates per tick",
+            "default, 4 updates per tick",
             LoopParams {
-                updates_per_tick: 8,
+                updates_per_tick: 4,
                 ..base.clone()
             },
         ),
-        ("default", base.clone()),
+        ("default (2 updates per tick)", base.clone()),
     ];
     println!(
-        "{:<44} {:>17} {:>21}",
+        "{:<56} {:>17} {:>21}",
         "controller", "fixed final (mm)", "circle RMS >1 s (mm)"
     );
     for (name, params) in variants {
@@ -162,7 +170,7 @@ fn main() -> Result<(), simrun::Error> {
             simulate(&model, traj, ee, &start, &params).map(|r| r.metrics)
         };
         println!(
-            "{:<44} {:>17.3} {:>21.3}",
+            "{:<56} {:>17.3} {:>21.3}",
             name,
             run(&fixed)?.final_error * 1e3,
             run(&circle)?.rms_error_after_1s * 1e3

@@ -91,8 +91,9 @@ fn a_torque_driven_arm_tracks_as_well_as_the_servo_driven_one() {
     let (circle, r) = run_arm(&motors, "circle");
     let (servo, _) = run_arm(&test_model("arm7.xml", "link7", None), "circle");
     assert!(
-        circle.rms_error_after_1s <= servo.rms_error_after_1s * 1.05,
-        "circle RMS: motors {:.2} mm, servos {:.2} mm",
+        circle.rms_error_after_1s <= servo.rms_error_after_1s * 1.05
+            && circle.rms_error_after_1s <= 0.5e-3,
+        "circle RMS: motors {:.3} mm, servos {:.3} mm",
         circle.rms_error_after_1s * 1e3,
         servo.rms_error_after_1s * 1e3
     );
@@ -357,7 +358,8 @@ fn a_start_pose_outside_the_joint_ranges_is_an_error_naming_the_joint() {
 
 /// The public Menagerie arms edited for MuJoCo 2.2 (../shared/reference/menagerie_arms), each
 /// with its end effector: the built-in fixed goal is reached within 1 mm, the circle tracked
-/// within 2 mm RMS after 1 s, and no joint reaches its range.
+/// within 0.5 mm RMS after 1 s (2 mm on the xArm7, whose joints have dry friction), and no
+/// joint passes its range.
 #[test]
 #[ignore = "needs the public Menagerie arms in ../shared/reference (.ci/run runs it there)"]
 fn menagerie_arms_run_the_built_in_trajectories() {
@@ -404,20 +406,15 @@ fn menagerie_arms_run_the_built_in_trajectories() {
         let (fixed, _) = run_arm(&spec, "fixed");
         let (circle, _) = run_arm(&spec, "circle");
         report.push(format!(
-            "{file}: fixed {:.3} mm, circle RMS {:.2} mm, joint limit reached {}",
+            "{file}: fixed {:.3} mm, circle RMS {:.3} mm, joint limit reached {}",
             fixed.final_error * 1e3,
             circle.rms_error_after_1s * 1e3,
             fixed.hit_joint_limit || circle.hit_joint_limit
         ));
-        // Known gap (noted on issue 13): on current MuJoCo the published UR10e's forceranges
-        // are enforced (2.2 ignores them without autolimits) and its wrist_2 servo saturates,
-        // leaving 2.1 mm on the fixed goal.
-        let fixed_tol = if current && name == "ur10e" {
-            2.5e-3
-        } else {
-            1e-3
-        };
-        let ok = fixed.final_error < fixed_tol && circle.rms_error_after_1s < 2e-3;
+        // The control bar (issue 15): 0.5 mm on the circle. The xArm7's joints have dry
+        // friction (frictionloss 1 N·m) that nothing compensates: about 1 mm is left there.
+        let circle_tol = if name == "xarm7" { 2e-3 } else { 0.5e-3 };
+        let ok = fixed.final_error < 1e-3 && circle.rms_error_after_1s < circle_tol;
         assert!(ok, "{}", report.join("\n"));
         // A sweep and simrun solve on the same arm, through the binary.
         let dir = workdir();
@@ -469,4 +466,44 @@ fn a_redundant_arm_keeps_tracking_when_the_posture_pull_meets_a_limit() {
         posture.hit_joint_limit,
         "the elbow is held at its limit: reported"
     );
+}
+
+/// Servos with tight force ranges: the loop asks for more torque than they have while the arm
+/// swings onto the circle, saturates (and says so), and tracks again once it fits, with no
+/// wind-up and no instability.
+#[test]
+fn tight_force_ranges_saturate_and_the_arm_recovers() {
+    let traj = Trajectory::find("circle").unwrap();
+    let run = |limit: f64| {
+        let xml = BUILTIN_MODEL.replace(
+            "forcerange=\"-150 150\"",
+            &format!("forcerange=\"-{limit} {limit}\""),
+        );
+        assert!(xml.contains(&format!("-{limit} {limit}")));
+        let model = Model::from_xml_string(&xml, "ur5e.xml").unwrap();
+        let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+        simulate(
+            &model,
+            &traj,
+            ee,
+            traj.start.as_deref().unwrap(),
+            &LoopParams::default(),
+        )
+        .unwrap()
+        .metrics
+    };
+    let full = run(150.0);
+    assert!(!full.hit_force_limit);
+    // 40 N·m binds during the first swing only: the circle is tracked as with 150.
+    let tight = run(40.0);
+    assert!(tight.hit_force_limit);
+    assert!(tight.rms_error_after_1s <= 1e-4, "{tight:?}");
+    // 15 N·m is too little to keep up with the first second: the arm falls behind, then
+    // catches up and ends on the circle.
+    let starved = run(15.0);
+    assert!(
+        starved.hit_force_limit && starved.rms_error_after_1s > 1e-3,
+        "{starved:?}"
+    );
+    assert!(starved.final_error < 1e-4, "{starved:?}");
 }

@@ -1,7 +1,7 @@
 //! The controller's update law: the joint targets of the next tick from the state, the goal
 //! and the arm's kinematics. Pure: no MuJoCo inside, so it can be tested on a toy arm.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, SMatrix};
 
 use crate::ik::{self, IkError, Kinematics, Solver, SolverOptions, Target};
 use crate::traj::GoalMotion;
@@ -460,7 +460,8 @@ impl TargetUpdater {
             kin.evaluate(self.behind.as_slice(), rotation, &mut self.jac_behind);
             self.jac_ahead -= &self.jac_behind;
             scale_rotation_rows(&mut self.jac_ahead, law.rotation_weight);
-            self.task -= &self.jac_ahead * &self.velocity / (2.0 * h);
+            self.task
+                .gemv(-0.5 / h, &self.jac_ahead, &self.velocity, 1.0);
         }
         dls_solve(&self.jacobian, &self.task, floor, &mut self.acceleration);
         // The velocity the integrator's step carries is the one half a tick back (semi-implicit
@@ -579,24 +580,45 @@ fn scale_rotation_rows(jac: &mut DMatrix<f64>, weight: f64) {
 
 /// `out = Jᵀ (JJᵀ + μI)⁻¹ x`: the damped least-squares solution of `J out = x`.
 fn dls_solve(jac: &DMatrix<f64>, x: &DVector<f64>, mu: f64, out: &mut DVector<f64>) {
-    let m = jac.nrows();
-    let jjt = jac * jac.transpose() + DMatrix::identity(m, m) * mu;
-    match jjt.cholesky() {
-        Some(c) => out.copy_from(&(jac.transpose() * c.solve(x))),
-        None => out.fill(0.0),
+    // Position and pose tasks (3 and 6 rows) solve on the stack: this runs twice a tick.
+    let solved = match jac.nrows() {
+        3 => dls_fixed::<3>(jac, x, mu, out),
+        6 => dls_fixed::<6>(jac, x, mu, out),
+        m => (jac * jac.transpose() + DMatrix::identity(m, m) * mu)
+            .cholesky()
+            .map(|c| out.copy_from(&(jac.transpose() * c.solve(x)))),
+    };
+    if solved.is_none() {
+        out.fill(0.0);
     }
+}
+
+fn dls_fixed<const M: usize>(
+    jac: &DMatrix<f64>,
+    x: &DVector<f64>,
+    mu: f64,
+    out: &mut DVector<f64>,
+) -> Option<()> {
+    let j = jac.fixed_rows::<M>(0);
+    let jjt: SMatrix<f64, M, M> = j * j.transpose() + SMatrix::<f64, M, M>::identity() * mu;
+    let y = jjt.cholesky()?.solve(&x.fixed_rows::<M>(0).into_owned());
+    out.gemv_tr(1.0, &j, &y, 0.0);
+    Some(())
+}
+
+/// `JJᵀ` of a 3- or 6-row Jacobian, on the stack.
+fn gram<const M: usize>(jac: &DMatrix<f64>) -> SMatrix<f64, M, M> {
+    let j = jac.fixed_rows::<M>(0);
+    j * j.transpose()
 }
 
 /// The smallest singular value of `jac` (m×n, m ≤ n): the square root of `JJᵀ`'s smallest
 /// eigenvalue.
 pub fn smallest_singular_value(jac: &DMatrix<f64>) -> f64 {
-    let jjt = jac * jac.transpose();
-    let smallest = if jjt.nrows() == 3 {
-        nalgebra::Matrix3::from_iterator(jjt.iter().copied())
-            .symmetric_eigenvalues()
-            .min()
-    } else {
-        jjt.symmetric_eigenvalues().min()
+    let smallest = match jac.nrows() {
+        3 => gram::<3>(jac).symmetric_eigenvalues().min(),
+        6 => gram::<6>(jac).symmetric_eigenvalues().min(),
+        _ => (jac * jac.transpose()).symmetric_eigenvalues().min(),
     };
     smallest.max(0.0).sqrt()
 }
@@ -605,12 +627,10 @@ pub fn smallest_singular_value(jac: &DMatrix<f64>) -> f64 {
 /// 6 with the rotation rows, which are scaled by `rotation_weight` as the IK weighs them):
 /// 0 at a singularity. In m³ for position goals.
 pub fn manipulability(jac: &DMatrix<f64>, rotation_weight: f64) -> f64 {
-    let det = if jac.nrows() == 3 {
-        nalgebra::Matrix3::from_iterator((jac * jac.transpose()).iter().copied()).determinant()
-    } else {
-        let mut weighted = jac.clone();
-        scale_rotation_rows(&mut weighted, rotation_weight);
-        (&weighted * weighted.transpose()).determinant()
+    // Scaling three rows by w scales det(JJᵀ) by w⁶.
+    let det = match jac.nrows() {
+        3 => gram::<3>(jac).determinant(),
+        _ => gram::<6>(jac).determinant() * rotation_weight.powi(6),
     };
     det.max(0.0).sqrt()
 }

@@ -41,8 +41,9 @@ pub struct LoopParams {
     pub posture: Option<Vec<f64>>,
     /// Gain of that pull per update (0 to 1). Default 0.05.
     pub posture_gain: f64,
-    /// IK updates per physics tick, with kinematic targets (one otherwise). Default 4: one
-    /// update leaves 2.9 mm RMS on the circle, four 1.2 mm, eight 1.0 mm.
+    /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: with the
+    /// targets warm-started where they are heading, one update leaves 0.015 mm RMS on the
+    /// circle, two 0.007 mm, four 0.003 mm, at 0.6 µs an update.
     pub updates_per_tick: u32,
     /// Run length (s).
     pub duration: f64,
@@ -130,7 +131,7 @@ impl Default for LoopParams {
             posture: None,
             posture_gain: 0.05,
             tol: 0.01,
-            updates_per_tick: 4,
+            updates_per_tick: 2,
             duration: 4.0,
             fps: 60.0,
             bandwidth: 40.0,
@@ -549,7 +550,7 @@ pub fn rate_limits(servos: &[JointDrive], params: &LoopParams) -> Result<RateLim
         ("--max-joint-vel", &velocity),
         ("--max-joint-acc", &acceleration),
     ] {
-        if let Some(v) = values.iter().find(|v| !(**v > 0.0)) {
+        if let Some(v) = values.iter().find(|v| v.is_nan() || **v <= 0.0) {
             return Err(Error::Config(format!("{what} {v} must be above 0")));
         }
     }
