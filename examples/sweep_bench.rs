@@ -65,7 +65,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     // Controller share: the circle loop as a sweep cell runs it (nothing kept per tick)
-    // against MuJoCo stepping the same model alone, and the cost of one IK update.
+    // against MuJoCo stepping the same model alone (each the fastest of 15 runs), and the
+    // cost of one IK update.
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
     let ee = EndEffector::find(&model, "wrist_3_link", None)?;
     let traj = Trajectory::find("circle")?;
@@ -73,7 +74,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let params = LoopParams::default();
     let mut loop_s = Vec::new();
     let mut step_s = Vec::new();
-    for _ in 0..repeats.max(5) {
+    for _ in 0..repeats.max(15) {
         let t = Instant::now();
         simulate_with(&model, &traj, ee, &start, &params, &mut ())?;
         loop_s.push(t.elapsed().as_secs_f64());
@@ -86,7 +87,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         step_s.push(t.elapsed().as_secs_f64());
     }
-    let (l, s) = (median(loop_s), median(step_s));
+    // The fastest of the repeats: on a shared machine the others measure the neighbours.
+    let fastest = |v: Vec<f64>| v.into_iter().fold(f64::INFINITY, f64::min);
+    let (l, s) = (fastest(loop_s), fastest(step_s));
     println!(
         "  one circle cell: {:.1} µs per tick in the loop, {:.1} µs in mj_step alone: controller + bookkeeping {:.0}% of a tick",
         l / 2001.0 * 1e6,

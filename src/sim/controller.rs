@@ -193,9 +193,7 @@ pub struct TargetUpdater {
     last_velocity: DVector<f64>,
     acceleration: DVector<f64>,
     ahead: DVector<f64>,
-    behind: DVector<f64>,
     jac_ahead: DMatrix<f64>,
-    jac_behind: DMatrix<f64>,
     task: DVector<f64>,
     /// This tick's reachable ranges: the joint ranges, narrowed to where each joint can still
     /// brake before their ends.
@@ -219,9 +217,7 @@ impl TargetUpdater {
             last_velocity: DVector::zeros(nv),
             acceleration: DVector::zeros(nv),
             ahead: DVector::zeros(nv),
-            behind: DVector::zeros(nv),
             jac_ahead: DMatrix::zeros(rows, nv),
-            jac_behind: DMatrix::zeros(rows, nv),
             task: DVector::zeros(rows),
             ranges: vec![(f64::NEG_INFINITY, f64::INFINITY); nv],
             bound: Bound::default(),
@@ -414,7 +410,7 @@ impl TargetUpdater {
 impl TargetUpdater {
     /// Sets the targets' velocity and acceleration from the goal's, through the Jacobian at
     /// `target` (in `self.jacobian`, unscaled): `q̇ = J⁺ẋ`, `q̈ = J⁺(ẍ − J̇q̇)`, with `J̇q̇` from
-    /// central differences of J along q̇, each scaled into the rate limits as a whole. The
+    /// a difference of J along q̇, each scaled into the rate limits as a whole. The
     /// velocity is taken half a tick back, as the integrator steps.
     fn goal_motion(
         &mut self,
@@ -451,17 +447,16 @@ impl TargetUpdater {
             .copy_from(&motion.acceleration);
         let speed = self.velocity.amax();
         if speed > 0.0 {
-            let h = 1e-4 / speed;
+            // A step of 10⁻⁶ rad along q̇: the difference's own error (h·J̈q̇²) is far below
+            // what it measures, and rounding (10⁻¹⁶/h) too.
+            let h = 1e-6 / speed;
             self.ahead.copy_from(target);
             self.ahead.axpy(h, &self.velocity, 1.0);
-            self.behind.copy_from(target);
-            self.behind.axpy(-h, &self.velocity, 1.0);
             kin.evaluate(self.ahead.as_slice(), rotation, &mut self.jac_ahead);
-            kin.evaluate(self.behind.as_slice(), rotation, &mut self.jac_behind);
-            self.jac_ahead -= &self.jac_behind;
             scale_rotation_rows(&mut self.jac_ahead, law.rotation_weight);
+            self.jac_ahead -= &self.jacobian;
             self.task
-                .gemv(-0.5 / h, &self.jac_ahead, &self.velocity, 1.0);
+                .gemv(-1.0 / h, &self.jac_ahead, &self.velocity, 1.0);
         }
         dls_solve(&self.jacobian, &self.task, floor, &mut self.acceleration);
         // The velocity the integrator's step carries is the one half a tick back (semi-implicit
@@ -616,11 +611,26 @@ fn gram<const M: usize>(jac: &DMatrix<f64>) -> SMatrix<f64, M, M> {
 /// eigenvalue.
 pub fn smallest_singular_value(jac: &DMatrix<f64>) -> f64 {
     let smallest = match jac.nrows() {
-        3 => gram::<3>(jac).symmetric_eigenvalues().min(),
+        3 => smallest_eigenvalue3(&gram::<3>(jac)),
         6 => gram::<6>(jac).symmetric_eigenvalues().min(),
         _ => (jac * jac.transpose()).symmetric_eigenvalues().min(),
     };
     smallest.max(0.0).sqrt()
+}
+
+/// The smallest eigenvalue of a symmetric 3×3 matrix, in closed form (the trigonometric
+/// solution of its characteristic cubic): this runs every tick.
+fn smallest_eigenvalue3(a: &nalgebra::Matrix3<f64>) -> f64 {
+    let off = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let spread = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2);
+    let p = ((spread + 2.0 * off) / 6.0).sqrt();
+    if p <= f64::EPSILON * q.abs().max(f64::MIN_POSITIVE) {
+        return q; // a multiple of the identity
+    }
+    let b = (a - nalgebra::Matrix3::identity() * q) / p;
+    let phi = (b.determinant() / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
 }
 
 /// Yoshikawa's manipulability `√det(J Jᵀ)` of the task Jacobian `jac` (3 position rows, or
@@ -957,6 +967,27 @@ mod tests {
             assert!(q <= 1.0 + 1e-12, "overshot to {q}");
         }
         assert!(q > 0.99, "still gets close: {q}");
+    }
+
+    #[test]
+    fn the_closed_form_smallest_eigenvalue_agrees_with_nalgebras() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..1000 {
+            let m = nalgebra::Matrix3::from_fn(|_, _| next());
+            let a = m * m.transpose();
+            let exact = a.symmetric_eigenvalues().min();
+            assert!((smallest_eigenvalue3(&a) - exact).abs() < 1e-12, "{a}");
+        }
+        assert_eq!(
+            smallest_eigenvalue3(&(nalgebra::Matrix3::identity() * 2.0)),
+            2.0
+        );
     }
 
     #[test]
