@@ -285,3 +285,37 @@ fn progress_bar_shows_on_a_terminal_only() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `--duration 1.0009` simulates a whole number of ticks (1.000 s): every count agrees with
+/// what is written — frames, GIF frames and delays, `summary.json`.
+#[test]
+fn counts_agree_with_what_was_written_when_the_duration_is_not_a_whole_tick() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "1.0009",
+            "--size",
+            "160x120",
+            "--out",
+            "run",
+        ],
+    );
+    assert_success(&out, "--duration 1.0009");
+    let frames = std::fs::read_dir(dir.path().join("run/frames"))
+        .unwrap()
+        .count();
+    assert_eq!(frames, 60);
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("run/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["frames"], 60);
+    assert!((summary["parameters"]["duration_s"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    let (canvases, delays, _, _) = gif_canvases(&dir.path().join("run/circle.gif"));
+    assert_eq!(canvases.len(), 30);
+    assert_eq!(delays.iter().map(|d| *d as u32).sum::<u32>(), 100);
+    assert!(delays.iter().all(|d| *d >= 2), "{delays:?}");
+}

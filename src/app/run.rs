@@ -110,7 +110,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
             gif: &gif_path,
             mp4: mp4_path.as_deref(),
             fps: params.fps,
-            duration: params.duration,
+            duration: sim::simulated_duration(params.duration, model.timestep()),
             overlay: cfg.overlay,
             progress: !cfg.quiet,
         };
@@ -205,7 +205,7 @@ fn parameters(
         updates_per_tick: params.updates_per_tick,
         bandwidth: (motors || params.options.computed_torque)
             .then(|| params.effective_bandwidth(timestep_s)),
-        duration_s: params.duration,
+        duration_s: sim::simulated_duration(params.duration, timestep_s),
         timestep_s,
         fps: params.fps,
         width: cfg.width,

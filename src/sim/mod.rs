@@ -322,7 +322,9 @@ pub fn simulate_with(
             params.duration
         )));
     }
-    let frame_count = frame_count(params.duration, params.fps);
+    // Frames of the time actually simulated (a whole number of ticks), so that every count
+    // agrees with what is written: --duration 4.0009 simulates 4.000 s, 240 frames.
+    let frame_count = frame_count(simulated_duration(params.duration, dt), params.fps);
     let rows = if traj.orientation.is_some() { 6 } else { 3 };
 
     let mut data = Data::new(model);
@@ -564,6 +566,11 @@ pub fn rate_limits(servos: &[JointDrive], params: &LoopParams) -> Result<RateLim
 /// final state).
 pub fn tick_count(duration: f64, dt: f64) -> usize {
     (duration / dt).round() as usize
+}
+
+/// The time a run of `duration` actually simulates at timestep `dt`: a whole number of ticks.
+pub fn simulated_duration(duration: f64, dt: f64) -> f64 {
+    tick_count(duration, dt) as f64 * dt
 }
 
 /// Frames of a run: frame k at t = k/fps for every t < duration (240 for 4 s at 60 Hz).
