@@ -50,6 +50,62 @@ fn out_folder_with_files_needs_overwrite() {
     );
 }
 
+/// Runs started at the same moment without --out each get a folder of their own: the name is
+/// claimed by creating it, not checked first and created after.
+#[test]
+fn concurrent_runs_get_folders_of_their_own() {
+    let dir = workdir();
+    let children: Vec<_> = (0..4)
+        .map(|_| {
+            std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+                .args(["--no-render", "-q", "--duration", "0.1"])
+                .current_dir(dir.path())
+                .env_remove("MUJOCO_GL")
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for child in children {
+        let out = child.wait_with_output().unwrap();
+        assert_success(&out, "concurrent run");
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir.path().join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["fixed", "fixed-2", "fixed-3", "fixed-4"]);
+    for n in &names {
+        assert!(
+            dir.path().join("out").join(n).join("summary.json").exists(),
+            "{n}"
+        );
+    }
+}
+
+/// A killed run leaves hidden `.simrun-*.partial` files; the next run into that folder removes
+/// them (and says so with -v) instead of refusing the folder as not empty.
+#[test]
+fn unfinished_files_of_a_killed_run_are_removed() {
+    let dir = workdir();
+    let killed = dir.path().join("killed");
+    std::fs::create_dir_all(killed.join("frames")).unwrap();
+    std::fs::write(killed.join(".simrun-a1b2.partial"), "half a csv").unwrap();
+    std::fs::write(killed.join("frames/.simrun-c3d4.partial"), "half a png").unwrap();
+    let out = simrun(
+        dir.path(),
+        &["--no-render", "-v", "--duration", "0.1", "--out", "killed"],
+    );
+    assert_success(&out, "into a killed run's folder");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("removed 2 unfinished file(s)"), "{stderr}");
+    assert!(!killed.join(".simrun-a1b2.partial").exists());
+    assert!(!killed.join("frames/.simrun-c3d4.partial").exists());
+    assert!(killed.join("summary.json").exists());
+}
+
 /// Each case: non-zero exit, exactly one line on stderr naming the problem, no panic, and
 /// nothing written.
 #[test]

@@ -78,6 +78,13 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     };
 
     let dir = output::prepare_run_dir(cfg.out.as_deref(), &cfg.trajectory.name, cfg.overwrite)?;
+    if cfg.verbose && !dir.stale.is_empty() {
+        eprintln!(
+            "simrun: removed {} unfinished file(s) an earlier, killed run left in {}",
+            dir.stale.len(),
+            dir.path().display()
+        );
+    }
     let mut observer = RunObserver {
         csv: MetricsCsv::create(&dir.path().join("metrics.csv"))?,
         plot: PlotSeries::new(sim::tick_count(params.duration, model.timestep()) + 1),

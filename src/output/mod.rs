@@ -67,6 +67,8 @@ pub struct RunDir {
     /// The outermost folder `create_dir_all` made, if any.
     created: Option<PathBuf>,
     keep: bool,
+    /// Unfinished files of an earlier run that was killed (`.simrun-*.partial`), removed.
+    pub stale: Vec<PathBuf>,
 }
 
 impl RunDir {
@@ -109,10 +111,9 @@ pub fn prepare_run_dir(
                         dir.display()
                     )));
                 }
-                let non_empty = std::fs::read_dir(dir)
-                    .map_err(|e| Error::Output(format!("cannot read {}: {e}", dir.display())))?
-                    .next()
-                    .is_some();
+                // Unfinished files of a killed run do not count: they are removed below.
+                let non_empty = holds_results(dir)
+                    .map_err(|e| Error::Output(format!("cannot read {}: {e}", dir.display())))?;
                 if non_empty && !overwrite {
                     return Err(Error::Output(format!(
                         "{} already holds files; pass --overwrite to replace them or choose another --out",
@@ -122,22 +123,7 @@ pub fn prepare_run_dir(
             }
             dir.to_path_buf()
         }
-        None => {
-            let base = Path::new("out");
-            let mut n = 1;
-            loop {
-                let name = if n == 1 {
-                    default_name.to_string()
-                } else {
-                    format!("{default_name}-{n}")
-                };
-                let candidate = base.join(name);
-                if !candidate.exists() {
-                    break candidate;
-                }
-                n += 1;
-            }
-        }
+        None => return claim_free_name(Path::new("out"), default_name),
     };
     let created = dir
         .ancestors()
@@ -145,15 +131,93 @@ pub fn prepare_run_dir(
         .last()
         .map(Path::to_path_buf);
     // The guard comes first, so a folder made before a failure further down is removed too.
-    let dir = RunDir {
+    let mut dir = RunDir {
         path: dir,
         created,
         keep: false,
+        stale: Vec::new(),
     };
     std::fs::create_dir_all(dir.path())
         .map_err(|e| Error::Output(format!("cannot create {}: {e}", dir.path().display())))?;
+    for file in stale_partials(dir.path()) {
+        if std::fs::remove_file(&file).is_ok() {
+            dir.stale.push(file);
+        }
+    }
     probe_writable(dir.path())?;
     Ok(dir)
+}
+
+/// Creates the first free folder of `base/NAME`, `base/NAME-2`, … Each candidate is created
+/// with one `mkdir`, which fails if it exists: two runs started at once get two folders.
+fn claim_free_name(base: &Path, name: &str) -> Result<RunDir, Error> {
+    let base_created = (!base.exists()).then(|| base.to_path_buf());
+    std::fs::create_dir_all(base)
+        .map_err(|e| Error::Output(format!("cannot create {}: {e}", base.display())))?;
+    for n in 1.. {
+        let candidate = match n {
+            1 => base.join(name),
+            n => base.join(format!("{name}-{n}")),
+        };
+        match std::fs::create_dir(&candidate) {
+            Ok(()) => {
+                let dir = RunDir {
+                    created: base_created.or_else(|| Some(candidate.clone())),
+                    path: candidate,
+                    keep: false,
+                    stale: Vec::new(),
+                };
+                probe_writable(dir.path())?;
+                return Ok(dir);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => {
+                return Err(Error::Output(format!(
+                    "cannot create {}: {e}",
+                    candidate.display()
+                )))
+            }
+        }
+    }
+    unreachable!("some name of base/NAME-n is free")
+}
+
+/// Files an earlier run left unfinished when it was killed: `.simrun-*.partial` in `dir` and
+/// `dir/frames`.
+fn stale_partials(dir: &Path) -> Vec<PathBuf> {
+    [dir.to_path_buf(), dir.join("frames")]
+        .iter()
+        .filter_map(|d| std::fs::read_dir(d).ok())
+        .flatten()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| is_partial(p))
+        .collect()
+}
+
+/// Whether `dir` holds anything but a killed run's unfinished files (in it or in its
+/// `frames` folder).
+fn holds_results(dir: &Path) -> std::io::Result<bool> {
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        if is_partial(&path) {
+            continue;
+        }
+        if path.file_name() == Some("frames".as_ref()) && path.is_dir() {
+            if holds_results(&path)? {
+                return Ok(true);
+            }
+            continue;
+        }
+        return Ok(true);
+    }
+    Ok(false)
+}
+
+fn is_partial(path: &Path) -> bool {
+    path.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with(".simrun-") && n.ends_with(".partial"))
 }
 
 fn probe_writable(dir: &Path) -> Result<(), Error> {
