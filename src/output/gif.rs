@@ -27,12 +27,13 @@ pub const MIN_DELAY_CS: f64 = 2.0;
 /// GIF delays are whole centiseconds and browsers play delays under 2 cs as 10 cs, so 60 Hz
 /// frames cannot be shown faithfully. Every `stride`-th frame is kept, the smallest stride
 /// whose frames last at least 2 cs (2 at 60 Hz: 30 fps), with delays rounded cumulatively
-/// (3, 3, 4, … cs at 30 fps) so the total equals the run's duration exactly.
+/// (3, 4, 3, 3, 4, 3, … cs at 30 fps) so the total equals the run's duration exactly; a
+/// remainder under 2 cs at the end is added to the last frame kept.
 pub fn schedule(frame_count: usize, render_fps: f64, duration: f64) -> Vec<(usize, u16)> {
     let stride = ((MIN_DELAY_CS / 100.0 * render_fps - 1e-9).ceil() as usize).max(1);
     let picked: Vec<usize> = (0..frame_count).step_by(stride).collect();
     let cs = |t: f64| (t * 100.0).round() as i64;
-    picked
+    let mut frames: Vec<(usize, u16)> = picked
         .iter()
         .enumerate()
         .map(|(j, &k)| {
@@ -42,7 +43,20 @@ pub fn schedule(frame_count: usize, render_fps: f64, duration: f64) -> Vec<(usiz
                 .map_or(duration, |&next| next as f64 / render_fps);
             (k, (cs(end) - cs(start)).clamp(0, u16::MAX as i64) as u16)
         })
-        .collect()
+        .collect();
+    // The run's remainder after the last kept frame can be shorter than 2 cs, which browsers
+    // would play as 10: it goes to the frame before instead (or, alone, is made playable).
+    let min = MIN_DELAY_CS as u16;
+    if let [.., (_, before), (_, last)] = frames.as_mut_slice() {
+        if *last < min {
+            *before += *last;
+            frames.pop();
+        }
+    }
+    if let [(_, only)] = frames.as_mut_slice() {
+        *only = (*only).max(min);
+    }
+    frames
 }
 
 /// Writes an animated GIF frame by frame; the file appears under its name on [`finish`].
@@ -306,21 +320,22 @@ mod tests {
             (30.0, 4.0, 120),
             (24.0, 4.0, 96),
             (120.0, 4.0, 160),
-            (60.0, 4.01, 121),
+            (60.0, 4.01, 120),
+            (60.0, 4.02, 121),
+            (60.0, 1.0 / 60.0, 1),
         ] {
             let n = crate::sim::frame_count(duration, fps);
             let s = schedule(n, fps, duration);
             assert_eq!(s.len(), frames_expected, "{fps} Hz");
             let total: u32 = s.iter().map(|(_, d)| *d as u32).sum();
-            assert_eq!(total, (duration * 100.0).round() as u32, "{fps} Hz");
-            // Every delay but possibly the last (the run's remainder) is playable.
-            assert!(
-                s[..s.len() - 1].iter().all(|(_, d)| *d >= 2),
-                "{fps} Hz: {s:?}"
-            );
+            let exact = (duration * 100.0).round() as u32;
+            assert!(total.abs_diff(exact) <= 1, "{fps} Hz, {duration} s: {total} cs");
+            // Every delay is playable, the last included.
+            assert!(s.iter().all(|(_, d)| *d >= 2), "{fps} Hz: {s:?}");
         }
         let s = schedule(240, 60.0, 4.0);
         assert_eq!(s[1].0, 2);
-        assert!(s.iter().all(|(_, d)| *d == 3 || *d == 4));
+        let delays: Vec<u16> = s.iter().map(|(_, d)| *d).collect();
+        assert_eq!(delays[..6], [3, 4, 3, 3, 4, 3], "as the README says");
     }
 }
