@@ -329,3 +329,32 @@ fn kinematics_agree(models: Vec<(Model, &str, Option<&str>)>) {
         }
     }
 }
+
+/// A warning is read from the `Data` it was raised in: another `Data` of the same model,
+/// stepping on another thread at the same time, reports none.
+#[test]
+fn warnings_belong_to_the_data_they_came_from() {
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let std_model = &model;
+    let (bad, good) = std::thread::scope(|s| {
+        let bad = s.spawn(move || {
+            let mut data = Data::new(std_model);
+            let before = data.warning_counts();
+            data.qpos_mut()[2] = f64::NAN;
+            data.step();
+            data.new_warning(&before)
+        });
+        let good = s.spawn(move || {
+            let mut data = Data::new(std_model);
+            let before = data.warning_counts();
+            for _ in 0..500 {
+                data.step();
+            }
+            data.new_warning(&before)
+        });
+        (bad.join().unwrap(), good.join().unwrap())
+    });
+    let bad = bad.expect("the NaN is reported");
+    assert!(bad.contains("QPOS at DOF 2"), "{bad}");
+    assert_eq!(good, None);
+}

@@ -7,6 +7,20 @@ use nalgebra::{DMatrix, Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3}
 use super::ffi;
 use super::model::{BodyId, KeyId, Model, SiteId};
 
+/// MuJoCo's warning kinds in `mjtWarning` order (the same in 2.2 and 4.x), as simrun reports
+/// them; `{}` is the warning's `lastinfo` (a degree of freedom, an actuator or a count).
+pub const WARNING_KINDS: [&str; 8] = [
+    "inertia matrix too close to singular at DOF {}",
+    "too many contacts ({} in the contact list)",
+    "too many constraints ({})",
+    "too many visual geoms ({})",
+    "Nan, Inf or huge value in QPOS at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in QVEL at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in QACC at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in CTRL at actuator {}: the simulation is unstable",
+];
+const _: () = assert!(WARNING_KINDS.len() == ffi::mjNWARNING as usize);
+
 /// Simulation state for one model. Borrows the model, so it cannot outlive it.
 pub struct Data<'m> {
     ptr: NonNull<ffi::mjData>,
@@ -200,6 +214,25 @@ impl<'m> Data<'m> {
     pub fn qfrc_applied_mut(&mut self) -> &mut [f64] {
         let n = self.model.nv();
         slice_of!(mut self, qfrc_applied, n)
+    }
+
+    /// How many warnings of each kind MuJoCo has recorded in this `Data` (`mjData.warning`),
+    /// in [`WARNING_KINDS`] order.
+    pub fn warning_counts(&self) -> [i32; WARNING_KINDS.len()] {
+        let w = &self.raw().warning;
+        std::array::from_fn(|k| w[k].number)
+    }
+
+    /// What a warning recorded in this `Data` since `before` (from [`Data::warning_counts`])
+    /// says, if there is one (of several kinds, the last in MuJoCo's order: bad numbers before
+    /// full buffers): read from this `Data`'s own record, so that another thread's warning can
+    /// never be quoted.
+    pub fn new_warning(&self, before: &[i32; WARNING_KINDS.len()]) -> Option<String> {
+        let w = &self.raw().warning;
+        (0..WARNING_KINDS.len())
+            .rev()
+            .find(|&k| w[k].number > before[k])
+            .map(|k| WARNING_KINDS[k].replace("{}", &w[k].lastinfo.to_string()))
     }
 
     /// Number of MuJoCo warnings raised so far, over all kinds.

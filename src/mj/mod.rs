@@ -17,7 +17,7 @@ mod render;
 
 use std::ffi::CStr;
 use std::os::raw::c_char;
-use std::sync::{Mutex, Once};
+use std::sync::Once;
 
 pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
@@ -50,22 +50,10 @@ extern "C" fn fatal_error(message: *const c_char) {
     std::process::exit(EXIT_MUJOCO_FATAL);
 }
 
-/// The text of the last warning MuJoCo raised in this process.
-static LAST_WARNING: Mutex<Option<String>> = Mutex::new(None);
-
-extern "C" fn record_warning(message: *const c_char) {
-    // MuJoCo also counts warnings in mjData.warning[]; the simulation loop checks those and
-    // reports this text. Never panic here: unwinding out of extern "C" aborts.
-    // SAFETY: MuJoCo passes a NUL-terminated message that lives for this call.
-    let text = unsafe { CStr::from_ptr(message) }.to_string_lossy();
-    if let Ok(mut last) = LAST_WARNING.lock() {
-        *last = Some(text.split_whitespace().collect::<Vec<_>>().join(" "));
-    }
-}
-
-/// The last warning MuJoCo raised in this process, if any.
-pub fn last_warning() -> Option<String> {
-    LAST_WARNING.lock().ok().and_then(|w| w.clone())
+extern "C" fn record_warning(_message: *const c_char) {
+    // MuJoCo's default handler prints to stdout. simrun reads the warning from the mjData it
+    // was raised in instead (`Data::new_warning`): a process-wide last message would let one
+    // sweep cell quote another cell's warning.
 }
 
 /// Checks that the MuJoCo library matches the headers and installs simrun's error handlers.

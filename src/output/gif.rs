@@ -329,7 +329,10 @@ mod tests {
             assert_eq!(s.len(), frames_expected, "{fps} Hz");
             let total: u32 = s.iter().map(|(_, d)| *d as u32).sum();
             let exact = (duration * 100.0).round() as u32;
-            assert!(total.abs_diff(exact) <= 1, "{fps} Hz, {duration} s: {total} cs");
+            assert!(
+                total.abs_diff(exact) <= 1,
+                "{fps} Hz, {duration} s: {total} cs"
+            );
             // Every delay is playable, the last included.
             assert!(s.iter().all(|(_, d)| *d >= 2), "{fps} Hz: {s:?}");
         }

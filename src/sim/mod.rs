@@ -375,7 +375,7 @@ pub fn simulate_with(
     let mut bias = vec![0.0; model.nv()];
     let mut summary = MetricsAccumulator::new(params.tol);
     let mut frames_done = 0;
-    let warnings_at_start = data.warning_count();
+    let warnings_at_start = data.warning_counts();
 
     for tick in 0..=n_ticks {
         let t = tick as f64 * dt;
@@ -461,9 +461,10 @@ pub fn simulate_with(
             q_now[k] = qpos_now[s.qpos_adr];
             ctrl_now[k] = data.ctrl()[s.actuator.0];
         }
-        let warned = data.warning_count() > warnings_at_start;
+        let warning = data.new_warning(&warnings_at_start);
+        let warned = warning.is_some();
         if warned || !qpos_now.iter().chain(data.qvel()).all(|v| v.is_finite()) {
-            let why = match crate::mj::last_warning().filter(|_| warned) {
+            let why = match warning {
                 Some(w) => format!("MuJoCo warning: {w}"),
                 None => "joint state is no longer finite".to_string(),
             };
