@@ -644,3 +644,67 @@ fn a_sixty_second_rendered_run_keeps_memory_flat() {
     );
     assert!(dir.path().join("long/circle.gif").is_file());
 }
+
+/// `simrun solve` over a long targets file stops on SIGINT and SIGTERM: what it finished is
+/// printed, whole, and it exits 130. It waits for solutions to appear, not for a time.
+#[test]
+fn sigint_and_sigterm_stop_a_long_solve_with_its_finished_lines() {
+    use std::io::{BufRead, BufReader, Read};
+    let dir = workdir();
+    let total = 200_000;
+    let targets: String = (0..total)
+        .map(|i| format!("{},0.1,0.4\n", 0.3 + 0.1 * (i % 3) as f64))
+        .collect();
+    std::fs::write(dir.path().join("targets.csv"), targets).unwrap();
+    for signal in ["-INT", "-TERM"] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+            .args(["solve", "--targets", "targets.csv"])
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut lines = Vec::new();
+        for _ in 0..10 {
+            let mut line = String::new();
+            assert!(
+                stdout.read_line(&mut line).unwrap() > 0,
+                "{signal}: output ended early"
+            );
+            lines.push(line);
+        }
+        let sent = std::time::Instant::now();
+        assert!(std::process::Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success());
+        let mut rest = String::new();
+        stdout.read_to_string(&mut rest).unwrap();
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            sent.elapsed().as_secs_f64() < 2.0,
+            "{signal}: {:?}",
+            sent.elapsed()
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{signal}: {stderr}");
+        assert!(
+            stderr.contains("solve interrupted") && stderr.lines().count() == 1,
+            "{signal}: {stderr}"
+        );
+        lines.extend(rest.lines().map(|l| format!("{l}\n")));
+        assert!(lines.len() < total, "{signal}: it did not stop");
+        for line in &lines {
+            let v: serde_json::Value = serde_json::from_str(line.trim())
+                .unwrap_or_else(|e| panic!("{signal}: a cut line {line:?}: {e}"));
+            assert!(v["qpos"].is_array());
+        }
+        let said: usize = stderr
+            .split_whitespace()
+            .find_map(|w| w.parse().ok())
+            .unwrap();
+        assert_eq!(said, lines.len(), "{signal}: {stderr}");
+    }
+}

@@ -20,9 +20,18 @@ pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
-    for target in &cfg.targets {
+    for (done, target) in cfg.targets.iter().enumerate() {
         let solution = ik::solve(&mut kin, solver.as_ref(), target, &start, &cfg.options)
             .map_err(|e| Error::Config(e.to_string()))?;
+        // Ctrl-C or SIGTERM: the target being solved when it came is cut short and left out;
+        // every line printed is a finished solve.
+        if crate::interrupt::requested() {
+            out.flush().map_err(write_err)?;
+            return Err(Error::Interrupted(format!(
+                "solve interrupted: {done} of {} targets solved and printed",
+                cfg.targets.len()
+            )));
+        }
         if cfg.json {
             writeln!(out, "{}", solution_json(&solution)).map_err(write_err)?;
         } else {

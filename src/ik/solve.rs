@@ -212,7 +212,10 @@ pub fn solve<K: Kinematics + ?Sized>(
     let mut best: Option<Best> = None;
     let mut iterations = 0;
     let mut attempts = 0;
-    let out_of_time = |began: &Instant| opts.time_budget.is_some_and(|b| began.elapsed() > b);
+    // Out of time, or asked to stop (Ctrl-C): the best configuration so far is returned.
+    let out_of_time = |began: &Instant| {
+        opts.time_budget.is_some_and(|b| began.elapsed() > b) || crate::interrupt::requested()
+    };
 
     while attempts <= opts.restarts {
         let mut q = if attempts == 0 {
