@@ -160,3 +160,30 @@ pub(crate) fn newer_feature(text: &str, shown: &str) -> Option<String> {
 pub(crate) fn newer_feature(_text: &str, _shown: &str) -> Option<String> {
     None
 }
+
+/// MuJoCo's warning kinds in `mjtWarning` order, as simrun reports them; `{}` is the
+/// warning's `lastinfo` (a degree of freedom, an actuator or a count). 2.2 has eight kinds;
+/// 3.x dropped "too many visual geoms".
+#[cfg(not(mujoco3))]
+pub const WARNING_KINDS: [&str; 8] = [
+    "inertia matrix too close to singular at DOF {}",
+    "too many contacts ({} in the contact list)",
+    "too many constraints ({})",
+    "too many visual geoms ({})",
+    "Nan, Inf or huge value in QPOS at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in QVEL at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in QACC at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in CTRL at actuator {}: the simulation is unstable",
+];
+/// As above, for current MuJoCo.
+#[cfg(mujoco3)]
+pub const WARNING_KINDS: [&str; 7] = [
+    "inertia matrix too close to singular at DOF {}",
+    "too many contacts ({} in the contact list)",
+    "too many constraints ({})",
+    "Nan, Inf or huge value in QPOS at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in QVEL at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in QACC at DOF {}: the simulation is unstable",
+    "Nan, Inf or huge value in CTRL at actuator {}: the simulation is unstable",
+];
+const _: () = assert!(WARNING_KINDS.len() == ffi::mjNWARNING as usize);

@@ -7,19 +7,7 @@ use nalgebra::{DMatrix, Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3}
 use super::ffi;
 use super::model::{BodyId, KeyId, Model, SiteId};
 
-/// MuJoCo's warning kinds in `mjtWarning` order (the same in 2.2 and 4.x), as simrun reports
-/// them; `{}` is the warning's `lastinfo` (a degree of freedom, an actuator or a count).
-pub const WARNING_KINDS: [&str; 8] = [
-    "inertia matrix too close to singular at DOF {}",
-    "too many contacts ({} in the contact list)",
-    "too many constraints ({})",
-    "too many visual geoms ({})",
-    "Nan, Inf or huge value in QPOS at DOF {}: the simulation is unstable",
-    "Nan, Inf or huge value in QVEL at DOF {}: the simulation is unstable",
-    "Nan, Inf or huge value in QACC at DOF {}: the simulation is unstable",
-    "Nan, Inf or huge value in CTRL at actuator {}: the simulation is unstable",
-];
-const _: () = assert!(WARNING_KINDS.len() == ffi::mjNWARNING as usize);
+use super::compat::WARNING_KINDS;
 
 /// Simulation state for one model. Borrows the model, so it cannot outlive it.
 pub struct Data<'m> {
