@@ -7,7 +7,7 @@
 //! duration = 4.0                                                       # default run length (s), optional
 //!
 //! [path]
-//! kind = "circle"            # "fixed", "circle" or "waypoints"
+//! kind = "circle"            # "fixed", "circle" or "waypoints" (points, interpolation)
 //! center = [0.5, 0.0, 0.5]   # m
 //! radius = 0.1               # m
 //! frequency = 0.5            # revolutions per second
@@ -59,11 +59,25 @@ pub enum GoalPath {
         /// Revolutions per second (Hz).
         frequency: f64,
     },
-    /// Straight segments between timed points `[t, x, y, z]` (s, m); held after the last.
+    /// Timed points `[t, x, y, z]` (s, m), joined as `interpolation` says; held after the last.
     Waypoints {
         /// Points in increasing time, the first at t = 0.
         points: Vec<[f64; 4]>,
+        /// How the points are joined.
+        interpolation: Interpolation,
     },
+}
+
+/// How a waypoint path joins its points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Straight segments at constant velocity: the velocity jumps at each point.
+    #[default]
+    Linear,
+    /// A cubic through every point (Catmull-Rom tangents, at rest at the first and last):
+    /// velocity continuous, acceleration bounded, the path's own derivatives exact.
+    Cubic,
 }
 
 /// The `[path]` table as written. Every key is optional here so that a wrong type is reported
@@ -78,6 +92,7 @@ struct PathTable {
     radius: Option<Spanned<f64>>,
     frequency: Option<Spanned<f64>>,
     points: Option<Spanned<Vec<[f64; 4]>>>,
+    interpolation: Option<Spanned<Interpolation>>,
     orientation: Option<Spanned<[f64; 4]>>,
 }
 
@@ -179,7 +194,11 @@ impl Trajectory {
                 radius: radius * placement.scale,
                 frequency: *frequency,
             },
-            GoalPath::Waypoints { points } => GoalPath::Waypoints {
+            GoalPath::Waypoints {
+                points,
+                interpolation,
+            } => GoalPath::Waypoints {
+                interpolation: *interpolation,
                 points: points
                     .iter()
                     .map(|p| {
@@ -340,8 +359,9 @@ impl Trajectory {
     }
 
     /// The goal's position, velocity and acceleration at time `t` (s), from the path's own
-    /// derivatives: exact for a circle; a waypoint path moves at constant velocity along each
-    /// segment (its corners are velocity steps, which the controller's limits smooth).
+    /// derivatives: exact for a circle and for waypoints joined by a cubic; a linear waypoint
+    /// path moves at constant velocity along each segment (its corners are velocity steps,
+    /// which the controller's limits smooth).
     pub fn motion(&self, t: f64) -> GoalMotion {
         match &self.path {
             GoalPath::Fixed { position } => GoalMotion::at_rest(Vector3::from(*position)),
@@ -362,20 +382,54 @@ impl Trajectory {
                     acceleration: Vector3::new(-radius * w * w * c, -radius * w * w * s, 0.0),
                 }
             }
-            GoalPath::Waypoints { points } => {
+            GoalPath::Waypoints {
+                points,
+                interpolation,
+            } => {
                 let at = |p: &[f64; 4]| Vector3::new(p[1], p[2], p[3]);
                 let next = points.partition_point(|p| p[0] <= t);
-                match next {
-                    0 => GoalMotion::at_rest(at(&points[0])),
-                    n if n == points.len() => GoalMotion::at_rest(at(&points[n - 1])),
-                    n => {
-                        let (a, b) = (&points[n - 1], &points[n]);
-                        let span = b[0] - a[0];
-                        let w = (t - a[0]) / span;
+                if next == 0 {
+                    return GoalMotion::at_rest(at(&points[0]));
+                }
+                if next == points.len() {
+                    return GoalMotion::at_rest(at(&points[next - 1]));
+                }
+                let (i, a, b) = (next - 1, &points[next - 1], &points[next]);
+                let h = b[0] - a[0];
+                let s = (t - a[0]) / h;
+                match interpolation {
+                    Interpolation::Linear => GoalMotion {
+                        position: at(a) * (1.0 - s) + at(b) * s,
+                        velocity: (at(b) - at(a)) / h,
+                        acceleration: Vector3::zeros(),
+                    },
+                    Interpolation::Cubic => {
+                        // Hermite segment with Catmull-Rom tangents, at rest at both ends.
+                        let tangent = |k: usize| {
+                            if k == 0 || k + 1 == points.len() {
+                                Vector3::zeros()
+                            } else {
+                                (at(&points[k + 1]) - at(&points[k - 1]))
+                                    / (points[k + 1][0] - points[k - 1][0])
+                            }
+                        };
+                        let (p0, p1, m0, m1) = (at(a), at(b), tangent(i) * h, tangent(i + 1) * h);
+                        let (s2, s3) = (s * s, s * s * s);
                         GoalMotion {
-                            position: at(a) * (1.0 - w) + at(b) * w,
-                            velocity: (at(b) - at(a)) / span,
-                            acceleration: Vector3::zeros(),
+                            position: p0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+                                + m0 * (s3 - 2.0 * s2 + s)
+                                + p1 * (3.0 * s2 - 2.0 * s3)
+                                + m1 * (s3 - s2),
+                            velocity: (p0 * (6.0 * s2 - 6.0 * s)
+                                + m0 * (3.0 * s2 - 4.0 * s + 1.0)
+                                + p1 * (6.0 * s - 6.0 * s2)
+                                + m1 * (3.0 * s2 - 2.0 * s))
+                                / h,
+                            acceleration: (p0 * (12.0 * s - 6.0)
+                                + m0 * (6.0 * s - 4.0)
+                                + p1 * (6.0 - 12.0 * s)
+                                + m1 * (6.0 * s - 2.0))
+                                / (h * h),
                         }
                     }
                 }
@@ -415,6 +469,7 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
         ("radius", t.radius.as_ref().map(|v| v.span())),
         ("frequency", t.frequency.as_ref().map(|v| v.span())),
         ("points", t.points.as_ref().map(|v| v.span())),
+        ("interpolation", t.interpolation.as_ref().map(|v| v.span())),
     ]
     .into_iter()
     .filter_map(|(k, s)| s.map(|s| (k, s)))
@@ -422,7 +477,7 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
     let allowed: &[&str] = match kind.as_str() {
         "fixed" => &["position"],
         "circle" => &["center", "radius", "frequency"],
-        "waypoints" => &["points"],
+        "waypoints" => &["points", "interpolation"],
         other => {
             return Err(At(
                 kind_span,
@@ -443,6 +498,7 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
     }
     if let Some(key) = allowed
         .iter()
+        .filter(|k| **k != "interpolation") // optional
         .find(|k| !present.iter().any(|(p, _)| p == *k))
     {
         return Err(At(kind_span, format!("a {kind} path needs `{key}`")));
@@ -508,7 +564,10 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
                     return Err(At(span, format!("points[{i}]: times must increase")));
                 }
             }
-            Ok(GoalPath::Waypoints { points })
+            Ok(GoalPath::Waypoints {
+                points,
+                interpolation: t.interpolation.map(Spanned::into_inner).unwrap_or_default(),
+            })
         }
     }
 }
@@ -532,6 +591,64 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cubic_waypoints_pass_through_every_point_with_continuous_velocity() {
+        let text = "[path]\nkind = \"waypoints\"\ninterpolation = \"cubic\"\npoints = [[0, 0.5, 0, 0.5], [1, 0.6, 0.1, 0.5], [2.5, 0.4, 0.1, 0.6], [3, 0.4, -0.1, 0.5]]\n";
+        let traj = Trajectory::parse(text, "cubic", "test").unwrap();
+        let GoalPath::Waypoints { points, .. } = &traj.path else {
+            panic!("{:?}", traj.path)
+        };
+        for p in points {
+            let m = traj.motion(p[0]);
+            assert!(
+                (m.position - Vector3::new(p[1], p[2], p[3])).norm() < 1e-12,
+                "{p:?}"
+            );
+        }
+        // At rest at both ends; velocity continuous across the inner points.
+        assert!(traj.motion(0.0).velocity.norm() < 1e-12);
+        assert!(traj.motion(3.0 - 1e-12).velocity.norm() < 1e-9);
+        for t in [1.0, 2.5] {
+            let (a, b) = (
+                traj.motion(t - 1e-9).velocity,
+                traj.motion(t + 1e-9).velocity,
+            );
+            assert!((a - b).norm() < 1e-6, "velocity jumps at {t}: {a} vs {b}");
+        }
+        // Velocity and acceleration are the position's derivatives.
+        let h = 1e-5;
+        for t in [0.3, 1.7, 2.8] {
+            let (before, at, after) = (traj.motion(t - h), traj.motion(t), traj.motion(t + h));
+            let v = (after.position - before.position) / (2.0 * h);
+            let a = (after.velocity - before.velocity) / (2.0 * h);
+            assert!((v - at.velocity).norm() < 1e-6, "t = {t}");
+            assert!((a - at.acceleration).norm() < 1e-4, "t = {t}");
+        }
+        // Linear is the default; a misspelt interpolation is an error at its line.
+        let linear = Trajectory::find("square").unwrap();
+        assert!(matches!(
+            linear.path,
+            GoalPath::Waypoints {
+                interpolation: Interpolation::Linear,
+                ..
+            }
+        ));
+        let bad = text.replace("\"cubic\"", "\"spline\"");
+        let e = Trajectory::parse(&bad, "bad", "bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.toml:3:") && e.contains("spline"), "{e}");
+        let wrong =
+            "[path]\nkind = \"fixed\"\nposition = [0.5, 0, 0.5]\ninterpolation = \"cubic\"\n";
+        let e = Trajectory::parse(wrong, "w", "w.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("interpolation does not apply to a fixed path"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn builtins_parse() {
