@@ -114,30 +114,53 @@ fn ticks_are_counted_with_integers_and_frames_are_at_60_hz() {
     }
 }
 
+/// The joint targets, not only the measured joints, stay inside the ranges, in a case that
+/// needs the clamp: the elbow's range cut to ±0.4 rad, where the unrestricted arm takes it to
+/// 0.82 on the fixed goal from q = 0. Without the clamp the targets follow it there.
 #[test]
 fn joint_targets_stay_inside_the_ranges() {
-    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
-    let servos = model
-        .arm_servos(model.body("wrist_3_link").unwrap())
-        .unwrap();
-    // A goal beyond reach drives joints toward their limits.
-    let mut traj = Trajectory::find("fixed").unwrap();
-    traj.set_fixed_goal([2.0, 0.0, 0.5]).unwrap();
-    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
-    let params = LoopParams {
-        options: LoopParams::default().options,
-        ..LoopParams::default()
+    let narrow = BUILTIN_MODEL.replace(
+        "<joint name=\"elbow_joint\" class=\"elbow\"/>",
+        "<joint name=\"elbow_joint\" class=\"elbow\" range=\"-0.4 0.4\"/>",
+    );
+    assert_ne!(narrow, BUILTIN_MODEL);
+    let traj = Trajectory::find("fixed").unwrap();
+    let widest_elbow = |xml: &str| {
+        let model = Model::from_xml_string(xml, "ur5e.xml").unwrap();
+        let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+        let r = simulate(&model, &traj, ee, &[0.0; 6], &LoopParams::default()).unwrap();
+        assert!(r
+            .ticks
+            .iter()
+            .all(|t| t.target.iter().all(|v| v.is_finite())));
+        let widest = r
+            .ticks
+            .iter()
+            .map(|t| t.target[2].abs())
+            .fold(0.0, f64::max);
+        let measured = r.ticks.iter().map(|t| t.q[2].abs()).fold(0.0, f64::max);
+        (widest, measured, r.metrics)
     };
-    let r = simulate(&model, &traj, ee, &[0.0; 6], &params).unwrap();
-    for tick in &r.ticks {
-        for s in &servos {
-            let (lo, hi) = s.range.unwrap();
-            let q = tick.q[s.qpos_adr];
-            assert!(q.is_finite() && q >= lo - 1e-3 && q <= hi + 1e-3);
-        }
-    }
-    // Unreachable: the run ends away from the goal, but finite.
-    assert!(r.metrics.final_error > 0.5 && r.metrics.final_error.is_finite());
+    let (free, _, _) = widest_elbow(BUILTIN_MODEL);
+    assert!(
+        free > 0.6,
+        "unrestricted, the elbow target reaches {free} rad"
+    );
+    let (widest, measured, metrics) = widest_elbow(&narrow);
+    assert!(widest <= 0.4 + 1e-12, "elbow target at {widest} rad");
+    assert!(measured <= 0.4 + 1e-3, "elbow at {measured} rad");
+    assert!(metrics.hit_joint_limit, "{metrics:?}");
+    // With the elbow held the goal is out of reach: the arm ends at the closest point its
+    // targets found, and the summary says so.
+    assert_eq!(
+        metrics.reach,
+        simrun::sim::Reach::Unreachable,
+        "{metrics:?}"
+    );
+    assert!(
+        (metrics.final_error - metrics.unreachable_distance).abs() < 1e-3,
+        "{metrics:?}"
+    );
 }
 
 #[test]
