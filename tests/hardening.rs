@@ -232,7 +232,15 @@ fn sigint_and_sigterm_while_rendering_stop_promptly_and_keep_finished_frames() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let frames_dir = dir.path().join("run/frames");
+        common::wait_until("five frames written", || {
+            std::fs::read_dir(&frames_dir).is_ok_and(|d| {
+                d.filter_map(|e| e.ok())
+                    .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+                    .count()
+                    >= 5
+            })
+        });
         let sent = std::time::Instant::now();
         assert!(std::process::Command::new("kill")
             .args([signal, &child.id().to_string()])

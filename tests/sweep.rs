@@ -357,7 +357,10 @@ fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(700));
+    let csv_path = dir.path().join("s/sweep.csv");
+    common::wait_until("three finished cells", || {
+        std::fs::read_to_string(&csv_path).is_ok_and(|c| c.lines().count() > 3)
+    });
     let kill = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

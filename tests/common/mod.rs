@@ -90,3 +90,16 @@ pub fn sweep_results(dir: &Path) -> Vec<serde_json::Value> {
         })
         .collect()
 }
+
+/// Waits until `ready` holds, checking every 10 ms, for at most 60 s (then panics naming
+/// `what`): tests wait for an event (N frames written, N cells done), never for a time.
+pub fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
+    let began = std::time::Instant::now();
+    while !ready() {
+        assert!(
+            began.elapsed() < std::time::Duration::from_secs(60),
+            "waited 60 s for {what}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
