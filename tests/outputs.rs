@@ -10,9 +10,34 @@ use nalgebra::Vector3;
 use simrun::arm::BUILTIN_MODEL;
 use simrun::mj::{Camera, Data, GlRequest, Model, Renderer};
 
+/// The GIF's frames as a viewer composites them (RGB canvases), their delays (cs) and the
+/// canvas size, decoded by the `image` crate, not by simrun's own GIF code.
 fn gif_canvases(path: &Path) -> (Vec<Vec<u8>>, Vec<u16>, u16, u16) {
-    let d = simrun::output::gif::decode(path).unwrap();
-    (d.frames, d.delays, d.size.0, d.size.1)
+    use image::AnimationDecoder;
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let frames = image::codecs::gif::GifDecoder::new(file)
+        .unwrap()
+        .into_frames()
+        .collect_frames()
+        .unwrap();
+    let (w, h) = frames[0].buffer().dimensions();
+    let canvases = frames
+        .iter()
+        .map(|f| {
+            f.buffer()
+                .pixels()
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect()
+        })
+        .collect();
+    let delays = frames
+        .iter()
+        .map(|f| {
+            let (num, den) = f.delay().numer_denom_ms();
+            (num as f64 / den as f64 / 10.0).round() as u16
+        })
+        .collect();
+    (canvases, delays, w as u16, h as u16)
 }
 
 fn psnr(a: &[u8], b: &[u8]) -> f64 {
