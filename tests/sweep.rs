@@ -447,3 +447,64 @@ fn contact_sheet_tiles_every_cell_into_one_animation() {
     );
     assert!(!dir.path().join("big").exists());
 }
+
+/// Adding to a sweep folder whose results came from other inputs is refused with one line
+/// naming what changed — the model file's contents, the end effector, a trajectory file's
+/// contents — instead of mixing old cells with new ones. The same inputs resume.
+#[test]
+fn a_folder_made_with_other_inputs_is_refused() {
+    let dir = workdir();
+    let d = dir.path();
+    std::fs::write(d.join("arm.xml"), simrun::arm::BUILTIN_MODEL).unwrap();
+    std::fs::write(
+        d.join("goal.toml"),
+        "[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.5]\n",
+    )
+    .unwrap();
+    let sweep = |extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--model",
+            "arm.xml",
+            "--traj",
+            "goal.toml",
+            "--damping",
+            "0.1,0.2",
+            "--duration",
+            "0.2",
+            "--out",
+            "s",
+        ];
+        args.extend_from_slice(extra);
+        simrun(d, &args)
+    };
+    assert_success(&sweep(&[]), "first sweep");
+    let again = sweep(&[]);
+    assert_success(&again, "same inputs");
+    assert!(String::from_utf8_lossy(&again.stdout).contains("0 run now, 2 already done"));
+    let refused = |out: std::process::Output, what: &str| {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(
+            stderr.contains(what) && stderr.contains("choose another --out"),
+            "{stderr}"
+        );
+    };
+    refused(sweep(&["--body", "wrist_2_link"]), "another end effector");
+    std::fs::write(
+        d.join("goal.toml"),
+        "[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.45]\n",
+    )
+    .unwrap();
+    refused(sweep(&[]), "another trajectory goal");
+    std::fs::write(
+        d.join("goal.toml"),
+        "[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.5]\n",
+    )
+    .unwrap();
+    let heavier = simrun::arm::BUILTIN_MODEL.replacen("armature=\"0.1\"", "armature=\"0.2\"", 1);
+    assert_ne!(heavier, simrun::arm::BUILTIN_MODEL);
+    std::fs::write(d.join("arm.xml"), heavier).unwrap();
+    refused(sweep(&[]), "another model");
+}

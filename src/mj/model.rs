@@ -263,6 +263,26 @@ impl Model {
         self.raw().opt.timestep
     }
 
+    /// The compiled model as MuJoCo serializes it (`mj_saveModel`): every number it simulates
+    /// with, the contents of included files and meshes among them. Two models with the same
+    /// bytes simulate alike.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        // SAFETY: the model is valid; mj_sizeModel only reads it.
+        let size = unsafe { ffi::mj_sizeModel(self.as_ptr()) };
+        let mut buffer = vec![0u8; size.max(0) as usize];
+        // SAFETY: buffer holds exactly the size MuJoCo asked for; a null filename means "write
+        // to the buffer".
+        unsafe {
+            ffi::mj_saveModel(
+                self.as_ptr(),
+                std::ptr::null(),
+                buffer.as_mut_ptr().cast(),
+                size,
+            )
+        };
+        buffer
+    }
+
     /// How the model integrates in time.
     pub fn integrator(&self) -> Integrator {
         match self.raw().opt.integrator as u32 {

@@ -275,10 +275,57 @@ struct GridFile {
     model: String,
     body: String,
     site: Option<String>,
+    /// Digests of what the results depend on besides the cells' values
+    /// ([`super::runner::input_digests`]); absent in folders of older versions.
+    #[serde(default)]
+    inputs: BTreeMap<String, String>,
+}
+
+/// Refuses to add to a sweep folder whose results were made with other inputs (another
+/// model's contents, end effector, trajectory content, simrun or MuJoCo version): old and new
+/// cells would mix. A folder without results yet, or without a `grid.json`, is fine.
+pub fn check_inputs(dir: &Path, inputs: &BTreeMap<String, String>) -> Result<(), Error> {
+    let path = dir.join("grid.json");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let has_rows = std::fs::read_dir(dir).is_ok_and(|d| {
+        d.filter_map(|e| e.ok()).any(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            (name == "sweep.csv" || name == "parts") && e.metadata().is_ok_and(|m| m.len() > 0)
+        })
+    });
+    if !has_rows {
+        return Ok(());
+    }
+    let old: GridFile = serde_json::from_str(&text).map_err(|e| Error::output(&path, e))?;
+    let refuse = |what: String| {
+        Err(Error::Config(format!(
+            "{} holds results made with {what}; resuming would mix them: choose another --out or remove the folder",
+            dir.display()
+        )))
+    };
+    if old.inputs.is_empty() {
+        return refuse("an older simrun that did not record its inputs".into());
+    }
+    for (key, digest) in inputs {
+        match old.inputs.get(key) {
+            Some(d) if d == digest => {}
+            Some(_) => return refuse(format!("another {key}")),
+            None if key.starts_with("trajectory ") => {} // a trajectory new to the grid
+            None => return refuse(format!("no record of the {key}")),
+        }
+    }
+    Ok(())
 }
 
 /// Writes the sweep's definition into `dir/grid.json`.
-pub fn write_grid(dir: &Path, grid: &Grid, arm: &ArmSpec) -> Result<(), Error> {
+pub fn write_grid(
+    dir: &Path,
+    grid: &Grid,
+    arm: &ArmSpec,
+    inputs: &BTreeMap<String, String>,
+) -> Result<(), Error> {
     let lists = PARAMS
         .iter()
         .zip(&grid.lists)
@@ -302,6 +349,7 @@ pub fn write_grid(dir: &Path, grid: &Grid, arm: &ArmSpec) -> Result<(), Error> {
         },
         body: arm.body.clone(),
         site: arm.site.clone(),
+        inputs: inputs.clone(),
     };
     let path = dir.join("grid.json");
     let value = serde_json::to_value(&file).map_err(|e| Error::output(&path, e))?;

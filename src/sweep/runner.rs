@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use super::grid::{Cell, Grid, Shard, MAX_CELLS};
-use super::results::{read_rows, write_grid, Row, RowWriter};
+use super::results::{check_inputs, read_rows, write_grid, Row, RowWriter};
 use crate::arm::{Arm, ArmSpec, Setup};
 use crate::sim::{simulate_with, LoopParams, Observer};
 use crate::traj::Trajectory;
@@ -50,6 +50,41 @@ pub struct Prepared {
     pub trajectories: BTreeMap<String, Setup>,
     /// Every cell of the grid.
     pub cells: Vec<Cell>,
+}
+
+/// What a sweep's results depend on besides each cell's own values (which its key holds):
+/// the compiled model, the end effector, each trajectory as resolved for the arm, and the
+/// versions of simrun and MuJoCo. Each is a 64-bit FNV-1a digest, in hex, by name.
+pub fn input_digests(cfg: &SweepConfig, prepared: &Prepared) -> BTreeMap<String, String> {
+    let hex = |bytes: &[u8]| format!("{:016x}", fnv1a(bytes));
+    let mut inputs = BTreeMap::new();
+    inputs.insert("model".into(), hex(&prepared.arm.model.to_bytes()));
+    let ee = format!("{}|{}", cfg.arm.body, cfg.arm.site.as_deref().unwrap_or(""));
+    inputs.insert("end effector".into(), hex(ee.as_bytes()));
+    for (name, setup) in &prepared.trajectories {
+        let t = &setup.trajectory;
+        let text = serde_json::json!({
+            "path": t.path,
+            "orientation": t.orientation.map(|q| crate::kin::wxyz(&q)),
+            "start": setup.start,
+            "duration": t.duration,
+        })
+        .to_string();
+        inputs.insert(format!("trajectory {name}"), hex(text.as_bytes()));
+    }
+    inputs.insert("simrun version".into(), env!("CARGO_PKG_VERSION").into());
+    inputs.insert(
+        "MuJoCo version".into(),
+        crate::mj::version_text(crate::mj::library_version()),
+    );
+    inputs
+}
+
+/// 64-bit FNV-1a: a digest that is the same on every machine and Rust version.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 impl Prepared {
@@ -151,7 +186,9 @@ pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
     let prepared = Prepared::new(cfg)?;
     std::fs::create_dir_all(&cfg.dir)
         .map_err(|e| Error::Output(format!("cannot create {}: {e}", cfg.dir.display())))?;
-    write_grid(&cfg.dir, &cfg.grid, &cfg.arm)?;
+    let inputs = input_digests(cfg, &prepared);
+    check_inputs(&cfg.dir, &inputs)?;
+    write_grid(&cfg.dir, &cfg.grid, &cfg.arm, &inputs)?;
     let results = cfg.results_path();
     if let Some(parent) = results.parent() {
         std::fs::create_dir_all(parent)
