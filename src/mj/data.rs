@@ -65,31 +65,6 @@ impl<'m> Data<'m> {
         self.ptr.as_ptr()
     }
 
-    /// The diagonal of the joint-space mass matrix (armature included) at the current
-    /// positions: one entry per degree of freedom. Runs `mj_forward` first.
-    pub fn mass_diagonal(&mut self) -> Vec<f64> {
-        self.forward();
-        let nv = self.model.nv();
-        let (mut unit, mut column) = (vec![0.0; nv], vec![0.0; nv]);
-        let mut diagonal = Vec::with_capacity(nv);
-        for i in 0..nv {
-            unit[i] = 1.0;
-            // SAFETY: both buffers hold nv values; mj_mulM reads the mass matrix that
-            // mj_forward has just computed for this model and data.
-            unsafe {
-                ffi::mj_mulM(
-                    self.model.as_ptr(),
-                    self.ptr.as_ptr(),
-                    column.as_mut_ptr(),
-                    unit.as_ptr(),
-                )
-            };
-            unit[i] = 0.0;
-            diagonal.push(column[i]);
-        }
-        diagonal
-    }
-
     /// `out = M·v` with the joint-space mass matrix (armature included) of the current
     /// positions, as the last `step1` or `forward` computed it. Both slices hold nv values.
     pub fn mul_mass(&self, v: &[f64], out: &mut [f64]) {
