@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 
 use crate::kin::EndEffector;
 use crate::mj::{Camera, Data, Decorations, GlBackend, Model, Renderer};
-use crate::output::{self, gif::GifWriter, mp4::Mp4Writer};
+use crate::output::{self, gif::GifWriter, gif::PaletteTraining, mp4::Mp4Writer};
 use crate::sim::FrameState;
 use crate::Error;
 
@@ -118,13 +118,16 @@ pub fn render_frames(
     for (k, delay) in output::gif::schedule(frames.len(), fps, job.duration) {
         gif_delays[k] = Some(delay);
     }
-    let mut gif_writer = GifWriter::new(job.gif, width, height)?;
+    let model = renderer.model();
+    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
+    let palette_started = Instant::now();
+    let training = palette_training(&mut renderer, ee, frames, mocap, job.overlay, fps);
+    let palette_s = palette_started.elapsed().as_secs_f64();
+    let mut gif_writer = GifWriter::new(job.gif, width, height)?.with_palette_training(training);
     let mp4_writer = job
         .mp4
         .map(|p| Mp4Writer::new(p, width, height, fps))
         .transpose()?;
-    let model = renderer.model();
-    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
     let mut progress = Progress::new(
         frames.len(),
         job.progress && std::io::stderr().is_terminal(),
@@ -169,7 +172,7 @@ pub fn render_frames(
 
         let mut render_busy = Duration::ZERO;
         let mut data = Data::new(model);
-        let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(TRAIL_FRAMES + 1);
+        let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(trail_frames(fps) + 1);
         let mut rgb = Vec::new();
         let mut interrupted = false;
         for frame in frames {
@@ -177,23 +180,12 @@ pub fn render_frames(
                 interrupted = true;
                 break;
             }
-            data.qpos_mut().copy_from_slice(&frame.qpos);
-            if let Some(i) = mocap {
-                data.set_mocap_pos(i, &frame.goal);
-            }
-            data.kinematics_for_render();
-            let ee_pos = ee.pose(&data).position;
+            let ee_pos = pose(&mut data, ee, frame, mocap);
             trail.push_back(ee_pos);
-            if trail.len() > TRAIL_FRAMES {
+            if trail.len() > trail_frames(fps) {
                 trail.pop_front();
             }
-            let overlay = job.overlay.then(|| {
-                format!(
-                    "t = {:.2} s\nerror = {:.1} mm",
-                    frame.t,
-                    (frame.goal - ee_pos).norm() * 1e3
-                )
-            });
+            let overlay = job.overlay.then(|| overlay_text(frame, &ee_pos));
             let decor = Decorations {
                 goal_marker: mocap.is_none().then_some(frame.goal),
                 trail: trail.make_contiguous(),
@@ -236,7 +228,7 @@ pub fn render_frames(
         let (mp4_writer, mp4_busy) = mp4?;
         let t = Instant::now();
         gif_writer.finish()?;
-        times.gif_s = (gif_busy + t.elapsed()).as_secs_f64();
+        times.gif_s = (gif_busy + t.elapsed()).as_secs_f64() + palette_s;
         let t = Instant::now();
         if let Some(w) = mp4_writer {
             w.finish()?;
@@ -244,6 +236,69 @@ pub fn render_frames(
         times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
         Ok(renderer.backend())
     })
+}
+
+/// Puts `data` in `frame`'s state (the goal body too, when the model has one) and returns
+/// the end effector's position.
+fn pose(
+    data: &mut Data<'_>,
+    ee: EndEffector,
+    frame: &FrameState,
+    mocap: Option<usize>,
+) -> Vector3<f64> {
+    data.qpos_mut().copy_from_slice(&frame.qpos);
+    if let Some(i) = mocap {
+        data.set_mocap_pos(i, &frame.goal);
+    }
+    data.kinematics_for_render();
+    ee.pose(data).position
+}
+
+fn overlay_text(frame: &FrameState, ee_pos: &Vector3<f64>) -> String {
+    format!(
+        "t = {:.2} s\nerror = {:.1} mm",
+        frame.t,
+        (frame.goal - ee_pos).norm() * 1e3
+    )
+}
+
+/// The GIF palette's training set: frames a third, two thirds and all the way through the run,
+/// each drawn with and without its decorations, so that the trail, the marker and the text
+/// get colours of their own (frame 0, which has no trail yet, is added by the writer).
+fn palette_training(
+    renderer: &mut Renderer<'_>,
+    ee: EndEffector,
+    frames: &[FrameState],
+    mocap: Option<usize>,
+    overlay: bool,
+    fps: f64,
+) -> PaletteTraining {
+    let mut training = PaletteTraining::default();
+    let n = frames.len();
+    let mut picks = vec![n / 3, 2 * n / 3, n.saturating_sub(1)];
+    picks.retain(|&k| k > 0 && k < n);
+    picks.dedup();
+    let mut data = Data::new(renderer.model());
+    let (mut decorated, mut plain) = (Vec::new(), Vec::new());
+    for k in picks {
+        let first = (k + 1).saturating_sub(trail_frames(fps));
+        let trail: Vec<Vector3<f64>> = frames[first..=k]
+            .iter()
+            .map(|f| pose(&mut data, ee, f, mocap))
+            .collect();
+        let frame = &frames[k];
+        let text = overlay.then(|| overlay_text(frame, &trail[trail.len() - 1]));
+        let decor = Decorations {
+            goal_marker: mocap.is_none().then_some(frame.goal),
+            trail: &trail,
+            overlay: text.as_deref(),
+        };
+        renderer.render_decorated(&mut data, &decor, &mut decorated);
+        renderer.render(&mut data, &mut plain);
+        training.add_frame(&decorated);
+        training.add_features(&decorated, &plain);
+    }
+    training
 }
 
 /// With `--overwrite` the folder may hold an earlier run's frames; a shorter run must not
@@ -266,8 +321,13 @@ fn remove_old_frames(frames_dir: &Path) -> Result<(), Error> {
     Ok(())
 }
 
-/// Frames of end-effector path shown as the trail (1 s at 60 Hz).
-const TRAIL_FRAMES: usize = 60;
+/// Simulated time of end-effector path shown as the trail (s).
+const TRAIL_SECONDS: f64 = 1.0;
+
+/// Frames of path in the trail at `fps`: the last second's, the current frame included.
+fn trail_frames(fps: f64) -> usize {
+    ((TRAIL_SECONDS * fps).round() as usize).max(2)
+}
 
 /// A one-line progress bar on stderr, redrawn in place; silent when disabled.
 struct Progress {

@@ -344,3 +344,66 @@ fn counts_agree_with_what_was_written_when_the_duration_is_not_a_whole_tick() {
     assert_eq!(delays.iter().map(|d| *d as u32).sum::<u32>(), 100);
     assert!(delays.iter().all(|d| *d >= 2), "{delays:?}");
 }
+
+/// Small features keep their colour in the GIF: on a grey test arm the trail (cyan) and the
+/// goal marker (orange) are the only saturated pixels, and the decoded GIF shows them within a
+/// small distance of the PNG frame's colour. A whole-frame PSNR cannot see these few hundred
+/// pixels; a palette trained on frame 0 alone, where there is no trail yet, loses the cyan.
+#[test]
+fn trail_and_marker_keep_their_colour_in_the_gif() {
+    let dir = workdir();
+    let model = common::repo().join("tests/models/arm7.xml");
+    let out = simrun(
+        dir.path(),
+        &[
+            "--model",
+            model.to_str().unwrap(),
+            "--site",
+            "flange",
+            "--traj",
+            "circle",
+            "--duration",
+            "2",
+            "--out",
+            "run",
+        ],
+    );
+    assert_success(&out, "arm7 circle");
+    let run = dir.path().join("run");
+    let (canvases, _, _, _) = gif_canvases(&run.join("circle.gif"));
+    let (mut checked, mut worst, mut total) = (0usize, 0.0f64, 0.0f64);
+    for j in [30, 45, 59] {
+        let png = image::open(run.join(format!("frames/{:05}.png", 2 * j)))
+            .unwrap()
+            .to_rgb8();
+        for (p, g) in png
+            .as_raw()
+            .chunks_exact(3)
+            .zip(canvases[j].chunks_exact(3))
+        {
+            let (max, min) = (p.iter().max().unwrap(), p.iter().min().unwrap());
+            if max - min < 80 {
+                continue; // grey: the arm, the floor, the sky
+            }
+            let distance = p
+                .iter()
+                .zip(g)
+                .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            checked += 1;
+            total += distance;
+            worst = worst.max(distance);
+        }
+    }
+    let mean = total / checked.max(1) as f64;
+    eprintln!("trail and marker: mean distance {mean:.1}, worst {worst:.1} over {checked} pixels");
+    assert!(
+        checked > 300,
+        "only {checked} trail and marker pixels found"
+    );
+    assert!(
+        mean <= 12.0 && worst <= 48.0,
+        "trail and marker colours in the GIF: mean distance {mean:.1}, worst {worst:.1} over {checked} pixels"
+    );
+}

@@ -1,7 +1,8 @@
 //! Animated GIF output that plays in real time and stays small.
 //!
-//! One palette for the whole run (NeuQuant on the first frame, 255 colours, index 255 kept for
-//! transparency), a cached RGB → index lookup, and per frame only the rectangle that changed,
+//! One palette for the whole run (NeuQuant over frames from across the run, with the pixels of
+//! small features such as the trail and the goal marker weighted up, 255 colours, index 255
+//! kept for transparency: see [`PaletteTraining`]), a cached RGB → index lookup, and per frame only the rectangle that changed,
 //! with unchanged pixels inside it transparent. That is ~1 ms per 640×480 frame instead of
 //! ~28 ms for a per-frame quantizer, and a tenth of the size.
 
@@ -18,6 +19,8 @@ const TRANSPARENT: u8 = 255;
 /// Bits kept per channel in the lookup key (6: error ≤ 2 levels, ~45 dB).
 const LUT_BITS: u32 = 6;
 const UNSET: u16 = u16::MAX;
+/// NeuQuant learns from every n-th pixel of its training set.
+const NEUQUANT_SAMPLING: i32 = 10;
 
 /// Shortest GIF delay browsers honour (cs); 0 and 1 cs are played as 10 cs.
 pub const MIN_DELAY_CS: f64 = 2.0;
@@ -66,7 +69,60 @@ pub struct GifWriter {
     path: PathBuf,
     width: u16,
     height: u16,
+    training: PaletteTraining,
     state: Option<Encoding>,
+}
+
+/// What the run's one palette is learnt from, besides the first frame.
+///
+/// A palette learnt from the first frame alone misses what appears later: the trail has no
+/// segment yet in frame 0, so its cyan would map to the nearest grey. Frames from across the
+/// run cover the scene; small features (a 3-pixel trail, a translucent marker, the text) are
+/// a few hundred pixels of a million, too few for the quantizer to spend an entry on, so their
+/// pixels are repeated until they make up an eighth of the training set.
+#[derive(Debug, Clone, Default)]
+pub struct PaletteTraining {
+    /// RGBA pixels of whole frames.
+    frames: Vec<u8>,
+    /// RGBA pixels of small features.
+    features: Vec<u8>,
+}
+
+/// Share of the training set given to small features.
+const FEATURE_SHARE: usize = 8;
+
+impl PaletteTraining {
+    /// Adds a whole frame (RGB, 3 bytes per pixel).
+    pub fn add_frame(&mut self, rgb: &[u8]) {
+        self.frames
+            .extend(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]));
+    }
+
+    /// Adds the pixels where `decorated` differs from `plain`, the same frame drawn without
+    /// its decorations.
+    pub fn add_features(&mut self, decorated: &[u8], plain: &[u8]) {
+        assert_eq!(decorated.len(), plain.len(), "frames of one size");
+        for (d, p) in decorated.chunks_exact(3).zip(plain.chunks_exact(3)) {
+            if d != p {
+                self.features.extend([d[0], d[1], d[2], 255]);
+            }
+        }
+    }
+
+    /// The training set: the frames, then the features repeated to their share.
+    fn pixels(&self) -> Cow<'_, [u8]> {
+        if self.features.is_empty() {
+            return Cow::Borrowed(&self.frames);
+        }
+        let wanted = self.frames.len() / (FEATURE_SHARE - 1);
+        let repeats = wanted.div_ceil(self.features.len()).max(1);
+        let mut all = Vec::with_capacity(self.frames.len() + repeats * self.features.len());
+        all.extend_from_slice(&self.frames);
+        for _ in 0..repeats {
+            all.extend_from_slice(&self.features);
+        }
+        Cow::Owned(all)
+    }
 }
 
 struct Encoding {
@@ -86,12 +142,19 @@ impl GifWriter {
                 path: path.to_path_buf(),
                 width,
                 height,
+                training: PaletteTraining::default(),
                 state: None,
             }),
             _ => Err(Error::Config(format!(
                 "GIF frames are at most 65535 pixels wide and high, not {width}x{height}"
             ))),
         }
+    }
+
+    /// Learns the palette from `training` as well as from the first frame.
+    pub fn with_palette_training(mut self, training: PaletteTraining) -> GifWriter {
+        self.training = training;
+        self
     }
 
     fn error(&self, e: impl std::fmt::Display) -> Error {
@@ -133,12 +196,10 @@ impl GifWriter {
         Ok(())
     }
 
-    fn start(&self, first_rgb: &[u8]) -> Result<Encoding, Error> {
-        let rgba: Vec<u8> = first_rgb
-            .chunks_exact(3)
-            .flat_map(|p| [p[0], p[1], p[2], 255])
-            .collect();
-        let quant = NeuQuant::new(10, 255, &rgba);
+    fn start(&mut self, first_rgb: &[u8]) -> Result<Encoding, Error> {
+        let mut training = std::mem::take(&mut self.training);
+        training.add_frame(first_rgb);
+        let quant = NeuQuant::new(NEUQUANT_SAMPLING, 255, &training.pixels());
         let mut palette = quant.color_map_rgb();
         palette.resize(256 * 3, 0);
         let tmp = super::partial_file_for(&self.path).map_err(|e| self.error(e))?;
