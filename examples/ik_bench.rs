@@ -1,95 +1,325 @@
-//! Static IK benchmark: N random configurations inside the joint limits (seeded), their
-//! end-effector poses as targets, each solved from the home pose.
+//! Static IK benchmark on the TRAC-IK protocol (Beeson & Ames, 2015): N random joint
+//! configurations inside the limits, their end-effector poses as targets, full 6-D pose at
+//! 1e-5 (m and rad), a 5 ms budget per solve, each solve seeded at the midpoint of the joint
+//! limits; the mean time counts the failures. Also the same targets seeded from the model's
+//! `home` keyframe, and position-only targets.
 //!
-//! `cargo run --release --example ik_bench [-- N [TOL [BUDGET_MS]]]` (default 1000, 1e-5, 5).
-//! Prints, per solver and target kind, success rate, median and 95th-percentile time per
-//! solve, and median iterations.
+//! ```sh
+//! cargo run --release --example ik_bench [-- --n 10000 --seed 1 --model PATH --site NAME
+//!                                            --solvers lm,gn,gd --budget-ms 5 --tol 1e-5]
+//! ```
+//!
+//! The target set (joint values and pose of each) is written to
+//! `out/ik_bench/<model>-seed<S>.csv`, so that other solvers can be run on the same set.
+//! Success is judged by MuJoCo's own forward kinematics (`mj_kinematics` on the solution),
+//! not by the solver's.
 
+use std::io::Write;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use simrun::arm::BUILTIN_MODEL;
-use simrun::ik::{self, SolveOptions, SolverKind, Target};
-use simrun::kin::{ArmKinematics, EndEffector};
-use simrun::mj::Model;
+use clap::Parser;
+use nalgebra::{UnitQuaternion, Vector3};
+use simrun::arm::{Arm, ArmSpec, ModelSource};
+use simrun::ik::{self, Kinematics, Solution, SolveOptions, SolverKind, Target};
+use simrun::kin::ArmKinematics;
+use simrun::mj::Data;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
-    let n: usize = args.next().map(|a| a.parse()).transpose()?.unwrap_or(1000);
-    let tol: f64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(1e-5);
-    let budget_ms: f64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(5.0);
-    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
-    let ee = EndEffector::find(&model, "wrist_3_link", None)?;
-    let mut kin = ArmKinematics::new(&model, ee)?;
-    let home = model.key_qpos(model.key("home").expect("home keyframe"));
-    let limits = ik::Kinematics::limits(&kin).to_vec();
+#[derive(Debug, Parser)]
+#[command(about = "Static IK on the TRAC-IK protocol")]
+struct Args {
+    /// Targets.
+    #[arg(long, default_value_t = 10_000)]
+    n: usize,
+    /// Seed of the target set (the solver was tuned on seed 2; report on another).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// An MJCF model (default: the built-in UR5e).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// End-effector body.
+    #[arg(long, default_value = "wrist_3_link")]
+    body: String,
+    /// End-effector site instead of a body.
+    #[arg(long)]
+    site: Option<String>,
+    /// Solvers to run, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "lm,gn,gd")]
+    solvers: Vec<SolverKind>,
+    /// Wall-time budget per solve (ms).
+    #[arg(long, default_value_t = 5.0)]
+    budget_ms: f64,
+    /// Position (m) and rotation (rad) tolerance.
+    #[arg(long, default_value_t = 1e-5)]
+    tol: f64,
+    /// Only the protocol's rows (pose targets, midpoint seed).
+    #[arg(long)]
+    protocol_only: bool,
+}
 
-    // Seeded random configurations (SplitMix64), uniformly inside the limits.
-    let mut state = 2024u64;
-    let mut uniform = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
+/// SplitMix64: the target set depends on the seed only.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// One protocol target: the configuration it came from and its pose.
+struct Sample {
+    q: Vec<f64>,
+    position: Vector3<f64>,
+    orientation: UnitQuaternion<f64>,
+}
+
+/// Checks a solution with MuJoCo's own forward kinematics: (position error, rotation error).
+struct MujocoCheck<'a> {
+    arm: &'a Arm,
+    data: Data<'a>,
+    qpos: Vec<f64>,
+}
+
+impl<'a> MujocoCheck<'a> {
+    fn new(arm: &'a Arm) -> MujocoCheck<'a> {
+        let qpos = arm.home().unwrap_or_else(|| arm.model.qpos0());
+        MujocoCheck {
+            arm,
+            data: Data::new(&arm.model),
+            qpos,
+        }
+    }
+
+    fn pose(&mut self, q: &[f64]) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        for (servo, v) in self.arm.servos.iter().zip(q) {
+            self.qpos[servo.qpos_adr] = *v;
+        }
+        self.data.qpos_mut().copy_from_slice(&self.qpos);
+        self.data.kinematics();
+        let pose = self.arm.ee.pose(&self.data);
+        (pose.position, pose.orientation)
+    }
+
+    fn errors(&mut self, q: &[f64], target: &Target) -> (f64, f64) {
+        let (p, r) = self.pose(q);
+        let position = (target.position - p).norm();
+        let rotation = target
+            .orientation
+            .map_or(0.0, |goal| ik::rotation_error(&goal, &r).norm());
+        (position, rotation)
+    }
+}
+
+/// Figures of one row.
+struct Row {
+    success: usize,
+    times_us: Vec<f64>,
+    iterations: Vec<usize>,
+    /// (time µs, target index, solution) of the slowest solve.
+    worst: Option<(f64, usize, Solution)>,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    let spec = ArmSpec {
+        model: ModelSource::from_flag(args.model.as_ref()),
+        body: args.body.clone(),
+        site: args.site.clone(),
     };
-    let poses: Vec<_> = (0..n)
+    let arm = Arm::load(&spec)?;
+    let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
+    let limits = kin.limits().to_vec();
+    let n_joints = limits.len();
+    let name = args.model.as_ref().map_or("ur5e-builtin".to_string(), |p| {
+        p.file_stem()
+            .map_or("model".into(), |s| s.to_string_lossy().into_owned())
+    });
+
+    // The target set, from the seed alone; poses by MuJoCo's forward kinematics.
+    let mut check = MujocoCheck::new(&arm);
+    let mut rng = SplitMix(args.seed);
+    let samples: Vec<Sample> = (0..args.n)
         .map(|_| {
             let q: Vec<f64> = limits
                 .iter()
-                .map(|&(lo, hi)| lo + (hi - lo) * uniform())
+                .map(|&(lo, hi)| {
+                    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+                        (lo, hi)
+                    } else {
+                        (-std::f64::consts::PI, std::f64::consts::PI)
+                    };
+                    lo + (hi - lo) * rng.next_f64()
+                })
                 .collect();
-            kin.pose(&q)
+            let (position, orientation) = check.pose(&q);
+            Sample {
+                q,
+                position,
+                orientation,
+            }
         })
         .collect();
+    let csv = PathBuf::from(format!("out/ik_bench/{name}-seed{}.csv", args.seed));
+    write_targets(&csv, &samples, n_joints)?;
 
-    println!("UR5e (built-in model), {n} random targets, tol {tol:e} (m and rad), budget {budget_ms} ms, from home");
-    println!(
-        "{:<6} {:<9} {:>9} {:>12} {:>12} {:>11}",
-        "solver", "target", "success", "median ms", "p95 ms", "median it"
-    );
-    for kind in [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd] {
-        let solver = simrun::ik::SolverOptions::for_static_ik(kind).build();
-        for full_pose in [false, true] {
-            let opts = SolveOptions {
-                tol,
-                max_iters: 100,
-                restarts: 1000,
-                time_budget: Some(Duration::from_secs_f64(budget_ms / 1e3)),
-                ..SolveOptions::default()
-            };
-            let (mut times, mut iters, mut ok) = (Vec::with_capacity(n), Vec::with_capacity(n), 0);
-            for (i, pose) in poses.iter().enumerate() {
-                let target = Target {
-                    position: pose.position,
-                    orientation: full_pose.then_some(pose.orientation),
-                };
-                let t = Instant::now();
-                let s = ik::solve(
-                    &mut kin,
-                    solver.as_ref(),
-                    &target,
-                    &home,
-                    &SolveOptions {
-                        seed: i as u64,
-                        ..opts.clone()
-                    },
-                )?;
-                times.push(t.elapsed().as_secs_f64() * 1e3);
-                iters.push(s.iterations);
-                ok += s.converged as usize;
+    let midpoint: Vec<f64> = limits
+        .iter()
+        .map(|&(lo, hi)| {
+            if lo.is_finite() && hi.is_finite() {
+                0.5 * (lo + hi)
+            } else {
+                0.0
             }
-            times.sort_by(f64::total_cmp);
-            iters.sort();
-            println!(
-                "{:<6} {:<9} {:>8.1}% {:>12.3} {:>12.3} {:>11}",
-                solver.name(),
-                if full_pose { "pose" } else { "position" },
-                100.0 * ok as f64 / n as f64,
-                times[n / 2],
-                times[(n * 95) / 100],
-                iters[n / 2]
-            );
+        })
+        .collect();
+    let home = arm.home().map(|h| arm.chain_q(&h));
+    let mut seeds = vec![("midpoint", midpoint)];
+    if let Some(home) = home.filter(|_| !args.protocol_only) {
+        seeds.push(("home", home));
+    }
+
+    println!(
+        "{} ({} joints), {} targets (seed {}, written to {}), tol {:e} m and rad by MuJoCo's FK, budget {} ms",
+        spec.model.describe(),
+        n_joints,
+        args.n,
+        args.seed,
+        csv.display(),
+        args.tol,
+        args.budget_ms
+    );
+    println!(
+        "{:<9} {:<6} {:<9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>8}",
+        "seed", "solver", "target", "success", "mean µs", "median µs", "p95 µs", "max µs", "med it"
+    );
+    let mut worst_lm = None;
+    for (seed_name, seed_q) in &seeds {
+        for &kind in &args.solvers {
+            let solver = ik::SolverOptions::for_static_ik(kind).build();
+            for full_pose in [true, false] {
+                if args.protocol_only && !full_pose {
+                    continue;
+                }
+                let opts = SolveOptions {
+                    tol: args.tol,
+                    restarts: 100_000,
+                    time_budget: Some(Duration::from_secs_f64(args.budget_ms / 1e3)),
+                    ..SolveOptions::default()
+                };
+                let mut row = Row {
+                    success: 0,
+                    times_us: Vec::with_capacity(args.n),
+                    iterations: Vec::with_capacity(args.n),
+                    worst: None,
+                };
+                for (i, s) in samples.iter().enumerate() {
+                    let target = Target {
+                        position: s.position,
+                        orientation: full_pose.then_some(s.orientation),
+                    };
+                    let t = Instant::now();
+                    let sol = ik::solve(
+                        &mut kin,
+                        solver.as_ref(),
+                        &target,
+                        seed_q,
+                        &SolveOptions {
+                            seed: i as u64,
+                            ..opts.clone()
+                        },
+                    )?;
+                    let us = t.elapsed().as_secs_f64() * 1e6;
+                    let (p, r) = check.errors(&sol.qpos, &target);
+                    if p <= args.tol && r <= args.tol && us <= args.budget_ms * 1e3 {
+                        row.success += 1;
+                    }
+                    row.times_us.push(us);
+                    row.iterations.push(sol.iterations);
+                    if row.worst.as_ref().is_none_or(|(w, _, _)| us > *w) {
+                        row.worst = Some((us, i, sol));
+                    }
+                }
+                print_row(seed_name, solver.name(), full_pose, &mut row, args.n);
+                if kind == SolverKind::Lm && full_pose && *seed_name == "midpoint" {
+                    worst_lm = row.worst.take();
+                }
+            }
         }
     }
+    if let Some((us, i, sol)) = worst_lm {
+        let s = &samples[i];
+        let q: Vec<String> = s.q.iter().map(|v| format!("{v:.3}")).collect();
+        println!(
+            "LM's slowest protocol target: #{i}, {us:.0} µs, {} attempts, {} iterations, converged {}; drawn from q = ({})",
+            sol.attempts,
+            sol.iterations,
+            sol.converged,
+            q.join(", ")
+        );
+        println!(
+            "  its smallest singular value of the 6-D Jacobian at the drawn q: {:.4}",
+            smallest_singular_value(&mut kin, &s.q)
+        );
+    }
+    Ok(())
+}
+
+fn print_row(seed: &str, solver: &str, pose: bool, row: &mut Row, n: usize) {
+    let mean = row.times_us.iter().sum::<f64>() / n as f64;
+    row.times_us.sort_by(f64::total_cmp);
+    row.iterations.sort();
+    println!(
+        "{:<9} {:<6} {:<9} {:>8.2}% {:>10.1} {:>10.1} {:>10.1} {:>10.0} {:>8}",
+        seed,
+        solver,
+        if pose { "pose" } else { "position" },
+        100.0 * row.success as f64 / n as f64,
+        mean,
+        row.times_us[n / 2],
+        row.times_us[(n * 95) / 100],
+        row.times_us[n - 1],
+        row.iterations[n / 2]
+    );
+}
+
+fn smallest_singular_value(kin: &mut ArmKinematics, q: &[f64]) -> f64 {
+    let mut jac = nalgebra::DMatrix::zeros(6, q.len());
+    kin.evaluate(q, true, &mut jac);
+    jac.singular_values().min()
+}
+
+/// `q0..q{n-1}, x, y, z, qw, qx, qy, qz` per target, written whole under a temporary name
+/// and moved into place.
+fn write_targets(path: &PathBuf, samples: &[Sample], n_joints: usize) -> std::io::Result<()> {
+    let dir = path.parent().expect("a folder");
+    std::fs::create_dir_all(dir)?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    {
+        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+        let header: Vec<String> = (0..n_joints).map(|j| format!("q{j}")).collect();
+        writeln!(w, "{},x,y,z,qw,qx,qy,qz", header.join(","))?;
+        for s in samples {
+            let q: Vec<String> = s.q.iter().map(|v| format!("{v:.17}")).collect();
+            let o = s.orientation.quaternion();
+            writeln!(
+                w,
+                "{},{:.17},{:.17},{:.17},{:.17},{:.17},{:.17},{:.17}",
+                q.join(","),
+                s.position.x,
+                s.position.y,
+                s.position.z,
+                o.w,
+                o.i,
+                o.j,
+                o.k
+            )?;
+        }
+        w.flush()?;
+    }
+    tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
 }

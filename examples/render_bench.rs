@@ -79,7 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 for f in &sim.frames {
                     data.qpos_mut().copy_from_slice(&f.qpos);
                     data.kinematics_for_render();
-                    renderer.render(&mut data, &mut rgb);
+                    renderer.render(&mut data, &mut rgb).unwrap();
                 }
                 t.elapsed().as_secs_f64() * 1e3 / sim.frames.len() as f64
             };

@@ -108,6 +108,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::hint::black_box(kin.jacobian_at(q.as_slice(), None, &mut jac));
     }
     let fk = t.elapsed().as_secs_f64() / n as f64;
+    // The same through MuJoCo on a scratch mjData: mj_kinematics, mj_comPos, mj_jac.
+    let mut scratch = Data::new(&model);
+    let body = ee.body(&model);
+    let mut mj_jac = DMatrix::zeros(6, model.nv());
+    let t = Instant::now();
+    for _ in 0..n {
+        scratch.qpos_mut().copy_from_slice(q.as_slice());
+        scratch.kinematics();
+        let point = ee.pose(&scratch).position;
+        scratch.jacobian(body, &point, &mut mj_jac);
+        std::hint::black_box(&mj_jac);
+    }
+    let mj_fk = t.elapsed().as_secs_f64() / n as f64;
     let pose = kin.jacobian_at(q.as_slice(), None, &mut jac);
     let t = Instant::now();
     for _ in 0..n {
@@ -127,6 +140,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         fk * 1e6,
         step * 1e6,
         params.updates_per_tick
+    );
+    println!(
+        "  the same kinematics through MuJoCo on a scratch mjData (mj_kinematics, mj_comPos, mj_jac): {:.2} µs, {:.1}× simrun's chain recurrence",
+        mj_fk * 1e6,
+        mj_fk / fk
     );
     Ok(())
 }

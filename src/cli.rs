@@ -20,7 +20,8 @@ Examples:
   simrun --traj fixed --goal 0.4,0.2,0.5   reach a fixed goal from q = 0
   simrun --traj circle --controller blog   the blog's original loop, for comparison
   simrun --traj trajectories/square.toml --size 1280x720 --out out/square-hd
-  simrun --model ../shared/reference/menagerie_ur5e/scene_blog_era_mj22.xml --traj circle
+  simrun --model mujoco_menagerie/universal_robots_ur5e/scene.xml --site attachment_site --traj circle
+                                           a Menagerie arm (the current-MuJoCo build)
   MUJOCO_GL=osmesa simrun --traj circle    render with OSMesa instead of EGL";
 
 /// Closed-loop differential-IK simulation of a robot arm on MuJoCo 2.2, rendered headlessly.

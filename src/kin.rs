@@ -70,7 +70,8 @@ impl EndEffector {
 /// model's constants ([`Model::joint_chain`]) — and the Jacobian from the joints' world axes
 /// (a hinge's column is `axis × (point − anchor)`, its rotation rows `axis`; a slide's column
 /// is `axis`). Both agree with MuJoCo (`mj_kinematics`, `mj_jac`) to rounding
-/// (tests/model.rs) at a seventh of the cost of running them on a scratch `mjData`.
+/// (tests/model.rs), at a fraction of the cost of running those on a scratch `mjData`
+/// (`sweep_bench` prints both; the README's Benchmarks section has the figures).
 pub struct ArmKinematics {
     chain: Vec<ChainBody>,
     /// The end effector's frame in the frame of the last body of the chain.

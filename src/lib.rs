@@ -119,8 +119,8 @@ fn plural(kind: &str) -> String {
 }
 
 impl Error {
-    /// Process exit code: 2 for bad input, 3 for a missing system capability (GL, library
-    /// mismatch), 4 for output failures, 5 for a diverging simulation, 130 when interrupted.
+    /// Process exit code: 2 for bad input, 3 for a missing system capability (GL, ffmpeg for
+    /// `--mp4`, a library/header mismatch), 4 for output failures, 5 for a diverging simulation, 130 when interrupted.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config(_) | Error::Model(_) | Error::Trajectory(_) | Error::NotFound { .. } => 2,

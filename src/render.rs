@@ -4,7 +4,7 @@
 use std::collections::VecDeque;
 use std::io::IsTerminal;
 use std::path::Path;
-use std::sync::mpsc::sync_channel;
+use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 
 use crate::kin::EndEffector;
 use crate::mj::{Camera, Data, Decorations, GlBackend, Model, Renderer};
-use crate::output::{self, gif::GifWriter, gif::PaletteTraining, mp4::Mp4Writer};
+use crate::output::{self, gif::GifWriter, gif::PaletteTraining, mp4::Mp4Feed, mp4::Mp4Writer};
 use crate::sim::FrameState;
 use crate::Error;
 
@@ -121,13 +121,16 @@ pub fn render_frames(
     let model = renderer.model();
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
     let palette_started = Instant::now();
-    let training = palette_training(&mut renderer, ee, frames, mocap, job.overlay, fps);
+    let training = palette_training(&mut renderer, ee, frames, mocap, job.overlay, fps)?;
     let palette_s = palette_started.elapsed().as_secs_f64();
     let mut gif_writer = GifWriter::new(job.gif, width, height)?.with_palette_training(training);
-    let mp4_writer = job
-        .mp4
-        .map(|p| Mp4Writer::new(p, width, height, fps))
-        .transpose()?;
+    let (mut mp4_writer, mp4_feed) = match job.mp4 {
+        Some(p) => {
+            let (writer, feed) = Mp4Writer::new(p, width, height, fps)?;
+            (Some(writer), Some(feed))
+        }
+        None => (None, None),
+    };
     let mut progress = Progress::new(
         frames.len(),
         job.progress && std::io::stderr().is_terminal(),
@@ -159,15 +162,15 @@ pub fn render_frames(
             }
             Ok((gif_writer, busy))
         });
-        let mp4_thread = scope.spawn(move || -> Result<(Option<Mp4Writer>, Duration), Error> {
-            let Some(mut writer) = mp4_writer else {
+        let mp4_thread = scope.spawn(move || -> Result<(Option<Mp4Feed>, Duration), Error> {
+            let Some(mut feed) = mp4_feed else {
                 return Ok((None, Duration::ZERO));
             };
             let t = Instant::now();
             for rgb in mp4_rx {
-                writer.add_frame(&rgb)?;
+                feed.add_frame(&rgb)?;
             }
-            Ok((Some(writer), t.elapsed()))
+            Ok((Some(feed), t.elapsed()))
         });
 
         let mut render_busy = Duration::ZERO;
@@ -175,6 +178,8 @@ pub fn render_frames(
         let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(trail_frames(fps) + 1);
         let mut rgb = Vec::new();
         let mut interrupted = false;
+        let mut failed = None;
+        let mut rendered = 0;
         for frame in frames {
             if crate::interrupt::requested() {
                 interrupted = true;
@@ -192,29 +197,46 @@ pub fn render_frames(
                 overlay: overlay.as_deref(),
             };
             let t = Instant::now();
-            renderer.render_decorated(&mut data, &decor, &mut rgb);
+            if let Err(e) = renderer.render_decorated(&mut data, &decor, &mut rgb) {
+                failed = Some(e);
+                break;
+            }
             render_busy += t.elapsed();
             progress.tick();
             let shared = Arc::new(std::mem::take(&mut rgb));
             // A closed channel means that encoder failed; its error is reported below.
-            if png_tx.send((frame.index, shared.clone())).is_err() {
+            if !deliver(&png_tx, (frame.index, shared.clone())) {
                 break;
             }
             if let Some(delay) = gif_delays[frame.index] {
-                if gif_tx.send((shared.clone(), delay)).is_err() {
+                if !deliver(&gif_tx, (shared.clone(), delay)) {
                     break;
                 }
             }
-            if job.mp4.is_some() && mp4_tx.send(shared).is_err() {
+            if job.mp4.is_some() && !deliver(&mp4_tx, shared) {
                 break;
             }
+            rendered += 1;
         }
         progress.finish();
+        // An encoder that failed because of the same interrupt (a signal sent to the whole
+        // process group) must not turn the interrupt into an output error.
+        interrupted |= crate::interrupt::requested();
         drop((png_tx, gif_tx, mp4_tx));
+        if rendered < frames.len() {
+            // Cut short: stop ffmpeg first, so that a thread blocked feeding an encoder that
+            // no longer reads is released and the joins below return.
+            if let Some(writer) = mp4_writer.as_mut() {
+                writer.stop();
+            }
+        }
         let png = png_thread.join().expect("PNG thread panicked");
         let gif = gif_thread.join().expect("GIF thread panicked");
         let mp4 = mp4_thread.join().expect("MP4 thread panicked");
         times.render_s = render_busy.as_secs_f64();
+        if let Some(e) = failed {
+            return Err(e);
+        }
         times.png_s = png?.as_secs_f64();
         if interrupted {
             // The unfinished GIF and MP4 are dropped here, which deletes their temporary files.
@@ -225,17 +247,36 @@ pub fn render_frames(
             )));
         }
         let (gif_writer, gif_busy) = gif?;
-        let (mp4_writer, mp4_busy) = mp4?;
+        let (mp4_feed, mp4_busy) = mp4?;
         let t = Instant::now();
         gif_writer.finish()?;
         times.gif_s = (gif_busy + t.elapsed()).as_secs_f64() + palette_s;
         let t = Instant::now();
-        if let Some(w) = mp4_writer {
-            w.finish()?;
+        if let (Some(writer), Some(feed)) = (mp4_writer, mp4_feed) {
+            writer.finish(feed)?;
         }
         times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
         Ok(renderer.backend())
     })
+}
+
+/// Hands `item` to an encoder's queue, waiting while it is full, unless a stop is requested
+/// meanwhile: an encoder that stopped reading must not keep Ctrl-C from working. False when
+/// the item was not delivered (the encoder ended, or the stop).
+fn deliver<T>(queue: &SyncSender<T>, mut item: T) -> bool {
+    loop {
+        match queue.try_send(item) {
+            Ok(()) => return true,
+            Err(TrySendError::Disconnected(_)) => return false,
+            Err(TrySendError::Full(back)) => {
+                if crate::interrupt::requested() {
+                    return false;
+                }
+                item = back;
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
 }
 
 /// Puts `data` in `frame`'s state (the goal body too, when the model has one) and returns
@@ -272,7 +313,7 @@ fn palette_training(
     mocap: Option<usize>,
     overlay: bool,
     fps: f64,
-) -> PaletteTraining {
+) -> Result<PaletteTraining, Error> {
     let mut training = PaletteTraining::default();
     let n = frames.len();
     let mut picks = vec![n / 3, 2 * n / 3, n.saturating_sub(1)];
@@ -293,12 +334,12 @@ fn palette_training(
             trail: &trail,
             overlay: text.as_deref(),
         };
-        renderer.render_decorated(&mut data, &decor, &mut decorated);
-        renderer.render(&mut data, &mut plain);
+        renderer.render_decorated(&mut data, &decor, &mut decorated)?;
+        renderer.render(&mut data, &mut plain)?;
         training.add_frame(&decorated);
         training.add_features(&decorated, &plain);
     }
-    training
+    Ok(training)
 }
 
 /// With `--overwrite` the folder may hold an earlier run's frames; a shorter run must not

@@ -21,16 +21,15 @@ fn create_render_drop() {
     data.reset_to_key(model.key("home").unwrap());
     data.kinematics_for_render();
     let mut rgb = Vec::new();
-    renderer.render(&mut data, &mut rgb);
+    renderer.render(&mut data, &mut rgb).unwrap();
     assert_eq!(rgb.len(), 320 * 240 * 3);
 }
 
-/// Runs in a child process (see below): cycles, then prints resident memory after each batch.
+/// Cycles, then prints resident memory after each batch. Run in a child process by the test
+/// below, which reads the figures; run on its own (as `--ignored` does) it only renders.
 #[test]
+#[ignore = "a helper: model_data_scene_and_gl_context_are_freed runs it in a child process"]
 fn create_render_drop_cycles_child() {
-    if std::env::var_os("SIMRUN_RSS_CHILD").is_none() {
-        return; // only meaningful when started by the test below
-    }
     for _ in 0..5 {
         create_render_drop();
     }
@@ -57,13 +56,13 @@ fn model_data_scene_and_gl_context_are_freed() {
     // memory wander by tens of MB; in a child with one arena and eager trimming it is steady.
     let out = std::process::Command::new(std::env::current_exe().unwrap())
         .args([
+            "--ignored",
             "--exact",
             "create_render_drop_cycles_child",
             "--nocapture",
             "--test-threads",
             "1",
         ])
-        .env("SIMRUN_RSS_CHILD", "1")
         .env("MALLOC_ARENA_MAX", "1")
         .env("MALLOC_MMAP_THRESHOLD_", "65536")
         .env("MALLOC_TRIM_THRESHOLD_", "65536")
@@ -287,6 +286,85 @@ fn sigint_and_sigterm_while_rendering_stop_promptly_and_keep_finished_frames() {
     }
 }
 
+/// A terminal's Ctrl-C goes to the whole foreground process group: with `--mp4` it reached
+/// ffmpeg too, and an encoder that failed before the render loop saw the interrupt made the
+/// run an output error (exit 4) that deleted the finished frames; an encoder that stopped
+/// reading blocked the loop so that Ctrl-C did nothing. ffmpeg now has a group of its own,
+/// simrun stops it, and an interrupt wins over an encoder's failure. Checked with the real
+/// ffmpeg, at three points of the run, and with a stand-in that never reads its input and
+/// dies at once on SIGINT (`sleep`), which made both faults show every time.
+#[test]
+fn ctrl_c_to_the_process_group_during_an_mp4_run_keeps_the_frames() {
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::process::CommandExt;
+    let shim = workdir();
+    let stuck = shim.path().join("ffmpeg");
+    std::fs::write(&stuck, "#!/bin/sh\nexec sleep 600\n").unwrap();
+    std::fs::set_permissions(&stuck, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let system_path = std::env::var("PATH").unwrap_or_default();
+    let stuck_path = format!("{}:{system_path}", shim.path().display());
+    let cases = [
+        ("ffmpeg", &system_path, 5),
+        ("ffmpeg", &system_path, 25),
+        ("ffmpeg", &system_path, 45),
+        ("an encoder that stopped reading", &stuck_path, 5),
+    ];
+    for (encoder, path, wanted) in cases {
+        let what = format!("{encoder}, {wanted} frames");
+        let dir = workdir();
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+            .args(["--traj", "circle", "--mp4", "--out", "run"])
+            .current_dir(dir.path())
+            .env("PATH", path)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .process_group(0)
+            .spawn()
+            .unwrap();
+        let frames_dir = dir.path().join("run/frames");
+        common::wait_until("frames written", || {
+            std::fs::read_dir(&frames_dir).is_ok_and(|d| d.count() >= wanted)
+        });
+        // As a terminal does: SIGINT to every process in the group.
+        let group = format!("-{}", child.id());
+        assert!(std::process::Command::new("kill")
+            .args(["-INT", "--", &group])
+            .status()
+            .unwrap()
+            .success());
+        let sent = std::time::Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if sent.elapsed().as_secs() > 20 {
+                let _ = std::process::Command::new("kill")
+                    .args(["-KILL", "--", &group])
+                    .status();
+                panic!("{what}: simrun did not stop within 20 s of Ctrl-C");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{what}: {stderr}");
+        assert!(
+            stderr.contains("interrupted while rendering"),
+            "{what}: {stderr}"
+        );
+        let files = common::files_under(&dir.path().join("run"));
+        let frames = files
+            .iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "png"))
+            .count();
+        assert!(frames >= wanted, "{what}: {frames} frames kept");
+        assert!(
+            files.iter().all(|p| {
+                let name = p.to_string_lossy();
+                !name.contains(".partial") && !name.ends_with(".mp4") && !name.ends_with(".gif")
+            }),
+            "{what}: {files:?}"
+        );
+    }
+}
+
 /// Every numeric option at 0, negative, NaN, ±inf and absurdly large: either a valid run or
 /// exit 2 with one line naming the option, no panic, and nothing written.
 #[test]
@@ -418,6 +496,70 @@ fn simrun_under_env(
         cmd.env(k, v);
     }
     cmd.output().unwrap()
+}
+
+/// The plot font is built in: with every installed font hidden (an empty tmpfs over
+/// /usr/share/fonts in a private mount namespace; needs root, as CI runs), a run still writes
+/// its labelled plot.png and a sweep its heatmaps.
+#[test]
+fn plots_need_no_installed_font() {
+    let hide = "mount -t tmpfs none /usr/share/fonts && exec \"$0\" \"$@\"";
+    let wrapper = [
+        "unshare",
+        "--mount",
+        "--propagation",
+        "private",
+        "sh",
+        "-c",
+        hide,
+    ];
+    let bin = std::path::Path::new(env!("CARGO_BIN_EXE_simrun"));
+    let dir = workdir();
+    let out = simrun_under(
+        dir.path(),
+        &wrapper,
+        bin,
+        &[
+            "--traj",
+            "fixed",
+            "--duration",
+            "0.5",
+            "--no-render",
+            "--out",
+            "run",
+            "-q",
+        ],
+    );
+    common::assert_success(&out, "a run without installed fonts");
+    let plot = image::open(dir.path().join("run/plot.png"))
+        .unwrap()
+        .to_rgb8();
+    // Labels are black text: without a font there would be none.
+    let dark = plot
+        .pixels()
+        .filter(|p| p[0] < 40 && p[1] < 40 && p[2] < 40)
+        .count();
+    assert!(dark > 500, "{dark} dark pixels: the plot has no labels");
+    let out = simrun_under(
+        dir.path(),
+        &wrapper,
+        bin,
+        &[
+            "sweep",
+            "--damping",
+            "0.05,0.1",
+            "--traj",
+            "fixed",
+            "--duration",
+            "0.2",
+            "--out",
+            "grid",
+        ],
+    );
+    common::assert_success(&out, "a sweep without installed fonts");
+    assert!(common::files_under(&dir.path().join("grid"))
+        .iter()
+        .any(|p| p.extension().is_some_and(|e| e == "png")));
 }
 
 #[test]

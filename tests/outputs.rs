@@ -158,13 +158,13 @@ fn goal_marker_appears_where_the_goal_projects() {
     let (mut with, mut without) = (Vec::new(), Vec::new());
     data.set_mocap_pos(mocap, &goal);
     data.kinematics_for_render();
-    renderer.render(&mut data, &mut with);
+    renderer.render(&mut data, &mut with).unwrap();
     let (px, py) = renderer
         .project(&goal)
         .expect("goal in front of the camera");
     data.set_mocap_pos(mocap, &Vector3::new(0.0, 0.0, -50.0));
     data.kinematics_for_render();
-    renderer.render(&mut data, &mut without);
+    renderer.render(&mut data, &mut without).unwrap();
     let changed: Vec<(f64, f64)> = (0..480)
         .flat_map(|y| (0..640).map(move |x| (x, y)))
         .filter(|&(x, y)| {

@@ -44,15 +44,18 @@ impl std::fmt::Display for GlBackend {
 const EGL_PACKAGES: &str = "libegl1 libegl-mesa0 libgl1-mesa-dri";
 const OSMESA_PACKAGES: &str = "libosmesa6";
 
-/// A GL context current on the thread that made it. `!Send` by construction (raw pointers).
+/// A GL context of the thread that made it. `!Send` by construction (raw pointers).
+///
+/// Several may live on one thread; [`GlContext::make_current`] selects the one GL calls go
+/// to, so each user makes its own current before drawing.
 pub struct GlContext {
     inner: Inner,
 }
 
 /// The context lives as long as the variant's value; its `Drop` releases it.
 enum Inner {
-    Egl(#[allow(dead_code)] Egl),
-    OsMesa(#[allow(dead_code)] OsMesa),
+    Egl(Egl),
+    OsMesa(OsMesa),
 }
 
 impl GlContext {
@@ -76,6 +79,14 @@ impl GlContext {
             },
         };
         Ok(GlContext { inner })
+    }
+
+    /// Makes this context the one the thread's GL calls go to. Cheap when it already is.
+    pub fn make_current(&self) -> Result<(), Error> {
+        match &self.inner {
+            Inner::Egl(egl) => egl.make_current(),
+            Inner::OsMesa(osmesa) => osmesa.make_current(),
+        }
     }
 
     /// The backend in use.
@@ -114,10 +125,23 @@ const EGL_DEPTH_SIZE: c_int = 0x3025;
 const EGL_STENCIL_SIZE: c_int = 0x3026;
 const EGL_OPENGL_API: c_uint = 0x30A2;
 
+/// EGL contexts alive in the process. The surfaceless display is one per process: every
+/// `eglGetPlatformDisplay` returns the same handle, and `eglTerminate` on it ends every
+/// context made on it, so it is terminated only when the last context goes. The lock also
+/// orders initialising against terminating across threads.
+static EGL_CONTEXTS: std::sync::Mutex<usize> = std::sync::Mutex::new(0);
+
+fn egl_contexts() -> std::sync::MutexGuard<'static, usize> {
+    EGL_CONTEXTS
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 struct Egl {
     display: EglDisplay,
     context: EglContext,
     make_current: unsafe extern "C" fn(EglDisplay, *mut c_void, *mut c_void, EglContext) -> c_uint,
+    get_current_context: unsafe extern "C" fn() -> EglContext,
     destroy_context: unsafe extern "C" fn(EglDisplay, EglContext) -> c_uint,
     terminate: unsafe extern "C" fn(EglDisplay) -> c_uint,
     // Last: the library must outlive the function pointers above.
@@ -174,6 +198,15 @@ impl Egl {
                 *sym(&lib, b"eglDestroyContext\0")?;
             let terminate: unsafe extern "C" fn(EglDisplay) -> c_uint =
                 *sym(&lib, b"eglTerminate\0")?;
+            let get_current_context: unsafe extern "C" fn() -> EglContext =
+                *sym(&lib, b"eglGetCurrentContext\0")?;
+            let mut contexts = egl_contexts();
+            // Terminates the display on an error unless other contexts still use it.
+            let terminate_unused = |display| {
+                if *contexts == 0 {
+                    terminate(display);
+                }
+            };
 
             let display = get_platform_display(
                 EGL_PLATFORM_SURFACELESS_MESA,
@@ -215,35 +248,58 @@ impl Egl {
             if choose_config(display, attribs.as_ptr(), &mut config, 1, &mut count) == 0
                 || count < 1
             {
-                terminate(display);
+                terminate_unused(display);
                 return Err(Error::Gl(
                     "EGL offers no RGBA8 config with depth and OpenGL support".into(),
                 ));
             }
             if bind_api(EGL_OPENGL_API) == 0 {
-                terminate(display);
+                terminate_unused(display);
                 return Err(Error::Gl("EGL cannot bind the desktop OpenGL API".into()));
             }
             let context =
                 create_context(display, config, std::ptr::null_mut(), [EGL_NONE].as_ptr());
             if context.is_null() {
-                terminate(display);
+                terminate_unused(display);
                 return Err(Error::Gl("eglCreateContext failed".into()));
             }
             if make_current(display, std::ptr::null_mut(), std::ptr::null_mut(), context) == 0 {
                 destroy_context(display, context);
-                terminate(display);
+                terminate_unused(display);
                 return Err(Error::Gl("eglMakeCurrent without a surface failed".into()));
             }
+            *contexts += 1;
             Ok(Egl {
                 display,
                 context,
                 make_current,
+                get_current_context,
                 destroy_context,
                 terminate,
                 _lib: lib,
             })
         }
+    }
+}
+
+impl Egl {
+    fn make_current(&self) -> Result<(), Error> {
+        // SAFETY: display and context are this value's, alive until it drops.
+        unsafe {
+            if (self.get_current_context)() == self.context {
+                return Ok(());
+            }
+            if (self.make_current)(
+                self.display,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+                self.context,
+            ) == 0
+            {
+                return Err(Error::Gl("eglMakeCurrent failed".into()));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -262,16 +318,23 @@ unsafe fn sym<T: Copy>(
 
 impl Drop for Egl {
     fn drop(&mut self) {
-        // SAFETY: display and context were created by this value and are released once.
+        let mut contexts = egl_contexts();
+        *contexts -= 1;
+        // SAFETY: display and context were created by this value and are released once; the
+        // display is terminated only when no other context is made on it.
         unsafe {
-            (self.make_current)(
-                self.display,
-                std::ptr::null_mut(),
-                std::ptr::null_mut(),
-                std::ptr::null_mut(),
-            );
+            if (self.get_current_context)() == self.context {
+                (self.make_current)(
+                    self.display,
+                    std::ptr::null_mut(),
+                    std::ptr::null_mut(),
+                    std::ptr::null_mut(),
+                );
+            }
             (self.destroy_context)(self.display, self.context);
-            (self.terminate)(self.display);
+            if *contexts == 0 {
+                (self.terminate)(self.display);
+            }
         }
     }
 }
@@ -281,9 +344,15 @@ const GL_UNSIGNED_BYTE: c_uint = 0x1401;
 
 struct OsMesa {
     context: *mut c_void,
+    make_current: unsafe extern "C" fn(*mut c_void, *mut c_void, c_uint, c_int, c_int) -> u8,
+    get_current_context: unsafe extern "C" fn() -> *mut c_void,
     destroy: unsafe extern "C" fn(*mut c_void),
-    /// The window buffer OSMesa draws into; MuJoCo renders to its own offscreen FBO.
+    /// The window buffer OSMesa draws into (MuJoCo renders to its own offscreen FBO), and
+    /// the pointer OSMesa is given, taken once: the vector itself is not touched again.
     _buffer: Vec<u8>,
+    buffer_ptr: *mut c_void,
+    width: c_int,
+    height: c_int,
     _lib: Library,
 }
 
@@ -298,33 +367,59 @@ impl OsMesa {
             let create: libloading::os::unix::Symbol<
                 unsafe extern "C" fn(c_uint, c_int, c_int, c_int, *mut c_void) -> *mut c_void,
             > = sym(&lib, b"OSMesaCreateContextExt\0")?;
-            let make_current: libloading::os::unix::Symbol<
-                unsafe extern "C" fn(*mut c_void, *mut c_void, c_uint, c_int, c_int) -> u8,
-            > = sym(&lib, b"OSMesaMakeCurrent\0")?;
+            let make_current: unsafe extern "C" fn(
+                *mut c_void,
+                *mut c_void,
+                c_uint,
+                c_int,
+                c_int,
+            ) -> u8 = *sym(&lib, b"OSMesaMakeCurrent\0")?;
+            let get_current_context: unsafe extern "C" fn() -> *mut c_void =
+                *sym(&lib, b"OSMesaGetCurrentContext\0")?;
             let destroy: unsafe extern "C" fn(*mut c_void) = *sym(&lib, b"OSMesaDestroyContext\0")?;
             let context = create(OSMESA_RGBA, 24, 8, 0, std::ptr::null_mut());
             if context.is_null() {
                 return Err(Error::Gl("OSMesaCreateContextExt failed".into()));
             }
-            let mut buffer = vec![0u8; 4 * width.max(1) as usize * height.max(1) as usize];
-            if make_current(
+            let (width, height) = (width.max(1) as c_int, height.max(1) as c_int);
+            let mut buffer = vec![0u8; 4 * width as usize * height as usize];
+            let osmesa = OsMesa {
                 context,
-                buffer.as_mut_ptr().cast(),
+                make_current,
+                get_current_context,
+                destroy,
+                buffer_ptr: buffer.as_mut_ptr().cast(),
+                _buffer: buffer,
+                width,
+                height,
+                _lib: lib,
+            };
+            osmesa.make_current()?;
+            Ok(osmesa)
+        }
+    }
+}
+
+impl OsMesa {
+    fn make_current(&self) -> Result<(), Error> {
+        // SAFETY: the context and its window buffer (width×height RGBA bytes) are this
+        // value's; OSMesa writes into the buffer only while the value lives.
+        unsafe {
+            if (self.get_current_context)() == self.context {
+                return Ok(());
+            }
+            if (self.make_current)(
+                self.context,
+                self.buffer_ptr,
                 GL_UNSIGNED_BYTE,
-                width.max(1) as c_int,
-                height.max(1) as c_int,
+                self.width,
+                self.height,
             ) == 0
             {
-                destroy(context);
                 return Err(Error::Gl("OSMesaMakeCurrent failed".into()));
             }
-            Ok(OsMesa {
-                context,
-                destroy,
-                _buffer: buffer,
-                _lib: lib,
-            })
         }
+        Ok(())
     }
 }
 

@@ -169,7 +169,7 @@ impl<'m> Renderer<'m> {
 
     /// Renders the state in `data` into `rgb` (top row first, 3 bytes per pixel).
     /// `data` needs current kinematics ([`Data::kinematics_for_render`], [`Data::forward`] or a step).
-    pub fn render(&mut self, data: &mut Data<'m>, rgb: &mut Vec<u8>) {
+    pub fn render(&mut self, data: &mut Data<'m>, rgb: &mut Vec<u8>) -> Result<(), Error> {
         self.render_decorated(data, &Decorations::default(), rgb)
     }
 
@@ -179,11 +179,13 @@ impl<'m> Renderer<'m> {
         data: &mut Data<'m>,
         decor: &Decorations,
         rgb: &mut Vec<u8>,
-    ) {
+    ) -> Result<(), Error> {
         assert!(
             std::ptr::eq(data.model(), self.model),
             "data belongs to another model"
         );
+        // Another renderer on this thread may have made its own context current since.
+        self.gl.make_current()?;
         let viewport = ffi::mjrRect {
             left: 0,
             bottom: 0,
@@ -192,7 +194,7 @@ impl<'m> Renderer<'m> {
         };
         // SAFETY: scene and context were made for this model; data belongs to it (checked);
         // raw_rgb holds width×height×3 bytes, the viewport's size, which fits the offscreen
-        // buffer (checked in new). The GL context is current on this thread (!Send).
+        // buffer (checked in new). This renderer's GL context was made current above.
         unsafe {
             ffi::mjv_updateScene(
                 self.model.as_ptr(),
@@ -232,6 +234,7 @@ impl<'m> Renderer<'m> {
         {
             dst.copy_from_slice(src);
         }
+        Ok(())
     }
 }
 
@@ -333,9 +336,16 @@ impl Renderer<'_> {
 
 impl Drop for Renderer<'_> {
     fn drop(&mut self) {
-        // SAFETY: GL is still current (self.gl drops after this), as mjr_freeContext needs.
+        // mjr_freeContext deletes GL objects by id in the current context: this renderer's
+        // must be current (self.gl drops after this), or another renderer's objects would go.
+        // Should that fail, the GL objects are left to the context's own destruction.
+        let current = self.gl.make_current().is_ok();
+        // SAFETY: scene and context were made by new and are freed once; GL calls go to this
+        // renderer's context (checked above).
         unsafe {
-            ffi::mjr_freeContext(&mut *self.context);
+            if current {
+                ffi::mjr_freeContext(&mut *self.context);
+            }
             ffi::mjv_freeScene(&mut *self.scene);
         }
     }

@@ -8,18 +8,32 @@ use crate::Error;
 
 /// An `ffmpeg` process encoding frames; the file appears under its name on [`finish`].
 ///
+/// The frames go in through its [`Mp4Feed`], which another thread may own: the process stays
+/// with its creator, which can stop it at any moment (an interrupt) even while the feeding
+/// thread is blocked writing to an encoder that no longer reads.
+///
 /// [`finish`]: Mp4Writer::finish
 pub struct Mp4Writer {
     path: PathBuf,
     partial: PathBuf,
-    /// The encoder, until [`Mp4Writer::finish`] waits for it.
+    /// The encoder, until [`Mp4Writer::finish`] or [`Mp4Writer::stop`] waits for it.
     child: Option<Child>,
-    stdin: Option<ChildStdin>,
+}
+
+/// The pipe that takes an [`Mp4Writer`]'s frames.
+pub struct Mp4Feed {
+    path: PathBuf,
+    stdin: ChildStdin,
 }
 
 impl Mp4Writer {
     /// Starts `ffmpeg` for `width`×`height` RGB frames at `fps` frames per second.
-    pub fn new(path: &Path, width: u32, height: u32, fps: f64) -> Result<Mp4Writer, Error> {
+    pub fn new(
+        path: &Path,
+        width: u32,
+        height: u32,
+        fps: f64,
+    ) -> Result<(Mp4Writer, Mp4Feed), Error> {
         let dir = path
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
@@ -54,8 +68,8 @@ impl Mp4Writer {
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
-            // Its own process group: a terminal's Ctrl-C reaches simrun, which stops ffmpeg
-            // itself, instead of killing the encoder under a run that keeps its frames.
+            // Its own process group: a terminal's Ctrl-C reaches simrun only, which stops
+            // ffmpeg itself, instead of killing the encoder under a run that keeps its frames.
             .process_group(0)
             .spawn()
             .map_err(|e| {
@@ -63,29 +77,32 @@ impl Mp4Writer {
                     "cannot start ffmpeg for --mp4 ({e}): install Debian's ffmpeg"
                 ))
             })?;
-        let stdin = child.stdin.take();
-        Ok(Mp4Writer {
+        let stdin = child.stdin.take().expect("stdin was piped");
+        let feed = Mp4Feed {
+            path: path.to_path_buf(),
+            stdin,
+        };
+        let writer = Mp4Writer {
             path: path.to_path_buf(),
             partial,
             child: Some(child),
-            stdin,
-        })
+        };
+        Ok((writer, feed))
     }
 
-    /// Sends one RGB frame (top row first).
-    pub fn add_frame(&mut self, rgb: &[u8]) -> Result<(), Error> {
-        let stdin = self.stdin.as_mut().expect("open until finish");
-        stdin.write_all(rgb).map_err(|e| {
-            Error::Output(format!(
-                "ffmpeg stopped taking frames for {}: {e}",
-                self.path.display()
-            ))
-        })
+    /// Kills the encoder and removes its unfinished file; a thread blocked feeding it then
+    /// gets an error. Done by [`Drop`] too.
+    pub fn stop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        let _ = std::fs::remove_file(&self.partial);
     }
 
-    /// Closes the stream, waits for `ffmpeg` and moves the file under its name.
-    pub fn finish(mut self) -> Result<(), Error> {
-        drop(self.stdin.take());
+    /// Closes `feed`, waits for `ffmpeg` and moves the file under its name.
+    pub fn finish(mut self, feed: Mp4Feed) -> Result<(), Error> {
+        drop(feed);
         let child = self.child.take().expect("running until finish");
         let output = child.wait_with_output();
         let output = output
@@ -108,15 +125,21 @@ impl Mp4Writer {
     }
 }
 
+impl Mp4Feed {
+    /// Sends one RGB frame (top row first).
+    pub fn add_frame(&mut self, rgb: &[u8]) -> Result<(), Error> {
+        self.stdin.write_all(rgb).map_err(|e| {
+            Error::Output(format!(
+                "ffmpeg stopped taking frames for {}: {e}",
+                self.path.display()
+            ))
+        })
+    }
+}
+
 impl Drop for Mp4Writer {
     fn drop(&mut self) {
-        // Unfinished (an error elsewhere): stop ffmpeg and leave nothing behind.
-        if let Some(mut child) = self.child.take() {
-            if self.stdin.is_some() {
-                let _ = child.kill();
-            }
-            let _ = child.wait();
-        }
-        let _ = std::fs::remove_file(&self.partial);
+        // Unfinished (an error elsewhere, an interrupt): stop ffmpeg, leave nothing behind.
+        self.stop();
     }
 }

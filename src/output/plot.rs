@@ -10,26 +10,25 @@ use nalgebra::Vector3;
 use crate::sim::Tick;
 use crate::Error;
 
-/// The font plots are labelled with (Debian's fonts-dejavu-core).
-pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
-
 const WIDTH: u32 = 1200;
 const HEIGHT: u32 = 520;
 
-/// Loads and registers the plot font once. Checked before a run starts, so a missing font is
-/// an error up front and not after the simulation.
+/// The font plots, heatmaps and contact sheets are labelled with: DejaVu Sans, built into
+/// the binary (its licence, which allows this, is `fonts/DejaVuSans-LICENSE` beside this
+/// file), so a picture never depends on a font being installed.
+const FONT: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
+
+/// Registers the built-in plot font once.
 pub fn ensure_font() -> Result<(), Error> {
-    static FONT: OnceLock<Result<(), String>> = OnceLock::new();
-    FONT.get_or_init(|| {
-        let bytes = std::fs::read(FONT_PATH).map_err(|e| {
-            format!("plot.png needs the font {FONT_PATH} ({e}): install Debian's fonts-dejavu-core")
-        })?;
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-            .map_err(|_| format!("{FONT_PATH} is not a usable TrueType font"))
-    })
-    .clone()
-    .map_err(Error::Setup)
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let usable = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    });
+    if usable {
+        Ok(())
+    } else {
+        Err(Error::Setup("the built-in plot font does not load".into()))
+    }
 }
 
 /// One tick as the plot draws it.

@@ -59,7 +59,7 @@ pub fn write_contact_sheet(
                     ..Default::default()
                 },
                 &mut tile,
-            );
+            )?;
             let (x0, y0) = ((i % cols) as u32 * tw, (i / cols) as u32 * th);
             for y in 0..th {
                 let src = &tile[(3 * y * tw) as usize..(3 * (y + 1) * tw) as usize];

@@ -103,3 +103,87 @@ pub fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
+
+/// Two renderers of different models and sizes on one thread, used in turn, then each dropped
+/// while the other goes on drawing: every picture equals the one its renderer drew alone.
+/// A renderer that drew into the other's GL context, or lost its own when the other was
+/// dropped, gives another picture (or none).
+pub fn two_renderers_on_one_thread(gl: simrun::mj::GlRequest) {
+    use simrun::mj::{Camera, Data, Model, Renderer};
+    let mut ur5e = Model::from_xml_string(simrun::arm::BUILTIN_MODEL, "ur5e.xml").unwrap();
+    ur5e.ensure_offscreen_size(320, 240);
+    let mut arm7 = Model::from_xml_path(&repo().join("tests/models/arm7.xml")).unwrap();
+    arm7.ensure_offscreen_size(200, 150);
+    let mut ur5e_data = Data::new(&ur5e);
+    ur5e_data.reset_to_key(ur5e.key("home").unwrap());
+    ur5e_data.kinematics_for_render();
+    let mut arm7_data = Data::new(&arm7);
+    arm7_data.reset_to_key(arm7.key("home").unwrap());
+    arm7_data.kinematics_for_render();
+    fn draw<'m>(r: &mut Renderer<'m>, data: &mut Data<'m>) -> Vec<u8> {
+        let mut rgb = Vec::new();
+        r.render(data, &mut rgb).unwrap();
+        rgb
+    }
+
+    let (ur5e_alone, arm7_alone) = {
+        let mut a = Renderer::new(&ur5e, gl, 320, 240, &Camera::ModelDefault).unwrap();
+        let ur5e_alone = draw(&mut a, &mut ur5e_data);
+        drop(a);
+        let mut b = Renderer::new(&arm7, gl, 200, 150, &Camera::ModelDefault).unwrap();
+        (ur5e_alone, draw(&mut b, &mut arm7_data))
+    };
+    assert_ne!(ur5e_alone.len(), arm7_alone.len());
+    // A renderer's first picture differs from its later ones in about 0.25% of the bytes (on
+    // llvmpipe); a picture from the wrong context differs in most of them.
+    let same = |what: &str, got: &[u8], want: &[u8]| {
+        assert_eq!(got.len(), want.len(), "{what}: frame size");
+        let differing = got
+            .iter()
+            .zip(want)
+            .filter(|(g, w)| g.abs_diff(**w) > 2)
+            .count();
+        assert!(
+            differing * 100 <= want.len(),
+            "{what}: {differing} of {} bytes differ from the renderer drawing alone",
+            want.len()
+        );
+    };
+
+    // Alternately, the second made after the first; then the second dropped first.
+    let mut a = Renderer::new(&ur5e, gl, 320, 240, &Camera::ModelDefault).unwrap();
+    let mut b = Renderer::new(&arm7, gl, 200, 150, &Camera::ModelDefault).unwrap();
+    for round in 0..2 {
+        same(
+            &format!("first, round {round}"),
+            &draw(&mut a, &mut ur5e_data),
+            &ur5e_alone,
+        );
+        same(
+            &format!("second, round {round}"),
+            &draw(&mut b, &mut arm7_data),
+            &arm7_alone,
+        );
+    }
+    drop(b);
+    same(
+        "first, after the second was dropped",
+        &draw(&mut a, &mut ur5e_data),
+        &ur5e_alone,
+    );
+
+    // The first dropped while the second goes on drawing.
+    let mut b = Renderer::new(&arm7, gl, 200, 150, &Camera::ModelDefault).unwrap();
+    same(
+        "second, made anew",
+        &draw(&mut b, &mut arm7_data),
+        &arm7_alone,
+    );
+    drop(a);
+    same(
+        "second, after the first was dropped",
+        &draw(&mut b, &mut arm7_data),
+        &arm7_alone,
+    );
+    same("second, again", &draw(&mut b, &mut arm7_data), &arm7_alone);
+}
