@@ -20,7 +20,9 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 use nalgebra::{UnitQuaternion, Vector3};
+use simrun::app::solve::solve_all;
 use simrun::arm::{Arm, ArmSpec, ModelSource};
+use simrun::config::solve::{read_targets, SolveConfig, Targets};
 use simrun::ik::{self, Kinematics, Solution, SolveOptions, SolverKind, Target};
 use simrun::kin::ArmKinematics;
 use simrun::mj::Data;
@@ -55,6 +57,9 @@ struct Args {
     /// Only the protocol's rows (pose targets, midpoint seed).
     #[arg(long)]
     protocol_only: bool,
+    /// Iterations per attempt (default: SolveOptions' default).
+    #[arg(long)]
+    max_iters: Option<usize>,
 }
 
 /// SplitMix64: the target set depends on the seed only.
@@ -165,6 +170,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let csv = PathBuf::from(format!("out/ik_bench/{name}-seed{}.csv", args.seed));
     write_targets(&csv, &samples, n_joints)?;
+    let targets_csv = PathBuf::from(format!("out/ik_bench/{name}-seed{}-targets.csv", args.seed));
+    write_solve_targets(&targets_csv, &samples)?;
 
     let midpoint: Vec<f64> = limits
         .iter()
@@ -207,6 +214,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let opts = SolveOptions {
                     tol: args.tol,
                     restarts: 100_000,
+                    max_iters: args.max_iters.unwrap_or(SolveOptions::default().max_iters),
                     time_budget: Some(Duration::from_secs_f64(args.budget_ms / 1e3)),
                     ..SolveOptions::default()
                 };
@@ -250,6 +258,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
+    // Throughput: `simrun solve --targets` on the protocol's pose targets from the midpoint,
+    // every core, output in order (to a sink here), from reading the file to the last line.
+    let cfg = SolveConfig {
+        arm: spec.clone(),
+        targets: Targets::File(targets_csv.clone()),
+        solver: ik::SolverOptions::for_static_ik(SolverKind::Lm),
+        options: SolveOptions {
+            tol: args.tol,
+            ..SolveOptions::default()
+        },
+        init: Some(seeds[0].1.clone()),
+        json: true,
+    };
+    let mut best_rate = 0.0f64;
+    let mut threads = 0;
+    for _ in 0..3 {
+        let began = Instant::now();
+        let targets = read_targets(&targets_csv)?;
+        let report = solve_all(&cfg, &arm, &targets, &mut std::io::sink())?;
+        best_rate = best_rate.max(report.solved as f64 / began.elapsed().as_secs_f64());
+        threads = report.threads;
+    }
+    println!(
+        "simrun solve --targets {} --init <midpoint>: {best_rate:.0} pose solves/s on {threads} threads (best of 3, file read to last line)",
+        targets_csv.display()
+    );
     if let Some((us, i, sol)) = worst_lm {
         let s = &samples[i];
         let q: Vec<String> = s.q.iter().map(|v| format!("{v:.3}")).collect();
@@ -292,32 +326,49 @@ fn smallest_singular_value(kin: &mut ArmKinematics, q: &[f64]) -> f64 {
     jac.singular_values().min()
 }
 
-/// `q0..q{n-1}, x, y, z, qw, qx, qy, qz` per target, written whole under a temporary name
-/// and moved into place.
+/// The targets as `simrun solve --targets` reads them: `x,y,z,qw,qx,qy,qz` per line.
+fn write_solve_targets(path: &PathBuf, samples: &[Sample]) -> std::io::Result<()> {
+    write_whole(path, |w| {
+        writeln!(w, "# x,y,z,qw,qx,qy,qz: ik_bench's protocol targets")?;
+        for s in samples {
+            writeln!(w, "{}", pose_fields(s))?;
+        }
+        Ok(())
+    })
+}
+
+/// `q0..q{n-1}, x, y, z, qw, qx, qy, qz` per target.
 fn write_targets(path: &PathBuf, samples: &[Sample], n_joints: usize) -> std::io::Result<()> {
+    write_whole(path, |w| {
+        let header: Vec<String> = (0..n_joints).map(|j| format!("q{j}")).collect();
+        writeln!(w, "{},x,y,z,qw,qx,qy,qz", header.join(","))?;
+        for s in samples {
+            let q: Vec<String> = s.q.iter().map(|v| format!("{v:.17}")).collect();
+            writeln!(w, "{},{}", q.join(","), pose_fields(s))?;
+        }
+        Ok(())
+    })
+}
+
+fn pose_fields(s: &Sample) -> String {
+    let (p, o) = (s.position, s.orientation.quaternion());
+    format!(
+        "{:.17},{:.17},{:.17},{:.17},{:.17},{:.17},{:.17}",
+        p.x, p.y, p.z, o.w, o.i, o.j, o.k
+    )
+}
+
+/// Writes `path` whole under a temporary name, then moves it into place.
+fn write_whole(
+    path: &PathBuf,
+    body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     let dir = path.parent().expect("a folder");
     std::fs::create_dir_all(dir)?;
     let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
     {
         let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-        let header: Vec<String> = (0..n_joints).map(|j| format!("q{j}")).collect();
-        writeln!(w, "{},x,y,z,qw,qx,qy,qz", header.join(","))?;
-        for s in samples {
-            let q: Vec<String> = s.q.iter().map(|v| format!("{v:.17}")).collect();
-            let o = s.orientation.quaternion();
-            writeln!(
-                w,
-                "{},{:.17},{:.17},{:.17},{:.17},{:.17},{:.17},{:.17}",
-                q.join(","),
-                s.position.x,
-                s.position.y,
-                s.position.z,
-                o.w,
-                o.i,
-                o.j,
-                o.k
-            )?;
-        }
+        body(&mut w)?;
         w.flush()?;
     }
     tmp.persist(path).map_err(|e| e.error)?;

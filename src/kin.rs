@@ -72,6 +72,7 @@ impl EndEffector {
 /// is `axis`). Both agree with MuJoCo (`mj_kinematics`, `mj_jac`) to rounding
 /// (tests/model.rs), at a fraction of the cost of running those on a scratch `mjData`
 /// (`sweep_bench` prints both; the README's Benchmarks section has the figures).
+#[derive(Debug, Clone)]
 pub struct ArmKinematics {
     chain: Vec<ChainBody>,
     /// The end effector's frame in the frame of the last body of the chain.
@@ -80,6 +81,8 @@ pub struct ArmKinematics {
     /// in the chain) and kind.
     axes: Vec<(usize, bool, Vector3<f64>, Vector3<f64>)>,
     limits: Vec<(f64, f64)>,
+    /// Per joint: a hinge, whose kinematics repeat every 2π turn.
+    hinges: Vec<bool>,
 }
 
 impl ArmKinematics {
@@ -91,6 +94,7 @@ impl ArmKinematics {
         let chain = model.joint_chain(end_effector.body(model))?;
         let servos = model.chain_servos(&chain)?;
         let limits = servos.iter().map(|s| s.target_range()).collect();
+        let hinges = servos.iter().map(|s| s.hinge).collect();
         let tip = match end_effector {
             EndEffector::Body(_) => (Vector3::zeros(), UnitQuaternion::identity()),
             EndEffector::Site(s) => model.site_frame(s),
@@ -101,6 +105,7 @@ impl ArmKinematics {
             tip,
             axes: Vec::with_capacity(joints),
             limits,
+            hinges,
         })
     }
 
@@ -177,9 +182,17 @@ impl Kinematics for ArmKinematics {
         &self.limits
     }
 
+    fn periodic(&self) -> &[bool] {
+        &self.hinges
+    }
+
     fn evaluate(&mut self, q: &[f64], rotation: bool, jacobian: &mut DMatrix<f64>) -> Pose {
         debug_assert_eq!(jacobian.nrows(), if rotation { 6 } else { 3 });
         self.jacobian_at(q, None, jacobian)
+    }
+
+    fn pose(&mut self, q: &[f64]) -> Pose {
+        ArmKinematics::pose(self, q)
     }
 
     fn evaluate_at(

@@ -498,21 +498,23 @@ fn simrun_under_env(
     cmd.output().unwrap()
 }
 
+/// A wrapper for [`simrun_under`] that runs the binary in a private mount namespace after
+/// `mounts` (shell commands) changed what it sees; needs root, as CI runs.
+fn in_private_mounts(mounts: &str) -> Vec<String> {
+    ["unshare", "--mount", "--propagation", "private", "sh", "-c"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([format!("{mounts} && exec \"$0\" \"$@\"")])
+        .collect()
+}
+
 /// The plot font is built in: with every installed font hidden (an empty tmpfs over
 /// /usr/share/fonts in a private mount namespace; needs root, as CI runs), a run still writes
 /// its labelled plot.png and a sweep its heatmaps.
 #[test]
 fn plots_need_no_installed_font() {
-    let hide = "mount -t tmpfs none /usr/share/fonts && exec \"$0\" \"$@\"";
-    let wrapper = [
-        "unshare",
-        "--mount",
-        "--propagation",
-        "private",
-        "sh",
-        "-c",
-        hide,
-    ];
+    let wrapper = in_private_mounts("mount -t tmpfs none /usr/share/fonts");
+    let wrapper: Vec<&str> = wrapper.iter().map(String::as_str).collect();
     let bin = std::path::Path::new(env!("CARGO_BIN_EXE_simrun"));
     let dir = workdir();
     let out = simrun_under(
@@ -567,18 +569,10 @@ fn without_gl_libraries_a_render_fails_at_start_naming_the_packages() {
     // A private mount namespace where the EGL and OSMesa libraries are empty files: what a
     // machine without libegl1 and libosmesa6 looks like to dlopen (needs root, as CI runs).
     let libs = "/usr/lib/x86_64-linux-gnu";
-    let hide = format!(
-        "mount --bind /dev/null {libs}/libEGL.so.1.1.0 && mount --bind /dev/null {libs}/libOSMesa.so.8.0.0 && exec \"$0\" \"$@\""
-    );
-    let wrapper = [
-        "unshare",
-        "--mount",
-        "--propagation",
-        "private",
-        "sh",
-        "-c",
-        &hide,
-    ];
+    let wrapper = in_private_mounts(&format!(
+        "mount --bind /dev/null {libs}/libEGL.so.1.1.0 && mount --bind /dev/null {libs}/libOSMesa.so.8.0.0"
+    ));
+    let wrapper: Vec<&str> = wrapper.iter().map(String::as_str).collect();
     let bin = std::path::Path::new(env!("CARGO_BIN_EXE_simrun"));
     let dir = workdir();
     for (gl, packages) in [

@@ -43,6 +43,14 @@ fn mujoco_pose(model: &Model, q: &[f64]) -> (Vector3<f64>, UnitQuaternion<f64>) 
     (d.body_pos(b), d.body_quat(b))
 }
 
+/// One JSON object per line of stdout.
+fn json_lines(out: &std::process::Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 fn home(model: &Model) -> Vec<f64> {
     model.key_qpos(model.key("home").unwrap())
 }
@@ -257,10 +265,7 @@ fn solve_prints_json_and_handles_a_targets_file() {
         &["solve", "--targets", "t.csv", "--restarts", "2"],
     );
     assert_success(&out, "solve --targets");
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = json_lines(&out);
     assert_eq!(lines.len(), 3);
     assert_eq!(lines[0]["converged"], true);
     assert_eq!(
@@ -417,4 +422,103 @@ fn bad_solve_input_is_one_clear_line() {
         assert!(!stderr.contains("panicked"));
         assert!(!dir.path().join("out").exists());
     }
+}
+
+/// The TRAC-IK protocol's case without its clock (speed is `ik_bench`'s business): pose
+/// targets from random configurations inside the limits, each solved from the midpoint of the
+/// joint ranges, which on the UR5e is the stretched, doubly singular q = 0. LM with its
+/// default restarts solves every one, as MuJoCo's forward kinematics confirms.
+#[test]
+fn lm_solves_every_protocol_target_from_the_midpoint_of_the_ranges() {
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let limits = kin.limits().to_vec();
+    let midpoint: Vec<f64> = limits.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
+    let solver = simrun::ik::SolverOptions::for_static_ik(SolverKind::Lm).build();
+    let (mut restarted, mut iterations) = (0, 0);
+    let configs = random_configurations(&limits, 1000, 17);
+    for (i, q) in configs.iter().enumerate() {
+        let (p, r) = mujoco_pose(&model, q);
+        let target = Target {
+            position: p,
+            orientation: Some(r),
+        };
+        let opts = SolveOptions {
+            seed: i as u64,
+            ..SolveOptions::default()
+        };
+        let s = ik::solve(&mut kin, solver.as_ref(), &target, &midpoint, &opts).unwrap();
+        assert!(s.converged, "target {i} (from q = {q:?}): {s:?}");
+        let (p2, r2) = mujoco_pose(&model, &s.qpos);
+        assert!((p2 - p).norm() <= 1e-5 && ik::rotation_error(&r, &r2).norm() <= 1e-5);
+        restarted += (s.attempts > 1) as usize;
+        iterations += s.iterations;
+    }
+    // About a third need a restart: from the singular midpoint a first attempt may head for
+    // a local minimum. A solve takes 13.5 iterations on average here (13.7 on the seed the
+    // solver was tuned on); before the wraps and the creep test, 28 and more.
+    let mean = iterations as f64 / configs.len() as f64;
+    eprintln!("{restarted} of 1000 restarted; {mean:.1} iterations a solve");
+    assert!(mean < 25.0, "{mean:.1} iterations a solve");
+}
+
+/// A targets file spread over every core still prints one line per target in the file's
+/// order (each line's angles reach that line's target), and the run reports its rate.
+#[test]
+fn solve_targets_on_every_core_keeps_the_file_order() {
+    let model = model();
+    let kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let limits = kin.limits().to_vec();
+    let goals: Vec<(Vector3<f64>, UnitQuaternion<f64>)> = random_configurations(&limits, 700, 5)
+        .iter()
+        .map(|q| mujoco_pose(&model, q))
+        .collect();
+    let text: String = goals
+        .iter()
+        .map(|(p, r)| {
+            format!(
+                "{:.17},{:.17},{:.17},{:.17},{:.17},{:.17},{:.17}\n",
+                p.x, p.y, p.z, r.w, r.i, r.j, r.k
+            )
+        })
+        .collect();
+    let dir = workdir();
+    std::fs::write(dir.path().join("t.csv"), text).unwrap();
+    let out = simrun(
+        dir.path(),
+        &["solve", "--targets", "t.csv", "--init", "0,0,0,0,0,0"],
+    );
+    assert_success(&out, "solve --targets");
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), goals.len());
+    for (i, (line, (p, r))) in lines.iter().zip(&goals).enumerate() {
+        assert_eq!(line["converged"], true, "line {i}: {line}");
+        let q: Vec<f64> = line["qpos"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let (p2, r2) = mujoco_pose(&model, &q);
+        assert!(
+            (p2 - p).norm() <= 1e-5 && ik::rotation_error(r, &r2).norm() <= 1e-5,
+            "line {i} does not reach target {i}"
+        );
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(
+        stderr.contains("700 targets")
+            && stderr.contains("solves/s")
+            && (cores == 1 || stderr.contains(&format!("on {cores} threads"))),
+        "{stderr}"
+    );
 }

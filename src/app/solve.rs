@@ -1,44 +1,172 @@
 //! `simrun solve`: static inverse kinematics for one goal or a file of targets.
 
+use std::borrow::Cow;
 use std::io::Write;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
 
 use serde_json::json;
 
 use crate::arm::Arm;
-use crate::config::solve::SolveConfig;
-use crate::ik::{self, Solution};
+use crate::config::solve::{read_targets, SolveConfig, Targets};
+use crate::ik::{self, Solution, Target};
 use crate::kin::ArmKinematics;
 use crate::Error;
 
-/// Runs `simrun solve`, printing to stdout.
+/// A block of targets solved: their printed lines, how many, and whether all of them were
+/// (an interrupt cuts a block short).
+struct Block {
+    lines: String,
+    solved: usize,
+    whole: bool,
+}
+
+/// Targets a worker takes at a time: big enough that handing out work costs nothing, small
+/// enough that the output stays in step with the solving.
+const BLOCK: usize = 64;
+
+/// Runs `simrun solve`, printing to stdout; with a targets file, then the solves per second
+/// from reading the file to the last line written, on stderr.
 pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
     let arm = Arm::load(&cfg.arm)?;
-    let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
+    let read_from = Instant::now();
+    let targets = match &cfg.targets {
+        Targets::Given(targets) => Cow::Borrowed(targets.as_slice()),
+        Targets::File(path) => Cow::Owned(read_targets(path)?),
+    };
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let report = solve_all(cfg, &arm, &targets, &mut out)?;
+    if matches!(cfg.targets, Targets::File(_)) {
+        let seconds = read_from.elapsed().as_secs_f64();
+        eprintln!(
+            "simrun: {} targets in {seconds:.3} s from reading the file to the last line: {:.0} solves/s on {} thread{}",
+            report.solved,
+            report.solved as f64 / seconds.max(1e-9),
+            report.threads,
+            if report.threads == 1 { "" } else { "s" }
+        );
+    }
+    Ok(())
+}
+
+/// What [`solve_all`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SolveReport {
+    /// Targets solved and written.
+    pub solved: usize,
+    /// Threads that solved them.
+    pub threads: usize,
+}
+
+/// Solves `targets` for `arm` with `cfg`'s solver and options and writes one result per
+/// target to `out`, in the targets' order, using every core when there are many; flushes
+/// `out` at the end.
+pub fn solve_all(
+    cfg: &SolveConfig,
+    arm: &Arm,
+    targets: &[Target],
+    out: &mut impl Write,
+) -> Result<SolveReport, Error> {
+    let kin = ArmKinematics::new(&arm.model, arm.ee)?;
     let (start, _) = arm.start_pose(cfg.init.as_deref(), "--init")?;
     let start = arm.chain_q(&start);
     let solver = cfg.solver.build();
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(targets.len().div_ceil(BLOCK))
+        .max(1);
     let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
-    for (done, target) in cfg.targets.iter().enumerate() {
-        let solution = ik::solve(&mut kin, solver.as_ref(), target, &start, &cfg.options)
-            .map_err(|e| Error::Config(e.to_string()))?;
-        // Ctrl-C or SIGTERM: the target being solved when it came is cut short and left out;
-        // every line printed is a finished solve.
-        if crate::interrupt::requested() {
-            out.flush().map_err(write_err)?;
-            return Err(Error::Interrupted(format!(
-                "solve interrupted: {done} of {} targets solved and printed",
-                cfg.targets.len()
-            )));
-        }
+    let format = |s: &Solution| -> String {
         if cfg.json {
-            writeln!(out, "{}", solution_json(&solution)).map_err(write_err)?;
+            format!("{}\n", solution_json(s))
         } else {
-            write_text(&mut out, &solution, solver.name()).map_err(write_err)?;
+            let mut text = Vec::new();
+            write_text(&mut text, s, solver.name()).expect("writing to memory");
+            String::from_utf8(text).expect("formatted as UTF-8")
         }
+    };
+    // Blocks of targets are handed out in order; each comes back as its printed lines, and
+    // is written once every block before it has been.
+    let next_block = AtomicUsize::new(0);
+    let blocks = targets.len().div_ceil(BLOCK);
+    let (printed, failure) = std::thread::scope(|scope| -> (usize, Option<Error>) {
+        let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<Block, Error>)>();
+        for _ in 0..threads {
+            let tx = tx.clone();
+            let mut kin = kin.clone();
+            let (next_block, start, solver) = (&next_block, &start, &solver);
+            let format = &format;
+            scope.spawn(move || loop {
+                let block = next_block.fetch_add(1, Ordering::Relaxed);
+                if block >= blocks {
+                    break;
+                }
+                let range = block * BLOCK..((block + 1) * BLOCK).min(targets.len());
+                let mut done = Block {
+                    lines: String::new(),
+                    solved: 0,
+                    whole: true,
+                };
+                let mut result = Ok(());
+                for target in &targets[range] {
+                    match ik::solve(&mut kin, solver.as_ref(), target, start, &cfg.options) {
+                        // Ctrl-C or SIGTERM: the target being solved when it came is cut short
+                        // and left out; every line printed is a finished solve.
+                        _ if crate::interrupt::requested() => {
+                            done.whole = false;
+                            break;
+                        }
+                        Ok(solution) => done.lines.push_str(&format(&solution)),
+                        Err(e) => {
+                            result = Err(Error::Config(e.to_string()));
+                            break;
+                        }
+                    }
+                    done.solved += 1;
+                }
+                let stop = result.is_err() || !done.whole;
+                if tx.send((block, result.map(|()| done))).is_err() || stop {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        let mut waiting = std::collections::BTreeMap::new();
+        let (mut written, mut printed) = (0, 0);
+        for (block, result) in rx {
+            waiting.insert(block, result);
+            while let Some(result) = waiting.remove(&written) {
+                let done = match result {
+                    Ok(done) => done,
+                    Err(e) => return (printed, Some(e)),
+                };
+                if let Err(e) = out.write_all(done.lines.as_bytes()) {
+                    return (printed, Some(write_err(e)));
+                }
+                printed += done.solved;
+                written += 1;
+                if !done.whole {
+                    return (printed, None); // cut short by an interrupt
+                }
+            }
+        }
+        (printed, None)
+    });
+    out.flush().map_err(write_err)?;
+    if let Some(e) = failure {
+        return Err(e);
     }
-    Ok(())
+    if crate::interrupt::requested() || printed < targets.len() {
+        return Err(Error::Interrupted(format!(
+            "solve interrupted: {printed} of {} targets solved and printed",
+            targets.len()
+        )));
+    }
+    Ok(SolveReport {
+        solved: printed,
+        threads,
+    })
 }
 
 fn solution_json(s: &Solution) -> serde_json::Value {

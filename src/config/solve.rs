@@ -17,8 +17,8 @@ const MAX_TARGETS_BYTES: u64 = 64 << 20;
 pub struct SolveConfig {
     /// The arm and its end effector.
     pub arm: ArmSpec,
-    /// The targets, in input order.
-    pub targets: Vec<Target>,
+    /// What to solve: one goal, or a file of targets read when solving starts.
+    pub targets: Targets,
     /// The solver and its options.
     pub solver: SolverOptions,
     /// Iterations, tolerance, restarts.
@@ -27,6 +27,16 @@ pub struct SolveConfig {
     pub init: Option<Vec<f64>>,
     /// Print JSON (always with `--targets`).
     pub json: bool,
+}
+
+/// The goals of a solve.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Targets {
+    /// Given on the command line.
+    Given(Vec<Target>),
+    /// `--targets FILE`: read once the model is loaded, so that the solves-per-second figure
+    /// counts from reading the file to the last line written.
+    File(std::path::PathBuf),
 }
 
 impl SolveConfig {
@@ -68,12 +78,12 @@ impl SolveConfig {
                     .as_deref()
                     .map(|q| super::parse_quat("--quat", q))
                     .transpose()?;
-                vec![Target {
+                Targets::Given(vec![Target {
                     position: position.into(),
                     orientation,
-                }]
+                }])
             }
-            (None, Some(file)) => read_targets(file)?,
+            (None, Some(file)) => Targets::File(file.clone()),
             (None, None) => {
                 return Err(Error::Config("give --goal x,y,z or --targets FILE".into()))
             }

@@ -39,6 +39,10 @@ impl Solver for Gd {
         "gd"
     }
 
+    fn converges_fast(&self) -> bool {
+        false
+    }
+
     fn step(
         &self,
         jacobian: &DMatrix<f64>,

@@ -69,17 +69,26 @@ impl Solver for Lm {
 }
 
 /// `Jᵀ (JJᵀ + λI)⁻¹ e` for an `M`-row Jacobian, with the `M`×`M` algebra in fixed-size
-/// matrices; `None` when `JJᵀ + λI` is not positive definite.
+/// matrices: `JJᵀ` summed column by column, and `Jᵀy` written straight into the step;
+/// `None` when `JJᵀ + λI` is not positive definite.
 fn damped_step<const M: usize>(
     jacobian: &DMatrix<f64>,
     error: &DVector<f64>,
     lambda: f64,
 ) -> Option<DVector<f64>> {
-    let j = jacobian.fixed_rows::<M>(0);
-    let jjt: SMatrix<f64, M, M> = j * j.transpose() + SMatrix::<f64, M, M>::identity() * lambda;
+    let mut jjt = SMatrix::<f64, M, M>::identity() * lambda;
+    for col in jacobian.column_iter() {
+        let c: SVector<f64, M> = col.fixed_rows::<M>(0).into_owned();
+        jjt += c * c.transpose();
+    }
     let e: SVector<f64, M> = error.fixed_rows::<M>(0).into_owned();
     let y = jjt.cholesky()?.solve(&e);
-    Some(j.transpose() * y)
+    Some(DVector::from_iterator(
+        jacobian.ncols(),
+        jacobian
+            .column_iter()
+            .map(|col| col.fixed_rows::<M>(0).dot(&y)),
+    ))
 }
 
 #[cfg(test)]

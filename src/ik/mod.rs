@@ -43,6 +43,13 @@ pub trait Solver: Send + Sync {
     /// Short name: `lm`, `gn` or `gd`.
     fn name(&self) -> &'static str;
 
+    /// Whether the steps converge fast (superlinearly) near a solution, so that an attempt
+    /// whose residual creeps is heading for a local minimum and is better restarted.
+    /// Gradient descent converges linearly: it creeps on its way to every solution.
+    fn converges_fast(&self) -> bool {
+        true
+    }
+
     /// The joint step for Jacobian `jacobian` (m×n) and residual `error` (m).
     ///
     /// `extra_damping` ≥ 0 is added by an iterating driver after a rejected step (a trust
@@ -254,7 +261,19 @@ pub fn quaternion_wxyz(q: [f64; 4]) -> Result<UnitQuaternion<f64>, IkError> {
 
 /// Rotation (as a rotation vector, rad, world frame) that takes `current` to `target`.
 pub fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -> Vector3<f64> {
-    (target * current.inverse()).scaled_axis()
+    // The rotation vector of the quaternion difference, with one atan2 (nalgebra's
+    // `scaled_axis` takes an acos and normalises): the IK solves compute it every iteration.
+    let q = (target * current.inverse()).into_inner();
+    let (w, v) = if q.w < 0.0 {
+        (-q.w, -q.imag())
+    } else {
+        (q.w, q.imag())
+    };
+    let s = v.norm();
+    if s < 1e-12 {
+        return v * 2.0;
+    }
+    v * (2.0 * s.atan2(w) / s)
 }
 
 /// Builds the weighted linear system for `target` at the pose (`position`, `orientation`):
@@ -403,6 +422,17 @@ mod tests {
         let d = Vector3::new(0.05, -0.02, 0.04);
         let b = UnitQuaternion::from_scaled_axis(d) * a;
         assert!((rotation_error(&b, &a) - d).norm() < 1e-12);
+        // From tiny turns to nearly half a turn, about every axis, it is the rotation vector.
+        for k in 0..200 {
+            let angle = 3.1 * (k as f64 / 199.0).powi(3) + 1e-9;
+            let axis = Vector3::new((k as f64).sin(), (2.0 * k as f64).cos(), 0.3).normalize();
+            let b = UnitQuaternion::from_scaled_axis(axis * angle) * a;
+            let got = rotation_error(&b, &a);
+            assert!(
+                (got - axis * angle).norm() < 1e-12 * angle.max(1.0),
+                "{angle}: {got}"
+            );
+        }
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! The static solve: iterate a [`Solver`]'s step to convergence, with restarts.
 
+use std::f64::consts::TAU;
 use std::time::{Duration, Instant};
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
@@ -23,6 +24,19 @@ pub trait Kinematics {
     /// The end-effector pose at `q`, and its Jacobian into `jacobian`: 3×n (position) or,
     /// with `rotation`, 6×n (position rows, then angular-velocity rows, world frame).
     fn evaluate(&mut self, q: &[f64], rotation: bool, jacobian: &mut DMatrix<f64>) -> Pose;
+
+    /// Per joint, whether the pose repeats when the joint turns by 2π (a hinge). The solver
+    /// then wraps a value leaving a range of 2π or more back into it, instead of stopping at
+    /// the range's end. The default: no joint is periodic.
+    fn periodic(&self) -> &[bool] {
+        &[]
+    }
+
+    /// The end-effector pose at `q` alone. The default evaluates the Jacobian too.
+    fn pose(&mut self, q: &[f64]) -> Pose {
+        let mut jacobian = DMatrix::zeros(6, self.limits().len());
+        self.evaluate(q, true, &mut jacobian)
+    }
 
     /// As [`Kinematics::evaluate`] with the Jacobian's position rows taken at the world point
     /// `point`, moving rigidly with the end effector, instead of at the end effector (the
@@ -60,7 +74,7 @@ pub struct SolveOptions {
     /// Metres per radian in the 6-D residual. Default 0.3 (about the UR5e's wrist-to-shoulder
     /// lever): much smaller neglects orientation until position is done, much larger the reverse.
     pub rotation_weight: f64,
-    /// Attempts from random configurations after the first one stalls. Default 20.
+    /// Attempts from random configurations after the first one stalls. Default 100 (a failing attempt costs about ten iterations).
     pub restarts: usize,
     /// Seed of those random configurations: equal seeds give bit-identical results.
     pub seed: u64,
@@ -76,7 +90,7 @@ impl Default for SolveOptions {
             max_iters: 100,
             tol: 1e-5,
             rotation_weight: 0.3,
-            restarts: 20,
+            restarts: 100,
             seed: 0,
             time_budget: None,
         }
@@ -99,6 +113,16 @@ pub struct Solution {
     /// Whether the errors are within tolerance.
     pub converged: bool,
 }
+
+/// Extra damping after an attempt's first rejected step, per unit of |e|².
+const MU_FIRST: f64 = 0.1;
+/// An attempt whose residual fell by less than this factor over the last `STALL_WINDOW`
+/// iterations is creeping toward a local minimum and is given up.
+const STALL_RATIO: f64 = 0.8;
+const STALL_WINDOW: usize = 3;
+/// Random configurations drawn for each restart; it starts from the closest to the target
+/// (forward kinematics only, a fraction of an iteration's cost each).
+const RESTART_CANDIDATES: usize = 8;
 
 /// The best attempt so far: weighted residual, configuration, (position, rotation) error.
 type Best = (f64, Vec<f64>, (f64, Option<f64>));
@@ -135,31 +159,37 @@ impl SplitMix {
 }
 
 /// A uniformly random configuration inside `limits` (unlimited joints in [−π, π]).
-pub(crate) fn random_configuration(
-    limits: &[(f64, f64)],
-    rng: &mut impl FnMut() -> f64,
-) -> Vec<f64> {
-    limits
-        .iter()
-        .map(|&(lo, hi)| {
-            let (lo, hi) = if lo.is_finite() && hi.is_finite() {
-                (lo, hi)
-            } else {
-                (-std::f64::consts::PI, std::f64::consts::PI)
-            };
-            lo + (hi - lo) * rng()
-        })
-        .collect()
+#[cfg(test)]
+fn random_configuration(limits: &[(f64, f64)], rng: &mut impl FnMut() -> f64) -> Vec<f64> {
+    let mut q = vec![0.0; limits.len()];
+    fill_random_configuration(limits, rng, &mut q);
+    q
+}
+
+/// A uniformly random configuration inside `limits` (unlimited joints in [−π, π]), into `q`.
+fn fill_random_configuration(limits: &[(f64, f64)], rng: &mut impl FnMut() -> f64, q: &mut [f64]) {
+    for (v, &(lo, hi)) in q.iter_mut().zip(limits) {
+        let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+            (lo, hi)
+        } else {
+            (-std::f64::consts::PI, std::f64::consts::PI)
+        };
+        *v = lo + (hi - lo) * rng();
+    }
 }
 
 /// Solves `target` from `start` with `solver`'s step.
 ///
 /// Each iteration proposes `q + Δq` (clamped to the limits) and keeps it only if the weighted
-/// residual drops; a rejected step raises the extra damping passed to the solver tenfold (a
-/// trust region), an accepted one lowers it. An attempt ends when converged, after
-/// `max_iters`, or when the damping saturates (a stall). Stalled attempts restart from seeded
-/// random configurations; the best configuration over all attempts is returned, converged or
-/// not. Errors are only for bad input.
+/// residual drops. Extra damping passed to the solver makes a trust region: raised when a step
+/// is rejected, lowered by how well the linear model predicted an accepted step's reduction
+/// (Nielsen's rule). An attempt ends when converged, after `max_iters`, when the damping
+/// saturates, or — for solvers that converge fast near a solution ([`Solver::converges_fast`])
+/// — when the residual creeps, a sign of a local minimum ahead. Restarts begin from the closest
+/// of a few seeded random configurations. If none converges, the best attempt is continued
+/// without the creep test (so a goal out of reach ends at the closest pose). The best
+/// configuration over all attempts is returned, converged or not. Errors are only for bad
+/// input.
 pub fn solve<K: Kinematics + ?Sized>(
     kin: &mut K,
     solver: &dyn Solver,
@@ -186,106 +216,261 @@ pub fn solve<K: Kinematics + ?Sized>(
             "tolerance and rotation weight must be positive".into(),
         ));
     }
-    let began = Instant::now();
-    let rotation = target.orientation.is_some();
-    let rows = if rotation { 6 } else { 3 };
-    let limits = kin.limits().to_vec();
-    let clamp = |q: &mut [f64]| {
-        for (v, &(lo, hi)) in q.iter_mut().zip(&limits) {
+    let wraps: Vec<bool> = (0..n)
+        .map(|j| {
+            let (lo, hi) = kin.limits()[j];
+            kin.periodic().get(j).copied().unwrap_or(false) && hi - lo >= TAU
+        })
+        .collect();
+    let mut descent = Descent::new(kin.limits().to_vec(), wraps, target, opts, Instant::now());
+    let mut rng = SplitMix(opts.seed);
+    let mut q = start.to_vec();
+    let mut best: Option<Best> = None;
+    let mut attempts = 0;
+    let creep_test = solver.converges_fast();
+    while attempts <= opts.restarts {
+        if attempts > 0 {
+            descent.restart_configuration(kin, &mut rng, &mut q);
+        }
+        attempts += 1;
+        let (norm, err) = descent.run(kin, solver, &mut q, creep_test)?;
+        if best.as_ref().is_none_or(|(b, _, _)| norm < *b) {
+            best = Some((norm, q.clone(), err));
+        }
+        if descent.converged(err) || descent.out_of_time() {
+            break;
+        }
+    }
+    let (mut norm, mut qpos, mut err) = best.expect("at least one attempt runs");
+    if creep_test && !descent.converged(err) && !descent.out_of_time() {
+        // No attempt converged: carry the best one on to its end.
+        let (polished, polished_err) = descent.run(kin, solver, &mut qpos, false)?;
+        if polished <= norm {
+            (norm, err) = (polished, polished_err);
+        }
+    }
+    let _ = norm;
+    let (position_error, rotation_error) = err;
+    Ok(Solution {
+        converged: descent.converged(err),
+        qpos,
+        iterations: descent.iterations,
+        attempts,
+        position_error,
+        rotation_error,
+    })
+}
+
+/// The iteration of [`solve`], with its buffers: the same allocations serve every attempt.
+struct Descent<'a> {
+    limits: Vec<(f64, f64)>,
+    /// Per joint: a hinge whose range spans a full turn, wrapped rather than clamped.
+    wraps: Vec<bool>,
+    target: &'a Target,
+    opts: &'a SolveOptions,
+    began: Instant,
+    rotation: bool,
+    jac: DMatrix<f64>,
+    jac_new: DMatrix<f64>,
+    e: DVector<f64>,
+    e_new: DVector<f64>,
+    q_new: Vec<f64>,
+    taken: DVector<f64>,
+    predicted_change: DVector<f64>,
+    candidate: Vec<f64>,
+    /// Iterations over all attempts.
+    iterations: usize,
+}
+
+impl<'a> Descent<'a> {
+    fn new(
+        limits: Vec<(f64, f64)>,
+        wraps: Vec<bool>,
+        target: &'a Target,
+        opts: &'a SolveOptions,
+        began: Instant,
+    ) -> Descent<'a> {
+        let n = limits.len();
+        let rotation = target.orientation.is_some();
+        let rows = if rotation { 6 } else { 3 };
+        Descent {
+            limits,
+            wraps,
+            target,
+            opts,
+            began,
+            rotation,
+            jac: DMatrix::zeros(rows, n),
+            jac_new: DMatrix::zeros(rows, n),
+            e: DVector::zeros(rows),
+            e_new: DVector::zeros(rows),
+            q_new: vec![0.0; n],
+            taken: DVector::zeros(n),
+            predicted_change: DVector::zeros(rows),
+            candidate: vec![0.0; n],
+            iterations: 0,
+        }
+    }
+
+    /// Out of time, or asked to stop (Ctrl-C): the best configuration so far is returned.
+    fn out_of_time(&self) -> bool {
+        self.opts
+            .time_budget
+            .is_some_and(|b| self.began.elapsed() > b)
+            || crate::interrupt::requested()
+    }
+
+    fn converged(&self, (p, r): (f64, Option<f64>)) -> bool {
+        p <= self.opts.tol && r.is_none_or(|r| r <= self.opts.tol)
+    }
+
+    /// Position and rotation error from a residual `linearize` built (its rotation rows are
+    /// weighted).
+    fn errors(&self, e: &DVector<f64>) -> (f64, Option<f64>) {
+        let p = e.fixed_rows::<3>(0).norm();
+        let r = self
+            .rotation
+            .then(|| e.fixed_rows::<3>(3).norm() / self.opts.rotation_weight);
+        (p, r)
+    }
+
+    /// Brings `q` inside the ranges: wrapping joints by whole turns, the others by clamping.
+    fn clamp(&self, q: &mut [f64]) {
+        for ((v, &(lo, hi)), &wraps) in q.iter_mut().zip(&self.limits).zip(&self.wraps) {
+            if wraps && !(lo..=hi).contains(v) && v.is_finite() {
+                *v = lo + (*v - lo).rem_euclid(TAU);
+            }
             *v = v.clamp(lo, hi);
         }
-    };
-    let errors = |pose: &Pose| {
-        let p = (target.position - pose.position).norm();
-        let r = target
-            .orientation
-            .map(|goal| rotation_error(&goal, &pose.orientation).norm());
-        (p, r)
-    };
-    let converged = |(p, r): (f64, Option<f64>)| p <= opts.tol && r.is_none_or(|r| r <= opts.tol);
+    }
 
-    let mut rng = SplitMix(opts.seed);
-    let mut next = || rng.next_f64();
-    let (mut jac, mut jac_new) = (DMatrix::zeros(rows, n), DMatrix::zeros(rows, n));
-    let (mut e, mut e_new) = (DVector::zeros(rows), DVector::zeros(rows));
-    // (weighted residual, configuration, (position error, rotation error))
-    let mut best: Option<Best> = None;
-    let mut iterations = 0;
-    let mut attempts = 0;
-    // Out of time, or asked to stop (Ctrl-C): the best configuration so far is returned.
-    let out_of_time = |began: &Instant| {
-        opts.time_budget.is_some_and(|b| began.elapsed() > b) || crate::interrupt::requested()
-    };
+    /// Of a few random configurations, the one whose pose is closest to the target, into `q`.
+    fn restart_configuration<K: Kinematics + ?Sized>(
+        &mut self,
+        kin: &mut K,
+        rng: &mut SplitMix,
+        q: &mut [f64],
+    ) {
+        let mut closest = f64::INFINITY;
+        for _ in 0..RESTART_CANDIDATES {
+            fill_random_configuration(&self.limits, &mut || rng.next_f64(), &mut self.candidate);
+            let pose = kin.pose(&self.candidate);
+            let distance = (self.target.position - pose.position).norm_squared()
+                + self.target.orientation.map_or(0.0, |goal| {
+                    (rotation_error(&goal, &pose.orientation) * self.opts.rotation_weight)
+                        .norm_squared()
+                });
+            if distance < closest {
+                closest = distance;
+                q.copy_from_slice(&self.candidate);
+            }
+        }
+    }
 
-    while attempts <= opts.restarts {
-        let mut q = if attempts == 0 {
-            start.to_vec()
-        } else {
-            random_configuration(&limits, &mut next)
-        };
-        attempts += 1;
-        clamp(&mut q);
-        let pose = kin.evaluate(&q, rotation, &mut jac);
+    /// One attempt from `q`, which it leaves at the attempt's end: the weighted residual's
+    /// norm there and the (position, rotation) errors.
+    fn run<K: Kinematics + ?Sized>(
+        &mut self,
+        kin: &mut K,
+        solver: &dyn Solver,
+        q: &mut Vec<f64>,
+        creep_test: bool,
+    ) -> Result<(f64, (f64, Option<f64>)), IkError> {
+        self.clamp(q);
+        let (target, weight) = (self.target, self.opts.rotation_weight);
+        let pose = kin.evaluate(q, self.rotation, &mut self.jac);
         linearize(
             target,
             &pose.position,
             &pose.orientation,
-            opts.rotation_weight,
-            &mut jac,
-            &mut e,
+            weight,
+            &mut self.jac,
+            &mut self.e,
         );
-        let mut err = errors(&pose);
-        let mut norm = e.norm();
-        let mut mu = 0.0;
-        for _ in 0..opts.max_iters {
-            if converged(err) || out_of_time(&began) {
+        let mut norm = self.e.norm();
+        let mut err = self.errors(&self.e);
+        // The trust region: extra damping μ, ν its growth on a rejection.
+        let (mut mu, mut nu) = (0.0, 2.0);
+        // The residual over the last iterations, to tell an attempt creeping toward a local
+        // minimum from one converging.
+        let mut recent = [f64::INFINITY; STALL_WINDOW];
+        for it in 0..self.opts.max_iters {
+            if self.converged(err) || self.out_of_time() {
                 break;
             }
-            iterations += 1;
-            let dq = solver.step(&jac, &e, mu)?;
-            let mut q_new: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
-            clamp(&mut q_new);
-            let pose_new = kin.evaluate(&q_new, rotation, &mut jac_new);
+            if creep_test && norm > STALL_RATIO * recent[it % STALL_WINDOW] {
+                break;
+            }
+            recent[it % STALL_WINDOW] = norm;
+            self.iterations += 1;
+            let dq = solver.step(&self.jac, &self.e, mu)?;
+            for ((new, old), d) in self.q_new.iter_mut().zip(q.iter()).zip(dq.iter()) {
+                *new = old + d;
+            }
+            // The reduction of ½|e|² the linear model predicts for the step actually taken:
+            // shortened by a range's end, not by a wrap (a whole turn changes nothing).
+            let ends = self.limits.iter().zip(&self.wraps);
+            for (((t, new), old), (&(lo, hi), &wraps)) in self
+                .taken
+                .iter_mut()
+                .zip(&self.q_new)
+                .zip(q.iter())
+                .zip(ends)
+            {
+                *t = if wraps { *new } else { new.clamp(lo, hi) } - old;
+            }
+            let mut q_new = std::mem::take(&mut self.q_new);
+            self.clamp(&mut q_new);
+            self.q_new = q_new;
+            self.jac.mul_to(&self.taken, &mut self.predicted_change);
+            let left: f64 = self
+                .e
+                .iter()
+                .zip(self.predicted_change.iter())
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum();
+            let predicted = 0.5 * (norm * norm - left);
+            let pose = kin.evaluate(&self.q_new, self.rotation, &mut self.jac_new);
             linearize(
                 target,
-                &pose_new.position,
-                &pose_new.orientation,
-                opts.rotation_weight,
-                &mut jac_new,
-                &mut e_new,
+                &pose.position,
+                &pose.orientation,
+                weight,
+                &mut self.jac_new,
+                &mut self.e_new,
             );
-            let norm_new = e_new.norm();
-            if norm_new < norm {
-                q = q_new;
-                std::mem::swap(&mut jac, &mut jac_new);
-                std::mem::swap(&mut e, &mut e_new);
+            let norm_new = self.e_new.norm();
+            let actual = 0.5 * (norm * norm - norm_new * norm_new);
+            if actual > 0.0 {
+                let rho = if predicted > 0.0 {
+                    actual / predicted
+                } else {
+                    1.0
+                };
+                std::mem::swap(q, &mut self.q_new);
+                std::mem::swap(&mut self.jac, &mut self.jac_new);
+                std::mem::swap(&mut self.e, &mut self.e_new);
                 norm = norm_new;
-                err = errors(&pose_new);
-                mu = if mu < 1e-9 { 0.0 } else { mu * 0.1 };
+                err = self.errors(&self.e);
+                mu *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                if mu < 1e-12 {
+                    mu = 0.0;
+                }
+                nu = 2.0;
             } else {
-                mu = if mu == 0.0 { 1e-4 } else { mu * 10.0 };
+                mu = if mu == 0.0 {
+                    MU_FIRST * norm * norm
+                } else {
+                    mu * nu
+                };
+                nu *= 2.0;
                 if mu > 1e4 {
                     break; // no step shortening helps: a local minimum or a limit
                 }
             }
         }
-        if best.as_ref().is_none_or(|(b, _, _)| norm < *b) {
-            best = Some((norm, q, err));
-        }
-        let done = best.as_ref().is_some_and(|(_, _, err)| converged(*err));
-        if done || out_of_time(&began) {
-            break;
-        }
+        Ok((norm, err))
     }
-    let (_, qpos, (position_error, rotation_error)) = best.expect("at least one attempt runs");
-    Ok(Solution {
-        converged: converged((position_error, rotation_error)),
-        qpos,
-        iterations,
-        attempts,
-        position_error,
-        rotation_error,
-    })
 }
 
 #[cfg(test)]

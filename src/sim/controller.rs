@@ -716,20 +716,27 @@ fn away_from_ends(ranges: &[(f64, f64)], q: &DVector<f64>, rows: usize) -> Optio
     if q.len() <= rows {
         return None;
     }
-    let mut away = q.clone();
-    let mut any = false;
-    for (k, &(lo, hi)) in ranges.iter().enumerate() {
+    // The push on each joint within END_MARGIN of a range's end; most ticks have none, and
+    // then nothing is allocated.
+    let push = |k: usize, &(lo, hi): &(f64, f64)| {
         let margin = END_MARGIN.min(0.25 * (hi - lo));
         let (to_lo, to_hi) = (q[k] - lo, hi - q[k]);
         if to_lo < margin {
-            away[k] += 0.05 * (margin - to_lo);
-            any = true;
+            0.05 * (margin - to_lo)
         } else if to_hi < margin {
-            away[k] -= 0.05 * (margin - to_hi);
-            any = true;
+            -0.05 * (margin - to_hi)
+        } else {
+            0.0
         }
+    };
+    if ranges.iter().enumerate().all(|(k, r)| push(k, r) == 0.0) {
+        return None;
     }
-    any.then_some(away)
+    let mut away = q.clone();
+    for (k, range) in ranges.iter().enumerate() {
+        away[k] += push(k, range);
+    }
+    Some(away)
 }
 
 /// Motion toward `home` that leaves the end effector (to first order) where it is:
