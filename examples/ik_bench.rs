@@ -258,6 +258,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
+    // Every solution in closed form, when the chain has the UR geometry: time per pose and
+    // how many solutions, each checked by MuJoCo's forward kinematics.
+    if let Ok(closed) = ik::ur::UrArm::recognise(&mut kin) {
+        let mut counts = [0usize; 9];
+        let (mut worst, mut has_origin) = (0.0f64, 0);
+        let began = Instant::now();
+        let found: Vec<_> = samples
+            .iter()
+            .map(|s| {
+                let pose = ik::Pose {
+                    position: s.position,
+                    orientation: s.orientation,
+                };
+                ik::ur::all_solutions(&mut kin, &closed, &pose)
+            })
+            .collect();
+        let per_pose = began.elapsed().as_secs_f64() * 1e6 / args.n as f64;
+        for (s, (solutions, _)) in samples.iter().zip(&found) {
+            counts[solutions.len()] += 1;
+            let target = Target {
+                position: s.position,
+                orientation: Some(s.orientation),
+            };
+            for sol in solutions {
+                let (p, r) = check.errors(&sol.qpos, &target);
+                worst = worst.max(p).max(r);
+            }
+            let turns = |a: f64, b: f64| {
+                let d = (a - b).rem_euclid(std::f64::consts::TAU);
+                d.min(std::f64::consts::TAU - d)
+            };
+            has_origin += solutions
+                .iter()
+                .any(|sol| sol.qpos.iter().zip(&s.q).all(|(a, b)| turns(*a, *b) < 1e-6))
+                as usize;
+        }
+        println!(
+            "closed form (UR geometry): {per_pose:.1} µs a pose for every solution, each checked by MuJoCo's FK (worst {worst:.1e} m or rad); solutions per pose 2/4/6/8: {}/{}/{}/{}; the drawn configuration among them {has_origin} of {}",
+            counts[2], counts[4], counts[6], counts[8], args.n
+        );
+    }
+
     // Throughput: `simrun solve --targets` on the protocol's pose targets from the midpoint,
     // every core, output in order (to a sink here), from reading the file to the last line.
     let cfg = SolveConfig {
@@ -270,6 +312,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
         init: Some(seeds[0].1.clone()),
         json: true,
+        all_solutions: false,
     };
     let mut best_rate = 0.0f64;
     let mut threads = 0;

@@ -264,6 +264,10 @@ pub struct SolveArgs {
     #[arg(long)]
     pub json: bool,
 
+    /// Every solution, in closed form, for an arm with the UR geometry (pose goals only).
+    #[arg(long)]
+    pub all_solutions: bool,
+
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,

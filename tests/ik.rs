@@ -522,3 +522,237 @@ fn solve_targets_on_every_core_keeps_the_file_order() {
         "{stderr}"
     );
 }
+
+/// A position and orientation in the world frame.
+type WorldPose = (Vector3<f64>, UnitQuaternion<f64>);
+
+/// Every closed-form solution of a pose, for 1,000 random configurations of `model`: at most
+/// 8, distinct, inside the ranges, exact by MuJoCo's own forward kinematics (`pose_at`), and
+/// the configuration the pose came from among them (modulo whole turns).
+fn check_closed_form(kin: &mut ArmKinematics, pose_at: &dyn Fn(&[f64]) -> WorldPose) {
+    use simrun::ik::ur;
+    let arm = ur::UrArm::recognise(kin).expect("UR geometry recognised");
+    let limits = kin.limits().to_vec();
+    let turns_apart = |a: f64, b: f64| {
+        let d = (a - b).rem_euclid(std::f64::consts::TAU);
+        d.min(std::f64::consts::TAU - d)
+    };
+    let mut counts = [0usize; 9];
+    for (i, q) in random_configurations(&limits, 1000, 41).iter().enumerate() {
+        let (p, r) = pose_at(q);
+        let target = simrun::ik::Pose {
+            position: p,
+            orientation: r,
+        };
+        let (solutions, _) = ur::all_solutions(kin, &arm, &target);
+        assert!(!solutions.is_empty() && solutions.len() <= 8, "target {i}");
+        counts[solutions.len()] += 1;
+        for (k, s) in solutions.iter().enumerate() {
+            let (p2, r2) = pose_at(&s.qpos);
+            assert!(
+                (p2 - p).norm() < 1e-9 && ik::rotation_error(&r, &r2).norm() < 1e-9,
+                "target {i}, solution {k}: MuJoCo puts it {} m, {} rad off",
+                (p2 - p).norm(),
+                ik::rotation_error(&r, &r2).norm()
+            );
+            for (v, (lo, hi)) in s.qpos.iter().zip(&limits) {
+                assert!(v >= lo && v <= hi, "target {i}: outside a range");
+            }
+            for other in &solutions[..k] {
+                assert!(other
+                    .qpos
+                    .iter()
+                    .zip(&s.qpos)
+                    .any(|(a, b)| turns_apart(*a, *b) > 1e-9));
+            }
+        }
+        assert!(
+            solutions.iter().any(|s| s
+                .qpos
+                .iter()
+                .zip(q)
+                .all(|(a, b)| turns_apart(*a, *b) < 1e-6)),
+            "target {i}: the configuration it came from is missing"
+        );
+    }
+    eprintln!("solutions per pose (0..8): {counts:?}");
+    assert!(counts[8] > 500, "{counts:?}");
+}
+
+#[test]
+fn closed_form_gives_every_solution_on_the_built_in_ur5e() {
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    check_closed_form(&mut kin, &|q| mujoco_pose(&model, q));
+}
+
+#[test]
+#[ignore = "needs the public Menagerie UR5e and UR10e in ../shared/reference (.ci/run runs it there)"]
+fn closed_form_gives_every_solution_on_the_menagerie_ur5e_and_ur10e() {
+    for (file, site) in [
+        ("menagerie_ur5e/ur5e_blog_era_mj22.xml", None),
+        ("menagerie_arms/ur10e_mj22.xml", Some("attachment_site")),
+    ] {
+        let model = Model::from_xml_path(&common::shared_reference(file)).unwrap();
+        let ee = EndEffector::find(&model, "wrist_3_link", site).unwrap();
+        let mut kin = ArmKinematics::new(&model, ee).unwrap();
+        check_closed_form(&mut kin, &|q| {
+            let mut d = Data::new(&model);
+            d.qpos_mut().copy_from_slice(q);
+            d.forward();
+            let pose = ee.pose(&d);
+            (pose.position, pose.orientation)
+        });
+    }
+}
+
+/// On 10,000 random reachable poses, LM's one solution (from the midpoint of the ranges) is
+/// one of the closed form's, modulo whole turns; or, at a singular pose, where solutions form
+/// a continuum, it is as exact.
+#[test]
+fn every_lm_solution_is_one_of_the_closed_form_solutions() {
+    use simrun::ik::ur;
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let arm = ur::UrArm::recognise(&mut kin).unwrap();
+    let limits = kin.limits().to_vec();
+    let solver = simrun::ik::SolverOptions::for_static_ik(SolverKind::Lm).build();
+    let (mut matched, mut singular) = (0, 0);
+    for (i, q) in random_configurations(&limits, 10_000, 43)
+        .iter()
+        .enumerate()
+    {
+        let pose = kin.pose(q);
+        let target = Target {
+            position: pose.position,
+            orientation: Some(pose.orientation),
+        };
+        // Converged far past the usual 1e-5, so that joint angles compare to 1e-4 rad
+        // even where the Jacobian is poorly conditioned.
+        let opts = SolveOptions {
+            seed: i as u64,
+            tol: 1e-10,
+            ..SolveOptions::default()
+        };
+        let lm = ik::solve(&mut kin, solver.as_ref(), &target, &[0.0; 6], &opts).unwrap();
+        // Next to a singularity 1e-10 may be out of reach; the usual 1e-5 never is.
+        assert!(
+            lm.position_error <= 1e-5 && lm.rotation_error.unwrap() <= 1e-5,
+            "target {i}: {lm:?}"
+        );
+        let (solutions, flagged) = ur::all_solutions(&mut kin, &arm, &pose);
+        let same = solutions.iter().any(|s| {
+            s.qpos.iter().zip(&lm.qpos).all(|(a, b)| {
+                let d = (a - b).rem_euclid(std::f64::consts::TAU);
+                d.min(std::f64::consts::TAU - d) < 1e-4
+            })
+        });
+        if same {
+            matched += 1;
+            continue;
+        }
+        // Not one of them: only a pose at or next to a singularity may allow that.
+        let mut jac = DMatrix::zeros(6, 6);
+        kin.evaluate(&lm.qpos, true, &mut jac);
+        let sigma = jac.singular_values().min();
+        assert!(
+            flagged.is_some() || sigma < 1e-3,
+            "target {i}: LM found {:?}, not among {} closed-form solutions (smallest singular value {sigma})",
+            lm.qpos,
+            solutions.len()
+        );
+        singular += 1;
+    }
+    eprintln!("{matched} matched, {singular} at singular poses");
+    assert!(matched >= 9_900, "{matched} matched");
+}
+
+#[test]
+fn closed_form_names_the_wrist_singularity_and_solve_all_solutions_prints_them() {
+    use simrun::ik::ur;
+    let model = model();
+    let mut kin = ArmKinematics::new(
+        &model,
+        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap();
+    let arm = ur::UrArm::recognise(&mut kin).unwrap();
+    // Wrist 2 at 0: axes 4 and 6 in line.
+    let q = [0.3, -1.2, 1.4, -0.7, 0.0, 0.9];
+    let pose = kin.pose(&q);
+    let (solutions, singular) = ur::all_solutions(&mut kin, &arm, &pose);
+    assert_eq!(singular, Some(ur::Singularity::Wrist));
+    assert!(!solutions.is_empty());
+    for s in &solutions {
+        assert!(s.error < 1e-9 && s.rotation_error < 1e-9, "{s:?}");
+    }
+
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "solve",
+            "--goal",
+            "0.4,0.1,0.5",
+            "--quat",
+            "0,1,0,0",
+            "--all-solutions",
+            "--json",
+        ],
+    );
+    assert_success(&out, "--all-solutions");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let list = v["solutions"].as_array().unwrap();
+    assert_eq!(list.len(), 8, "{v}");
+    assert!(v["singular"].is_null());
+    for s in list {
+        let q: Vec<f64> = s["qpos"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let (p, _) = mujoco_pose(&model, &q);
+        assert!((p - Vector3::new(0.4, 0.1, 0.5)).norm() < 1e-9);
+        assert!(s["error"].as_f64().unwrap() < 1e-9);
+    }
+    // Not a UR-type arm, or no orientation: one clear line, exit 2.
+    let arm7 = common::repo().join("tests/models/arm7.xml");
+    for (args, says) in [
+        (
+            vec![
+                "solve",
+                "--model",
+                arm7.to_str().unwrap(),
+                "--site",
+                "flange",
+                "--goal",
+                "0.4,0.1,0.5",
+                "--quat",
+                "0,1,0,0",
+                "--all-solutions",
+            ],
+            "UR geometry",
+        ),
+        (
+            vec!["solve", "--goal", "0.4,0.1,0.5", "--all-solutions"],
+            "--quat",
+        ),
+    ] {
+        let out = simrun(dir.path(), &args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(says) && stderr.lines().count() == 1,
+            "{stderr}"
+        );
+    }
+}

@@ -9,7 +9,7 @@ use serde_json::json;
 
 use crate::arm::Arm;
 use crate::config::solve::{read_targets, SolveConfig, Targets};
-use crate::ik::{self, Solution, Target};
+use crate::ik::{self, ur, Solution, Target};
 use crate::kin::ArmKinematics;
 use crate::Error;
 
@@ -77,14 +77,41 @@ pub fn solve_all(
         .min(targets.len().div_ceil(BLOCK))
         .max(1);
     let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
-    let format = |s: &Solution| -> String {
-        if cfg.json {
-            format!("{}\n", solution_json(s))
+    // --all-solutions: the closed form, for a chain with the UR geometry only.
+    let closed_form = if cfg.all_solutions {
+        let mut probe = kin.clone();
+        Some(ur::UrArm::recognise(&mut probe).map_err(|why| {
+            Error::Config(format!(
+                "--all-solutions needs an arm with the UR geometry (six hinges, axes 2-4 parallel, axes 5 and 6 meeting): {why}"
+            ))
+        })?)
+    } else {
+        None
+    };
+    // One target's printed lines.
+    let solve_one = |kin: &mut ArmKinematics, target: &Target| -> Result<String, Error> {
+        if let Some(closed) = &closed_form {
+            let Some(orientation) = target.orientation else {
+                return Err(Error::Config(
+                    "--all-solutions needs pose goals: give --quat (or seven values a line)".into(),
+                ));
+            };
+            let pose = ik::Pose {
+                position: target.position,
+                orientation,
+            };
+            let (solutions, singular) = ur::all_solutions(kin, closed, &pose);
+            return Ok(all_solutions_text(&solutions, singular, cfg.json));
+        }
+        let solution = ik::solve(kin, solver.as_ref(), target, &start, &cfg.options)
+            .map_err(|e| Error::Config(e.to_string()))?;
+        Ok(if cfg.json {
+            format!("{}\n", solution_json(&solution))
         } else {
             let mut text = Vec::new();
-            write_text(&mut text, s, solver.name()).expect("writing to memory");
+            write_text(&mut text, &solution, solver.name()).expect("writing to memory");
             String::from_utf8(text).expect("formatted as UTF-8")
-        }
+        })
     };
     // Blocks of targets are handed out in order; each comes back as its printed lines, and
     // is written once every block before it has been.
@@ -95,8 +122,7 @@ pub fn solve_all(
         for _ in 0..threads {
             let tx = tx.clone();
             let mut kin = kin.clone();
-            let (next_block, start, solver) = (&next_block, &start, &solver);
-            let format = &format;
+            let (next_block, solve_one) = (&next_block, &solve_one);
             scope.spawn(move || loop {
                 let block = next_block.fetch_add(1, Ordering::Relaxed);
                 if block >= blocks {
@@ -110,16 +136,16 @@ pub fn solve_all(
                 };
                 let mut result = Ok(());
                 for target in &targets[range] {
-                    match ik::solve(&mut kin, solver.as_ref(), target, start, &cfg.options) {
+                    match solve_one(&mut kin, target) {
                         // Ctrl-C or SIGTERM: the target being solved when it came is cut short
                         // and left out; every line printed is a finished solve.
                         _ if crate::interrupt::requested() => {
                             done.whole = false;
                             break;
                         }
-                        Ok(solution) => done.lines.push_str(&format(&solution)),
+                        Ok(lines) => done.lines.push_str(&lines),
                         Err(e) => {
-                            result = Err(Error::Config(e.to_string()));
+                            result = Err(e);
                             break;
                         }
                     }
@@ -167,6 +193,41 @@ pub fn solve_all(
         solved: printed,
         threads,
     })
+}
+
+/// `--all-solutions` output for one target: with `json`, one object holding the `solutions`
+/// list (`qpos`, `error`, `rotation_error`) and `singular` (`"wrist"`, `"shoulder"` or null);
+/// as text, a count and one line per solution.
+fn all_solutions_text(
+    solutions: &[ur::CheckedSolution],
+    singular: Option<ur::Singularity>,
+    json: bool,
+) -> String {
+    if json {
+        return format!(
+            "{}\n",
+            json!({ "solutions": solutions, "singular": singular })
+        );
+    }
+    let mut text = format!("{} solutions (closed form)", solutions.len());
+    match singular {
+        Some(ur::Singularity::Wrist) => text.push_str(
+            "; wrist singularity: axes 4 and 6 in line, a continuum of solutions, shown with joint 6 at 0",
+        ),
+        Some(ur::Singularity::Shoulder) => text.push_str("; shoulder singularity"),
+        None => {}
+    }
+    text.push('\n');
+    for s in solutions {
+        let q: Vec<String> = s.qpos.iter().map(|v| format!("{v:.6}")).collect();
+        text.push_str(&format!(
+            "qpos (rad): {}   error {:.1e} m, {:.1e} rad\n",
+            q.join(", "),
+            s.error,
+            s.rotation_error
+        ));
+    }
+    text
 }
 
 fn solution_json(s: &Solution) -> serde_json::Value {

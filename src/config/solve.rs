@@ -27,6 +27,8 @@ pub struct SolveConfig {
     pub init: Option<Vec<f64>>,
     /// Print JSON (always with `--targets`).
     pub json: bool,
+    /// `--all-solutions`: every closed-form solution of a UR-type arm instead of one.
+    pub all_solutions: bool,
 }
 
 /// The goals of a solve.
@@ -100,6 +102,7 @@ impl SolveConfig {
             options,
             init,
             json: args.json || args.targets.is_some(),
+            all_solutions: args.all_solutions,
         })
     }
 }

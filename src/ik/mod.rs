@@ -11,6 +11,7 @@ mod gd;
 mod gn;
 mod lm;
 mod solve;
+pub mod ur;
 
 use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 
