@@ -43,12 +43,38 @@ fn mujoco_pose(model: &Model, q: &[f64]) -> (Vector3<f64>, UnitQuaternion<f64>) 
     (d.body_pos(b), d.body_quat(b))
 }
 
+/// `simrun solve --json` for the pose (0.4, 0.1, 0.5), tool down (quaternion 0,1,0,0), with
+/// `extra` flags: its one JSON object.
+fn solve_pose_json(dir: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "solve",
+        "--goal",
+        "0.4,0.1,0.5",
+        "--quat",
+        "0,1,0,0",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = simrun(dir, &args);
+    assert_success(&out, &args.join(" "));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// One JSON object per line of stdout.
 fn json_lines(out: &std::process::Output) -> Vec<serde_json::Value> {
     String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect()
+}
+
+/// The built-in UR5e's chain kinematics, to wrist_3_link.
+fn ur5e_kinematics(model: &Model) -> ArmKinematics {
+    ArmKinematics::new(
+        model,
+        EndEffector::find(model, "wrist_3_link", None).unwrap(),
+    )
+    .unwrap()
 }
 
 fn home(model: &Model) -> Vec<f64> {
@@ -67,11 +93,7 @@ fn setups(pose: bool) -> Vec<(SolverKind, usize, f64)> {
 
 fn check_convergence(pose: bool) {
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     let limits = kin.limits().to_vec();
     let configs = random_configurations(&limits, 12, 99);
     for (kind, max_iters, tol) in setups(pose) {
@@ -119,11 +141,7 @@ fn every_solver_reaches_pose_targets_across_the_workspace() {
 #[test]
 fn a_target_beyond_reach_returns_the_closest_pose_not_an_error() {
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     let goal = Vector3::new(2.0, 0.0, 0.5);
     let start = home(&model);
     let at_start = (mujoco_pose(&model, &start).0 - goal).norm();
@@ -153,11 +171,7 @@ fn a_target_beyond_reach_returns_the_closest_pose_not_an_error() {
 #[test]
 fn the_straight_arm_start_gives_finite_steps() {
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     let mut jac = DMatrix::zeros(6, 6);
     kin.evaluate(&[0.0; 6], true, &mut jac);
     let e = nalgebra::DVector::from_column_slice(&[0.1, -0.1, 0.2, 0.3, 0.0, -0.2]);
@@ -192,11 +206,7 @@ fn the_straight_arm_start_gives_finite_steps() {
 #[test]
 fn the_same_seed_gives_bit_identical_results() {
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     // Unreachable, so every restart runs.
     let target = Target::new([1.5, 0.3, 0.2], Some([0.0, 1.0, 0.0, 0.0])).unwrap();
     let run = |kin: &mut ArmKinematics, seed| -> Solution {
@@ -226,19 +236,7 @@ fn the_same_seed_gives_bit_identical_results() {
 #[test]
 fn solve_prints_json_and_handles_a_targets_file() {
     let dir = workdir();
-    let out = simrun(
-        dir.path(),
-        &[
-            "solve",
-            "--goal",
-            "0.4,0.1,0.5",
-            "--quat",
-            "0,1,0,0",
-            "--json",
-        ],
-    );
-    assert_success(&out, "solve --json");
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = solve_pose_json(dir.path(), &[]);
     assert_eq!(v["converged"], true);
     assert_eq!(v["qpos"].as_array().unwrap().len(), 6);
     assert!(v["iterations"].as_u64().unwrap() > 0);
@@ -431,11 +429,7 @@ fn bad_solve_input_is_one_clear_line() {
 #[test]
 fn lm_solves_every_protocol_target_from_the_midpoint_of_the_ranges() {
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     let limits = kin.limits().to_vec();
     let midpoint: Vec<f64> = limits.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
     let solver = simrun::ik::SolverOptions::for_static_ik(SolverKind::Lm).build();
@@ -471,11 +465,7 @@ fn lm_solves_every_protocol_target_from_the_midpoint_of_the_ranges() {
 #[test]
 fn solve_targets_on_every_core_keeps_the_file_order() {
     let model = model();
-    let kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let kin = ur5e_kinematics(&model);
     let limits = kin.limits().to_vec();
     let goals: Vec<(Vector3<f64>, UnitQuaternion<f64>)> = random_configurations(&limits, 700, 5)
         .iter()
@@ -582,11 +572,7 @@ fn check_closed_form(kin: &mut ArmKinematics, pose_at: &dyn Fn(&[f64]) -> WorldP
 #[test]
 fn closed_form_gives_every_solution_on_the_built_in_ur5e() {
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     check_closed_form(&mut kin, &|q| mujoco_pose(&model, q));
 }
 
@@ -617,11 +603,7 @@ fn closed_form_gives_every_solution_on_the_menagerie_ur5e_and_ur10e() {
 fn every_lm_solution_is_one_of_the_closed_form_solutions() {
     use simrun::ik::ur;
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     let arm = ur::UrArm::recognise(&mut kin).unwrap();
     let limits = kin.limits().to_vec();
     let solver = simrun::ik::SolverOptions::for_static_ik(SolverKind::Lm).build();
@@ -679,11 +661,7 @@ fn every_lm_solution_is_one_of_the_closed_form_solutions() {
 fn closed_form_names_the_wrist_singularity_and_solve_all_solutions_prints_them() {
     use simrun::ik::ur;
     let model = model();
-    let mut kin = ArmKinematics::new(
-        &model,
-        EndEffector::find(&model, "wrist_3_link", None).unwrap(),
-    )
-    .unwrap();
+    let mut kin = ur5e_kinematics(&model);
     let arm = ur::UrArm::recognise(&mut kin).unwrap();
     // Wrist 2 at 0: axes 4 and 6 in line.
     let q = [0.3, -1.2, 1.4, -0.7, 0.0, 0.9];
@@ -696,20 +674,7 @@ fn closed_form_names_the_wrist_singularity_and_solve_all_solutions_prints_them()
     }
 
     let dir = workdir();
-    let out = simrun(
-        dir.path(),
-        &[
-            "solve",
-            "--goal",
-            "0.4,0.1,0.5",
-            "--quat",
-            "0,1,0,0",
-            "--all-solutions",
-            "--json",
-        ],
-    );
-    assert_success(&out, "--all-solutions");
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = solve_pose_json(dir.path(), &["--all-solutions"]);
     let list = v["solutions"].as_array().unwrap();
     assert_eq!(list.len(), 8, "{v}");
     assert!(v["singular"].is_null());
