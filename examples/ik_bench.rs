@@ -313,6 +313,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         init: Some(seeds[0].1.clone()),
         json: true,
         all_solutions: false,
+        png: None,
     };
     let mut best_rate = 0.0f64;
     let mut threads = 0;

@@ -268,6 +268,11 @@ pub struct SolveArgs {
     #[arg(long)]
     pub all_solutions: bool,
 
+    /// Draw the start pose and the solved pose side by side, the goal marked and the final
+    /// error written on the picture, into this PNG file (one --goal; it must not exist yet).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["targets", "all_solutions"])]
+    pub png: Option<PathBuf>,
+
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,

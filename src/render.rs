@@ -94,6 +94,55 @@ pub fn frame_the_motion(model: &Model, frames: &[FrameState], spec: &CameraSpec)
     }
 }
 
+/// Side of one panel of [`pose_figure`] (pixels).
+const PANEL: (u32, u32) = (640, 480);
+
+/// Draws `poses` (full configurations, each with its caption) side by side into the PNG
+/// `path`, seen by one camera that frames them all, with the goal marked in each panel.
+pub fn pose_figure(
+    model: &mut Model,
+    ee: EndEffector,
+    gl: crate::mj::GlRequest,
+    poses: &[(&[f64], &str)],
+    goal: &Vector3<f64>,
+    path: &Path,
+) -> Result<(), Error> {
+    model.ensure_offscreen_size(PANEL.0, PANEL.1);
+    let model = &*model;
+    let states: Vec<FrameState> = poses
+        .iter()
+        .enumerate()
+        .map(|(index, (qpos, _))| FrameState {
+            index,
+            t: 0.0,
+            qpos: qpos.to_vec(),
+            goal: *goal,
+        })
+        .collect();
+    let camera = frame_the_motion(model, &states, &CameraSpec::default());
+    let mut renderer = Renderer::new(model, gl, PANEL.0, PANEL.1, &camera)?;
+    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
+    let mut data = Data::new(model);
+    let (width, height) = (PANEL.0 as usize * poses.len(), PANEL.1 as usize);
+    let mut figure = vec![0u8; 3 * width * height];
+    let mut panel = Vec::new();
+    for (k, (state, (_, caption))) in states.iter().zip(poses).enumerate() {
+        pose(&mut data, ee, state, mocap);
+        let decor = Decorations {
+            goal_marker: mocap.is_none().then_some(*goal),
+            trail: &[],
+            overlay: Some(caption),
+        };
+        renderer.render_decorated(&mut data, &decor, &mut panel)?;
+        let row = 3 * PANEL.0 as usize;
+        for (y, src) in panel.chunks_exact(row).enumerate() {
+            let at = 3 * (y * width + k * PANEL.0 as usize);
+            figure[at..at + row].copy_from_slice(src);
+        }
+    }
+    output::write_png(path, &figure, width as u32, height as u32)
+}
+
 /// One rendered frame on its way to the encoders.
 type Frame = Arc<Vec<u8>>;
 

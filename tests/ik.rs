@@ -721,3 +721,83 @@ fn closed_form_names_the_wrist_singularity_and_solve_all_solutions_prints_them()
         );
     }
 }
+
+/// `solve --png`: the start pose and the solved pose side by side (two 640×480 panels), the
+/// goal marked in both (the built-in model's orange goal sphere) and a caption on each; an
+/// existing file is refused and left as it was, and a targets file cannot be drawn.
+#[test]
+fn solve_png_draws_the_start_and_the_solved_pose_side_by_side() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "solve",
+            "--goal",
+            "0.4,0.1,0.5",
+            "--quat",
+            "0,1,0,0",
+            "--png",
+            "fig.png",
+        ],
+    );
+    assert_success(&out, "solve --png");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("converged: true"));
+    let fig = image::open(dir.path().join("fig.png")).unwrap().to_rgb8();
+    assert_eq!(fig.dimensions(), (1280, 480));
+    let half = |x0: u32| {
+        let mut orange = 0;
+        let mut caption = 0;
+        let mut pixels = Vec::new();
+        for y in 0..480 {
+            for x in x0..x0 + 640 {
+                let p = fig.get_pixel(x, y);
+                if p[0] as i32 > p[1] as i32 + 60 && p[0] as i32 > p[2] as i32 + 60 {
+                    orange += 1;
+                }
+                // MuJoCo's overlay text is white on a dark box in the top-left corner.
+                if y < 80 && x < x0 + 320 && p.0.iter().all(|c| *c > 200) {
+                    caption += 1;
+                }
+                pixels.push(p.0);
+            }
+        }
+        (orange, caption, pixels)
+    };
+    let (left_goal, left_text, left) = half(0);
+    let (right_goal, right_text, right) = half(640);
+    assert!(
+        left_goal > 200 && right_goal > 100,
+        "goal marker: {left_goal}, {right_goal} pixels"
+    );
+    assert!(
+        left_text > 50 && right_text > 50,
+        "captions: {left_text}, {right_text} pixels"
+    );
+    let differing = left.iter().zip(&right).filter(|(a, b)| a != b).count();
+    assert!(
+        differing > 10_000,
+        "the two poses look alike: {differing} pixels differ"
+    );
+
+    let before = std::fs::read(dir.path().join("fig.png")).unwrap();
+    for (args, says) in [
+        (
+            vec!["solve", "--goal", "0.3,0.1,0.5", "--png", "fig.png"],
+            "exists",
+        ),
+        (
+            vec!["solve", "--targets", "t.csv", "--png", "other.png"],
+            "--png",
+        ),
+    ] {
+        let out = simrun(dir.path(), &args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(says) && stderr.lines().count() == 1,
+            "{stderr}"
+        );
+    }
+    assert_eq!(std::fs::read(dir.path().join("fig.png")).unwrap(), before);
+    assert!(!dir.path().join("other.png").exists());
+}

@@ -28,7 +28,10 @@ const BLOCK: usize = 64;
 /// Runs `simrun solve`, printing to stdout; with a targets file, then the solves per second
 /// from reading the file to the last line written, on stderr.
 pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
-    let arm = Arm::load(&cfg.arm)?;
+    let mut arm = Arm::load(&cfg.arm)?;
+    if let Some((path, gl)) = &cfg.png {
+        return solve_with_figure(cfg, &mut arm, path, *gl);
+    }
     let read_from = Instant::now();
     let targets = match &cfg.targets {
         Targets::Given(targets) => Cow::Borrowed(targets.as_slice()),
@@ -48,6 +51,80 @@ pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
         );
     }
     Ok(())
+}
+
+/// `simrun solve --png FILE`: the one goal solved and printed, then the start pose and the
+/// solved pose drawn side by side with the goal marked and the final error on the picture.
+fn solve_with_figure(
+    cfg: &SolveConfig,
+    arm: &mut Arm,
+    path: &std::path::Path,
+    gl: crate::mj::GlRequest,
+) -> Result<(), Error> {
+    let Targets::Given(targets) = &cfg.targets else {
+        return Err(Error::Config(
+            "--png draws one --goal, not a targets file".into(),
+        ));
+    };
+    let target = targets[0];
+    let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
+    let (start_qpos, _) = arm.start_pose(cfg.init.as_deref(), "--init")?;
+    let solver = cfg.solver.build();
+    let solution = ik::solve(
+        &mut kin,
+        solver.as_ref(),
+        &target,
+        &arm.chain_q(&start_qpos),
+        &cfg.options,
+    )
+    .map_err(|e| Error::Config(e.to_string()))?;
+    let mut solved_qpos = start_qpos.clone();
+    for (servo, v) in arm.servos.iter().zip(&solution.qpos) {
+        solved_qpos[servo.qpos_adr] = *v;
+    }
+    let mut out = std::io::stdout().lock();
+    let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
+    if cfg.json {
+        writeln!(out, "{}", solution_json(&solution)).map_err(write_err)?;
+    } else {
+        write_text(&mut out, &solution, solver.name()).map_err(write_err)?;
+    }
+    let angles = |q: &[f64]| {
+        q.iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut solved_label = format!(
+        "{}: position error {:.1e} m",
+        solver.name(),
+        solution.position_error
+    );
+    if let Some(r) = solution.rotation_error {
+        solved_label.push_str(&format!(", rotation error {r:.1e} rad"));
+    }
+    solved_label.push_str(&format!(
+        "\n{} iterations{}\nq = ({})",
+        solution.iterations,
+        if solution.converged {
+            ""
+        } else {
+            ", not converged"
+        },
+        angles(&solution.qpos)
+    ));
+    let start_label = format!("start\nq = ({})", angles(&arm.chain_q(&start_qpos)));
+    crate::render::pose_figure(
+        &mut arm.model,
+        arm.ee,
+        gl,
+        &[
+            (&start_qpos, start_label.as_str()),
+            (&solved_qpos, solved_label.as_str()),
+        ],
+        &target.position,
+        path,
+    )
 }
 
 /// What [`solve_all`] did.

@@ -29,6 +29,8 @@ pub struct SolveConfig {
     pub json: bool,
     /// `--all-solutions`: every closed-form solution of a UR-type arm instead of one.
     pub all_solutions: bool,
+    /// `--png FILE`: the start and solved poses drawn side by side, and how to render them.
+    pub png: Option<(std::path::PathBuf, crate::mj::GlRequest)>,
 }
 
 /// The goals of a solve.
@@ -103,6 +105,19 @@ impl SolveConfig {
             init,
             json: args.json || args.targets.is_some(),
             all_solutions: args.all_solutions,
+            png: match &args.png {
+                None => None,
+                Some(path) => {
+                    if path.exists() {
+                        return Err(Error::Config(format!(
+                            "--png {} exists: choose another name or remove it",
+                            path.display()
+                        )));
+                    }
+                    let gl = super::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
+                    Some((path.clone(), gl))
+                }
+            },
         })
     }
 }
