@@ -600,6 +600,16 @@ fn without_gl_libraries_a_render_fails_at_start_naming_the_packages() {
         );
         assert!(!dir.path().join("run").exists(), "--gl {gl} created run/");
     }
+    // `solve --png` needs GL too: it fails before printing the solve or writing the file.
+    let out = simrun_under(
+        dir.path(),
+        &wrapper,
+        bin,
+        &["solve", "--goal", "0.4,0.1,0.5", "--png", "solve.png"],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "solve --png: {stderr}");
+    assert!(out.stdout.is_empty() && !dir.path().join("solve.png").exists());
     // A run without rendering needs no GL at all.
     let out = simrun_under(
         dir.path(),

@@ -53,8 +53,9 @@ pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
     Ok(())
 }
 
-/// `simrun solve --png FILE`: the one goal solved and printed, then the start pose and the
-/// solved pose drawn side by side with the goal marked and the final error on the picture.
+/// `simrun solve --png FILE`: the one goal solved; the start pose and the solved pose drawn
+/// side by side with the goal marked and the final error on the picture; then the solve
+/// printed as without `--png`.
 fn solve_with_figure(
     cfg: &SolveConfig,
     arm: &mut Arm,
@@ -82,13 +83,6 @@ fn solve_with_figure(
     for (servo, v) in arm.servos.iter().zip(&solution.qpos) {
         solved_qpos[servo.qpos_adr] = *v;
     }
-    let mut out = std::io::stdout().lock();
-    let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
-    if cfg.json {
-        writeln!(out, "{}", solution_json(&solution)).map_err(write_err)?;
-    } else {
-        write_text(&mut out, &solution, solver.name()).map_err(write_err)?;
-    }
     let angles = |q: &[f64]| {
         q.iter()
             .map(|v| format!("{v:.2}"))
@@ -114,6 +108,8 @@ fn solve_with_figure(
         angles(&solution.qpos)
     ));
     let start_label = format!("start\nq = ({})", angles(&arm.chain_q(&start_qpos)));
+    // The picture first: without GL (or with a full disk) the command fails before it has
+    // printed anything.
     crate::render::pose_figure(
         &mut arm.model,
         arm.ee,
@@ -124,7 +120,15 @@ fn solve_with_figure(
         ],
         &target.position,
         path,
-    )
+    )?;
+    let mut out = std::io::stdout().lock();
+    let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
+    if cfg.json {
+        writeln!(out, "{}", solution_json(&solution)).map_err(write_err)?;
+    } else {
+        write_text(&mut out, &solution, solver.name()).map_err(write_err)?;
+    }
+    Ok(())
 }
 
 /// What [`solve_all`] did.
