@@ -60,6 +60,17 @@ fn solve_pose_json(dir: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// `simrun args` fails as bad input: exit 2 and one line on stderr that contains `says`.
+fn assert_refused(dir: &std::path::Path, args: &[&str], says: &str) {
+    let out = simrun(dir, args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+    assert!(
+        stderr.contains(says) && stderr.lines().count() == 1,
+        "{args:?}: {stderr}"
+    );
+}
+
 /// One JSON object per line of stdout.
 fn json_lines(out: &std::process::Output) -> Vec<serde_json::Value> {
     String::from_utf8_lossy(&out.stdout)
@@ -712,13 +723,7 @@ fn closed_form_names_the_wrist_singularity_and_solve_all_solutions_prints_them()
             "--quat",
         ),
     ] {
-        let out = simrun(dir.path(), &args);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{stderr}");
-        assert!(
-            stderr.contains(says) && stderr.lines().count() == 1,
-            "{stderr}"
-        );
+        assert_refused(dir.path(), &args, says);
     }
 }
 
@@ -790,13 +795,7 @@ fn solve_png_draws_the_start_and_the_solved_pose_side_by_side() {
             "--png",
         ),
     ] {
-        let out = simrun(dir.path(), &args);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{stderr}");
-        assert!(
-            stderr.contains(says) && stderr.lines().count() == 1,
-            "{stderr}"
-        );
+        assert_refused(dir.path(), &args, says);
     }
     assert_eq!(std::fs::read(dir.path().join("fig.png")).unwrap(), before);
     assert!(!dir.path().join("other.png").exists());

@@ -335,8 +335,8 @@ impl<'a> Descent<'a> {
     }
 
     /// Brings `q` inside the ranges: wrapping joints by whole turns, the others by clamping.
-    fn clamp(&self, q: &mut [f64]) {
-        for ((v, &(lo, hi)), &wraps) in q.iter_mut().zip(&self.limits).zip(&self.wraps) {
+    fn clamp(limits: &[(f64, f64)], wraps: &[bool], q: &mut [f64]) {
+        for ((v, &(lo, hi)), &wraps) in q.iter_mut().zip(limits).zip(wraps) {
             if wraps && !(lo..=hi).contains(v) && v.is_finite() {
                 *v = lo + (*v - lo).rem_euclid(TAU);
             }
@@ -376,7 +376,7 @@ impl<'a> Descent<'a> {
         q: &mut Vec<f64>,
         creep_test: bool,
     ) -> Result<(f64, (f64, Option<f64>)), IkError> {
-        self.clamp(q);
+        Self::clamp(&self.limits, &self.wraps, q);
         let (target, weight) = (self.target, self.opts.rotation_weight);
         let pose = kin.evaluate(q, self.rotation, &mut self.jac);
         linearize(
@@ -419,9 +419,7 @@ impl<'a> Descent<'a> {
             {
                 *t = if wraps { *new } else { new.clamp(lo, hi) } - old;
             }
-            let mut q_new = std::mem::take(&mut self.q_new);
-            self.clamp(&mut q_new);
-            self.q_new = q_new;
+            Self::clamp(&self.limits, &self.wraps, &mut self.q_new);
             self.jac.mul_to(&self.taken, &mut self.predicted_change);
             let left: f64 = self
                 .e
