@@ -48,6 +48,22 @@ pub struct Cli {
     pub run: RunArgs,
 }
 
+impl Cli {
+    /// The parsed command line, with each run's [`RunArgs::given`] filled in.
+    pub fn from_matches(m: &clap::ArgMatches) -> Result<Cli, clap::Error> {
+        use clap::FromArgMatches;
+        let mut cli = Cli::from_arg_matches(m)?;
+        if m.subcommand().is_none() {
+            cli.run.given = m
+                .ids()
+                .filter(|id| m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine))
+                .map(|id| id.to_string())
+                .collect();
+        }
+        Ok(cli)
+    }
+}
+
 /// Subcommands.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
@@ -411,6 +427,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_render: bool,
 
+    /// Write no report.html in the run folder.
+    #[arg(long)]
+    pub no_report: bool,
+
     /// Print what is happening (GL backend, stage times).
     #[arg(short, long)]
     pub verbose: bool,
@@ -418,6 +438,11 @@ pub struct RunArgs {
     /// Print nothing but errors (no progress bar).
     #[arg(short, long, conflicts_with = "verbose")]
     pub quiet: bool,
+
+    /// The arguments given on the command line (clap's ids, the field names), which the
+    /// report names as the source of their values; filled by [`Cli::from_matches`].
+    #[arg(skip)]
+    pub given: Vec<String>,
 }
 
 /// `--gl`.

@@ -20,7 +20,12 @@ pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
         Some(Command::Solve(args)) => solve::main(&SolveConfig::from_args(args)?),
         Some(Command::Sweep(args)) => sweep::main(args),
         None => {
-            let cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
+            let mut cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
+            let args: Vec<String> = std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect();
+            cfg.provenance.command_line =
+                crate::output::report::command_line(&args, cfg.provenance.mujoco_gl.as_deref());
             let report = run::run(&cfg)?;
             run::print_report(&cfg, &report);
             Ok(())

@@ -6,7 +6,8 @@ use std::time::Instant;
 use crate::arm::Arm;
 use crate::config::RunConfig;
 use crate::mj::{Camera, GlBackend, Renderer};
-use crate::output::plot::PlotSeries;
+use crate::output::plot::{JointAxis, JointSeries, PlotSeries};
+use crate::output::report::{self as page, Animation, JointRow, ModelInfo, Parameter, Source};
 use crate::output::summary::{file_name, Parameters, StageTimes, Summary};
 use crate::output::{self, MetricsCsv};
 use crate::render::{frame_the_motion, render_frames, RenderJob, RenderTimes};
@@ -63,6 +64,8 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     }
     let motors = arm.servos.iter().any(|s| s.motor_gain.is_some());
     let rates = sim::rate_limits(&arm.servos, &cfg.params)?;
+    let joint_axes = joint_axes(&arm.servos);
+    let model_info = model_info(cfg, &arm, &setup);
     let Arm { model, ee, .. } = arm;
     let load_s = started.elapsed().as_secs_f64();
     let renderer = if cfg.render {
@@ -88,12 +91,21 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
     let mut observer = RunObserver {
         csv: MetricsCsv::create(&dir.path().join("metrics.csv"))?,
         plot: PlotSeries::new(sim::tick_count(params.duration, model.timestep()) + 1),
+        joints: JointSeries::new(
+            sim::tick_count(params.duration, model.timestep()) + 1,
+            joint_axes.len(),
+        ),
         frames: renderer.is_some().then(Vec::new),
     };
     let t = Instant::now();
     let metrics = sim::simulate_with(&model, trajectory, ee, start, &params, &mut observer)?;
     let simulate_s = t.elapsed().as_secs_f64();
-    let RunObserver { csv, plot, frames } = observer;
+    let RunObserver {
+        csv,
+        plot,
+        joints,
+        frames,
+    } = observer;
     let frames = frames.unwrap_or_default();
 
     let mut times = StageTimes {
@@ -101,8 +113,9 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         simulate_s,
         ..StageTimes::default()
     };
-    let (mut gif, mut mp4, mut backend) = (None, None, None);
+    let (mut gif, mut mp4, mut backend, mut gl_renderer) = (None, None, None, None);
     if let Some(mut renderer) = renderer {
+        gl_renderer = Some(renderer.gl_renderer().to_string());
         let camera = match fixed_camera {
             Some(id) => Camera::Fixed(id),
             None => frame_the_motion(&model, &frames, &cfg.camera),
@@ -145,14 +158,10 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         params.controller_name(),
         params.solver.kind()
     );
-    output::plot::write_plot(
-        &dir.path().join("plot.png"),
-        &plot.finish(),
-        params.tol,
-        &title,
-    )?;
+    let plot = plot.finish();
+    output::plot::write_plot(&dir.path().join("plot.png"), &plot, params.tol, &title)?;
     times.total_s = started.elapsed().as_secs_f64();
-    let summary = Summary {
+    let mut summary = Summary {
         simrun_version: env!("CARGO_PKG_VERSION"),
         mujoco_version: crate::mj::version_text(crate::mj::library_version()),
         parameters: parameters(
@@ -171,6 +180,35 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         plot: "plot.png",
         wall_time: times.clone(),
     };
+    if cfg.report {
+        let t = Instant::now();
+        let animation = match (&summary.gif, &summary.mp4) {
+            (Some(gif), Some(mp4)) => Some(Animation::Mp4 {
+                mp4: mp4.clone(),
+                gif: gif.clone(),
+            }),
+            (Some(gif), None) => Some(Animation::Gif(gif.clone())),
+            _ => None,
+        };
+        let charts = page::RunCharts {
+            error: output::plot::error_svg(&plot, params.tol)?,
+            paths: output::plot::paths_svg(&plot)?,
+            joints: output::plot::joint_svgs(&joints.finish(), &joint_axes)?,
+        };
+        let html = page::run_page(&page::RunPage {
+            summary: &summary,
+            animation,
+            charts,
+            parameters: parameter_rows(cfg, &summary.parameters, &setup.trajectory),
+            model: model_info,
+            gl_renderer,
+            command_line: cfg.provenance.command_line.clone(),
+        });
+        page::write(&dir.path().join("report.html"), &html)?;
+        times.report_s = t.elapsed().as_secs_f64();
+        times.total_s = started.elapsed().as_secs_f64();
+        summary.wall_time = times.clone();
+    }
     summary.write(&dir.path().join("summary.json"))?;
     Ok(RunReport {
         dir: dir.keep(),
@@ -223,17 +261,249 @@ fn parameters(
     }
 }
 
+/// The chain joints as the report's charts label them.
+fn joint_axes(servos: &[crate::mj::JointDrive]) -> Vec<JointAxis> {
+    servos
+        .iter()
+        .map(|s| JointAxis {
+            name: s.joint.clone(),
+            unit: if s.hinge { "rad" } else { "m" },
+            range: s.range,
+            force_range: s.force_range,
+        })
+        .collect()
+}
+
+/// The model part of the report.
+fn model_info(cfg: &RunConfig, arm: &Arm, setup: &crate::arm::Setup) -> ModelInfo {
+    let start = arm.chain_q(&setup.start);
+    let range = |r: Option<(f64, f64)>, unit: &str| {
+        r.map_or("unlimited".to_string(), |(lo, hi)| format!("{lo:.4} … {hi:.4} {unit}"))
+    };
+    let joints = arm
+        .servos
+        .iter()
+        .zip(start)
+        .map(|(s, start)| {
+            let unit = if s.hinge { "rad" } else { "m" };
+            let force_unit = if s.hinge { "N·m" } else { "N" };
+            let kind = match s.motor_gain {
+                Some(g) => format!("torque motor, gain {g}"),
+                None => format!("position servo, kp {} kv {}", s.kp, s.kv),
+            };
+            let mut actuator = format!(
+                "{} ({kind}, gear {}, force {})",
+                arm.model.actuator_name(s.actuator),
+                s.gear,
+                range(s.force_range, force_unit)
+            );
+            if let Some((lo, hi)) = s.ctrl_range {
+                actuator.push_str(&format!(", ctrl {lo:.4} … {hi:.4}"));
+            }
+            JointRow {
+                name: s.joint.clone(),
+                kind: if s.hinge { "hinge" } else { "slide" },
+                range: range(s.range, unit),
+                actuator,
+                start,
+            }
+        })
+        .collect();
+    ModelInfo {
+        file: cfg.arm.model.describe(),
+        end_effector: match &cfg.arm.site {
+            Some(site) => format!("site {site} on body {}", cfg.arm.body),
+            None => format!("body {}", cfg.arm.body),
+        },
+        joints,
+        start_from: setup.start_from.to_string(),
+    }
+}
+
+/// Every parameter of the run, with where its value came from.
+fn parameter_rows(
+    cfg: &RunConfig,
+    p: &crate::output::summary::Parameters,
+    trajectory: &crate::traj::Trajectory,
+) -> Vec<Parameter> {
+    let given = &cfg.provenance;
+    let from = |id: &str, flag: &'static str| {
+        if given.given(id) {
+            Source::Flag(flag)
+        } else {
+            Source::Default
+        }
+    };
+    // Six decimals: π shows as 3.141593, not all seventeen digits.
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{}", (x * 1e6).round() / 1e6))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let row = |name, value: String, source| Parameter {
+        name,
+        value,
+        source,
+    };
+    let mut rows = vec![
+        row("trajectory", p.trajectory.clone(), from("traj", "--traj")),
+        row(
+            "goal path",
+            serde_json::to_string(&p.path).unwrap_or_default(),
+            if given.given("goal") {
+                Source::Flag("--goal")
+            } else {
+                Source::Trajectory
+            },
+        ),
+        row(
+            "orientation (w, x, y, z)",
+            p.orientation.map_or("free (position only)".into(), |q| list(&q)),
+            if given.given("quat") {
+                Source::Flag("--quat")
+            } else if p.orientation.is_some() {
+                Source::Trajectory
+            } else {
+                Source::Default
+            },
+        ),
+        row(
+            "duration",
+            format!("{} s", p.duration_s),
+            if given.given("duration") {
+                Source::Flag("--duration")
+            } else if trajectory.duration.is_some() {
+                Source::Trajectory
+            } else {
+                Source::Default
+            },
+        ),
+        row("model", p.model.clone(), from("model", "--model")),
+        row("body", p.body.clone(), from("body", "--body")),
+        row(
+            "site",
+            p.site.clone().unwrap_or("none".into()),
+            from("site", "--site"),
+        ),
+        row("solver", p.solver.to_string(), from("solver", "--solver")),
+        row(
+            "controller",
+            p.controller.to_string(),
+            from("controller", "--controller"),
+        ),
+        row(
+            "step size",
+            p.step_size.to_string(),
+            from("step_size", "--step-size"),
+        ),
+        row(
+            "damping",
+            p.damping.map_or("none (this solver has none)".into(), |d| d.to_string()),
+            from("damping", "--damping"),
+        ),
+        row(
+            "rotation weight",
+            format!("{} m/rad", p.rotation_weight),
+            from("rotation_weight", "--rotation-weight"),
+        ),
+        row("tol", format!("{} m", p.tol), from("tol", "--tol")),
+        row(
+            "IK updates per tick",
+            p.updates_per_tick.to_string(),
+            from("updates_per_tick", "--updates-per-tick"),
+        ),
+        row(
+            "max joint speed",
+            list(&p.max_joint_vel),
+            from("max_joint_vel", "--max-joint-vel"),
+        ),
+        row(
+            "max joint acceleration",
+            list(&p.max_joint_acc),
+            from("max_joint_acc", "--max-joint-acc"),
+        ),
+        row(
+            "posture gain",
+            p.posture_gain
+                .map_or("off".into(), |g| g.to_string()),
+            if given.given("posture") || given.given("posture_gain") {
+                Source::Flag("--posture")
+            } else {
+                Source::Default
+            },
+        ),
+        row(
+            "joint loop bandwidth",
+            p.bandwidth
+                .map_or("none (the servos close their own loop)".into(), |b| {
+                    format!("{b} rad/s")
+                }),
+            from("bandwidth", "--bandwidth"),
+        ),
+        row(
+            "physics timestep",
+            format!("{} s", p.timestep_s),
+            Source::Model,
+        ),
+        row("frame rate", format!("{} Hz", p.fps), from("fps", "--fps")),
+        row(
+            "frame size",
+            format!("{}×{}", p.width, p.height),
+            from("size", "--size"),
+        ),
+        row(
+            "GL backend",
+            p.gl.clone().unwrap_or("none".into()),
+            if given.given("gl") {
+                Source::Flag("--gl")
+            } else if given.mujoco_gl.is_some() {
+                Source::Environment("MUJOCO_GL")
+            } else {
+                Source::Default
+            },
+        ),
+        row(
+            "camera",
+            p.camera
+                .clone()
+                .unwrap_or("free, framed to the motion".into()),
+            from("camera", "--camera"),
+        ),
+    ];
+    let camera = &cfg.camera;
+    let look_at = camera.lookat.map(|v| list(v.as_slice()));
+    for (value, flag, name) in [
+        (camera.azimuth.map(|v| format!("{v}°")), "--azimuth", "camera azimuth"),
+        (camera.elevation.map(|v| format!("{v}°")), "--elevation", "camera elevation"),
+        (camera.distance.map(|v| format!("{v} m")), "--distance", "camera distance"),
+        (look_at, "--lookat", "camera look-at"),
+    ] {
+        if let Some(value) = value {
+            rows.push(row(name, value, Source::Flag(flag)));
+        }
+    }
+    rows.push(row(
+        "overlay",
+        if p.overlay { "on" } else { "off" }.into(),
+        from("overlay", "--overlay"),
+    ));
+    rows
+}
+
 /// Where a run's ticks and frames go: `metrics.csv` row by row, the thinned plot series, and
 /// the frame states when rendering.
 struct RunObserver {
     csv: MetricsCsv,
     plot: PlotSeries,
+    joints: JointSeries,
     frames: Option<Vec<FrameState>>,
 }
 
 impl Observer for RunObserver {
     fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
         self.plot.add(tick);
+        self.joints.add(tick);
         self.csv.row(tick)
     }
 

@@ -137,6 +137,47 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
 
 /// Renders chosen cells as ordinary runs under `DIR/render/`, each built straight from the
 /// cell's values.
+/// A rendered cell's settings: every swept parameter counts as given, and the command line
+/// is the single run that repeats the cell.
+fn cell_provenance(cfg: &SweepConfig, cell: &crate::sweep::Cell) -> crate::config::Provenance {
+    use crate::output::report::shell_quote;
+    use crate::sweep::{Value, PARAMS};
+    let mujoco_gl = std::env::var("MUJOCO_GL").ok();
+    let mut args = vec!["simrun".to_string()];
+    let mut given = Vec::new();
+    if let crate::arm::ModelSource::File(path) = &cfg.arm.model {
+        args.extend(["--model".into(), path.display().to_string()]);
+        given.push("model".to_string());
+    }
+    args.extend(["--body".into(), cfg.arm.body.clone()]);
+    given.push("body".into());
+    if let Some(site) = &cfg.arm.site {
+        args.extend(["--site".into(), site.clone()]);
+        given.push("site".into());
+    }
+    for (p, value) in PARAMS.iter().zip(&cell.values) {
+        if matches!(value, Value::Absent) {
+            continue;
+        }
+        if p.name == "posture-gain" {
+            args.push("--posture".into());
+        }
+        args.extend([format!("--{}", p.name), value.to_string()]);
+        given.push(p.name.replace('-', "_"));
+    }
+    args.push("--overlay".into());
+    let line = crate::output::report::command_line(&args, mujoco_gl.as_deref());
+    crate::config::Provenance {
+        given,
+        mujoco_gl,
+        command_line: format!(
+            "{line}  # cell {} of the sweep in {}",
+            cell.index,
+            shell_quote(&cfg.dir.display().to_string())
+        ),
+    }
+}
+
 fn render_cells(cfg: &SweepConfig, rows: &[Row], which: RenderWhich) -> Result<(), Error> {
     let chosen: Vec<&Row> = match which {
         RenderWhich::Best => best_per_trajectory(rows).into_values().collect(),
@@ -165,6 +206,8 @@ fn render_cells(cfg: &SweepConfig, rows: &[Row], which: RenderWhich) -> Result<(
             render: true,
             verbose: false,
             quiet: true,
+            report: true,
+            provenance: cell_provenance(cfg, c),
         };
         let report = crate::app::run::run(&run_cfg)?;
         println!(

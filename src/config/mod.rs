@@ -50,6 +50,28 @@ pub struct RunConfig {
     pub verbose: bool,
     /// Print nothing but errors.
     pub quiet: bool,
+    /// Write `report.html`.
+    pub report: bool,
+    /// Where the settings came from, for the report.
+    pub provenance: Provenance,
+}
+
+/// Where a run's settings came from, as its report shows them.
+#[derive(Debug, Clone, Default)]
+pub struct Provenance {
+    /// The arguments given on the command line, by clap id (the field names of `RunArgs`).
+    pub given: Vec<String>,
+    /// `MUJOCO_GL`'s value, when it was set.
+    pub mujoco_gl: Option<String>,
+    /// The command line that reproduces the run.
+    pub command_line: String,
+}
+
+impl Provenance {
+    /// Whether the argument `id` was given on the command line.
+    pub fn given(&self, id: &str) -> bool {
+        self.given.iter().any(|g| g == id)
+    }
 }
 
 impl RunConfig {
@@ -146,6 +168,12 @@ impl RunConfig {
             render: !cli.no_render,
             verbose: cli.verbose,
             quiet: cli.quiet,
+            report: !cli.no_report,
+            provenance: Provenance {
+                given: cli.given.clone(),
+                mujoco_gl: mujoco_gl.map(str::to_string),
+                command_line: String::new(),
+            },
         })
     }
 }

@@ -50,6 +50,7 @@ const OSMESA_PACKAGES: &str = "libosmesa6";
 /// to, so each user makes its own current before drawing.
 pub struct GlContext {
     inner: Inner,
+    renderer: String,
 }
 
 /// The context lives as long as the variant's value; its `Drop` releases it.
@@ -78,7 +79,18 @@ impl GlContext {
                 }
             },
         };
-        Ok(GlContext { inner })
+        // The new context is current: ask it what it runs on.
+        let renderer = match &inner {
+            Inner::Egl(egl) => egl.describe(),
+            Inner::OsMesa(osmesa) => osmesa.describe(),
+        };
+        Ok(GlContext { inner, renderer })
+    }
+
+    /// What the context renders with, as GL names it: `GL_RENDERER` and `GL_VERSION`
+    /// ("llvmpipe (LLVM 15.0.6, 256 bits), OpenGL 4.5 (Compatibility Profile) Mesa 22.3.6").
+    pub fn renderer(&self) -> &str {
+        &self.renderer
     }
 
     /// Makes this context the one the thread's GL calls go to. Cheap when it already is.
@@ -283,6 +295,10 @@ impl Egl {
 }
 
 impl Egl {
+    fn describe(&self) -> String {
+        describe_current(&self._lib, b"eglGetProcAddress\0")
+    }
+
     fn make_current(&self) -> Result<(), Error> {
         // SAFETY: display and context are this value's, alive until it drops.
         unsafe {
@@ -300,6 +316,39 @@ impl Egl {
             }
         }
         Ok(())
+    }
+}
+
+const GL_RENDERER: c_uint = 0x1F01;
+const GL_VERSION: c_uint = 0x1F02;
+
+type GetProcAddress = unsafe extern "C" fn(*const std::os::raw::c_char) -> *const c_void;
+
+/// `GL_RENDERER` and `GL_VERSION` of the current context, through the platform's
+/// `*GetProcAddress` named `getter` in `lib`; "unknown" if either is missing.
+fn describe_current(lib: &Library, getter: &[u8]) -> String {
+    type GetString = unsafe extern "C" fn(c_uint) -> *const std::os::raw::c_char;
+    // SAFETY: `getter` is eglGetProcAddress or OSMesaGetProcAddress, which both return
+    // glGetString's address (or null) for its name; glGetString is called on the context
+    // made current just before, and returns static NUL-terminated strings or null.
+    unsafe {
+        let Ok(get_proc) = lib.get::<GetProcAddress>(getter) else {
+            return "unknown".into();
+        };
+        let address = get_proc(c"glGetString".as_ptr());
+        if address.is_null() {
+            return "unknown".into();
+        }
+        let get_string: GetString = std::mem::transmute(address);
+        let text = |name| {
+            let p = get_string(name);
+            (!p.is_null()).then(|| std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned())
+        };
+        match (text(GL_RENDERER), text(GL_VERSION)) {
+            (Some(r), Some(v)) => format!("{r}, OpenGL {v}"),
+            (Some(r), None) => r,
+            _ => "unknown".into(),
+        }
     }
 }
 
@@ -401,6 +450,10 @@ impl OsMesa {
 }
 
 impl OsMesa {
+    fn describe(&self) -> String {
+        describe_current(&self._lib, b"OSMesaGetProcAddress\0")
+    }
+
     fn make_current(&self) -> Result<(), Error> {
         // SAFETY: the context and its window buffer (width×height RGBA bytes) are this
         // value's; OSMesa writes into the buffer only while the value lives.

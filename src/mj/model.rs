@@ -381,6 +381,13 @@ impl Model {
             .collect()
     }
 
+    /// The actuator's name, or `actuator N` when it has none.
+    pub fn actuator_name(&self, actuator: ActuatorId) -> String {
+        self.id2name(ffi::mjOBJ_ACTUATOR, actuator.0)
+            .filter(|n| !n.is_empty())
+            .unwrap_or_else(|| format!("actuator {}", actuator.0))
+    }
+
     /// Names of all bodies, in id order (unnamed bodies are skipped).
     pub fn body_names(&self) -> Vec<String> {
         (0..self.raw().nbody as usize)

@@ -162,6 +162,11 @@ impl<'m> Renderer<'m> {
         self.gl.backend()
     }
 
+    /// What GL renders with (`GL_RENDERER`, `GL_VERSION`).
+    pub fn gl_renderer(&self) -> &str {
+        self.gl.renderer()
+    }
+
     /// Frame size in pixels.
     pub fn size(&self) -> (u32, u32) {
         (self.width, self.height)

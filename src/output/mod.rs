@@ -1,4 +1,4 @@
-//! Everything a run writes: PNG frames, the GIF, `metrics.csv`, `summary.json`.
+//! Everything a run writes: PNG frames, the GIF, `metrics.csv`, `summary.json`, `report.html`.
 //!
 //! Every file is written to a temporary file in its destination folder and renamed into place
 //! once complete, so an interrupted or failed run never leaves a truncated file under a final
@@ -7,6 +7,7 @@
 pub mod gif;
 pub mod mp4;
 pub mod plot;
+pub mod report;
 pub mod summary;
 
 use std::io::{BufWriter, Write};

@@ -24,6 +24,8 @@ pub struct StageTimes {
     pub gif_s: f64,
     /// MP4 encoding through ffmpeg, on its own thread; 0 without `--mp4`.
     pub mp4_s: f64,
+    /// `report.html`: its charts and the page; 0 with `--no-report`.
+    pub report_s: f64,
     /// The whole run.
     pub total_s: f64,
 }

@@ -151,6 +151,9 @@ pub struct Tick<'a> {
     pub ctrl: &'a [f64],
     /// Joint targets of this tick (rad), before feed-forward.
     pub target: &'a [f64],
+    /// The chain actuators' force (N·m or N, in the actuator's own units, as its force range
+    /// is given) over the step that led to this tick.
+    pub force: &'a [f64],
     /// End-effector position (m).
     pub ee: Vector3<f64>,
     /// Goal position (m).
@@ -371,6 +374,7 @@ pub fn simulate_with(
     // are the chain's joints and servo inputs; `qpos_now` the whole state, for the frames.
     let mut q_now = vec![0.0; n];
     let mut ctrl_now = vec![0.0; n];
+    let mut force_now = vec![0.0; n];
     let mut qpos_now = vec![0.0; model.nq()];
     let mut bias = vec![0.0; model.nv()];
     let mut summary = MetricsAccumulator::new(params.tol);
@@ -460,6 +464,7 @@ pub fn simulate_with(
         for (k, s) in servos.iter().enumerate() {
             q_now[k] = qpos_now[s.qpos_adr];
             ctrl_now[k] = data.ctrl()[s.actuator.0];
+            force_now[k] = data.actuator_force()[s.actuator.0];
         }
         let warning = data.new_warning(&warnings_at_start);
         let warned = warning.is_some();
@@ -489,6 +494,7 @@ pub fn simulate_with(
             q: &q_now,
             ctrl: &ctrl_now,
             target: target.as_slice(),
+            force: &force_now,
             ee: measured.position,
             goal: goal.position,
             rot_error,

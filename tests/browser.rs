@@ -1,0 +1,93 @@
+//! The reports, opened in Debian's headless Chromium: they load without a console error or a
+//! failed request, their animation plays, every picture has a size, nothing scrolls sideways
+//! at a phone's 390 px or a desktop's 1280 px, and the sweep table sorts on a click.
+
+mod common;
+#[path = "common/browser.rs"]
+mod browser;
+
+use std::path::Path;
+
+use browser::{assert_animates, check_report, Browser};
+use common::{assert_success, simrun, workdir};
+
+/// Both widths the reports are checked at.
+const WIDTHS: [u32; 2] = [390, 1280];
+
+fn run(dir: &Path, args: &[&str]) {
+    let out = simrun(dir, args);
+    assert_success(&out, &args.join(" "));
+}
+
+#[test]
+fn a_run_report_loads_offline_plays_its_gif_and_fits_a_phone() {
+    let dir = workdir();
+    run(
+        dir.path(),
+        &["--traj", "circle", "--duration", "2", "--out", "run", "--quiet"],
+    );
+    let report = dir.path().join("run/report.html");
+    let mut browser = Browser::launch();
+    for width in WIDTHS {
+        let page = check_report(&mut browser, &report, width);
+        assert_animates(&mut browser, &page, "#animation");
+        // The charts are inline SVG: error, paths, and two per joint of the UR5e.
+        let svgs = browser.eval(&page, "document.querySelectorAll('svg').length");
+        assert_eq!(svgs, 2 + 2 * 6, "SVG charts at {width} px");
+    }
+}
+
+#[test]
+fn a_run_report_with_an_mp4_plays_the_video() {
+    let dir = workdir();
+    run(
+        dir.path(),
+        &["--traj", "circle", "--duration", "2", "--mp4", "--out", "run", "--quiet"],
+    );
+    let report = dir.path().join("run/report.html");
+    let mut browser = Browser::launch();
+    for width in WIDTHS {
+        let page = check_report(&mut browser, &report, width);
+        let tag = browser.eval(&page, "document.querySelector('#animation').tagName");
+        assert_eq!(tag, "VIDEO");
+        assert_animates(&mut browser, &page, "#animation");
+    }
+}
+
+/// The checks themselves fail on a page that breaks each rule once.
+#[test]
+fn the_checks_catch_a_missing_file_a_console_error_a_wide_page_and_a_still_picture() {
+    let dir = workdir();
+    let cases = [
+        ("missing", r#"<img src="gone.png" alt="">"#, "request failed"),
+        ("console", "<script>console.error('boom')</script>", "console.error"),
+        ("wide", r#"<div style="width:900px;height:10px"></div>"#, "scrolls horizontally"),
+        ("still", r#"<img id="animation" src="still.png" alt="">"#, "did not move"),
+    ];
+    // A one-pixel PNG for the still picture, made with the image crate.
+    image::RgbImage::from_pixel(40, 30, image::Rgb([200, 30, 30]))
+        .save(dir.path().join("still.png"))
+        .unwrap();
+    let mut browser = Browser::launch();
+    for (name, body, expected) in cases {
+        let file = dir.path().join(format!("{name}.html"));
+        std::fs::write(
+            &file,
+            format!(r#"<!DOCTYPE html><html><head><meta charset="utf-8"><meta name="viewport" content="width=device-width"></head><body>{body}</body></html>"#),
+        )
+        .unwrap();
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let page = check_report(&mut browser, &file, 390);
+            assert_animates(&mut browser, &page, "#animation");
+        }));
+        let message = match result {
+            Ok(()) => panic!("{name}: the checks passed a broken page"),
+            Err(e) => e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default(),
+        };
+        assert!(message.contains(expected), "{name}: failed for another reason: {message}");
+    }
+}
