@@ -191,7 +191,11 @@ Examples:
   simrun solve --goal 0.4,0.1,0.5
   simrun solve --goal 0.4,0.1,0.5 --quat 0,1,0,0 --solver lm --json
   simrun solve --goal 0.4,0.1,0.5 --init 0,-1.57,1.57,0,0,0 --max-iters 500 --tol 1e-6
-  simrun solve --targets targets.csv --seed 3   # CSV lines x,y,z[,qw,qx,qy,qz]";
+  simrun solve --targets targets.csv --seed 3   # CSV lines x,y,z[,qw,qx,qy,qz]
+  simrun solve --goal 0.49,0.13,0.59 --png solved.png   # start and solved pose, side by side
+  simrun solve --compare                        # LM, GN, GD on the blog's case: out/solve-compare/
+  simrun solve --compare --goal-at 4.712389,-1.570796,1.570796,4.712389,4.712389,0
+                                                # the goal at the blog's test coordinate";
 
 /// Which model and end effector.
 #[derive(Debug, Clone, clap::Args)]
@@ -217,10 +221,14 @@ pub struct SolveArgs {
         long,
         value_name = "X,Y,Z",
         allow_hyphen_values = true,
-        required_unless_present = "targets",
-        conflicts_with = "targets"
+        required_unless_present_any = ["targets", "compare", "goal_at"],
+        conflicts_with_all = ["targets", "goal_at"]
     )]
     pub goal: Option<String>,
+
+    /// Goal position: where the end effector is at these joint angles (rad), e.g. the blog's test coordinate 4.712389,-1.570796,1.570796,4.712389,4.712389,0.
+    #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true, conflicts_with = "targets")]
+    pub goal_at: Option<String>,
 
     /// Goal orientation as a quaternion w,x,y,z (scalar first); omit for a position-only goal.
     #[arg(
@@ -288,6 +296,22 @@ pub struct SolveArgs {
     /// error written on the picture, into this PNG file (one --goal; it must not exist yet).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["targets", "all_solutions"])]
     pub png: Option<PathBuf>,
+
+    /// Run LM, GN and GD from the same start (q = 0 unless --init) to the same goal, one attempt each with its defaults, and write a figure with a panel per solver, a table and report.html into --out [default goal: the blog's (0.49, 0.13, 0.59) on wrist_3_link].
+    #[arg(long, conflicts_with_all = ["targets", "all_solutions", "png", "solver", "damping", "step_size", "restarts", "budget_ms", "json"])]
+    pub compare: bool,
+
+    /// Folder --compare writes [default: out/solve-compare, or out/solve-compare-2, … if taken].
+    #[arg(long, value_name = "DIR", requires = "compare")]
+    pub out: Option<PathBuf>,
+
+    /// Allow --compare to write into a non-empty --out folder, replacing files of the same names.
+    #[arg(long, requires = "compare")]
+    pub overwrite: bool,
+
+    /// Write no report.html for --compare.
+    #[arg(long, requires = "compare")]
+    pub no_report: bool,
 
     /// Model and end effector.
     #[command(flatten)]

@@ -97,16 +97,18 @@ pub fn frame_the_motion(model: &Model, frames: &[FrameState], spec: &CameraSpec)
 /// Side of one panel of [`pose_figure`] (pixels).
 const PANEL: (u32, u32) = (640, 480);
 
-/// Draws `poses` (full configurations, each with its caption) side by side into the PNG
-/// `path`, seen by one camera that frames them all, with the goal marked in each panel.
+/// Draws `poses` (full configurations, each with its caption) as panels, `columns` to a row,
+/// into the PNG `path`, seen by one camera that frames them all, with the goal marked in each
+/// panel. Returns what GL rendered with (`GL_RENDERER`, `GL_VERSION`).
 pub fn pose_figure(
     model: &mut Model,
     ee: EndEffector,
     gl: crate::mj::GlRequest,
     poses: &[(&[f64], &str)],
     goal: &Vector3<f64>,
+    columns: usize,
     path: &Path,
-) -> Result<(), Error> {
+) -> Result<String, Error> {
     model.ensure_offscreen_size(PANEL.0, PANEL.1);
     let model = &*model;
     let states: Vec<FrameState> = poses
@@ -123,7 +125,9 @@ pub fn pose_figure(
     let mut renderer = Renderer::new(model, gl, PANEL.0, PANEL.1, &camera)?;
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
     let mut data = Data::new(model);
-    let (width, height) = (PANEL.0 as usize * poses.len(), PANEL.1 as usize);
+    let columns = columns.clamp(1, poses.len().max(1));
+    let rows = poses.len().div_ceil(columns);
+    let (width, height) = (PANEL.0 as usize * columns, PANEL.1 as usize * rows);
     let mut figure = vec![0u8; 3 * width * height];
     let mut panel = Vec::new();
     for (k, (state, (_, caption))) in states.iter().zip(poses).enumerate() {
@@ -135,12 +139,21 @@ pub fn pose_figure(
         };
         renderer.render_decorated(&mut data, &decor, &mut panel)?;
         let row = 3 * PANEL.0 as usize;
+        let (x0, y0) = ((k % columns) * PANEL.0 as usize, (k / columns) * PANEL.1 as usize);
         for (y, src) in panel.chunks_exact(row).enumerate() {
-            let at = 3 * (y * width + k * PANEL.0 as usize);
+            let at = 3 * ((y0 + y) * width + x0);
             figure[at..at + row].copy_from_slice(src);
         }
     }
-    output::write_png(path, &figure, width as u32, height as u32)
+    // Panels left over in the last row stay white.
+    for k in poses.len()..rows * columns {
+        let (x0, y0) = ((k % columns) * PANEL.0 as usize, (k / columns) * PANEL.1 as usize);
+        for y in y0..y0 + PANEL.1 as usize {
+            figure[3 * (y * width + x0)..3 * (y * width + x0 + PANEL.0 as usize)].fill(255);
+        }
+    }
+    output::write_png(path, &figure, width as u32, height as u32)?;
+    Ok(renderer.gl_renderer().to_string())
 }
 
 /// One rendered frame on its way to the encoders.

@@ -2,6 +2,7 @@
 //! `simrun sweep` ([`sweep`]). Each validates its flags through [`crate::config`], does its
 //! work through the layers below and prints what it did.
 
+pub mod compare;
 pub mod run;
 pub mod solve;
 pub mod sweep;
@@ -17,18 +18,29 @@ pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
     crate::mj::init()?;
     crate::interrupt::install();
     match &cli.command {
-        Some(Command::Solve(args)) => solve::main(&SolveConfig::from_args(args)?),
+        Some(Command::Solve(args)) => {
+            let mut cfg = SolveConfig::from_args(args)?;
+            if let Some(compare) = &mut cfg.compare {
+                compare.command_line = invocation(mujoco_gl);
+            }
+            solve::main(&cfg)
+        }
         Some(Command::Sweep(args)) => sweep::main(args),
         None => {
             let mut cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
-            let args: Vec<String> = std::env::args_os()
-                .map(|a| a.to_string_lossy().into_owned())
-                .collect();
-            cfg.provenance.command_line =
-                crate::output::report::command_line(&args, cfg.provenance.mujoco_gl.as_deref());
+            cfg.provenance.command_line = invocation(cfg.provenance.mujoco_gl.as_deref());
             let report = run::run(&cfg)?;
             run::print_report(&cfg, &report);
             Ok(())
         }
     }
+}
+
+/// This process's command line, for a report to show how to repeat it; `MUJOCO_GL` in front
+/// when it chose the backend.
+fn invocation(mujoco_gl: Option<&str>) -> String {
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    crate::output::report::command_line(&args, mujoco_gl)
 }

@@ -29,14 +29,23 @@ const BLOCK: usize = 64;
 /// from reading the file to the last line written, on stderr.
 pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
     let mut arm = Arm::load(&cfg.arm)?;
-    if let Some((path, gl)) = &cfg.png {
-        return solve_with_figure(cfg, &mut arm, path, *gl);
-    }
     let read_from = Instant::now();
     let targets = match &cfg.targets {
         Targets::Given(targets) => Cow::Borrowed(targets.as_slice()),
         Targets::File(path) => Cow::Owned(read_targets(path)?),
+        Targets::At(q) => Cow::Owned(vec![target_at(&arm, q)?]),
     };
+    if let Some(compare) = &cfg.compare {
+        return super::compare::compare(cfg, compare, &mut arm, &targets[0]);
+    }
+    if let Some((path, gl)) = &cfg.png {
+        if matches!(cfg.targets, Targets::File(_)) {
+            return Err(Error::Config(
+                "--png draws one --goal, not a targets file".into(),
+            ));
+        }
+        return solve_with_figure(cfg, &mut arm, &targets[0], path, *gl);
+    }
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     let report = solve_all(cfg, &arm, &targets, &mut out)?;
@@ -56,18 +65,25 @@ pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
 /// `simrun solve --png FILE`: the one goal solved; the start pose and the solved pose drawn
 /// side by side with the goal marked and the final error on the picture; then the solve
 /// printed as without `--png`.
+/// `--goal-at Q`: a position-only target where the end effector is at the chain angles `q`
+/// (checked against the joints and their ranges).
+fn target_at(arm: &Arm, q: &[f64]) -> Result<Target, Error> {
+    let (qpos, _) = arm.start_pose(Some(q), "--goal-at")?;
+    let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
+    Ok(Target {
+        position: kin.pose(&arm.chain_q(&qpos)).position,
+        orientation: None,
+    })
+}
+
 fn solve_with_figure(
     cfg: &SolveConfig,
     arm: &mut Arm,
+    target: &Target,
     path: &std::path::Path,
     gl: crate::mj::GlRequest,
 ) -> Result<(), Error> {
-    let Targets::Given(targets) = &cfg.targets else {
-        return Err(Error::Config(
-            "--png draws one --goal, not a targets file".into(),
-        ));
-    };
-    let target = targets[0];
+    let target = *target;
     let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
     let (start_qpos, _) = arm.start_pose(cfg.init.as_deref(), "--init")?;
     let solver = cfg.solver.build();
@@ -119,6 +135,7 @@ fn solve_with_figure(
             (&solved_qpos, solved_label.as_str()),
         ],
         &target.position,
+        2,
         path,
     )?;
     let mut out = std::io::stdout().lock();

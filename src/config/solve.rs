@@ -31,6 +31,26 @@ pub struct SolveConfig {
     pub all_solutions: bool,
     /// `--png FILE`: the start and solved poses drawn side by side, and how to render them.
     pub png: Option<(std::path::PathBuf, crate::mj::GlRequest)>,
+    /// `--compare`: every solver from one start, into a folder.
+    pub compare: Option<Compare>,
+}
+
+/// The blog's static IK case, `--compare`'s default goal (m), reached from q = 0.
+pub const BLOG_GOAL: [f64; 3] = [0.49, 0.13, 0.59];
+
+/// `simrun solve --compare`'s folder and page.
+#[derive(Debug, Clone)]
+pub struct Compare {
+    /// `--out`, else `out/solve-compare` (or the first free `-N`).
+    pub out: Option<std::path::PathBuf>,
+    /// Replace files in a non-empty `--out`.
+    pub overwrite: bool,
+    /// Write report.html.
+    pub report: bool,
+    /// How to render the figure.
+    pub gl: crate::mj::GlRequest,
+    /// The command line that reproduces it, for the page.
+    pub command_line: String,
 }
 
 /// The goals of a solve.
@@ -41,6 +61,9 @@ pub enum Targets {
     /// `--targets FILE`: read once the model is loaded, so that the solves-per-second figure
     /// counts from reading the file to the last line written.
     File(std::path::PathBuf),
+    /// `--goal-at Q`: the end effector's position at these joint angles (and `--quat`'s
+    /// orientation, if given), worked out once the model is loaded.
+    At(Vec<f64>),
 }
 
 impl SolveConfig {
@@ -74,22 +97,28 @@ impl SolveConfig {
                 })
                 .transpose()?,
         };
-        let targets = match (&args.goal, &args.targets) {
-            (Some(goal), _) => {
-                let position = super::parse_point("--goal", goal)?;
-                let orientation = args
-                    .quat
-                    .as_deref()
-                    .map(|q| super::parse_quat("--quat", q))
-                    .transpose()?;
-                Targets::Given(vec![Target {
-                    position: position.into(),
-                    orientation,
-                }])
+        let orientation = args
+            .quat
+            .as_deref()
+            .map(|q| super::parse_quat("--quat", q))
+            .transpose()?;
+        let given = |position: [f64; 3]| {
+            Targets::Given(vec![Target {
+                position: position.into(),
+                orientation,
+            }])
+        };
+        let targets = match (&args.goal, &args.targets, &args.goal_at) {
+            (Some(goal), _, _) => given(super::parse_point("--goal", goal)?),
+            (None, Some(file), _) => Targets::File(file.clone()),
+            (None, None, Some(q)) => {
+                Targets::At(super::parse_list("--goal-at", q, None, "")?)
             }
-            (None, Some(file)) => Targets::File(file.clone()),
-            (None, None) => {
-                return Err(Error::Config("give --goal x,y,z or --targets FILE".into()))
+            (None, None, None) if args.compare => given(BLOG_GOAL),
+            (None, None, None) => {
+                return Err(Error::Config(
+                    "give --goal x,y,z, --goal-at Q1,Q2,... or --targets FILE".into(),
+                ))
             }
         };
         let init = args
@@ -105,6 +134,16 @@ impl SolveConfig {
             init,
             json: args.json || args.targets.is_some(),
             all_solutions: args.all_solutions,
+            compare: args.compare.then(|| -> Result<Compare, Error> {
+                Ok(Compare {
+                    out: args.out.clone(),
+                    overwrite: args.overwrite,
+                    report: !args.no_report,
+                    gl: super::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?,
+                    command_line: String::new(),
+                })
+            })
+            .transpose()?,
             png: match &args.png {
                 None => None,
                 Some(path) => {

@@ -30,7 +30,7 @@ table{border-collapse:collapse;margin:4px 0;font-size:.93em}
 td,th{border-bottom:1px solid #e3e7eb;padding:3px 10px 3px 0;text-align:left;vertical-align:top}
 th{font-weight:600}
 td.num,th.num{text-align:right;font-variant-numeric:tabular-nums}
-.kv td:first-child{color:#4a5560;white-space:nowrap;padding-right:14px}
+.kv td:first-child{color:#4a5560;padding-right:14px;min-width:8em}
 .src{color:#6a7580;font-size:.88em}
 pre{background:#f3f5f7;padding:8px 10px;white-space:pre-wrap;overflow-wrap:anywhere;font-size:.88em}
 code{font-size:.92em}
@@ -234,7 +234,7 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
         }
 
         h2 { "Metrics" }
-        table.kv {
+        div.scroll { table.kv {
             tr { td { "final error" } td { (mm(m.final_error)) } }
             tr { td { "RMS error after 1 s" } td { (mm(m.rms_error_after_1s)) } }
             tr { td { "max error after 1 s" } td { (mm(m.max_error_after_1s)) } }
@@ -256,7 +256,7 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
             } }
             tr { td { "smallest manipulability" } td { (format!("{:.4}", m.min_manipulability)) } }
             tr { td { "ticks" } td { (m.ticks) } }
-        }
+        } }
 
         h2 { "Tracking" }
         div.grid {
@@ -282,11 +282,11 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
         } }
 
         h2 { "Model" }
-        table.kv {
+        div.scroll { table.kv {
             tr { td { "file" } td { (p.model.file) } }
             tr { td { "end effector" } td { (p.model.end_effector) } }
             tr { td { "start pose" } td { "from " (p.model.start_from) } }
-        }
+        } }
         div.scroll { table {
             tr { th { "joint" } th { "kind" } th { "range" } th { "actuator" } th.num { "start" } }
             @for j in &p.model.joints {
@@ -295,12 +295,12 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
         } }
 
         h2 { "Versions and timing" }
-        table.kv {
+        div.scroll { table.kv {
             tr { td { "simrun" } td { (s.simrun_version) } }
             tr { td { "MuJoCo" } td { (s.mujoco_version) } }
             tr { td { "GL backend" } td { (par.gl.as_deref().unwrap_or("none (not rendered)")) } }
             @if let Some(r) = &p.gl_renderer { tr { td { "GL renderer" } td { (r) } } }
-        }
+        } }
         (stage_table(&s.wall_time))
 
         h2 { "Reproduce" }
@@ -321,13 +321,117 @@ fn stage_table(t: &StageTimes) -> Markup {
         ("the run, to this page", t.total_s),
     ];
     html! {
-        table {
+        div.scroll { table {
             tr { th { "stage" } th.num { "wall time" } }
             @for (name, s) in rows {
                 tr { td { (name) } td.num { (format!("{s:.3} s")) } }
             }
-        }
+        } }
     }
+}
+
+/// One solver's row of the comparison.
+#[derive(Debug, Clone)]
+pub struct CompareRow {
+    /// `lm`, `gn` or `gd`.
+    pub solver: &'static str,
+    /// Within tolerance.
+    pub converged: bool,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Final position error (m).
+    pub position_error: f64,
+    /// Final orientation error (rad), for pose targets.
+    pub rotation_error: Option<f64>,
+    /// Mean wall time of one solve (s).
+    pub time_s: f64,
+    /// The solution (rad).
+    pub qpos: Vec<f64>,
+}
+
+/// Everything `solve --compare`'s page shows.
+#[derive(Debug)]
+pub struct ComparePage<'a> {
+    /// The goal position (m).
+    pub goal: [f64; 3],
+    /// The goal orientation (w, x, y, z), for pose targets.
+    pub orientation: Option<[f64; 4]>,
+    /// The common start (rad).
+    pub start: Vec<f64>,
+    /// One row per solver, in the figure's order.
+    pub rows: &'a [CompareRow],
+    /// Tolerance (m, rad).
+    pub tol: f64,
+    /// Iterations allowed.
+    pub max_iters: usize,
+    /// The model file.
+    pub model: String,
+    /// The end effector.
+    pub end_effector: String,
+    /// `GL_RENDERER`, `GL_VERSION`.
+    pub gl_renderer: &'a str,
+    /// Wall time per stage (s).
+    pub times: [(&'static str, f64); 2],
+    /// The command line that reproduces it.
+    pub command_line: &'a str,
+}
+
+fn list(v: &[f64], decimals: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.decimals$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `solve --compare`'s page.
+pub fn compare_page(p: &ComparePage<'_>) -> Markup {
+    let title = "simrun: LM, GN and GD from one start";
+    let body = html! {
+        h1 { (title) }
+        p.lead {
+            "Goal (" (list(&p.goal, 3)) ") m"
+            @if let Some(q) = p.orientation { ", orientation (" (list(&q, 4)) ")" }
+            " for " (p.end_effector) ", from q = (" (list(&p.start, 3)) ") rad. "
+            "One attempt each, no restarts, at most " (p.max_iters) " iterations, tol " (format!("{:e}", p.tol)) "."
+        }
+        figure.media {
+            img #figure src="compare.png" alt="the start pose and each solver's result" width="1280" height="960";
+            figcaption { "The start and each solver's result, the goal marked. " a href="compare.png" { "compare.png" } " · " a href="compare.json" { "compare.json" } }
+        }
+        h2 { "Results" }
+        div.scroll { table #results {
+            tr { th { "solver" } th { "converged" } th.num { "iterations" } th.num { "position error" }
+                 @if p.orientation.is_some() { th.num { "rotation error" } }
+                 th.num { "time" } }
+            @for r in p.rows {
+                tr {
+                    td { (r.solver) }
+                    td { @if r.converged { span.good { "yes" } } @else { span.bad { "no" } } }
+                    td.num { (r.iterations) }
+                    td.num { (format!("{:.2e} m", r.position_error)) }
+                    @if p.orientation.is_some() { td.num { (r.rotation_error.map_or("-".into(), |e| format!("{e:.2e} rad"))) } }
+                    td.num { (format!("{:.3} ms", r.time_s * 1e3)) }
+                }
+            }
+        } }
+        h2 { "Solutions" }
+        div.scroll { table {
+            tr { th { "solver" } th { "q (rad)" } }
+            @for r in p.rows { tr { td { (r.solver) } td { (list(&r.qpos, 4)) } } }
+        } }
+        h2 { "Model, versions and timing" }
+        div.scroll { table.kv {
+            tr { td { "model" } td { (p.model) } }
+            tr { td { "end effector" } td { (p.end_effector) } }
+            tr { td { "simrun" } td { (env!("CARGO_PKG_VERSION")) } }
+            tr { td { "MuJoCo" } td { (crate::mj::version_text(crate::mj::library_version())) } }
+            tr { td { "GL renderer" } td { (p.gl_renderer) } }
+            @for (stage, s) in p.times { tr { td { (stage) } td { (format!("{s:.3} s")) } } }
+        } }
+        h2 { "Reproduce" }
+        pre { code { (p.command_line) } }
+    };
+    page(title, body, None)
 }
 
 /// `text` quoted for a POSIX shell when it needs quoting.

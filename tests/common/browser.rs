@@ -315,14 +315,18 @@ pub fn check_report(browser: &mut Browser, report: &Path, width: u32) -> Page {
     assert_eq!(empty, json!([]), "{} at {width} px: elements of no size", report.display());
     let widths = browser.eval(
         &page,
-        "[document.documentElement.scrollWidth, document.documentElement.clientWidth]",
+        "[document.documentElement.scrollWidth, document.documentElement.clientWidth,\
+          [...document.body.querySelectorAll('*')]\
+            .filter(e => e.getBoundingClientRect().right > document.documentElement.clientWidth + 0.5)\
+            .slice(0, 5).map(e => e.tagName + '.' + e.className + ': ' + (e.textContent || '').slice(0, 40))]",
     );
     assert!(
         widths[0].as_f64() <= widths[1].as_f64(),
-        "{} at {width} px scrolls horizontally: content {} px wide in {} px",
+        "{} at {width} px scrolls horizontally: content {} px wide in {} px; sticking out: {}",
         report.display(),
         widths[0],
-        widths[1]
+        widths[1],
+        widths[2]
     );
     page
 }

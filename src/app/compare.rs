@@ -1,0 +1,174 @@
+//! `simrun solve --compare`: LM, GN and GD from one start to one goal, side by side — the
+//! blog's static IK figure, with a table of iterations, final error and time.
+
+use std::time::{Duration, Instant};
+
+use crate::arm::Arm;
+use crate::config::solve::{Compare, SolveConfig};
+use crate::ik::{self, Solution, SolveOptions, SolverKind, SolverOptions, Target};
+use crate::kin::ArmKinematics;
+use crate::output::report::{self as page, CompareRow};
+use crate::Error;
+
+/// The solvers compared, in the order of the panels.
+const SOLVERS: [SolverKind; 3] = [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd];
+/// Each solve is repeated for at least this long, so its time is not one clock tick.
+const TIMING: Duration = Duration::from_millis(50);
+
+/// One solver's result.
+struct Compared {
+    kind: SolverKind,
+    solution: Solution,
+    /// Mean wall time of one solve (s).
+    time_s: f64,
+}
+
+/// Solves `target` with every solver from the same start (`--init`, else q = 0), one attempt
+/// each, and writes `compare.png`, `compare.json` and `report.html` into the folder.
+pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -> Result<(), Error> {
+    let started = Instant::now();
+    let zeros = vec![0.0; arm.servos.len()];
+    let given = cfg.init.as_deref().unwrap_or(&zeros);
+    let (start_qpos, _) = arm.start_pose(Some(given), "--init")?;
+    let start = arm.chain_q(&start_qpos);
+    // One attempt each, no restarts and no clock: each solver's own way from the start.
+    let opts = SolveOptions {
+        restarts: 0,
+        time_budget: None,
+        ..cfg.options
+    };
+    let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
+    let mut results = Vec::new();
+    for kind in SOLVERS {
+        let solver = SolverOptions::for_static_ik(kind).build();
+        let solve = |kin: &mut ArmKinematics| {
+            ik::solve(kin, solver.as_ref(), target, &start, &opts)
+                .map_err(|e| Error::Config(e.to_string()))
+        };
+        let solution = solve(&mut kin)?;
+        let t = Instant::now();
+        let mut reps = 0u32;
+        while reps < 3 || t.elapsed() < TIMING {
+            std::hint::black_box(solve(&mut kin)?);
+            reps += 1;
+            if crate::interrupt::requested() {
+                return Err(Error::Interrupted("interrupted while timing the solvers".into()));
+            }
+        }
+        results.push(Compared {
+            kind,
+            solution,
+            time_s: t.elapsed().as_secs_f64() / f64::from(reps),
+        });
+    }
+    let solve_s = started.elapsed().as_secs_f64();
+
+    let dir = crate::output::prepare_run_dir(c.out.as_deref(), "solve-compare", c.overwrite)?;
+    let qpos_of = |q: &[f64]| {
+        let mut qpos = start_qpos.clone();
+        for (servo, v) in arm.servos.iter().zip(q) {
+            qpos[servo.qpos_adr] = *v;
+        }
+        qpos
+    };
+    let angles = |q: &[f64]| {
+        q.iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut poses = vec![(start_qpos.clone(), format!("start\nq = ({})", angles(&start)))];
+    for r in &results {
+        let s = &r.solution;
+        let verdict = if s.converged { "converged" } else { "not converged" };
+        poses.push((
+            qpos_of(&s.qpos),
+            format!(
+                "{}: {} iterations, {verdict}\nerror {:.1e} m, {:.3} ms\nq = ({})",
+                r.kind.name(),
+                s.iterations,
+                s.position_error,
+                r.time_s * 1e3,
+                angles(&s.qpos)
+            ),
+        ));
+    }
+    let panels: Vec<(&[f64], &str)> = poses
+        .iter()
+        .map(|(q, caption)| (q.as_slice(), caption.as_str()))
+        .collect();
+    let t = Instant::now();
+    let gl_renderer = crate::render::pose_figure(
+        &mut arm.model,
+        arm.ee,
+        c.gl,
+        &panels,
+        &target.position,
+        2,
+        &dir.path().join("compare.png"),
+    )?;
+    let figure_s = t.elapsed().as_secs_f64();
+
+    let rows: Vec<CompareRow> = results
+        .iter()
+        .map(|r| CompareRow {
+            solver: r.kind.name(),
+            converged: r.solution.converged,
+            iterations: r.solution.iterations,
+            position_error: r.solution.position_error,
+            rotation_error: r.solution.rotation_error,
+            time_s: r.time_s,
+            qpos: r.solution.qpos.clone(),
+        })
+        .collect();
+    let table = serde_json::json!({
+        "goal": target.position.as_slice(),
+        "orientation": target.orientation.map(|q| crate::kin::wxyz(&q)),
+        "start": start,
+        "tol": opts.tol,
+        "max_iters": opts.max_iters,
+        "solvers": rows.iter().map(|r| serde_json::json!({
+            "solver": r.solver,
+            "converged": r.converged,
+            "iterations": r.iterations,
+            "error": r.position_error,
+            "rotation_error": r.rotation_error,
+            "time_s": r.time_s,
+            "qpos": r.qpos,
+        })).collect::<Vec<_>>(),
+    });
+    crate::output::write_json(&dir.path().join("compare.json"), &table)?;
+    if c.report {
+        let html = page::compare_page(&page::ComparePage {
+            goal: target.position.into(),
+            orientation: target.orientation.map(|q| crate::kin::wxyz(&q)),
+            start: start.clone(),
+            rows: &rows,
+            tol: opts.tol,
+            max_iters: opts.max_iters,
+            model: cfg.arm.model.describe(),
+            end_effector: match &cfg.arm.site {
+                Some(site) => format!("site {site} on body {}", cfg.arm.body),
+                None => format!("body {}", cfg.arm.body),
+            },
+            gl_renderer: &gl_renderer,
+            times: [("solve and time the solvers", solve_s), ("render the figure", figure_s)],
+            command_line: &c.command_line,
+        });
+        page::write(&dir.path().join("report.html"), &html)?;
+    }
+    let dir = dir.keep();
+    println!("{}: {} solvers from q = ({})", dir.display(), rows.len(), angles(&start));
+    println!("solver  converged  iterations  position error  time");
+    for r in &rows {
+        println!(
+            "{:<6}  {:<9}  {:>10}  {:>12.3e} m  {:>8.3} ms",
+            r.solver,
+            if r.converged { "yes" } else { "no" },
+            r.iterations,
+            r.position_error,
+            r.time_s * 1e3
+        );
+    }
+    Ok(())
+}
