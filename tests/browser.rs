@@ -91,3 +91,19 @@ fn the_checks_catch_a_missing_file_a_console_error_a_wide_page_and_a_still_pictu
         assert!(message.contains(expected), "{name}: failed for another reason: {message}");
     }
 }
+
+#[test]
+fn the_solve_compare_report_shows_its_figure_and_table_at_both_widths() {
+    let dir = workdir();
+    run(dir.path(), &["solve", "--compare", "--out", "cmp"]);
+    let report = dir.path().join("cmp/report.html");
+    let mut browser = Browser::launch();
+    for width in WIDTHS {
+        let page = check_report(&mut browser, &report, width);
+        let figure = browser::element_box(&mut browser, &page, "#figure");
+        // The 1280×960 figure fills the column, never more than the window.
+        assert!(figure[2] > 300.0 && figure[2] <= width as f64, "{figure:?} at {width} px");
+        let rows = browser.eval(&page, "document.querySelectorAll('#results tr').length");
+        assert_eq!(rows, 4, "a header and three solvers");
+    }
+}

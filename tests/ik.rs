@@ -3,6 +3,8 @@
 
 mod common;
 
+use std::f64::consts::FRAC_PI_2;
+
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 use simrun::arm::BUILTIN_MODEL;
 use simrun::ik::{self, Kinematics, Solution, SolveOptions, SolverKind, Target};
@@ -799,4 +801,79 @@ fn solve_png_draws_the_start_and_the_solved_pose_side_by_side() {
     }
     assert_eq!(std::fs::read(dir.path().join("fig.png")).unwrap(), before);
     assert!(!dir.path().join("other.png").exists());
+}
+
+#[test]
+fn solve_compare_runs_every_solver_from_the_blog_start_into_its_folder() {
+    let dir = workdir();
+    let out = simrun(dir.path(), &["solve", "--compare", "--out", "cmp"]);
+    assert_success(&out, "solve --compare");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    for solver in ["lm ", "gn ", "gd "] {
+        assert!(stdout.lines().any(|l| l.starts_with(solver)), "{stdout}");
+    }
+    let table: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("cmp/compare.json")).unwrap()).unwrap();
+    assert_eq!(table["goal"], serde_json::json!([0.49, 0.13, 0.59]));
+    assert_eq!(table["start"], serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    let solvers = table["solvers"].as_array().unwrap();
+    let names: Vec<&str> = solvers.iter().map(|s| s["solver"].as_str().unwrap()).collect();
+    assert_eq!(names, ["lm", "gn", "gd"]);
+    // Each row is what that solver reaches from q = 0: checked against MuJoCo's own forward
+    // kinematics, and LM and GN converge on the blog's case in a few iterations.
+    let model = model();
+    for s in solvers {
+        let q: Vec<f64> = serde_json::from_value(s["qpos"].clone()).unwrap();
+        let (at, _) = mujoco_pose(&model, &q);
+        let error = (at - Vector3::new(0.49, 0.13, 0.59)).norm();
+        assert!((error - s["error"].as_f64().unwrap()).abs() < 1e-9, "{s}");
+        assert!(s["time_s"].as_f64().unwrap() > 0.0);
+    }
+    for s in &solvers[..2] {
+        assert_eq!(s["converged"], true, "{s}");
+        assert!(s["iterations"].as_u64().unwrap() < 30, "{s}");
+    }
+    // Gradient descent takes more iterations than either.
+    assert!(solvers[2]["iterations"].as_u64() > solvers[0]["iterations"].as_u64());
+    let fig = image::open(dir.path().join("cmp/compare.png")).unwrap().to_rgb8();
+    assert_eq!(fig.dimensions(), (1280, 960), "start and three solvers, two to a row");
+    let html = std::fs::read_to_string(dir.path().join("cmp/report.html")).unwrap();
+    assert!(html.contains(r#"src="compare.png""#) && html.contains("solve --compare --out cmp"));
+
+    // The folder is not overwritten unasked; flags that would change a solver are refused.
+    let again = simrun(dir.path(), &["solve", "--compare", "--out", "cmp"]);
+    assert_eq!(again.status.code(), Some(4), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--overwrite"));
+    assert_refused(dir.path(), &["solve", "--compare", "--solver", "gd"], "cannot be used with");
+    assert_refused(dir.path(), &["solve", "--goal", "0.4,0.1,0.5", "--out", "x"], "--compare");
+}
+
+#[test]
+fn goal_at_puts_the_goal_where_the_blog_test_coordinate_puts_the_end_effector() {
+    let test_coordinate = [
+        3.0 * FRAC_PI_2,
+        -FRAC_PI_2,
+        FRAC_PI_2,
+        3.0 * FRAC_PI_2,
+        3.0 * FRAC_PI_2,
+        0.0,
+    ];
+    let text: Vec<String> = test_coordinate.iter().map(|v| v.to_string()).collect();
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &["solve", "--compare", "--goal-at", &text.join(","), "--out", "tc", "--no-report"],
+    );
+    assert_success(&out, "solve --compare --goal-at");
+    let table: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("tc/compare.json")).unwrap()).unwrap();
+    let goal: Vec<f64> = serde_json::from_value(table["goal"].clone()).unwrap();
+    let (expected, _) = mujoco_pose(&model(), &test_coordinate);
+    assert!((Vector3::from_column_slice(&goal) - expected).norm() < 1e-12, "{goal:?} vs {expected}");
+    assert!(!dir.path().join("tc/report.html").exists(), "--no-report");
+    assert_refused(
+        dir.path(),
+        &["solve", "--goal-at", "0,0,0"],
+        "--goal-at has 3 values; the arm has 6 joints",
+    );
 }
