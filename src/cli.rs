@@ -117,6 +117,10 @@ pub struct SweepArgs {
     #[arg(long, conflicts_with = "shard")]
     pub contact_sheet: bool,
 
+    /// Write no DIR/report.html.
+    #[arg(long)]
+    pub no_report: bool,
+
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,

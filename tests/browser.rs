@@ -107,3 +107,88 @@ fn the_solve_compare_report_shows_its_figure_and_table_at_both_widths() {
         assert_eq!(rows, 4, "a header and three solvers");
     }
 }
+
+/// The sweep table's column `col` (0-based) as numbers, top to bottom.
+fn column(browser: &mut Browser, page: &browser::Page, col: usize) -> Vec<f64> {
+    let v = browser.eval(
+        page,
+        &format!("[...document.querySelectorAll('#cells tbody tr')].map(r => parseFloat(r.cells[{col}].dataset.v ?? r.cells[{col}].textContent))"),
+    );
+    serde_json::from_value(v).unwrap()
+}
+
+#[test]
+fn the_sweep_report_sorts_its_table_links_the_rendered_cell_and_plays_the_contact_sheet() {
+    let dir = workdir();
+    run(
+        dir.path(),
+        &[
+            "sweep", "--damping", "0.5,0.05", "--step-size", "1,0.5", "--duration", "1",
+            "--traj", "circle", "--render", "best", "--contact-sheet", "--out", "sw",
+        ],
+    );
+    let report = dir.path().join("sw/report.html");
+    let mut browser = Browser::launch();
+    for width in WIDTHS {
+        let page = check_report(&mut browser, &report, width);
+        assert_animates(&mut browser, &page, "#animation");
+        assert_eq!(browser.eval(&page, "document.querySelectorAll('svg').length"), 4, "a heatmap per metric");
+        let heads = browser.eval(&page, "[...document.querySelectorAll('#cells thead th')].map(h => h.textContent)");
+        let final_error = heads.as_array().unwrap().iter().position(|h| h == "final error (mm)").unwrap();
+        let unsorted = column(&mut browser, &page, final_error);
+        assert_eq!(unsorted.len(), 4);
+        let mut ascending = unsorted.clone();
+        ascending.sort_by(f64::total_cmp);
+        assert_ne!(unsorted, ascending, "the grid order is not already sorted, or the test proves nothing");
+        let selector = format!("#cells thead th:nth-child({})", final_error + 1);
+        browser.click(&page, &selector);
+        assert_eq!(column(&mut browser, &page, final_error), ascending, "after one click at {width} px");
+        browser.click(&page, &selector);
+        let mut descending = ascending.clone();
+        descending.reverse();
+        assert_eq!(column(&mut browser, &page, final_error), descending, "after a second click");
+        // The rendered cell's own report is linked, and is itself a good page.
+        let links = browser.eval(&page, "[...document.querySelectorAll('#cells a')].map(a => a.getAttribute('href'))");
+        let links: Vec<String> = serde_json::from_value(links).unwrap();
+        assert_eq!(links.len(), 1, "--render best renders one cell: {links:?}");
+        let cell_report = dir.path().join("sw").join(&links[0]);
+        let cell = check_report(&mut browser, &cell_report, width);
+        assert_animates(&mut browser, &cell, "#animation");
+    }
+}
+
+#[test]
+fn the_sweep_report_names_each_failed_cell_with_its_error() {
+    let dir = workdir();
+    // The test arm made to explode: explicit Euler at 50 ms with servo gains of 2e9; the goal
+    // close to the base sets it off.
+    let arm = std::fs::read_to_string(common::repo().join("tests/models/arm7.xml")).unwrap();
+    let unstable = arm
+        .replace(r#"timestep="0.002" integrator="implicit""#, r#"timestep="0.05" integrator="Euler""#)
+        .replace(r#"gainprm="2000" biasprm="0 -2000 -400""#, r#"gainprm="2e9" biasprm="0 -2e9 -400""#);
+    assert_ne!(unstable, arm);
+    std::fs::write(dir.path().join("unstable.xml"), unstable).unwrap();
+    std::fs::write(
+        dir.path().join("near.toml"),
+        "duration = 2.0\n[path]\nkind = \"fixed\"\nposition = [0.3, 0.1, 0.5]\n",
+    )
+    .unwrap();
+    run(
+        dir.path(),
+        &[
+            "sweep", "--model", "unstable.xml", "--site", "flange", "--damping", "0.05,0.5",
+            "--step-size", "1", "--traj", "circle,near.toml", "--out", "sw",
+        ],
+    );
+    let report = dir.path().join("sw/report.html");
+    let mut browser = Browser::launch();
+    let page = check_report(&mut browser, &report, 390);
+    let failed = browser.eval(&page, "[...document.querySelectorAll('#failed li')].map(l => l.textContent)");
+    let failed: Vec<String> = serde_json::from_value(failed).unwrap();
+    assert_eq!(failed.len(), 2, "{failed:?}");
+    for line in &failed {
+        assert!(line.contains("near.toml") && line.contains("became unstable at t ="), "{line}");
+    }
+    let cells = browser.eval(&page, "[...document.querySelectorAll('#cells tbody tr')].filter(r => r.textContent.includes('failed')).length");
+    assert_eq!(cells, 2);
+}

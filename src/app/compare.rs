@@ -138,6 +138,7 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
         })).collect::<Vec<_>>(),
     });
     crate::output::write_json(&dir.path().join("compare.json"), &table)?;
+    let page_started = Instant::now();
     if c.report {
         let html = page::compare_page(&page::ComparePage {
             goal: target.position.into(),
@@ -169,6 +170,9 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
             r.position_error,
             r.time_s * 1e3
         );
+    }
+    if c.report {
+        super::sweep::print_page(&dir.join("report.html"), page_started);
     }
     Ok(())
 }

@@ -527,8 +527,8 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
             eprintln!("simrun: rendered with {b}");
         }
         eprintln!(
-            "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, total {:.3} s",
-            t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.total_s
+            "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, report {:.3} s, total {:.3} s",
+            t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.report_s, t.total_s
         );
     }
     let gif = report

@@ -17,6 +17,10 @@ pub fn main(args: &SweepArgs) -> Result<(), Error> {
     if let Some(SweepCommand::Merge { dir }) = &args.command {
         let report = merge(dir)?;
         finish_outputs(dir, &report.rows)?;
+        let (grid, arm) = crate::sweep::results::read_grid(dir)?;
+        let t = std::time::Instant::now();
+        write_page(dir, &grid, &arm, &report.rows)?;
+        print_page(&dir.join("report.html"), t);
         print!("{}", table(&report.rows));
         println!("{}: merged {} cells", dir.display(), report.rows.len());
         if !report.duplicates.is_empty() {
@@ -98,6 +102,11 @@ pub fn main(args: &SweepArgs) -> Result<(), Error> {
                 let path = write_sheet(&cfg, &report.rows)?;
                 println!("contact sheet: {}", path.display());
             }
+            if !args.no_report {
+                let t = std::time::Instant::now();
+                write_page(&cfg.dir, &cfg.grid, &cfg.arm, &report.rows)?;
+                print_page(&cfg.dir.join("report.html"), t);
+            }
         }
     }
     Ok(())
@@ -107,6 +116,91 @@ pub fn main(args: &SweepArgs) -> Result<(), Error> {
 fn finish_outputs(dir: &Path, rows: &[Row]) -> Result<(), Error> {
     write_json_rows(&dir.join("sweep.json"), rows)?;
     heatmap::write_heatmaps(dir, rows)
+}
+
+/// Prints where a page went, its size and how long it took since `started`.
+pub(crate) fn print_page(path: &Path, started: std::time::Instant) {
+    let bytes = std::fs::metadata(path).map_or(0, |m| m.len());
+    println!(
+        "report: {} ({bytes} bytes, {:.3} s)",
+        path.display(),
+        started.elapsed().as_secs_f64()
+    );
+}
+
+/// `report.html`: heatmaps, the sortable table of cells with links to the rendered cells'
+/// own reports, the contact sheet, the failed cells. Written last, so that it links what the
+/// sweep made.
+fn write_page(
+    dir: &Path,
+    grid: &crate::sweep::Grid,
+    arm: &crate::arm::ArmSpec,
+    rows: &[Row],
+) -> Result<(), Error> {
+    use crate::output::report::{self as page, SweepHeatmap, SweepRow};
+    use crate::sweep::{Value, PARAMS};
+    let columns: Vec<usize> = (0..PARAMS.len())
+        .filter(|&i| grid.lists[i].len() > 1 || ["damping", "step-size"].contains(&PARAMS[i].name))
+        .collect();
+    let shown = |i: usize, v: &Value| match v {
+        Value::Absent => PARAMS[i].absent.to_string(),
+        v => v.to_string(),
+    };
+    let view: Vec<SweepRow> = rows
+        .iter()
+        .map(|r| {
+            let link = format!("render/cell-{:05}/report.html", r.cell.index);
+            SweepRow {
+                index: r.cell.index,
+                params: columns.iter().map(|&i| shown(i, &r.cell.values[i])).collect(),
+                figures: [
+                    r.finite.then_some(r.final_error * 1e3),
+                    r.finite.then_some(r.rms_error_after_1s * 1e3),
+                    r.finite.then_some(r.max_error_after_1s * 1e3),
+                    r.time_to_tol,
+                    r.finite.then_some(r.fraction_within_tol * 100.0),
+                    Some(r.wall_s),
+                ],
+                limits: r.hit_joint_limit || r.hit_force_limit,
+                report: dir.join(&link).is_file().then_some(link),
+                error: (!r.finite)
+                    .then(|| r.error.clone().unwrap_or("the simulation became unstable".into())),
+            }
+        })
+        .collect();
+    let heatmaps = heatmap::heatmap_svgs(rows)?
+        .into_iter()
+        .map(|(metric, svg)| SweepHeatmap {
+            title: metric.title,
+            svg,
+            best: heatmap::best(metric, rows).map_or("none (no cell has a value)".into(), |r| {
+                let v = (metric.value)(r).unwrap_or(f64::NAN);
+                format!("cell {} ({}) at {v:.3}", r.cell.index, r.cell.label(grid))
+            }),
+        })
+        .collect();
+    let mut arm_text = format!("{}, end effector {}", arm.model.describe(), arm.body);
+    if let Some(site) = &arm.site {
+        arm_text.push_str(&format!(" (site {site})"));
+    }
+    let html = page::sweep_page(&page::SweepPage {
+        arm: arm_text,
+        swept: (0..PARAMS.len())
+            .filter(|&i| grid.lists[i].len() > 1)
+            .map(|i| {
+                let values: Vec<String> = grid.lists[i].iter().map(|v| shown(i, v)).collect();
+                (PARAMS[i].flag(), values.join(", "))
+            })
+            .collect(),
+        columns: columns.iter().map(|&i| PARAMS[i].name.to_string()).collect(),
+        rows: &view,
+        heatmaps,
+        contact_sheet: dir
+            .join("contact-sheet.gif")
+            .is_file()
+            .then(|| "contact-sheet.gif".to_string()),
+    });
+    page::write(&dir.join("report.html"), &html)
 }
 
 /// Re-simulates the finite cells and tiles them into `DIR/contact-sheet.gif`.

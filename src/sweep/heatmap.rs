@@ -56,44 +56,147 @@ pub const METRICS: [Metric; 4] = [
 /// Writes `heatmap-<metric>.png` into `dir` for every metric.
 pub fn write_heatmaps(dir: &Path, rows: &[Row]) -> Result<(), Error> {
     crate::output::plot::ensure_font()?;
+    let layout = Layout::new(rows);
+    let (w, h) = layout.size;
     for metric in &METRICS {
         let path = dir.join(format!("heatmap-{}.png", metric.name));
-        let (w, h, rgb) = draw(rows, metric)
-            .map_err(|e| Error::Output(format!("cannot draw {}: {e}", path.display())))?;
+        let mut rgb = vec![255u8; 3 * (w * h) as usize];
+        draw(
+            BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area(),
+            &layout,
+            metric,
+        )
+        .map_err(|e| Error::Output(format!("cannot draw {}: {e}", path.display())))?;
         crate::output::write_png(&path, &rgb, w, h)?;
     }
     Ok(())
 }
 
+/// Every metric's heatmap as an SVG document, for the sweep's page.
+pub fn heatmap_svgs(rows: &[Row]) -> Result<Vec<(&'static Metric, String)>, Error> {
+    crate::output::plot::ensure_font()?;
+    let layout = Layout::new(rows);
+    METRICS
+        .iter()
+        .map(|metric| {
+            let mut svg = String::new();
+            draw(
+                SVGBackend::with_string(&mut svg, layout.size).into_drawing_area(),
+                &layout,
+                metric,
+            )
+            .map_err(|e| Error::Output(format!("cannot draw the {} heatmap: {e}", metric.name)))?;
+            Ok((metric, svg))
+        })
+        .collect()
+}
+
 type Panels<'a> = BTreeMap<String, Vec<&'a Row>>;
 
-fn draw(rows: &[Row], metric: &Metric) -> Result<(u32, u32, Vec<u8>), Box<dyn std::error::Error>> {
-    let mut panels: Panels = BTreeMap::new();
-    // Panels: one per combination of the parameters with a table column (other than the
-    // axes) and of the others that vary.
-    let extras = varying_extras(rows);
-    let (x_axis, y_axis) = (axis("damping"), axis("step-size"));
-    for r in rows {
-        let c = &r.cell;
-        let mut key: Vec<String> = (0..PARAMS.len())
-            .filter(|&i| PARAMS[i].column && i != x_axis && i != y_axis)
-            .map(|i| c.values[i].to_string())
-            .collect();
-        key.extend(extras_of(c, &extras));
-        panels.entry(key.join(" · ")).or_default().push(r);
+/// How the cells fall into panels and onto the axes, the same for every metric.
+struct Layout<'a> {
+    panels: Panels<'a>,
+    x_axis: usize,
+    y_axis: usize,
+    dampings: Vec<Value>,
+    steps: Vec<Value>,
+    cols: u32,
+    rows_n: u32,
+    size: (u32, u32),
+    all: &'a [Row],
+}
+
+impl<'a> Layout<'a> {
+    fn new(rows: &'a [Row]) -> Layout<'a> {
+        let mut panels: Panels = BTreeMap::new();
+        // Panels: one per combination of the parameters with a table column (other than the
+        // axes) and of the others that vary.
+        let extras = varying_extras(rows);
+        let (x_axis, y_axis) = (axis("damping"), axis("step-size"));
+        for r in rows {
+            let c = &r.cell;
+            let mut key: Vec<String> = (0..PARAMS.len())
+                .filter(|&i| PARAMS[i].column && i != x_axis && i != y_axis)
+                .map(|i| c.values[i].to_string())
+                .collect();
+            key.extend(extras_of(c, &extras));
+            panels.entry(key.join(" · ")).or_default().push(r);
+        }
+        let axis_values = |i: usize| -> Vec<Value> {
+            let mut v: Vec<Value> = rows.iter().map(|r| r.cell.values[i].clone()).collect();
+            v.sort_by(|a, b| {
+                a.number()
+                    .unwrap_or(f64::NEG_INFINITY)
+                    .total_cmp(&b.number().unwrap_or(f64::NEG_INFINITY))
+            });
+            v.dedup();
+            v
+        };
+        let (dampings, steps) = (axis_values(x_axis), axis_values(y_axis));
+        let (pw, ph) = (
+            90 + 70 * dampings.len() as u32,
+            90 + 40 * steps.len() as u32,
+        );
+        let cols = (panels.len() as u32).clamp(1, 3);
+        let rows_n = (panels.len() as u32).div_ceil(cols).max(1);
+        Layout {
+            panels,
+            x_axis,
+            y_axis,
+            dampings,
+            steps,
+            cols,
+            rows_n,
+            size: (pw * cols, ph * rows_n + 40),
+            all: rows,
+        }
     }
-    let axis_values = |i: usize| -> Vec<Value> {
-        let mut v: Vec<Value> = rows.iter().map(|r| r.cell.values[i].clone()).collect();
-        v.sort_by(|a, b| {
-            a.number()
-                .unwrap_or(f64::NEG_INFINITY)
-                .total_cmp(&b.number().unwrap_or(f64::NEG_INFINITY))
-        });
-        v.dedup();
-        v
-    };
-    let (dampings, steps) = (axis_values(x_axis), axis_values(y_axis));
-    let values: Vec<f64> = rows
+}
+
+/// Whether `a` is better than `b` for `metric`: a higher fraction within tol, else lower.
+fn better(metric: &Metric, a: f64, b: f64) -> bool {
+    if metric.name == "fraction_within_tol" {
+        a > b
+    } else {
+        a < b
+    }
+}
+
+/// The best cell of `cells` for `metric` (the first of equals); `None` when no cell has a
+/// value.
+pub fn best<'r>(metric: &Metric, cells: impl IntoIterator<Item = &'r Row>) -> Option<&'r Row> {
+    let mut best: Option<(&Row, f64)> = None;
+    for r in cells {
+        if let Some(v) = (metric.value)(r).filter(|v| v.is_finite()) {
+            if best.is_none_or(|(_, b)| better(metric, v, b)) {
+                best = Some((r, v));
+            }
+        }
+    }
+    best.map(|(r, _)| r)
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    layout: &Layout<'_>,
+    metric: &Metric,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let Layout {
+        panels,
+        x_axis,
+        y_axis,
+        dampings,
+        steps,
+        cols,
+        rows_n,
+        ..
+    } = layout;
+    let (x_axis, y_axis) = (*x_axis, *y_axis);
+    let values: Vec<f64> = layout
+        .all
         .iter()
         .filter_map(metric.value)
         .filter(|v| v.is_finite())
@@ -113,95 +216,86 @@ fn draw(rows: &[Row], metric: &Metric) -> Result<(u32, u32, Vec<u8>), Box<dyn st
             ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
         }
     };
-    let (pw, ph) = (
-        90 + 70 * dampings.len() as u32,
-        90 + 40 * steps.len() as u32,
-    );
-    let cols = (panels.len() as u32).clamp(1, 3);
-    let rows_n = (panels.len() as u32).div_ceil(cols).max(1);
-    let (w, h) = (pw * cols, ph * rows_n + 40);
-    let mut rgb = vec![255u8; 3 * (w * h) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let root = root.titled(metric.title, ("sans-serif", 20))?;
-        let areas = root.split_evenly((rows_n as usize, cols as usize));
-        for ((title, cells), area) in panels.iter().zip(areas) {
-            let mut chart = ChartBuilder::on(&area)
-                .margin(8)
-                .caption(title, ("sans-serif", 13))
-                .x_label_area_size(36)
-                .y_label_area_size(50)
-                .build_cartesian_2d(
-                    (0..dampings.len()).into_segmented(),
-                    (0..steps.len()).into_segmented(),
-                )?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc("damping λ")
-                .y_desc("step size")
-                .x_labels(dampings.len())
-                .y_labels(steps.len())
-                .x_label_formatter(&|v| {
-                    centre(v)
-                        .and_then(|i| dampings.get(i))
-                        .map_or(String::new(), shown)
-                })
-                .y_label_formatter(&|v| {
-                    centre(v)
-                        .and_then(|i| steps.get(i))
-                        .map_or(String::new(), shown)
-                })
-                .label_style(("sans-serif", 12))
-                .draw()?;
-            for r in cells {
-                let x = dampings
-                    .iter()
-                    .position(|d| *d == r.cell.values[x_axis])
-                    .unwrap_or(0);
-                let y = steps
-                    .iter()
-                    .position(|s| *s == r.cell.values[y_axis])
-                    .unwrap_or(0);
-                let value = (metric.value)(r).filter(|v| v.is_finite());
-                let colour = match value {
-                    Some(v) => {
-                        // Good (low error, early, many ticks in tol) is green; bad is red.
-                        let mut f = scale(v);
-                        if metric.name == "fraction_within_tol" {
-                            f = 1.0 - f;
-                        }
-                        HSLColor(0.33 * (1.0 - f), 0.75, 0.55).to_rgba()
+    root.fill(&WHITE)?;
+    let root = root.titled(metric.title, ("sans-serif", 18))?;
+    let areas = root.split_evenly((*rows_n as usize, *cols as usize));
+    for ((title, cells), area) in panels.iter().zip(areas) {
+        let mut chart = ChartBuilder::on(&area)
+            .margin(8)
+            .caption(title, ("sans-serif", 13))
+            .x_label_area_size(36)
+            .y_label_area_size(50)
+            .build_cartesian_2d(
+                (0..dampings.len()).into_segmented(),
+                (0..steps.len()).into_segmented(),
+            )?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("damping λ")
+            .y_desc("step size")
+            .x_labels(dampings.len())
+            .y_labels(steps.len())
+            .x_label_formatter(&|v| {
+                centre(v)
+                    .and_then(|i| dampings.get(i))
+                    .map_or(String::new(), shown)
+            })
+            .y_label_formatter(&|v| {
+                centre(v)
+                    .and_then(|i| steps.get(i))
+                    .map_or(String::new(), shown)
+            })
+            .label_style(("sans-serif", 12))
+            .draw()?;
+        let best = best(metric, cells.iter().copied());
+        for r in cells {
+            let x = dampings
+                .iter()
+                .position(|d| *d == r.cell.values[x_axis])
+                .unwrap_or(0);
+            let y = steps
+                .iter()
+                .position(|s| *s == r.cell.values[y_axis])
+                .unwrap_or(0);
+            let value = (metric.value)(r).filter(|v| v.is_finite());
+            let colour = match value {
+                Some(v) => {
+                    // Good (low error, early, many ticks in tol) is green; bad is red.
+                    let mut f = scale(v);
+                    if metric.name == "fraction_within_tol" {
+                        f = 1.0 - f;
                     }
-                    None => RGBAColor(180, 180, 180, 1.0),
-                };
-                let (x0, y0, x1, y1) = (
-                    SegmentValue::Exact(x),
-                    SegmentValue::Exact(y),
-                    SegmentValue::Exact(x + 1),
-                    SegmentValue::Exact(y + 1),
-                );
-                chart.draw_series([Rectangle::new([(x0, y0), (x1, y1)], colour.filled())])?;
-                let text = value.map_or("–".to_string(), |v| {
-                    if v >= 100.0 {
-                        format!("{v:.0}")
-                    } else {
-                        format!("{v:.2}")
-                    }
-                });
-                let style = TextStyle::from(("sans-serif", 12).into_font())
-                    .pos(Pos::new(HPos::Center, VPos::Center));
-                chart.draw_series([Text::new(
-                    text,
-                    (SegmentValue::CenterOf(x), SegmentValue::CenterOf(y)),
-                    style,
-                )])?;
+                    HSLColor(0.33 * (1.0 - f), 0.75, 0.55).to_rgba()
+                }
+                None => RGBAColor(180, 180, 180, 1.0),
+            };
+            let corners = [
+                (SegmentValue::Exact(x), SegmentValue::Exact(y)),
+                (SegmentValue::Exact(x + 1), SegmentValue::Exact(y + 1)),
+            ];
+            chart.draw_series([Rectangle::new(corners.clone(), colour.filled())])?;
+            if best.is_some_and(|b| std::ptr::eq(b, *r)) {
+                chart.draw_series([Rectangle::new(corners, BLACK.stroke_width(4))])?;
             }
+            let text = value.map_or("–".to_string(), |v| {
+                if v >= 100.0 {
+                    format!("{v:.0}")
+                } else {
+                    format!("{v:.2}")
+                }
+            });
+            let style = TextStyle::from(("sans-serif", 12).into_font())
+                .pos(Pos::new(HPos::Center, VPos::Center));
+            chart.draw_series([Text::new(
+                text,
+                (SegmentValue::CenterOf(x), SegmentValue::CenterOf(y)),
+                style,
+            )])?;
         }
-        root.present()?;
     }
-    Ok((w, h, rgb))
+    root.present()?;
+    Ok(())
 }
 
 fn centre(v: &SegmentValue<usize>) -> Option<usize> {

@@ -41,10 +41,13 @@ pub struct Row {
     pub hit_force_limit: bool,
     /// Wall time of the cell (s).
     pub wall_s: f64,
+    /// Why the run failed, for a cell that is not finite (commas written as semicolons, so
+    /// the text is one CSV field).
+    pub error: Option<String>,
 }
 
 /// The outcome's columns, after the parameters'.
-const OUTCOME: [&str; 9] = [
+const OUTCOME: [&str; 10] = [
     "finite",
     "final_error",
     "time_to_tol",
@@ -54,6 +57,7 @@ const OUTCOME: [&str; 9] = [
     "hit_joint_limit",
     "hit_force_limit",
     "wall_s",
+    "error",
 ];
 
 /// The header of a results file.
@@ -65,10 +69,10 @@ pub fn header() -> String {
 }
 
 impl Row {
-    /// The row of a finished cell; `None` metrics for a run that became unstable.
-    pub fn new(cell: Cell, m: Option<&Metrics>, wall_s: f64) -> Row {
+    /// The row of a finished cell; `Err` with the reason for a run that became unstable.
+    pub fn new(cell: Cell, m: Result<&Metrics, &str>, wall_s: f64) -> Row {
         match m {
-            Some(m) => Row {
+            Ok(m) => Row {
                 cell,
                 finite: true,
                 final_error: m.final_error,
@@ -79,8 +83,9 @@ impl Row {
                 hit_joint_limit: m.hit_joint_limit,
                 hit_force_limit: m.hit_force_limit,
                 wall_s,
+                error: None,
             },
-            None => Row {
+            Err(why) => Row {
                 cell,
                 finite: false,
                 final_error: f64::NAN,
@@ -91,12 +96,13 @@ impl Row {
                 hit_joint_limit: false,
                 hit_force_limit: false,
                 wall_s,
+                error: Some(why.replace(',', ";").replace(['\n', '\r'], " ")),
             },
         }
     }
 
     /// The outcome's fields as text, in [`OUTCOME`] order.
-    fn outcome(&self) -> [String; 9] {
+    fn outcome(&self) -> [String; 10] {
         [
             self.finite.to_string(),
             self.final_error.to_string(),
@@ -107,6 +113,7 @@ impl Row {
             self.hit_joint_limit.to_string(),
             self.hit_force_limit.to_string(),
             self.wall_s.to_string(),
+            self.error.clone().unwrap_or_default(),
         ]
     }
 
@@ -122,9 +129,11 @@ impl Row {
     }
 
     /// Parses a line written by [`Row::to_csv`]; `None` for anything else (a partial line).
+    /// Lines of the earlier format, without the `error` column, read too.
     pub fn from_csv(line: &str) -> Option<Row> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 1 + PARAMS.len() + OUTCOME.len() {
+        let full = 1 + PARAMS.len() + OUTCOME.len();
+        if f.len() != full && f.len() != full - 1 {
             return None;
         }
         let values = PARAMS
@@ -152,6 +161,7 @@ impl Row {
             hit_joint_limit: o[6].parse().ok()?,
             hit_force_limit: o[7].parse().ok()?,
             wall_s: num(o[8])?,
+            error: o.get(9).filter(|e| !e.is_empty()).map(|e| e.to_string()),
         })
     }
 
@@ -175,6 +185,7 @@ impl Row {
         map.insert("hit_joint_limit".into(), self.hit_joint_limit.into());
         map.insert("hit_force_limit".into(), self.hit_force_limit.into());
         map.insert("wall_s".into(), number(self.wall_s));
+        map.insert("error".into(), serde_json::json!(self.error));
         serde_json::Value::Object(map)
     }
 }
@@ -472,14 +483,19 @@ mod tests {
         let i = super::super::grid::param("max-joint-vel").unwrap();
         grid.lists[i] = PARAMS[i].parse_list("2").unwrap();
         let cell = grid.cells().unwrap().remove(1);
-        let row = Row::new(cell, None, 0.125);
+        let row = Row::new(cell, Err("unstable at t = 0.1, NaN\nin qacc"), 0.125);
         let back = Row::from_csv(&row.to_csv()).unwrap();
         assert_eq!(back.cell, row.cell);
         assert!(!back.finite && back.final_error.is_nan());
+        assert_eq!(back.error.as_deref(), Some("unstable at t = 0.1; NaN in qacc"));
+        // A line of the format before the error column still reads.
+        let old = row.to_csv();
+        let old = &old[..old.rfind(',').unwrap()];
+        assert!(Row::from_csv(old).is_some_and(|r| r.error.is_none()));
         assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
         assert_eq!(
             header(),
-            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s"
+            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error"
         );
     }
 }

@@ -159,8 +159,8 @@ impl Prepared {
         let result = self.simulate(cell, &mut ());
         let wall = t.elapsed().as_secs_f64();
         match result {
-            Ok(metrics) => Ok(Row::new(cell.clone(), Some(&metrics), wall)),
-            Err(Error::Unstable(_)) => Ok(Row::new(cell.clone(), None, wall)),
+            Ok(metrics) => Ok(Row::new(cell.clone(), Ok(&metrics), wall)),
+            Err(Error::Unstable(why)) => Ok(Row::new(cell.clone(), Err(&why), wall)),
             Err(e) => Err(e),
         }
     }
