@@ -122,9 +122,9 @@ fn finish_outputs(dir: &Path, rows: &[Row]) -> Result<(), Error> {
 pub(crate) fn print_page(path: &Path, started: std::time::Instant) {
     let bytes = std::fs::metadata(path).map_or(0, |m| m.len());
     println!(
-        "report: {} ({bytes} bytes, {:.3} s)",
+        "report: {} ({bytes} bytes, {:.1} ms)",
         path.display(),
-        started.elapsed().as_secs_f64()
+        started.elapsed().as_secs_f64() * 1e3
     );
 }
 

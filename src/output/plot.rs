@@ -396,7 +396,37 @@ fn svg(
             .and_then(|_| root.present().map_err(|e| e.to_string()))
             .map_err(|e| Error::Output(format!("cannot draw a report chart: {e}")))?;
     }
-    Ok(text)
+    Ok(tidy_svg(&text))
+}
+
+/// `svg` with the numbers inside its attribute values cut to two decimals: plotters writes
+/// font sizes and coordinates with up to 17 digits, a third of a large chart's bytes.
+pub fn tidy_svg(svg: &str) -> String {
+    let mut out = String::with_capacity(svg.len());
+    let mut in_value = false;
+    let mut decimals: Option<usize> = None;
+    let mut prev = '\0';
+    for c in svg.chars() {
+        if c == '"' {
+            in_value = !in_value && prev == '=';
+            decimals = None;
+        } else if in_value {
+            match (c, decimals) {
+                ('.', None) if prev.is_ascii_digit() => decimals = Some(0),
+                (d, Some(n)) if d.is_ascii_digit() => {
+                    decimals = Some(n + 1);
+                    prev = c;
+                    if n >= 2 {
+                        continue;
+                    }
+                }
+                _ => decimals = None,
+            }
+        }
+        prev = c;
+        out.push(c);
+    }
+    out
 }
 
 /// The tracking-error chart as SVG.
@@ -542,6 +572,15 @@ mod tests {
             error,
             rot_error: None,
         }
+    }
+
+    #[test]
+    fn tidy_svg_cuts_attribute_numbers_only() {
+        let svg = r#"<text x="12.345678" y="3" font-size="9.67741935483871">tol=0.0010000000000000002</text><polyline points="1.25,2.5 3.125,4"/>"#;
+        assert_eq!(
+            tidy_svg(svg),
+            r#"<text x="12.34" y="3" font-size="9.67">tol=0.0010000000000000002</text><polyline points="1.25,2.5 3.12,4"/>"#
+        );
     }
 
     #[test]

@@ -37,6 +37,7 @@ code{font-size:.92em}
 .bad{color:#a31515}
 .good{color:#1b6e2c}
 a{color:#0b5cad}
+.defer{content-visibility:auto;contain-intrinsic-size:auto 900px}
 "#;
 
 /// A page: the shared head and style around `body`, with `script` (inline) at its end.
@@ -556,7 +557,7 @@ pub fn sweep_page(p: &SweepPage<'_>) -> Markup {
         }
         h2 { "Heatmaps" }
         p.lead { "Damping across, step size up; one panel per combination of the other parameters. The outlined cell is the best of its panel; grey cells have no value." }
-        div.grid {
+        div.grid.defer {
             @for h in &p.heatmaps {
                 figure { (PreEscaped(&h.svg)) figcaption { (h.title) ": best " (h.best) } }
             }
@@ -571,7 +572,7 @@ pub fn sweep_page(p: &SweepPage<'_>) -> Markup {
         }
         h2 { "Cells" }
         p.lead { "Click a column's header to sort by it; click again to reverse." }
-        div.scroll { table.sortable #cells {
+        div.scroll.defer { table.sortable #cells {
             thead { tr {
                 th.num { "cell" }
                 @for c in &p.columns { th { (c) } }

@@ -86,7 +86,7 @@ pub fn heatmap_svgs(rows: &[Row]) -> Result<Vec<(&'static Metric, String)>, Erro
                 metric,
             )
             .map_err(|e| Error::Output(format!("cannot draw the {} heatmap: {e}", metric.name)))?;
-            Ok((metric, svg))
+            Ok((metric, crate::output::plot::tidy_svg(&svg)))
         })
         .collect()
 }

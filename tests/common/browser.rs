@@ -167,7 +167,7 @@ impl Browser {
         let nav = self.call(s, "Page.navigate", json!({ "url": url }));
         assert!(nav.get("errorText").is_none(), "cannot open {url}: {nav}");
         self.wait_event(&session, "Page.loadEventFired", since);
-        let page = Page { session };
+        let page = Page { session, target_id };
         // Every image decoded (or failed, which the checks report), every video able to play
         // its first frame (or failed).
         self.eval(
@@ -243,6 +243,11 @@ impl Browser {
         }
     }
 
+    /// Closes the tab.
+    pub fn close(&mut self, page: Page) {
+        self.call(None, "Target.closeTarget", json!({ "targetId": page.target_id }));
+    }
+
     /// Console errors, uncaught exceptions and failed requests of `page` so far.
     pub fn problems(&mut self, page: &Page) -> Problems {
         // A round trip, so that events sent before it have arrived.
@@ -288,6 +293,7 @@ impl Drop for Browser {
 /// A tab of the browser.
 pub struct Page {
     session: String,
+    target_id: String,
 }
 
 /// The checks every report passes, at `width`: no console error or failed request, every
