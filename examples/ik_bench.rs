@@ -314,6 +314,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         json: true,
         all_solutions: false,
         png: None,
+        compare: None,
     };
     let mut best_rate = 0.0f64;
     let mut threads = 0;

@@ -182,7 +182,7 @@ impl JointSeries {
 
     /// Adds the next tick.
     pub fn add(&mut self, tick: &Tick<'_>) {
-        let keep = self.seen % self.stride == 0;
+        let keep = self.seen.is_multiple_of(self.stride);
         self.seen += 1;
         if keep {
             self.pending = None;

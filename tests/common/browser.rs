@@ -1,3 +1,4 @@
+#![allow(dead_code)] // shared by tests/browser.rs and examples/report_bench.rs, which use different parts
 //! Debian's Chromium, headless, driven over the DevTools protocol: the reports are checked in
 //! a real browser. Chromium talks the protocol over a pipe (`--remote-debugging-pipe`: it reads
 //! commands from fd 3 and writes replies and events to fd 4, each message JSON ended by a NUL
