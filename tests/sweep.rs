@@ -31,9 +31,10 @@ fn sweep(cwd: &Path, out: &str, extra: &[&str]) -> std::process::Output {
     simrun(cwd, &args)
 }
 
-/// Fields of a results row: the index, one per swept parameter, nine of outcome.
+/// Fields of a results row: the index, one per swept parameter, ten of outcome (the last
+/// the error of a cell that failed).
 fn columns() -> usize {
-    1 + simrun::sweep::PARAMS.len() + 9
+    1 + simrun::sweep::PARAMS.len() + 10
 }
 
 #[test]
