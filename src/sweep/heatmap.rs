@@ -226,8 +226,8 @@ where
             .x_label_area_size(36)
             .y_label_area_size(50)
             .build_cartesian_2d(
-                (0..dampings.len()).into_segmented(),
-                (0..steps.len()).into_segmented(),
+                segments(dampings.len()).into_segmented(),
+                segments(steps.len()).into_segmented(),
             )?;
         chart
             .configure_mesh()
@@ -296,6 +296,12 @@ where
     }
     root.present()?;
     Ok(())
+}
+
+/// The range whose segments are `n` cells: plotters makes `a..b` into b − a + 1 segments,
+/// and a range of one value (`0..0`) into none, so a single value gets two, one left empty.
+fn segments(n: usize) -> std::ops::Range<usize> {
+    0..n.saturating_sub(1).max(1)
 }
 
 fn centre(v: &SegmentValue<usize>) -> Option<usize> {
