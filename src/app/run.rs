@@ -327,13 +327,16 @@ fn parameter_rows(
     trajectory: &crate::traj::Trajectory,
 ) -> Vec<Parameter> {
     let given = &cfg.provenance;
-    let from = |id: &str, flag: &'static str| {
+    // The flag when it was given, else `otherwise`.
+    let flag_or = |id: &str, flag: &'static str, otherwise: Source| {
         if given.given(id) {
             Source::Flag(flag)
         } else {
-            Source::Default
+            otherwise
         }
     };
+    let from = |id: &str, flag: &'static str| flag_or(id, flag, Source::Default);
+    let file_if = |set: bool| if set { Source::Trajectory } else { Source::Default };
     // Six decimals: π shows as 3.141593, not all seventeen digits.
     let list = |v: &[f64]| {
         v.iter()
@@ -351,33 +354,17 @@ fn parameter_rows(
         row(
             "goal path",
             serde_json::to_string(&p.path).unwrap_or_default(),
-            if given.given("goal") {
-                Source::Flag("--goal")
-            } else {
-                Source::Trajectory
-            },
+            flag_or("goal", "--goal", Source::Trajectory),
         ),
         row(
             "orientation (w, x, y, z)",
             p.orientation.map_or("free (position only)".into(), |q| list(&q)),
-            if given.given("quat") {
-                Source::Flag("--quat")
-            } else if p.orientation.is_some() {
-                Source::Trajectory
-            } else {
-                Source::Default
-            },
+            flag_or("quat", "--quat", file_if(p.orientation.is_some())),
         ),
         row(
             "duration",
             format!("{} s", p.duration_s),
-            if given.given("duration") {
-                Source::Flag("--duration")
-            } else if trajectory.duration.is_some() {
-                Source::Trajectory
-            } else {
-                Source::Default
-            },
+            flag_or("duration", "--duration", file_if(trajectory.duration.is_some())),
         ),
         row("model", p.model.clone(), from("model", "--model")),
         row("body", p.body.clone(), from("body", "--body")),
@@ -427,11 +414,7 @@ fn parameter_rows(
             "posture gain",
             p.posture_gain
                 .map_or("off".into(), |g| g.to_string()),
-            if given.given("posture") || given.given("posture_gain") {
-                Source::Flag("--posture")
-            } else {
-                Source::Default
-            },
+            flag_or("posture_gain", "--posture-gain", from("posture", "--posture")),
         ),
         row(
             "joint loop bandwidth",
@@ -455,13 +438,14 @@ fn parameter_rows(
         row(
             "GL backend",
             p.gl.clone().unwrap_or("none".into()),
-            if given.given("gl") {
-                Source::Flag("--gl")
-            } else if given.mujoco_gl.is_some() {
-                Source::Environment("MUJOCO_GL")
-            } else {
-                Source::Default
-            },
+            flag_or(
+                "gl",
+                "--gl",
+                match given.mujoco_gl.as_deref().map(str::trim) {
+                    Some(v) if !v.is_empty() => Source::Environment("MUJOCO_GL"),
+                    _ => Source::Default,
+                },
+            ),
         ),
         row(
             "camera",

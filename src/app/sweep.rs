@@ -253,7 +253,8 @@ fn cell_provenance(cfg: &SweepConfig, cell: &crate::sweep::Cell) -> crate::confi
         if matches!(value, Value::Absent) {
             continue;
         }
-        if p.name == "posture-gain" {
+        // A gain above 0 is a pull toward `home`, which a run asks for with --posture.
+        if p.name == "posture-gain" && value.number().is_some_and(|g| g > 0.0) {
             args.push("--posture".into());
         }
         args.extend([format!("--{}", p.name), value.to_string()]);
