@@ -509,3 +509,43 @@ fn a_folder_made_with_other_inputs_is_refused() {
     std::fs::write(d.join("arm.xml"), heavier).unwrap();
     refused(sweep(&[]), "another model");
 }
+
+#[test]
+fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep", "--damping", "0.05,0.5", "--step-size", "1", "--posture-gain", "0,0.05",
+            "--duration", "1", "--traj", "circle", "--render", "all", "--out", "s",
+        ],
+    );
+    assert_success(&out, "sweep --render all");
+    let rows = common::sweep_results(&dir.path().join("s"));
+    assert_eq!(rows.len(), 4);
+    for row in &rows {
+        let index = row["index"].as_u64().unwrap();
+        let page = std::fs::read_to_string(
+            dir.path().join(format!("s/render/cell-{index:05}/report.html")),
+        )
+        .unwrap();
+        let start = page.find("<pre><code>").unwrap() + "<pre><code>".len();
+        let line = &page[start..start + page[start..].find("</code>").unwrap()];
+        let command = line.split("  #").next().unwrap();
+        let words: Vec<&str> = command.split_whitespace().collect();
+        assert_eq!(words[0], "simrun", "{line}");
+        let out_dir = format!("again-{index}");
+        let mut args = words[1..].to_vec();
+        args.extend(["--no-render", "--out", &out_dir, "-q"]);
+        let again = simrun(dir.path(), &args);
+        assert_success(&again, command);
+        let summary: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(dir.path().join(&out_dir).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        // The same loop, bit for bit.
+        for metric in ["final_error", "rms_error_after_1s", "max_error_after_1s"] {
+            assert_eq!(summary["metrics"][metric], row[metric], "cell {index}: {metric} ({command})");
+        }
+    }
+}

@@ -253,8 +253,12 @@ fn cell_provenance(cfg: &SweepConfig, cell: &crate::sweep::Cell) -> crate::confi
         if matches!(value, Value::Absent) {
             continue;
         }
-        // A gain above 0 is a pull toward `home`, which a run asks for with --posture.
-        if p.name == "posture-gain" && value.number().is_some_and(|g| g > 0.0) {
+        // A gain above 0 is a pull toward `home`, which a run asks for with --posture; 0 is
+        // no pull, a run's default, and its --posture-gain needs --posture.
+        if p.name == "posture-gain" {
+            if !value.number().is_some_and(|g| g > 0.0) {
+                continue;
+            }
             args.push("--posture".into());
         }
         args.extend([format!("--{}", p.name), value.to_string()]);
