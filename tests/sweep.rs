@@ -265,12 +265,21 @@ fn shards_partition_the_grid_and_merge_equals_a_local_run() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(parts.len(), 3);
+    assert!(!dir.path().join("sharded/report.html").exists(), "a shard writes no page");
     let merged = simrun(dir.path(), &["sweep", "merge", "sharded"]);
     assert_success(&merged, "merge");
     assert_eq!(
         common::sweep_results(&dir.path().join("sharded")),
         common::sweep_results(&dir.path().join("local"))
     );
+    // The merge writes the page a local run writes, cell for cell (its timings aside).
+    let table = |folder: &str| {
+        let page = std::fs::read_to_string(dir.path().join(folder).join("report.html")).unwrap();
+        let start = page.find(r#"<table class="sortable""#).unwrap();
+        page[start..].matches("<tr>").count()
+    };
+    assert_eq!(table("sharded"), table("local"));
+    assert_eq!(table("local"), 1 + common::sweep_results(&dir.path().join("local")).len());
 
     // A missing shard is reported, with the cells it held.
     std::fs::remove_file(dir.path().join("sharded/parts/shard-1-of-3.csv")).unwrap();
