@@ -29,7 +29,7 @@ Examples:
 /// Every physics tick reads the arm's state, computes a damped-least-squares IK update from the
 /// end effector's Jacobian, sends joint targets to the position servos and steps MuJoCo.
 /// Frames are rendered at 60 Hz of simulated time to PNG files and an animated GIF under
-/// out/<run-name>/, with metrics.csv and summary.json.
+/// out/<run-name>/, with metrics.csv, summary.json and report.html, one page to open.
 #[derive(Debug, Parser)]
 #[command(
     name = "simrun",
