@@ -28,7 +28,11 @@ fn simrun() -> Command {
 /// Runs simrun with `args` in `dir`, returning its stdout and wall time.
 fn run(dir: &Path, args: &[&str]) -> (String, f64) {
     let t = Instant::now();
-    let out = simrun().args(args).current_dir(dir).output().expect("simrun runs");
+    let out = simrun()
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("simrun runs");
     let wall = t.elapsed().as_secs_f64();
     assert!(
         out.status.success(),
@@ -47,8 +51,18 @@ fn page_line(stdout: &str) -> (u64, f64) {
         .expect("a report line");
     let inner = &line[line.rfind('(').unwrap() + 1..line.len() - 1];
     let mut parts = inner.split(", ");
-    let bytes = parts.next().unwrap().trim_end_matches(" bytes").parse().unwrap();
-    let ms: f64 = parts.next().unwrap().trim_end_matches(" ms").parse().unwrap();
+    let bytes = parts
+        .next()
+        .unwrap()
+        .trim_end_matches(" bytes")
+        .parse()
+        .unwrap();
+    let ms: f64 = parts
+        .next()
+        .unwrap()
+        .trim_end_matches(" ms")
+        .parse()
+        .unwrap();
     (bytes, ms / 1e3)
 }
 
@@ -61,7 +75,9 @@ fn main() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("circle/summary.json")).unwrap()).unwrap();
     let report_s = summary["wall_time"]["report_s"].as_f64().unwrap();
-    let bytes = std::fs::metadata(dir.join("circle/report.html")).unwrap().len();
+    let bytes = std::fs::metadata(dir.join("circle/report.html"))
+        .unwrap()
+        .len();
     println!(
         "run report (--traj circle --mp4): {bytes} bytes, {:.1} ms of a {wall:.2} s run ({:.2} %)",
         report_s * 1e3,
@@ -70,24 +86,55 @@ fn main() {
 
     let (stdout, wall) = run(dir, &["solve", "--compare", "--out", "compare"]);
     let (bytes, seconds) = page_line(&stdout);
-    println!("solve --compare report: {bytes} bytes, {:.1} ms of {wall:.2} s", seconds * 1e3);
+    println!(
+        "solve --compare report: {bytes} bytes, {:.1} ms of {wall:.2} s",
+        seconds * 1e3
+    );
 
     let (stdout, wall) = run(
         dir,
-        &["sweep", "--damping", "0.01,0.05,0.15,0.5,1", "--step-size", "0.1,0.25,0.5,1",
-          "--traj", "fixed,circle", "--out", "sweep40"],
+        &[
+            "sweep",
+            "--damping",
+            "0.01,0.05,0.15,0.5,1",
+            "--step-size",
+            "0.1,0.25,0.5,1",
+            "--traj",
+            "fixed,circle",
+            "--out",
+            "sweep40",
+        ],
     );
     let (bytes, seconds) = page_line(&stdout);
-    println!("sweep report, 40 cells: {bytes} bytes, {:.1} ms of {wall:.2} s", seconds * 1e3);
+    println!(
+        "sweep report, 40 cells: {bytes} bytes, {:.1} ms of {wall:.2} s",
+        seconds * 1e3
+    );
 
     // 1,000 cells: 10 dampings × 10 step sizes × 10 tolerances, 0.2 s each.
     let (stdout, wall) = run(
         dir,
-        &["sweep", "--damping", "0.01:1:log10", "--step-size", "0.1:1:10", "--tol",
-          "0.001:0.1:log10", "--traj", "circle", "--duration", "0.2", "--out", "sweep1000"],
+        &[
+            "sweep",
+            "--damping",
+            "0.01:1:log10",
+            "--step-size",
+            "0.1:1:10",
+            "--tol",
+            "0.001:0.1:log10",
+            "--traj",
+            "circle",
+            "--duration",
+            "0.2",
+            "--out",
+            "sweep1000",
+        ],
     );
     let (bytes, seconds) = page_line(&stdout);
-    println!("sweep report, 1000 cells: {bytes} bytes, {:.1} ms of {wall:.2} s", seconds * 1e3);
+    println!(
+        "sweep report, 1000 cells: {bytes} bytes, {:.1} ms of {wall:.2} s",
+        seconds * 1e3
+    );
 
     let mut chromium = Browser::launch();
     let report = dir.join("sweep1000/report.html");

@@ -56,7 +56,9 @@ impl Cli {
         if m.subcommand().is_none() {
             cli.run.given = m
                 .ids()
-                .filter(|id| m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine))
+                .filter(|id| {
+                    m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
+                })
                 .map(|id| id.to_string())
                 .collect();
         }
@@ -231,7 +233,12 @@ pub struct SolveArgs {
     pub goal: Option<String>,
 
     /// Goal position: where the end effector is at these joint angles (rad), e.g. the blog's test coordinate 4.712389,-1.570796,1.570796,4.712389,4.712389,0.
-    #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true, conflicts_with = "targets")]
+    #[arg(
+        long,
+        value_name = "Q1,Q2,...",
+        allow_hyphen_values = true,
+        conflicts_with = "targets"
+    )]
     pub goal_at: Option<String>,
 
     /// Goal orientation as a quaternion w,x,y,z (scalar first); omit for a position-only goal.

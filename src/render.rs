@@ -139,7 +139,10 @@ pub fn pose_figure(
         };
         renderer.render_decorated(&mut data, &decor, &mut panel)?;
         let row = 3 * PANEL.0 as usize;
-        let (x0, y0) = ((k % columns) * PANEL.0 as usize, (k / columns) * PANEL.1 as usize);
+        let (x0, y0) = (
+            (k % columns) * PANEL.0 as usize,
+            (k / columns) * PANEL.1 as usize,
+        );
         for (y, src) in panel.chunks_exact(row).enumerate() {
             let at = 3 * ((y0 + y) * width + x0);
             figure[at..at + row].copy_from_slice(src);
@@ -147,7 +150,10 @@ pub fn pose_figure(
     }
     // Panels left over in the last row stay white.
     for k in poses.len()..rows * columns {
-        let (x0, y0) = ((k % columns) * PANEL.0 as usize, (k / columns) * PANEL.1 as usize);
+        let (x0, y0) = (
+            (k % columns) * PANEL.0 as usize,
+            (k / columns) * PANEL.1 as usize,
+        );
         for y in y0..y0 + PANEL.1 as usize {
             figure[3 * (y * width + x0)..3 * (y * width + x0 + PANEL.0 as usize)].fill(255);
         }

@@ -2,9 +2,9 @@
 //! failed request, their animation plays, every picture has a size, nothing scrolls sideways
 //! at a phone's 390 px or a desktop's 1280 px, and the sweep table sorts on a click.
 
-mod common;
 #[path = "common/browser.rs"]
 mod browser;
+mod common;
 
 use std::path::Path;
 
@@ -24,7 +24,15 @@ fn a_run_report_loads_offline_plays_its_gif_and_fits_a_phone() {
     let dir = workdir();
     run(
         dir.path(),
-        &["--traj", "circle", "--duration", "2", "--out", "run", "--quiet"],
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "2",
+            "--out",
+            "run",
+            "--quiet",
+        ],
     );
     let report = dir.path().join("run/report.html");
     let mut browser = Browser::launch();
@@ -42,7 +50,16 @@ fn a_run_report_with_an_mp4_plays_the_video() {
     let dir = workdir();
     run(
         dir.path(),
-        &["--traj", "circle", "--duration", "2", "--mp4", "--out", "run", "--quiet"],
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "2",
+            "--mp4",
+            "--out",
+            "run",
+            "--quiet",
+        ],
     );
     let report = dir.path().join("run/report.html");
     let mut browser = Browser::launch();
@@ -59,10 +76,26 @@ fn a_run_report_with_an_mp4_plays_the_video() {
 fn the_checks_catch_a_missing_file_a_console_error_a_wide_page_and_a_still_picture() {
     let dir = workdir();
     let cases = [
-        ("missing", r#"<img src="gone.png" alt="">"#, "request failed"),
-        ("console", "<script>console.error('boom')</script>", "console.error"),
-        ("wide", r#"<div style="width:900px;height:10px"></div>"#, "scrolls horizontally"),
-        ("still", r#"<img id="animation" src="still.png" alt="">"#, "did not move"),
+        (
+            "missing",
+            r#"<img src="gone.png" alt="">"#,
+            "request failed",
+        ),
+        (
+            "console",
+            "<script>console.error('boom')</script>",
+            "console.error",
+        ),
+        (
+            "wide",
+            r#"<div style="width:900px;height:10px"></div>"#,
+            "scrolls horizontally",
+        ),
+        (
+            "still",
+            r#"<img id="animation" src="still.png" alt="">"#,
+            "did not move",
+        ),
     ];
     // A one-pixel PNG for the still picture, made with the image crate.
     image::RgbImage::from_pixel(40, 30, image::Rgb([200, 30, 30]))
@@ -88,7 +121,10 @@ fn the_checks_catch_a_missing_file_a_console_error_a_wide_page_and_a_still_pictu
                 .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_default(),
         };
-        assert!(message.contains(expected), "{name}: failed for another reason: {message}");
+        assert!(
+            message.contains(expected),
+            "{name}: failed for another reason: {message}"
+        );
     }
 }
 
@@ -102,7 +138,10 @@ fn the_solve_compare_report_shows_its_figure_and_table_at_both_widths() {
         let page = check_report(&mut browser, &report, width);
         let figure = browser::element_box(&mut browser, &page, "#figure");
         // The 1280×960 figure fills the column, never more than the window.
-        assert!(figure[2] > 300.0 && figure[2] <= width as f64, "{figure:?} at {width} px");
+        assert!(
+            figure[2] > 300.0 && figure[2] <= width as f64,
+            "{figure:?} at {width} px"
+        );
         let rows = browser.eval(&page, "document.querySelectorAll('#results tr').length");
         assert_eq!(rows, 4, "a header and three solvers");
     }
@@ -123,8 +162,20 @@ fn the_sweep_report_sorts_its_table_links_the_rendered_cell_and_plays_the_contac
     run(
         dir.path(),
         &[
-            "sweep", "--damping", "0.5,0.05", "--step-size", "1,0.5", "--duration", "1",
-            "--traj", "circle", "--render", "best", "--contact-sheet", "--out", "sw",
+            "sweep",
+            "--damping",
+            "0.5,0.05",
+            "--step-size",
+            "1,0.5",
+            "--duration",
+            "1",
+            "--traj",
+            "circle",
+            "--render",
+            "best",
+            "--contact-sheet",
+            "--out",
+            "sw",
         ],
     );
     let report = dir.path().join("sw/report.html");
@@ -132,23 +183,49 @@ fn the_sweep_report_sorts_its_table_links_the_rendered_cell_and_plays_the_contac
     for width in WIDTHS {
         let page = check_report(&mut browser, &report, width);
         assert_animates(&mut browser, &page, "#animation");
-        assert_eq!(browser.eval(&page, "document.querySelectorAll('svg').length"), 4, "a heatmap per metric");
-        let heads = browser.eval(&page, "[...document.querySelectorAll('#cells thead th')].map(h => h.textContent)");
-        let final_error = heads.as_array().unwrap().iter().position(|h| h == "final error (mm)").unwrap();
+        assert_eq!(
+            browser.eval(&page, "document.querySelectorAll('svg').length"),
+            4,
+            "a heatmap per metric"
+        );
+        let heads = browser.eval(
+            &page,
+            "[...document.querySelectorAll('#cells thead th')].map(h => h.textContent)",
+        );
+        let final_error = heads
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|h| h == "final error (mm)")
+            .unwrap();
         let unsorted = column(&mut browser, &page, final_error);
         assert_eq!(unsorted.len(), 4);
         let mut ascending = unsorted.clone();
         ascending.sort_by(f64::total_cmp);
-        assert_ne!(unsorted, ascending, "the grid order is not already sorted, or the test proves nothing");
+        assert_ne!(
+            unsorted, ascending,
+            "the grid order is not already sorted, or the test proves nothing"
+        );
         let selector = format!("#cells thead th:nth-child({})", final_error + 1);
         browser.click(&page, &selector);
-        assert_eq!(column(&mut browser, &page, final_error), ascending, "after one click at {width} px");
+        assert_eq!(
+            column(&mut browser, &page, final_error),
+            ascending,
+            "after one click at {width} px"
+        );
         browser.click(&page, &selector);
         let mut descending = ascending.clone();
         descending.reverse();
-        assert_eq!(column(&mut browser, &page, final_error), descending, "after a second click");
+        assert_eq!(
+            column(&mut browser, &page, final_error),
+            descending,
+            "after a second click"
+        );
         // The rendered cell's own report is linked, and is itself a good page.
-        let links = browser.eval(&page, "[...document.querySelectorAll('#cells a')].map(a => a.getAttribute('href'))");
+        let links = browser.eval(
+            &page,
+            "[...document.querySelectorAll('#cells a')].map(a => a.getAttribute('href'))",
+        );
         let links: Vec<String> = serde_json::from_value(links).unwrap();
         assert_eq!(links.len(), 1, "--render best renders one cell: {links:?}");
         let cell_report = dir.path().join("sw").join(&links[0]);
@@ -164,8 +241,14 @@ fn the_sweep_report_names_each_failed_cell_with_its_error() {
     // close to the base sets it off.
     let arm = std::fs::read_to_string(common::repo().join("tests/models/arm7.xml")).unwrap();
     let unstable = arm
-        .replace(r#"timestep="0.002" integrator="implicit""#, r#"timestep="0.05" integrator="Euler""#)
-        .replace(r#"gainprm="2000" biasprm="0 -2000 -400""#, r#"gainprm="2e9" biasprm="0 -2e9 -400""#);
+        .replace(
+            r#"timestep="0.002" integrator="implicit""#,
+            r#"timestep="0.05" integrator="Euler""#,
+        )
+        .replace(
+            r#"gainprm="2000" biasprm="0 -2000 -400""#,
+            r#"gainprm="2e9" biasprm="0 -2e9 -400""#,
+        );
     assert_ne!(unstable, arm);
     std::fs::write(dir.path().join("unstable.xml"), unstable).unwrap();
     std::fs::write(
@@ -176,18 +259,35 @@ fn the_sweep_report_names_each_failed_cell_with_its_error() {
     run(
         dir.path(),
         &[
-            "sweep", "--model", "unstable.xml", "--site", "flange", "--damping", "0.05,0.5",
-            "--step-size", "1", "--traj", "circle,near.toml", "--out", "sw",
+            "sweep",
+            "--model",
+            "unstable.xml",
+            "--site",
+            "flange",
+            "--damping",
+            "0.05,0.5",
+            "--step-size",
+            "1",
+            "--traj",
+            "circle,near.toml",
+            "--out",
+            "sw",
         ],
     );
     let report = dir.path().join("sw/report.html");
     let mut browser = Browser::launch();
     let page = check_report(&mut browser, &report, 390);
-    let failed = browser.eval(&page, "[...document.querySelectorAll('#failed li')].map(l => l.textContent)");
+    let failed = browser.eval(
+        &page,
+        "[...document.querySelectorAll('#failed li')].map(l => l.textContent)",
+    );
     let failed: Vec<String> = serde_json::from_value(failed).unwrap();
     assert_eq!(failed.len(), 2, "{failed:?}");
     for line in &failed {
-        assert!(line.contains("near.toml") && line.contains("became unstable at t ="), "{line}");
+        assert!(
+            line.contains("near.toml") && line.contains("became unstable at t ="),
+            "{line}"
+        );
     }
     let cells = browser.eval(&page, "[...document.querySelectorAll('#cells tbody tr')].filter(r => r.textContent.includes('failed')).length");
     assert_eq!(cells, 2);

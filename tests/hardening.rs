@@ -611,7 +611,12 @@ fn without_gl_libraries_a_render_fails_at_start_naming_the_packages() {
     assert_eq!(out.status.code(), Some(3), "solve --png: {stderr}");
     assert!(out.stdout.is_empty() && !dir.path().join("solve.png").exists());
     // So does `solve --compare`: it fails without printing, and leaves no folder behind.
-    let out = simrun_under(dir.path(), &wrapper, bin, &["solve", "--compare", "--out", "cmp"]);
+    let out = simrun_under(
+        dir.path(),
+        &wrapper,
+        bin,
+        &["solve", "--compare", "--out", "cmp"],
+    );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "solve --compare: {stderr}");
     assert_eq!(stderr.lines().count(), 1, "solve --compare: {stderr}");

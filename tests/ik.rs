@@ -813,11 +813,18 @@ fn solve_compare_runs_every_solver_from_the_blog_start_into_its_folder() {
         assert!(stdout.lines().any(|l| l.starts_with(solver)), "{stdout}");
     }
     let table: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("cmp/compare.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(dir.path().join("cmp/compare.json")).unwrap())
+            .unwrap();
     assert_eq!(table["goal"], serde_json::json!([0.49, 0.13, 0.59]));
-    assert_eq!(table["start"], serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    assert_eq!(
+        table["start"],
+        serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    );
     let solvers = table["solvers"].as_array().unwrap();
-    let names: Vec<&str> = solvers.iter().map(|s| s["solver"].as_str().unwrap()).collect();
+    let names: Vec<&str> = solvers
+        .iter()
+        .map(|s| s["solver"].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["lm", "gn", "gd"]);
     // Each row is what that solver reaches from q = 0: checked against MuJoCo's own forward
     // kinematics, and LM and GN converge on the blog's case in a few iterations.
@@ -835,17 +842,36 @@ fn solve_compare_runs_every_solver_from_the_blog_start_into_its_folder() {
     }
     // Gradient descent takes more iterations than either.
     assert!(solvers[2]["iterations"].as_u64() > solvers[0]["iterations"].as_u64());
-    let fig = image::open(dir.path().join("cmp/compare.png")).unwrap().to_rgb8();
-    assert_eq!(fig.dimensions(), (1280, 960), "start and three solvers, two to a row");
+    let fig = image::open(dir.path().join("cmp/compare.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(
+        fig.dimensions(),
+        (1280, 960),
+        "start and three solvers, two to a row"
+    );
     let html = std::fs::read_to_string(dir.path().join("cmp/report.html")).unwrap();
     assert!(html.contains(r#"src="compare.png""#) && html.contains("solve --compare --out cmp"));
 
     // The folder is not overwritten unasked; flags that would change a solver are refused.
     let again = simrun(dir.path(), &["solve", "--compare", "--out", "cmp"]);
-    assert_eq!(again.status.code(), Some(4), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(
+        again.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
     assert!(String::from_utf8_lossy(&again.stderr).contains("--overwrite"));
-    assert_refused(dir.path(), &["solve", "--compare", "--solver", "gd"], "cannot be used with");
-    assert_refused(dir.path(), &["solve", "--goal", "0.4,0.1,0.5", "--out", "x"], "--compare");
+    assert_refused(
+        dir.path(),
+        &["solve", "--compare", "--solver", "gd"],
+        "cannot be used with",
+    );
+    assert_refused(
+        dir.path(),
+        &["solve", "--goal", "0.4,0.1,0.5", "--out", "x"],
+        "--compare",
+    );
 }
 
 #[test]
@@ -862,14 +888,26 @@ fn goal_at_puts_the_goal_where_the_blog_test_coordinate_puts_the_end_effector() 
     let dir = workdir();
     let out = simrun(
         dir.path(),
-        &["solve", "--compare", "--goal-at", &text.join(","), "--out", "tc", "--no-report"],
+        &[
+            "solve",
+            "--compare",
+            "--goal-at",
+            &text.join(","),
+            "--out",
+            "tc",
+            "--no-report",
+        ],
     );
     assert_success(&out, "solve --compare --goal-at");
     let table: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("tc/compare.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(dir.path().join("tc/compare.json")).unwrap())
+            .unwrap();
     let goal: Vec<f64> = serde_json::from_value(table["goal"].clone()).unwrap();
     let (expected, _) = mujoco_pose(&model(), &test_coordinate);
-    assert!((Vector3::from_column_slice(&goal) - expected).norm() < 1e-12, "{goal:?} vs {expected}");
+    assert!(
+        (Vector3::from_column_slice(&goal) - expected).norm() < 1e-12,
+        "{goal:?} vs {expected}"
+    );
     assert!(!dir.path().join("tc/report.html").exists(), "--no-report");
     assert_refused(
         dir.path(),

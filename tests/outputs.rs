@@ -425,19 +425,35 @@ fn the_report_names_where_each_value_came_from_and_links_only_files_beside_it() 
     let dir = workdir();
     let out = simrun_env(
         dir.path(),
-        &["--traj", "circle", "--damping", "0.2", "--duration", "0.5", "--out", "run", "-q"],
+        &[
+            "--traj",
+            "circle",
+            "--damping",
+            "0.2",
+            "--duration",
+            "0.5",
+            "--out",
+            "run",
+            "-q",
+        ],
         &[("MUJOCO_GL", "egl")],
     );
     assert_success(&out, "a run");
     let html = std::fs::read_to_string(dir.path().join("run/report.html")).unwrap();
     let row = |name: &str| {
-        let start = html.find(&format!("<td>{name}</td>")).unwrap_or_else(|| panic!("no row {name}"));
+        let start = html
+            .find(&format!("<td>{name}</td>"))
+            .unwrap_or_else(|| panic!("no row {name}"));
         let end = start + html[start..].find("</tr>").unwrap();
         html[start..end].to_string()
     };
     assert!(row("damping").contains("<td>0.2</td>") && row("damping").contains("flag --damping"));
     assert!(row("duration").contains("0.5 s") && row("duration").contains("flag --duration"));
-    assert!(row("step size").contains(">default<"), "{}", row("step size"));
+    assert!(
+        row("step size").contains(">default<"),
+        "{}",
+        row("step size")
+    );
     assert!(row("goal path").contains("trajectory file"));
     assert!(row("GL backend").contains("environment MUJOCO_GL"));
     assert!(row("physics timestep").contains("the model"));
@@ -449,16 +465,33 @@ fn the_report_names_where_each_value_came_from_and_links_only_files_beside_it() 
     let links = links(&html);
     assert!(links.contains(&"circle.gif".to_string()), "{links:?}");
     for link in &links {
-        assert!(!link.contains("://") && !link.starts_with('/'), "{link} is not relative");
-        assert!(dir.path().join("run").join(link).exists(), "{link} does not exist");
+        assert!(
+            !link.contains("://") && !link.starts_with('/'),
+            "{link} is not relative"
+        );
+        assert!(
+            dir.path().join("run").join(link).exists(),
+            "{link} does not exist"
+        );
     }
     let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("run/summary.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(dir.path().join("run/summary.json")).unwrap())
+            .unwrap();
     assert!(summary["wall_time"]["report_s"].as_f64().unwrap() > 0.0);
 
     let out = simrun(
         dir.path(),
-        &["--traj", "circle", "--duration", "0.5", "--no-render", "--no-report", "--out", "bare", "-q"],
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "0.5",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "bare",
+            "-q",
+        ],
     );
     assert_success(&out, "--no-report");
     assert!(!dir.path().join("bare/report.html").exists());

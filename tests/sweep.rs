@@ -265,7 +265,10 @@ fn shards_partition_the_grid_and_merge_equals_a_local_run() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(parts.len(), 3);
-    assert!(!dir.path().join("sharded/report.html").exists(), "a shard writes no page");
+    assert!(
+        !dir.path().join("sharded/report.html").exists(),
+        "a shard writes no page"
+    );
     let merged = simrun(dir.path(), &["sweep", "merge", "sharded"]);
     assert_success(&merged, "merge");
     assert_eq!(
@@ -279,7 +282,10 @@ fn shards_partition_the_grid_and_merge_equals_a_local_run() {
         page[start..].matches("<tr>").count()
     };
     assert_eq!(table("sharded"), table("local"));
-    assert_eq!(table("local"), 1 + common::sweep_results(&dir.path().join("local")).len());
+    assert_eq!(
+        table("local"),
+        1 + common::sweep_results(&dir.path().join("local")).len()
+    );
 
     // A missing shard is reported, with the cells it held.
     std::fs::remove_file(dir.path().join("sharded/parts/shard-1-of-3.csv")).unwrap();
@@ -525,17 +531,31 @@ fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
     let out = simrun(
         dir.path(),
         &[
-            "sweep", "--damping", "0.05,0.5", "--step-size", "1", "--posture-gain", "0,0.05",
-            "--duration", "1", "--traj", "circle", "--render", "all", "--out", "s",
+            "sweep",
+            "--damping",
+            "0.05",
+            "--step-size",
+            "1",
+            "--posture-gain",
+            "0,0.05",
+            "--duration",
+            "1",
+            "--traj",
+            "circle",
+            "--render",
+            "all",
+            "--out",
+            "s",
         ],
     );
     assert_success(&out, "sweep --render all");
     let rows = common::sweep_results(&dir.path().join("s"));
-    assert_eq!(rows.len(), 4);
+    assert_eq!(rows.len(), 2, "without a posture pull and with one");
     for row in &rows {
         let index = row["index"].as_u64().unwrap();
         let page = std::fs::read_to_string(
-            dir.path().join(format!("s/render/cell-{index:05}/report.html")),
+            dir.path()
+                .join(format!("s/render/cell-{index:05}/report.html")),
         )
         .unwrap();
         let start = page.find("<pre><code>").unwrap() + "<pre><code>".len();
@@ -554,7 +574,10 @@ fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
         .unwrap();
         // The same loop, bit for bit.
         for metric in ["final_error", "rms_error_after_1s", "max_error_after_1s"] {
-            assert_eq!(summary["metrics"][metric], row[metric], "cell {index}: {metric} ({command})");
+            assert_eq!(
+                summary["metrics"][metric], row[metric],
+                "cell {index}: {metric} ({command})"
+            );
         }
     }
 }

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use crate::arm::Arm;
 use crate::config::solve::{Compare, SolveConfig};
-use crate::ik::{self, Solution, SolveOptions, SolverKind, SolverOptions, Target};
+use crate::ik::{self, SolveOptions, SolverKind, SolverOptions, Target};
 use crate::kin::ArmKinematics;
 use crate::output::report::{self as page, CompareRow};
 use crate::Error;
@@ -15,17 +15,14 @@ const SOLVERS: [SolverKind; 3] = [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd
 /// Each solve is repeated for at least this long, so its time is not one clock tick.
 const TIMING: Duration = Duration::from_millis(50);
 
-/// One solver's result.
-struct Compared {
-    kind: SolverKind,
-    solution: Solution,
-    /// Mean wall time of one solve (s).
-    time_s: f64,
-}
-
 /// Solves `target` with every solver from the same start (`--init`, else q = 0), one attempt
 /// each, and writes `compare.png`, `compare.json` and `report.html` into the folder.
-pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -> Result<(), Error> {
+pub fn compare(
+    cfg: &SolveConfig,
+    c: &Compare,
+    arm: &mut Arm,
+    target: &Target,
+) -> Result<(), Error> {
     let started = Instant::now();
     let zeros = vec![0.0; arm.servos.len()];
     let given = cfg.init.as_deref().unwrap_or(&zeros);
@@ -38,7 +35,7 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
         ..cfg.options
     };
     let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
-    let mut results = Vec::new();
+    let mut rows = Vec::new();
     for kind in SOLVERS {
         let solver = SolverOptions::for_static_ik(kind).build();
         let solve = |kin: &mut ArmKinematics| {
@@ -52,13 +49,19 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
             std::hint::black_box(solve(&mut kin)?);
             reps += 1;
             if crate::interrupt::requested() {
-                return Err(Error::Interrupted("interrupted while timing the solvers".into()));
+                return Err(Error::Interrupted(
+                    "interrupted while timing the solvers".into(),
+                ));
             }
         }
-        results.push(Compared {
-            kind,
-            solution,
+        rows.push(CompareRow {
+            solver: kind.name(),
+            converged: solution.converged,
+            iterations: solution.iterations,
+            position_error: solution.position_error,
+            rotation_error: solution.rotation_error,
             time_s: t.elapsed().as_secs_f64() / f64::from(reps),
+            qpos: solution.qpos,
         });
     }
     let solve_s = started.elapsed().as_secs_f64();
@@ -77,19 +80,25 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let mut poses = vec![(start_qpos.clone(), format!("start\nq = ({})", angles(&start)))];
-    for r in &results {
-        let s = &r.solution;
-        let verdict = if s.converged { "converged" } else { "not converged" };
+    let mut poses = vec![(
+        start_qpos.clone(),
+        format!("start\nq = ({})", angles(&start)),
+    )];
+    for r in &rows {
+        let verdict = if r.converged {
+            "converged"
+        } else {
+            "not converged"
+        };
         poses.push((
-            qpos_of(&s.qpos),
+            qpos_of(&r.qpos),
             format!(
                 "{}: {} iterations, {verdict}\nerror {:.1e} m, {:.3} ms\nq = ({})",
-                r.kind.name(),
-                s.iterations,
-                s.position_error,
+                r.solver,
+                r.iterations,
+                r.position_error,
                 r.time_s * 1e3,
-                angles(&s.qpos)
+                angles(&r.qpos)
             ),
         ));
     }
@@ -109,18 +118,6 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
     )?;
     let figure_s = t.elapsed().as_secs_f64();
 
-    let rows: Vec<CompareRow> = results
-        .iter()
-        .map(|r| CompareRow {
-            solver: r.kind.name(),
-            converged: r.solution.converged,
-            iterations: r.solution.iterations,
-            position_error: r.solution.position_error,
-            rotation_error: r.solution.rotation_error,
-            time_s: r.time_s,
-            qpos: r.solution.qpos.clone(),
-        })
-        .collect();
     let table = serde_json::json!({
         "goal": target.position.as_slice(),
         "orientation": target.orientation.map(|q| crate::kin::wxyz(&q)),
@@ -153,13 +150,21 @@ pub fn compare(cfg: &SolveConfig, c: &Compare, arm: &mut Arm, target: &Target) -
                 None => format!("body {}", cfg.arm.body),
             },
             gl_renderer: &gl_renderer,
-            times: [("solve and time the solvers", solve_s), ("render the figure", figure_s)],
+            times: [
+                ("solve and time the solvers", solve_s),
+                ("render the figure", figure_s),
+            ],
             command_line: &c.command_line,
         });
         page::write(&dir.path().join("report.html"), &html)?;
     }
     let dir = dir.keep();
-    println!("{}: {} solvers from q = ({})", dir.display(), rows.len(), angles(&start));
+    println!(
+        "{}: {} solvers from q = ({})",
+        dir.display(),
+        rows.len(),
+        angles(&start)
+    );
     println!("solver  converged  iterations  position error  time");
     for r in &rows {
         println!(

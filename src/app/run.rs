@@ -278,7 +278,9 @@ fn joint_axes(servos: &[crate::mj::JointDrive]) -> Vec<JointAxis> {
 fn model_info(cfg: &RunConfig, arm: &Arm, setup: &crate::arm::Setup) -> ModelInfo {
     let start = arm.chain_q(&setup.start);
     let range = |r: Option<(f64, f64)>, unit: &str| {
-        r.map_or("unlimited".to_string(), |(lo, hi)| format!("{lo:.4} … {hi:.4} {unit}"))
+        r.map_or("unlimited".to_string(), |(lo, hi)| {
+            format!("{lo:.4} … {hi:.4} {unit}")
+        })
     };
     let joints = arm
         .servos
@@ -336,7 +338,13 @@ fn parameter_rows(
         }
     };
     let from = |id: &str, flag: &'static str| flag_or(id, flag, Source::Default);
-    let file_if = |set: bool| if set { Source::Trajectory } else { Source::Default };
+    let file_if = |set: bool| {
+        if set {
+            Source::Trajectory
+        } else {
+            Source::Default
+        }
+    };
     // Six decimals: π shows as 3.141593, not all seventeen digits.
     let list = |v: &[f64]| {
         v.iter()
@@ -358,13 +366,18 @@ fn parameter_rows(
         ),
         row(
             "orientation (w, x, y, z)",
-            p.orientation.map_or("free (position only)".into(), |q| list(&q)),
+            p.orientation
+                .map_or("free (position only)".into(), |q| list(&q)),
             flag_or("quat", "--quat", file_if(p.orientation.is_some())),
         ),
         row(
             "duration",
             format!("{} s", p.duration_s),
-            flag_or("duration", "--duration", file_if(trajectory.duration.is_some())),
+            flag_or(
+                "duration",
+                "--duration",
+                file_if(trajectory.duration.is_some()),
+            ),
         ),
         row("model", p.model.clone(), from("model", "--model")),
         row("body", p.body.clone(), from("body", "--body")),
@@ -386,7 +399,8 @@ fn parameter_rows(
         ),
         row(
             "damping",
-            p.damping.map_or("none (this solver has none)".into(), |d| d.to_string()),
+            p.damping
+                .map_or("none (this solver has none)".into(), |d| d.to_string()),
             from("damping", "--damping"),
         ),
         row(
@@ -412,9 +426,12 @@ fn parameter_rows(
         ),
         row(
             "posture gain",
-            p.posture_gain
-                .map_or("off".into(), |g| g.to_string()),
-            flag_or("posture_gain", "--posture-gain", from("posture", "--posture")),
+            p.posture_gain.map_or("off".into(), |g| g.to_string()),
+            flag_or(
+                "posture_gain",
+                "--posture-gain",
+                from("posture", "--posture"),
+            ),
         ),
         row(
             "joint loop bandwidth",
@@ -458,9 +475,21 @@ fn parameter_rows(
     let camera = &cfg.camera;
     let look_at = camera.lookat.map(|v| list(v.as_slice()));
     for (value, flag, name) in [
-        (camera.azimuth.map(|v| format!("{v}°")), "--azimuth", "camera azimuth"),
-        (camera.elevation.map(|v| format!("{v}°")), "--elevation", "camera elevation"),
-        (camera.distance.map(|v| format!("{v} m")), "--distance", "camera distance"),
+        (
+            camera.azimuth.map(|v| format!("{v}°")),
+            "--azimuth",
+            "camera azimuth",
+        ),
+        (
+            camera.elevation.map(|v| format!("{v}°")),
+            "--elevation",
+            "camera elevation",
+        ),
+        (
+            camera.distance.map(|v| format!("{v} m")),
+            "--distance",
+            "camera distance",
+        ),
         (look_at, "--lookat", "camera look-at"),
     ] {
         if let Some(value) = value {

@@ -152,7 +152,10 @@ fn write_page(
             let link = format!("render/cell-{:05}/report.html", r.cell.index);
             SweepRow {
                 index: r.cell.index,
-                params: columns.iter().map(|&i| shown(i, &r.cell.values[i])).collect(),
+                params: columns
+                    .iter()
+                    .map(|&i| shown(i, &r.cell.values[i]))
+                    .collect(),
                 figures: [
                     r.finite.then_some(r.final_error * 1e3),
                     r.finite.then_some(r.rms_error_after_1s * 1e3),
@@ -163,8 +166,11 @@ fn write_page(
                 ],
                 limits: r.hit_joint_limit || r.hit_force_limit,
                 report: dir.join(&link).is_file().then_some(link),
-                error: (!r.finite)
-                    .then(|| r.error.clone().unwrap_or("the simulation became unstable".into())),
+                error: (!r.finite).then(|| {
+                    r.error
+                        .clone()
+                        .unwrap_or("the simulation became unstable".into())
+                }),
             }
         })
         .collect();
@@ -192,7 +198,10 @@ fn write_page(
                 (PARAMS[i].flag(), values.join(", "))
             })
             .collect(),
-        columns: columns.iter().map(|&i| PARAMS[i].name.to_string()).collect(),
+        columns: columns
+            .iter()
+            .map(|&i| PARAMS[i].name.to_string())
+            .collect(),
         rows: &view,
         heatmaps,
         contact_sheet: dir

@@ -111,9 +111,7 @@ impl SolveConfig {
         let targets = match (&args.goal, &args.targets, &args.goal_at) {
             (Some(goal), _, _) => given(super::parse_point("--goal", goal)?),
             (None, Some(file), _) => Targets::File(file.clone()),
-            (None, None, Some(q)) => {
-                Targets::At(super::parse_list("--goal-at", q, None, "")?)
-            }
+            (None, None, Some(q)) => Targets::At(super::parse_list("--goal-at", q, None, "")?),
             (None, None, None) if args.compare => given(BLOG_GOAL),
             (None, None, None) => {
                 return Err(Error::Config(
@@ -134,16 +132,18 @@ impl SolveConfig {
             init,
             json: args.json || args.targets.is_some(),
             all_solutions: args.all_solutions,
-            compare: args.compare.then(|| -> Result<Compare, Error> {
-                Ok(Compare {
-                    out: args.out.clone(),
-                    overwrite: args.overwrite,
-                    report: !args.no_report,
-                    gl: super::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?,
-                    command_line: String::new(),
+            compare: args
+                .compare
+                .then(|| -> Result<Compare, Error> {
+                    Ok(Compare {
+                        out: args.out.clone(),
+                        overwrite: args.overwrite,
+                        report: !args.no_report,
+                        gl: super::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?,
+                        command_line: String::new(),
+                    })
                 })
-            })
-            .transpose()?,
+                .transpose()?,
             png: match &args.png {
                 None => None,
                 Some(path) => {

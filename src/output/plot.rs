@@ -197,7 +197,11 @@ impl JointSeries {
 
     fn push(&mut self, t: f64, q: &[f64], target: &[f64], force: &[f64]) {
         self.t.push(t);
-        for (series, values) in [(&mut self.q, q), (&mut self.target, target), (&mut self.force, force)] {
+        for (series, values) in [
+            (&mut self.q, q),
+            (&mut self.target, target),
+            (&mut self.force, force),
+        ] {
             for (s, v) in series.iter_mut().zip(values) {
                 s.push(*v);
             }
@@ -272,7 +276,10 @@ where
         .margin(8)
         .x_label_area_size(34)
         .y_label_area_size(58)
-        .caption(format!("{} ({})", joint.name, joint.unit), ("sans-serif", 16))
+        .caption(
+            format!("{} ({})", joint.name, joint.unit),
+            ("sans-serif", 16),
+        )
         .build_cartesian_2d(0.0..t_end, y0..y1)?;
     chart
         .configure_mesh()
@@ -320,7 +327,9 @@ where
     DB::ErrorType: 'static,
 {
     let force = &series.force[k];
-    let limits: Vec<f64> = joint.force_range.map_or(Vec::new(), |(lo, hi)| vec![lo, hi]);
+    let limits: Vec<f64> = joint
+        .force_range
+        .map_or(Vec::new(), |(lo, hi)| vec![lo, hi]);
     let (y0, y1) = span(force.iter().copied(), &limits);
     let t_end = series.t.last().copied().unwrap_or(1.0).max(1e-3);
     let unit = if joint.unit == "m" { "N" } else { "N·m" };

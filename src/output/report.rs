@@ -199,7 +199,12 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
         .limit_ticks
         .iter()
         .filter(|l| l.velocity + l.acceleration > 0)
-        .map(|l| format!("{} (speed {}, acceleration {})", l.joint, l.velocity, l.acceleration))
+        .map(|l| {
+            format!(
+                "{} (speed {}, acceleration {})",
+                l.joint, l.velocity, l.acceleration
+            )
+        })
         .collect();
     let body = html! {
         h1 { (title) }
@@ -636,7 +641,10 @@ mod tests {
         assert_eq!(shell_quote("it's"), r"'it'\''s'");
         assert_eq!(shell_quote(""), "''");
         assert_eq!(
-            command_line(&["simrun".into(), "--traj".into(), "a b".into()], Some("osmesa")),
+            command_line(
+                &["simrun".into(), "--traj".into(), "a b".into()],
+                Some("osmesa")
+            ),
             "MUJOCO_GL=osmesa simrun --traj 'a b'"
         );
     }

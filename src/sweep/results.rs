@@ -487,7 +487,10 @@ mod tests {
         let back = Row::from_csv(&row.to_csv()).unwrap();
         assert_eq!(back.cell, row.cell);
         assert!(!back.finite && back.final_error.is_nan());
-        assert_eq!(back.error.as_deref(), Some("unstable at t = 0.1; NaN in qacc"));
+        assert_eq!(
+            back.error.as_deref(),
+            Some("unstable at t = 0.1; NaN in qacc")
+        );
         // A line of the format before the error column still reads.
         let old = row.to_csv();
         let old = &old[..old.rfind(',').unwrap()];

@@ -246,7 +246,11 @@ impl Browser {
 
     /// Closes the tab.
     pub fn close(&mut self, page: Page) {
-        self.call(None, "Target.closeTarget", json!({ "targetId": page.target_id }));
+        self.call(
+            None,
+            "Target.closeTarget",
+            json!({ "targetId": page.target_id }),
+        );
     }
 
     /// Console errors, uncaught exceptions and failed requests of `page` so far.
@@ -254,19 +258,36 @@ impl Browser {
         // A round trip, so that events sent before it have arrived.
         self.eval(page, "0");
         let mut found = Vec::new();
-        for e in self.events.iter().filter(|e| e["sessionId"] == page.session.as_str()) {
+        for e in self
+            .events
+            .iter()
+            .filter(|e| e["sessionId"] == page.session.as_str())
+        {
             let p = &e["params"];
             match e["method"].as_str().unwrap_or("") {
-                "Runtime.exceptionThrown" => found.push(format!("exception: {}", p["exceptionDetails"])),
-                "Runtime.consoleAPICalled" if ["error", "assert"].contains(&p["type"].as_str().unwrap_or("")) => {
-                    found.push(format!("console.{}: {}", p["type"].as_str().unwrap_or(""), p["args"]))
+                "Runtime.exceptionThrown" => {
+                    found.push(format!("exception: {}", p["exceptionDetails"]))
+                }
+                "Runtime.consoleAPICalled"
+                    if ["error", "assert"].contains(&p["type"].as_str().unwrap_or("")) =>
+                {
+                    found.push(format!(
+                        "console.{}: {}",
+                        p["type"].as_str().unwrap_or(""),
+                        p["args"]
+                    ))
                 }
                 "Log.entryAdded" if p["entry"]["level"] == "error" => {
                     found.push(format!("log: {} {}", p["entry"]["text"], p["entry"]["url"]))
                 }
                 "Network.loadingFailed" => found.push(format!("request failed: {p}")),
-                "Network.responseReceived" if p["response"]["status"].as_i64().unwrap_or(0) >= 400 => {
-                    found.push(format!("HTTP {}: {}", p["response"]["status"], p["response"]["url"]))
+                "Network.responseReceived"
+                    if p["response"]["status"].as_i64().unwrap_or(0) >= 400 =>
+                {
+                    found.push(format!(
+                        "HTTP {}: {}",
+                        p["response"]["status"], p["response"]["url"]
+                    ))
                 }
                 _ => {}
             }
@@ -278,7 +299,10 @@ impl Browser {
     pub fn requests(&self, page: &Page) -> Vec<String> {
         self.events
             .iter()
-            .filter(|e| e["sessionId"] == page.session.as_str() && e["method"] == "Network.requestWillBeSent")
+            .filter(|e| {
+                e["sessionId"] == page.session.as_str()
+                    && e["method"] == "Network.requestWillBeSent"
+            })
             .filter_map(|e| e["params"]["request"]["url"].as_str().map(str::to_string))
             .collect()
     }
@@ -303,8 +327,16 @@ pub struct Page {
 pub fn check_report(browser: &mut Browser, report: &Path, width: u32) -> Page {
     let page = browser.open(report, width, width < 600);
     let problems = browser.problems(&page);
-    assert!(problems.0.is_empty(), "{} at {width} px: {:#?}", report.display(), problems.0);
-    let dir = format!("file://{}", report.parent().unwrap().canonicalize().unwrap().display());
+    assert!(
+        problems.0.is_empty(),
+        "{} at {width} px: {:#?}",
+        report.display(),
+        problems.0
+    );
+    let dir = format!(
+        "file://{}",
+        report.parent().unwrap().canonicalize().unwrap().display()
+    );
     for url in browser.requests(&page) {
         assert!(
             url.starts_with(&dir) || url.starts_with("data:"),
@@ -319,7 +351,12 @@ pub fn check_report(browser: &mut Browser, report: &Path, width: u32) -> Page {
            const loaded = e.tagName === 'IMG' ? e.naturalWidth > 0 : e.tagName === 'VIDEO' ? e.videoWidth > 0 : true;\
            return !(r.width > 0 && r.height > 0 && loaded); }).map(e => e.outerHTML.slice(0, 80))",
     );
-    assert_eq!(empty, json!([]), "{} at {width} px: elements of no size", report.display());
+    assert_eq!(
+        empty,
+        json!([]),
+        "{} at {width} px: elements of no size",
+        report.display()
+    );
     let widths = browser.eval(
         &page,
         "[document.documentElement.scrollWidth, document.documentElement.clientWidth,\
@@ -357,7 +394,10 @@ pub fn element_box(browser: &mut Browser, page: &Page, selector: &str) -> [f64; 
 /// second apart differ.
 pub fn assert_animates(browser: &mut Browser, page: &Page, selector: &str) {
     let clip = element_box(browser, page, selector);
-    assert!(clip[2] > 0.0 && clip[3] > 0.0, "{selector} has no size: {clip:?}");
+    assert!(
+        clip[2] > 0.0 && clip[3] > 0.0,
+        "{selector} has no size: {clip:?}"
+    );
     let first = browser.screenshot(page, clip);
     std::thread::sleep(Duration::from_secs(1));
     let second = browser.screenshot(page, clip);
