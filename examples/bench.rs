@@ -30,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ]);
         let cfg = RunConfig::from_cli(&cli.run, std::env::var("MUJOCO_GL").ok().as_deref())?;
         let t = Instant::now();
-        let report = simrun::app::run::run(&cfg)?;
+        let report = simrun::app::run::run(&cfg, &simrun::Stop::never())?;
         let wall = t.elapsed().as_secs_f64();
         let gif_bytes = std::fs::metadata(report.gif.as_ref().expect("rendered"))?.len();
         frames = report.frames;

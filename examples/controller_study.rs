@@ -7,7 +7,7 @@
 use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::EndEffector;
 use simrun::mj::Model;
-use simrun::sim::{simulate, Controller, LoopOptions, LoopParams, PerJoint};
+use simrun::sim::{simulate, LoopOptions, LoopParams, PerJoint, Preset};
 use simrun::traj::Trajectory;
 
 fn main() -> Result<(), simrun::Error> {
@@ -15,8 +15,8 @@ fn main() -> Result<(), simrun::Error> {
     let ee = EndEffector::find(&model, "wrist_3_link", None)?;
     let fixed = Trajectory::find("fixed")?;
     let circle = Trajectory::find("circle")?;
-    let blog = Controller::Blog.options();
-    let all = Controller::Default.options();
+    let blog = Preset::Blog.options();
+    let all = Preset::Default.options();
     let base = LoopParams::default();
     let with = |options: LoopOptions| LoopParams {
         options,

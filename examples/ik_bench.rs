@@ -321,7 +321,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for _ in 0..3 {
         let began = Instant::now();
         let targets = read_targets(&targets_csv)?;
-        let report = solve_all(&cfg, &arm, &targets, &mut std::io::sink())?;
+        let report = solve_all(
+            &cfg,
+            &arm,
+            &targets,
+            &mut std::io::sink(),
+            &simrun::Stop::never(),
+        )?;
         best_rate = best_rate.max(report.solved as f64 / began.elapsed().as_secs_f64());
         threads = report.threads;
     }

@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
             let _ = std::fs::remove_dir_all(&out);
             let t = Instant::now();
-            let report = simrun::app::run::run(&cfg)?;
+            let report = simrun::app::run::run(&cfg, &simrun::Stop::never())?;
             floors.push(floor_ms);
             runs.push(t.elapsed().as_secs_f64());
             last = Some(report);

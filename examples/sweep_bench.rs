@@ -50,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 dir: scratch.path().join(format!("j{jobs}-{r}")),
             };
             let t = Instant::now();
-            let report = run_sweep(&cfg)?;
+            let report = run_sweep(&cfg, &simrun::Stop::never())?;
             rates.push(report.ran as f64 / t.elapsed().as_secs_f64());
         }
         Ok(median(rates))
@@ -76,7 +76,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut step_s = Vec::new();
     for _ in 0..repeats.max(15) {
         let t = Instant::now();
-        simulate_with(&model, &traj, ee, &start, &params, &mut ())?;
+        simulate_with(
+            &model,
+            &traj,
+            ee,
+            &start,
+            &params,
+            &mut (),
+            &simrun::Stop::never(),
+        )?;
         loop_s.push(t.elapsed().as_secs_f64());
         let mut data = Data::new(&model);
         data.qpos_mut().copy_from_slice(&start);

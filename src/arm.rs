@@ -6,9 +6,10 @@ use std::sync::OnceLock;
 
 use nalgebra::Vector3;
 
+use crate::drive::JointDrive;
 use crate::ik::Kinematics;
 use crate::kin::{ArmKinematics, EndEffector};
-use crate::mj::{JointDrive, Model};
+use crate::mj::Model;
 use crate::traj::{Placement, Trajectory};
 use crate::Error;
 
@@ -121,7 +122,7 @@ impl Arm {
                     .into(),
             ));
         }
-        let servos = model.chain_servos(&chain)?;
+        let servos = crate::drive::chain_drives(&model, &chain)?;
         Ok(Arm {
             model,
             ee,

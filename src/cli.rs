@@ -2,11 +2,32 @@
 
 use std::path::PathBuf;
 
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, ValueEnum};
 
-use crate::ik::{SolveOptions, SolverKind, SolverOptions};
-use crate::sim::{Controller, LoopParams};
+use crate::ik::{LmOptions, SolveOptions, SolverKind, SolverOptions};
+use crate::sim::{LoopParams, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL};
 use crate::sweep::PARAMS;
+
+/// `--solver`: the names and help of [`SolverKind`], parsed by its `FromStr`.
+fn solver_parser() -> impl TypedValueParser<Value = SolverKind> {
+    PossibleValuesParser::new(SolverKind::ALL.map(|k| PossibleValue::new(k.name()).help(k.help())))
+        .try_map(|s| s.parse::<SolverKind>())
+}
+
+/// LM's damping in `simrun solve` when `--damping` is not given.
+fn static_lm_damping() -> f64 {
+    match SolverOptions::for_static_ik(SolverKind::Lm) {
+        SolverOptions::Lm(lm) => lm.damping,
+        _ => f64::NAN,
+    }
+}
+
+/// `--controller`: the names and help of [`Preset`], parsed by its `FromStr`.
+fn preset_parser() -> impl TypedValueParser<Value = Preset> {
+    PossibleValuesParser::new(Preset::ALL.map(|p| PossibleValue::new(p.name()).help(p.help())))
+        .try_map(|s| s.parse::<Preset>())
+}
 
 const EXAMPLES: &str = "\
 Quaternions are always w,x,y,z (scalar first), as in MuJoCo.
@@ -255,7 +276,7 @@ pub struct SolveArgs {
     pub targets: Option<PathBuf>,
 
     /// Solver.
-    #[arg(long, value_enum, default_value_t = SolverKind::Lm)]
+    #[arg(long, value_parser = solver_parser(), default_value_t = SolverKind::Lm)]
     pub solver: SolverKind,
 
     /// Start configuration, one angle per joint (rad) [default: the model's home keyframe, else zeros].
@@ -286,9 +307,11 @@ pub struct SolveArgs {
     #[arg(long, default_value_t = SolverOptions::for_static_ik(SolverKind::Lm).step_size(), value_name = "S")]
     pub step_size: f64,
 
-    /// Levenberg-Marquardt damping λ, raised automatically after rejected steps; lm only
-    /// (Gauss-Newton with damping is Levenberg-Marquardt) [default: 1e-6].
-    #[arg(long, value_name = "LAMBDA")]
+    /// LM damping (help from the code's default).
+    #[arg(long, value_name = "LAMBDA", help = format!(
+        "Levenberg-Marquardt damping λ, raised automatically after rejected steps; lm only (Gauss-Newton with damping is Levenberg-Marquardt) [default: {:e}]",
+        static_lm_damping()
+    ))]
     pub damping: Option<f64>,
 
     /// Metres per radian when weighing orientation error against position error.
@@ -349,21 +372,25 @@ pub struct RunArgs {
     pub arm: ArmArgs,
 
     /// Closed-loop update rule.
-    #[arg(long, value_enum, default_value_t = Controller::Default)]
-    pub controller: Controller,
+    #[arg(long, value_parser = preset_parser(), default_value_t = Preset::Default)]
+    pub controller: Preset,
 
     /// IK step of the closed loop.
-    #[arg(long, value_enum, default_value_t = SolverKind::Lm)]
+    #[arg(long, value_parser = solver_parser(), default_value_t = SolverKind::Lm)]
     pub solver: SolverKind,
 
-    /// Joint target speed limit (rad/s; m/s for a slide): one value for every joint, or one
-    /// per chain joint, comma-separated [default: π rad/s for a hinge, 1 m/s for a slide].
-    #[arg(long, value_name = "V[,V...]")]
+    /// Joint target speed limits (help from the code's defaults).
+    #[arg(long, value_name = "V[,V...]", help = format!(
+        "Joint target speed limit (rad/s; m/s for a slide): one value for every joint, or one per chain joint, comma-separated [default: {} rad/s for a hinge, {} m/s for a slide]",
+        DEFAULT_MAX_JOINT_VEL.0, DEFAULT_MAX_JOINT_VEL.1
+    ))]
     pub max_joint_vel: Option<String>,
 
-    /// Joint target acceleration limit (rad/s²; m/s² for a slide), as --max-joint-vel
-    /// [default: 20 rad/s² for a hinge, 5 m/s² for a slide].
-    #[arg(long, value_name = "A[,A...]")]
+    /// Joint target acceleration limits (help from the code's defaults).
+    #[arg(long, value_name = "A[,A...]", help = format!(
+        "Joint target acceleration limit (rad/s²; m/s² for a slide), as --max-joint-vel [default: {} rad/s² for a hinge, {} m/s² for a slide]",
+        DEFAULT_MAX_JOINT_ACC.0, DEFAULT_MAX_JOINT_ACC.1
+    ))]
     pub max_joint_acc: Option<String>,
 
     /// Removed: use --max-joint-vel (rad/s).
@@ -386,9 +413,11 @@ pub struct RunArgs {
     #[arg(long, default_value_t = LoopParams::default().solver.step_size(), value_name = "S")]
     pub step_size: f64,
 
-    /// Levenberg-Marquardt damping λ (m², ≥ 0); lm only: Gauss-Newton with damping is
-    /// Levenberg-Marquardt, so gn and gd refuse it [default: 0.15].
-    #[arg(long, value_name = "LAMBDA")]
+    /// LM damping (help from the code's default).
+    #[arg(long, value_name = "LAMBDA", help = format!(
+        "Levenberg-Marquardt damping λ (m², ≥ 0); lm only: Gauss-Newton with damping is Levenberg-Marquardt, so gn and gd refuse it [default: {}]",
+        LmOptions::default().damping
+    ))]
     pub damping: Option<f64>,
 
     /// Error counted as reached, in metres.
@@ -405,8 +434,11 @@ pub struct RunArgs {
     #[arg(long, alias = "motor-bandwidth", default_value_t = LoopParams::default().bandwidth, value_name = "RAD_S")]
     pub bandwidth: f64,
 
-    /// Run length in seconds of simulated time [default: the trajectory's, else 4].
-    #[arg(long, value_name = "S")]
+    /// Run length (help from the code's default).
+    #[arg(long, value_name = "S", help = format!(
+        "Run length in seconds of simulated time [default: the trajectory's, else {}]",
+        LoopParams::default().duration
+    ))]
     pub duration: Option<f64>,
 
     /// Frame size in pixels.
@@ -489,4 +521,37 @@ pub enum GlArg {
     Egl,
     /// OSMesa software rendering.
     Osmesa,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// The values clap offers for a flag.
+    fn offered(command: &clap::Command, flag: &str) -> Vec<String> {
+        let arg = command
+            .get_arguments()
+            .find(|a| a.get_id() == flag)
+            .unwrap_or_else(|| panic!("no --{flag}"));
+        arg.get_possible_values()
+            .iter()
+            .map(|v| v.get_name().to_string())
+            .collect()
+    }
+
+    #[test]
+    fn solver_and_controller_names_come_from_the_core_types() {
+        let command = Cli::command();
+        let solvers: Vec<String> = SolverKind::ALL.iter().map(|k| k.to_string()).collect();
+        let presets: Vec<String> = Preset::ALL.iter().map(|p| p.to_string()).collect();
+        assert_eq!(offered(&command, "solver"), solvers);
+        assert_eq!(offered(&command, "controller"), presets);
+        let cli =
+            Cli::try_parse_from(["simrun", "--solver", "gd", "--controller", "blog"]).unwrap();
+        assert_eq!(
+            (cli.run.solver, cli.run.controller),
+            (SolverKind::Gd, Preset::Blog)
+        );
+    }
 }

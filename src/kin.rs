@@ -87,12 +87,12 @@ pub struct ArmKinematics {
 
 impl ArmKinematics {
     /// Kinematics of the chain from the world to `end_effector`, in the chain's own
-    /// coordinates: one value per chain joint, root first (what [`Model::arm_servos`]
+    /// coordinates: one value per chain joint, root first (what [`crate::drive::arm_drives`]
     /// lists). Joint limits are the joint ranges, narrowed to what each servo's control range
     /// can command.
     pub fn new(model: &Model, end_effector: EndEffector) -> Result<ArmKinematics, Error> {
         let chain = model.joint_chain(end_effector.body(model))?;
-        let servos = model.chain_servos(&chain)?;
+        let servos = crate::drive::chain_drives(model, &chain)?;
         let limits = servos.iter().map(|s| s.target_range()).collect();
         let hinges = servos.iter().map(|s| s.hinge).collect();
         let tip = match end_effector {

@@ -1,11 +1,12 @@
-//! simrun: closed-loop differential-IK simulation of a robot arm on MuJoCo 2.2, rendered
-//! headlessly to PNG frames and an animated GIF.
+//! simrun: closed-loop differential-IK simulation of a robot arm on MuJoCo (Debian's 2.2.2, or
+//! current MuJoCo from PyPI), rendered headlessly to PNG frames and an animated GIF.
 //!
 //! Data flows model → controller → simulation loop → renderer → outputs. Modules, from the
 //! top of the dependency order to the bottom (a module uses only those below it):
 //!
 //! - [`app`]: one file per subcommand (a run, `simrun solve`, `simrun sweep`): orchestration
-//!   and printing. `main.rs` parses the command line and calls [`app::execute`].
+//!   and printing. `main.rs` parses the command line, reads `MUJOCO_GL`, installs the Ctrl-C
+//!   [`Stop`] token and calls [`app::execute`].
 //! - [`cli`]: clap types only; the sweep's list flags come from [`sweep::PARAMS`].
 //! - [`config`]: every check and default of a run, a sweep and `simrun solve`, once: flags
 //!   in, validated configurations out.
@@ -14,13 +15,17 @@
 //!   table, heatmaps and the contact sheet.
 //! - [`render`]: framing the camera and rendering a run's frames into the encoders.
 //! - [`output`]: writers of files that never leave partial files: PNG, GIF, MP4, plot,
-//!   `metrics.csv`, the typed `summary.json`.
-//! - [`sim`]: the closed loop ([`sim::simulate_with`]), the controller's pure update law
-//!   ([`sim::controller`]) and the run's metrics ([`sim::metrics`]).
+//!   `metrics.csv`, the typed `summary.json`, the report pages.
+//! - [`sim`]: the closed loop as named steps ([`sim::simulate_with`]), the controller by
+//!   concern ([`sim::control`]: target update, feed-forward, rate limits, redundancy,
+//!   actuation) and the run's metrics ([`sim::metrics`]).
 //! - [`arm`]: the model, its end effector and its start pose: one copy of each rule.
 //! - [`kin`]: the end effector's chain kinematics for the solvers.
-//! - [`ik`]: IK solvers (LM, Gauss-Newton, gradient descent), pure math on nalgebra types.
+//! - [`drive`]: which actuator drives each chain joint, and how (servo or motor).
 //! - [`traj`]: goal trajectories, built in and from TOML files.
+//! - [`ik`]: IK solvers (LM, Gauss-Newton, gradient descent), pure math on nalgebra types.
+//! - [`linalg`]: the damped least-squares solve and the singular-value figures `ik` and the
+//!   controller share.
 //! - [`limits`]: the range of every numeric option.
 //! - [`mj`]: the safe wrapper over MuJoCo and headless GL (the only `unsafe` code).
 //!
@@ -41,9 +46,11 @@ pub mod app;
 pub mod arm;
 pub mod cli;
 pub mod config;
+pub mod drive;
 pub mod ik;
 pub mod kin;
 pub mod limits;
+pub mod linalg;
 #[allow(unsafe_code)]
 pub mod mj;
 pub mod output;
@@ -52,21 +59,40 @@ pub mod sim;
 pub mod sweep;
 pub mod traj;
 
-/// Ctrl-C and SIGTERM: a flag that long loops (rendering, sweeps) check between frames or
-/// cells, so a run stops promptly with its finished outputs intact.
-pub mod interrupt {
-    use std::sync::atomic::{AtomicBool, Ordering};
+/// A request to stop, passed down to the loops that can take long (the closed loop, static
+/// IK, rendering, sweeps): they check it between ticks, attempts, frames or cells and end
+/// with [`Error::Interrupted`], their finished outputs intact. Clones share one flag.
+#[derive(Debug, Clone, Default)]
+pub struct Stop(std::sync::Arc<std::sync::atomic::AtomicBool>);
 
-    static REQUESTED: AtomicBool = AtomicBool::new(false);
+impl Stop {
+    /// A token that nothing sets (until [`Stop::request`] is called on it or a clone).
+    pub fn never() -> Stop {
+        Stop::default()
+    }
 
-    /// Routes SIGINT and SIGTERM to the flag. Call once, early; later calls do nothing.
-    pub fn install() {
-        let _ = ctrlc::set_handler(|| REQUESTED.store(true, Ordering::Relaxed));
+    /// Asks every holder of this token (and its clones) to stop.
+    pub fn request(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
     }
 
     /// Whether a stop was requested.
-    pub fn requested() -> bool {
-        REQUESTED.load(Ordering::Relaxed)
+    pub fn requested(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// Ctrl-C and SIGTERM as a [`Stop`]: `main` installs it once and passes the token down.
+pub mod interrupt {
+    use super::Stop;
+
+    /// Routes SIGINT and SIGTERM to the returned token. The first call installs the handler;
+    /// later calls return a token of their own that no signal sets.
+    pub fn install() -> Stop {
+        let stop = Stop::never();
+        let on_signal = stop.clone();
+        let _ = ctrlc::set_handler(move || on_signal.request());
+        stop
     }
 }
 
@@ -76,6 +102,9 @@ pub enum Error {
     /// A flag or value is invalid.
     #[error("{0}")]
     Config(String),
+    /// A static IK solve was given bad input (a start, goal or option it cannot use).
+    #[error(transparent)]
+    Ik(#[from] ik::IkError),
     /// The model cannot be loaded or is not an arm simrun can drive.
     #[error("{0}")]
     Model(String),
@@ -123,7 +152,11 @@ impl Error {
     /// `--mp4`, a library/header mismatch), 4 for output failures, 5 for a diverging simulation, 130 when interrupted.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Config(_) | Error::Model(_) | Error::Trajectory(_) | Error::NotFound { .. } => 2,
+            Error::Config(_)
+            | Error::Ik(_)
+            | Error::Model(_)
+            | Error::Trajectory(_)
+            | Error::NotFound { .. } => 2,
             Error::Gl(_) | Error::Setup(_) => 3,
             Error::Output(_) => 4,
             Error::Unstable(_) => 5,

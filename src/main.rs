@@ -38,7 +38,11 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = simrun::app::execute(&cli, std::env::var("MUJOCO_GL").ok().as_deref());
+    let ctx = simrun::app::Context {
+        mujoco_gl: std::env::var("MUJOCO_GL").ok(),
+        stop: simrun::interrupt::install(),
+    };
+    let result = simrun::app::execute(&cli, &ctx);
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

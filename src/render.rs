@@ -48,6 +48,8 @@ pub struct RenderJob<'a> {
     pub overlay: bool,
     /// Draw the progress bar (on a terminal, when not quiet).
     pub progress: bool,
+    /// Ends the render early, keeping the finished frames.
+    pub stop: &'a crate::Stop,
 }
 
 /// Wall time of the render loop's stages (s): rendering on this thread, each encoder on its own.
@@ -249,7 +251,7 @@ pub fn render_frames(
         let mut failed = None;
         let mut rendered = 0;
         for frame in frames {
-            if crate::interrupt::requested() {
+            if job.stop.requested() {
                 interrupted = true;
                 break;
             }
@@ -273,15 +275,15 @@ pub fn render_frames(
             progress.tick();
             let shared = Arc::new(std::mem::take(&mut rgb));
             // A closed channel means that encoder failed; its error is reported below.
-            if !deliver(&png_tx, (frame.index, shared.clone())) {
+            if !deliver(&png_tx, (frame.index, shared.clone()), job.stop) {
                 break;
             }
             if let Some(delay) = gif_delays[frame.index] {
-                if !deliver(&gif_tx, (shared.clone(), delay)) {
+                if !deliver(&gif_tx, (shared.clone(), delay), job.stop) {
                     break;
                 }
             }
-            if job.mp4.is_some() && !deliver(&mp4_tx, shared) {
+            if job.mp4.is_some() && !deliver(&mp4_tx, shared, job.stop) {
                 break;
             }
             rendered += 1;
@@ -289,7 +291,7 @@ pub fn render_frames(
         progress.finish();
         // An encoder that failed because of the same interrupt (a signal sent to the whole
         // process group) must not turn the interrupt into an output error.
-        interrupted |= crate::interrupt::requested();
+        interrupted |= job.stop.requested();
         drop((png_tx, gif_tx, mp4_tx));
         if rendered < frames.len() {
             // Cut short: stop ffmpeg first, so that a thread blocked feeding an encoder that
@@ -331,13 +333,13 @@ pub fn render_frames(
 /// Hands `item` to an encoder's queue, waiting while it is full, unless a stop is requested
 /// meanwhile: an encoder that stopped reading must not keep Ctrl-C from working. False when
 /// the item was not delivered (the encoder ended, or the stop).
-fn deliver<T>(queue: &SyncSender<T>, mut item: T) -> bool {
+fn deliver<T>(queue: &SyncSender<T>, mut item: T, stop: &crate::Stop) -> bool {
     loop {
         match queue.try_send(item) {
             Ok(()) => return true,
             Err(TrySendError::Disconnected(_)) => return false,
             Err(TrySendError::Full(back)) => {
-                if crate::interrupt::requested() {
+                if stop.requested() {
                     return false;
                 }
                 item = back;

@@ -203,24 +203,44 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         (&["--controller", "pid"], "pid"),
         (&["--out", "not_xml.xml"], "is a file"),
     ];
-    for (args, expected) in cases {
-        let out = simrun(d, args);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        let what = format!("simrun {}", args.join(" "));
-        assert!(!out.status.success(), "{what} should fail");
-        assert_eq!(
-            stderr.lines().count(),
-            1,
-            "{what}: stderr should be one line, got:\n{stderr}"
-        );
-        assert!(
-            stderr.contains(expected),
-            "{what}: expected {expected:?} in {stderr:?}"
-        );
-        assert!(!stderr.contains("panicked"), "{what}: {stderr}");
-        assert!(!d.join("out").exists(), "{what} created out/");
-    }
-    // A servo far too stiff for its timestep: MuJoCo warns, simrun stops with the time.
+    // Every case is tried and every failure reported, so that one does not hide the rest.
+    let failures: Vec<String> = cases
+        .iter()
+        .filter_map(|(args, expected)| {
+            let out = simrun(d, args);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            let what = format!("simrun {}", args.join(" "));
+            let wrong = if out.status.success() {
+                "should fail".to_string()
+            } else if stderr.lines().count() != 1 {
+                format!("stderr should be one line, got:\n{stderr}")
+            } else if !stderr.contains(expected) {
+                format!("expected {expected:?} in {stderr:?}")
+            } else if stderr.contains("panicked") {
+                format!("panicked: {stderr}")
+            } else if d.join("out").exists() {
+                let _ = std::fs::remove_dir_all(d.join("out"));
+                "created out/".to_string()
+            } else {
+                return None;
+            };
+            Some(format!("{what}: {wrong}"))
+        })
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n")
+    );
+}
+
+/// A servo far too stiff for its timestep: MuJoCo warns, simrun stops with the time (exit 5).
+#[test]
+fn an_unstable_simulation_stops_with_one_line_naming_the_time() {
+    let dir = workdir();
+    let d = dir.path();
     std::fs::write(
         d.join("unstable.xml"),
         "<mujoco><option timestep=\"0.05\" integrator=\"Euler\"/><worldbody><body name=\"link\"><joint name=\"j\" type=\"hinge\" axis=\"0 1 0\"/>\
@@ -255,7 +275,13 @@ fn bad_input_is_one_clear_line_and_writes_nothing() {
         "{stderr}"
     );
     assert!(!d.join("out").exists());
+}
 
+/// An unsupported MUJOCO_GL is refused in one line, before MuJoCo's own handler can run.
+#[test]
+fn an_unsupported_mujoco_gl_is_refused() {
+    let dir = workdir();
+    let d = dir.path();
     let out = simrun_env(d, &["--duration", "0.1"], &[("MUJOCO_GL", "glfw")]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("MUJOCO_GL=glfw"));

@@ -4,10 +4,10 @@
 use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::EndEffector;
 use simrun::mj::Model;
-use simrun::sim::{simulate, Controller, LoopParams, SimResult};
+use simrun::sim::{simulate, LoopParams, Preset, SimResult};
 use simrun::traj::Trajectory;
 
-fn run(traj: &str, controller: Controller) -> SimResult {
+fn run(traj: &str, controller: Preset) -> SimResult {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
     let traj = Trajectory::find(traj).unwrap();
     let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
@@ -20,7 +20,7 @@ fn run(traj: &str, controller: Controller) -> SimResult {
 
 #[test]
 fn default_controller_reaches_the_fixed_goal_within_a_millimetre() {
-    let r = run("fixed", Controller::Default);
+    let r = run("fixed", Preset::Default);
     assert!(
         r.metrics.final_error < 1e-3,
         "final error {} m",
@@ -37,7 +37,7 @@ fn default_controller_reaches_the_fixed_goal_within_a_millimetre() {
 
 #[test]
 fn default_controller_tracks_the_circle_within_a_tenth_of_a_millimetre_rms() {
-    let r = run("circle", Controller::Default);
+    let r = run("circle", Preset::Default);
     assert!(
         r.metrics.rms_error_after_1s <= 1e-4,
         "RMS {} m",
@@ -58,7 +58,7 @@ fn default_controller_tracks_the_circle_within_a_tenth_of_a_millimetre_rms() {
 
 #[test]
 fn the_tool_held_pointing_down_along_the_circle_stays_within_a_milliradian() {
-    let r = run("circle_down", Controller::Default);
+    let r = run("circle_down", Preset::Default);
     let m = &r.metrics;
     let rot = m.rms_rot_error_after_1s.expect("a pose goal");
     assert!(rot <= 1e-3, "orientation RMS {rot} rad");
@@ -86,14 +86,14 @@ fn the_tool_held_pointing_down_along_the_circle_stays_within_a_milliradian() {
 
 #[test]
 fn blog_controller_sags_and_lags() {
-    let fixed = run("fixed", Controller::Blog);
+    let fixed = run("fixed", Preset::Blog);
     // From q = 0 the blog's loop is still about 10 cm away after 4 s.
     assert!(
         fixed.metrics.final_error > 0.05,
         "final {}",
         fixed.metrics.final_error
     );
-    let circle = run("circle", Controller::Blog);
+    let circle = run("circle", Preset::Blog);
     assert!(
         circle.metrics.rms_error_after_1s > 0.05,
         "RMS {}",
@@ -103,7 +103,7 @@ fn blog_controller_sags_and_lags() {
 
 #[test]
 fn ticks_are_counted_with_integers_and_frames_are_at_60_hz() {
-    let r = run("circle", Controller::Default);
+    let r = run("circle", Preset::Default);
     assert_eq!(r.metrics.ticks, 2000);
     assert_eq!(r.ticks.len(), 2001);
     assert!((r.ticks.last().unwrap().t - 4.0).abs() < 1e-12);
@@ -165,8 +165,8 @@ fn joint_targets_stay_inside_the_ranges() {
 
 #[test]
 fn same_inputs_give_identical_runs() {
-    let a = run("circle", Controller::Default);
-    let b = run("circle", Controller::Default);
+    let a = run("circle", Preset::Default);
+    let b = run("circle", Preset::Default);
     assert_eq!(a.ticks, b.ticks);
 }
 

@@ -59,9 +59,7 @@ fn model_has_six_position_servos_with_the_published_gains() {
     let model = builtin();
     assert_eq!((model.nq(), model.nv(), model.nu()), (6, 6, 6));
     assert!((model.timestep() - 0.002).abs() < 1e-15);
-    let servos = model
-        .arm_servos(model.body("wrist_3_link").unwrap())
-        .unwrap();
+    let servos = simrun::drive::arm_drives(&model, model.body("wrist_3_link").unwrap()).unwrap();
     let gains: Vec<(f64, f64, f64)> = servos
         .iter()
         .map(|s| (s.kp, s.kv, s.force_range.unwrap().1))

@@ -8,7 +8,7 @@ use crate::config::solve::{Compare, SolveConfig};
 use crate::ik::{self, SolveOptions, SolverKind, SolverOptions, Target};
 use crate::kin::ArmKinematics;
 use crate::output::report::{self as page, CompareRow};
-use crate::Error;
+use crate::{Error, Stop};
 
 /// The solvers compared, in the order of the panels.
 const SOLVERS: [SolverKind; 3] = [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd];
@@ -22,6 +22,7 @@ pub fn compare(
     c: &Compare,
     arm: &mut Arm,
     target: &Target,
+    stop: &Stop,
 ) -> Result<(), Error> {
     let started = Instant::now();
     let zeros = vec![0.0; arm.servos.len()];
@@ -39,8 +40,7 @@ pub fn compare(
     for kind in SOLVERS {
         let solver = SolverOptions::for_static_ik(kind).build();
         let solve = |kin: &mut ArmKinematics| {
-            ik::solve(kin, solver.as_ref(), target, &start, &opts)
-                .map_err(|e| Error::Config(e.to_string()))
+            ik::solve_until(kin, solver.as_ref(), target, &start, &opts, stop).map_err(Error::from)
         };
         let solution = solve(&mut kin)?;
         let t = Instant::now();
@@ -48,7 +48,7 @@ pub fn compare(
         while reps < 3 || t.elapsed() < TIMING {
             std::hint::black_box(solve(&mut kin)?);
             reps += 1;
-            if crate::interrupt::requested() {
+            if stop.requested() {
                 return Err(Error::Interrupted(
                     "interrupted while timing the solvers".into(),
                 ));

@@ -10,26 +10,34 @@ pub mod sweep;
 use crate::cli::{Cli, Command};
 use crate::config::solve::SolveConfig;
 use crate::config::RunConfig;
-use crate::Error;
+use crate::{Error, Stop};
 
-/// What `simrun` does with its parsed command line. `mujoco_gl` is the value of the
-/// `MUJOCO_GL` environment variable.
-pub fn execute(cli: &Cli, mujoco_gl: Option<&str>) -> Result<(), Error> {
+/// What the process gives a command besides its arguments: read once, in `main`.
+#[derive(Debug, Clone, Default)]
+pub struct Context {
+    /// The `MUJOCO_GL` environment variable's value, when set.
+    pub mujoco_gl: Option<String>,
+    /// Ctrl-C and SIGTERM.
+    pub stop: Stop,
+}
+
+/// What `simrun` does with its parsed command line.
+pub fn execute(cli: &Cli, ctx: &Context) -> Result<(), Error> {
     crate::mj::init()?;
-    crate::interrupt::install();
+    let mujoco_gl = ctx.mujoco_gl.as_deref();
     match &cli.command {
         Some(Command::Solve(args)) => {
-            let mut cfg = SolveConfig::from_args(args)?;
+            let mut cfg = SolveConfig::from_args(args, mujoco_gl)?;
             if let Some(compare) = &mut cfg.compare {
                 compare.command_line = invocation(mujoco_gl);
             }
-            solve::main(&cfg)
+            solve::main(&cfg, &ctx.stop)
         }
-        Some(Command::Sweep(args)) => sweep::main(args),
+        Some(Command::Sweep(args)) => sweep::main(args, ctx),
         None => {
             let mut cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
             cfg.provenance.command_line = invocation(cfg.provenance.mujoco_gl.as_deref());
-            let report = run::run(&cfg)?;
+            let report = run::run(&cfg, &ctx.stop)?;
             run::print_report(&cfg, &report);
             Ok(())
         }

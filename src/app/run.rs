@@ -12,7 +12,7 @@ use crate::output::summary::{file_name, Parameters, StageTimes, Summary};
 use crate::output::{self, MetricsCsv};
 use crate::render::{frame_the_motion, render_frames, RenderJob, RenderTimes};
 use crate::sim::{self, FrameState, Metrics, Observer, Tick};
-use crate::Error;
+use crate::{Error, Stop};
 
 /// What a run produced.
 #[derive(Debug)]
@@ -38,7 +38,7 @@ pub struct RunReport {
 /// streams `metrics.csv` into it, so memory does not grow with the run's length; a run that
 /// fails after that (an unstable simulation, a full disk) removes the folder again if it made
 /// it. Only an interrupted render keeps it, for the frames it finished.
-pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
+pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
     let started = Instant::now();
     let mut arm = Arm::load(&cfg.arm)?;
     let setup = arm.setup(&cfg.trajectory)?;
@@ -98,7 +98,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
         frames: renderer.is_some().then(Vec::new),
     };
     let t = Instant::now();
-    let metrics = sim::simulate_with(&model, trajectory, ee, start, &params, &mut observer)?;
+    let metrics = sim::simulate_with(&model, trajectory, ee, start, &params, &mut observer, stop)?;
     let simulate_s = t.elapsed().as_secs_f64();
     let RunObserver {
         csv,
@@ -133,6 +133,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunReport, Error> {
             duration: sim::simulated_duration(params.duration, model.timestep()),
             overlay: cfg.overlay,
             progress: !cfg.quiet,
+            stop,
         };
         let mut render_times = RenderTimes::default();
         let result = render_frames(&job, renderer, ee, &frames, &mut render_times);
@@ -262,7 +263,7 @@ fn parameters(
 }
 
 /// The chain joints as the report's charts label them.
-fn joint_axes(servos: &[crate::mj::JointDrive]) -> Vec<JointAxis> {
+fn joint_axes(servos: &[crate::drive::JointDrive]) -> Vec<JointAxis> {
     servos
         .iter()
         .map(|s| JointAxis {

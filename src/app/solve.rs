@@ -11,7 +11,7 @@ use crate::arm::Arm;
 use crate::config::solve::{read_targets, SolveConfig, Targets};
 use crate::ik::{self, ur, Solution, Target};
 use crate::kin::ArmKinematics;
-use crate::Error;
+use crate::{Error, Stop};
 
 /// A block of targets solved: their printed lines, how many, and whether all of them were
 /// (an interrupt cuts a block short).
@@ -27,7 +27,7 @@ const BLOCK: usize = 64;
 
 /// Runs `simrun solve`, printing to stdout; with a targets file, then the solves per second
 /// from reading the file to the last line written, on stderr.
-pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
+pub fn main(cfg: &SolveConfig, stop: &Stop) -> Result<(), Error> {
     let mut arm = Arm::load(&cfg.arm)?;
     let read_from = Instant::now();
     let targets = match &cfg.targets {
@@ -36,7 +36,7 @@ pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
         Targets::At(q) => Cow::Owned(vec![target_at(&arm, q)?]),
     };
     if let Some(compare) = &cfg.compare {
-        return super::compare::compare(cfg, compare, &mut arm, &targets[0]);
+        return super::compare::compare(cfg, compare, &mut arm, &targets[0], stop);
     }
     if let Some((path, gl)) = &cfg.png {
         if matches!(cfg.targets, Targets::File(_)) {
@@ -48,7 +48,7 @@ pub fn main(cfg: &SolveConfig) -> Result<(), Error> {
     }
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    let report = solve_all(cfg, &arm, &targets, &mut out)?;
+    let report = solve_all(cfg, &arm, &targets, &mut out, stop)?;
     if matches!(cfg.targets, Targets::File(_)) {
         let seconds = read_from.elapsed().as_secs_f64();
         eprintln!(
@@ -165,6 +165,7 @@ pub fn solve_all(
     arm: &Arm,
     targets: &[Target],
     out: &mut impl Write,
+    stop: &Stop,
 ) -> Result<SolveReport, Error> {
     let kin = ArmKinematics::new(&arm.model, arm.ee)?;
     let (start, _) = arm.start_pose(cfg.init.as_deref(), "--init")?;
@@ -201,8 +202,7 @@ pub fn solve_all(
             let (solutions, singular) = ur::all_solutions(kin, closed, &pose);
             return Ok(all_solutions_text(&solutions, singular, cfg.json));
         }
-        let solution = ik::solve(kin, solver.as_ref(), target, &start, &cfg.options)
-            .map_err(|e| Error::Config(e.to_string()))?;
+        let solution = ik::solve_until(kin, solver.as_ref(), target, &start, &cfg.options, stop)?;
         Ok(if cfg.json {
             format!("{}\n", solution_json(&solution))
         } else {
@@ -237,7 +237,7 @@ pub fn solve_all(
                     match solve_one(&mut kin, target) {
                         // Ctrl-C or SIGTERM: the target being solved when it came is cut short
                         // and left out; every line printed is a finished solve.
-                        _ if crate::interrupt::requested() => {
+                        _ if stop.requested() => {
                             done.whole = false;
                             break;
                         }
@@ -281,7 +281,7 @@ pub fn solve_all(
     if let Some(e) = failure {
         return Err(e);
     }
-    if crate::interrupt::requested() || printed < targets.len() {
+    if stop.requested() || printed < targets.len() {
         return Err(Error::Interrupted(format!(
             "solve interrupted: {printed} of {} targets solved and printed",
             targets.len()

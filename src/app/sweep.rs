@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::app::Context;
 use crate::cli::{RenderWhich, SweepArgs, SweepCommand};
 use crate::config::sweep::sweep_config;
 use crate::config::RunConfig;
@@ -13,7 +14,7 @@ use crate::sweep::{contact_sheet, heatmap, run_sweep, table, Prepared, SweepConf
 use crate::Error;
 
 /// Runs `simrun sweep` (or `simrun sweep merge`), printing the table to stdout.
-pub fn main(args: &SweepArgs) -> Result<(), Error> {
+pub fn main(args: &SweepArgs, ctx: &Context) -> Result<(), Error> {
     if let Some(SweepCommand::Merge { dir }) = &args.command {
         let report = merge(dir)?;
         finish_outputs(dir, &report.rows)?;
@@ -58,9 +59,9 @@ pub fn main(args: &SweepArgs) -> Result<(), Error> {
         }
         crate::output::plot::ensure_font()?;
     }
-    let report = run_sweep(&cfg)?;
+    let report = run_sweep(&cfg, &ctx.stop)?;
     // Ctrl-C or SIGTERM stopped handing out cells; the ones in flight finished.
-    if crate::interrupt::requested() {
+    if ctx.stop.requested() {
         return Err(Error::Interrupted(format!(
             "sweep interrupted: {} of {} cells done in {}; run the same command again to resume",
             report.rows.len(),
@@ -96,10 +97,10 @@ pub fn main(args: &SweepArgs) -> Result<(), Error> {
                 rate
             );
             if let Some(which) = args.render {
-                render_cells(&cfg, &report.rows, which)?;
+                render_cells(&cfg, &report.rows, which, ctx)?;
             }
             if args.contact_sheet {
-                let path = write_sheet(&cfg, &report.rows)?;
+                let path = write_sheet(&cfg, &report.rows, ctx)?;
                 println!("contact sheet: {}", path.display());
             }
             if !args.no_report {
@@ -213,8 +214,8 @@ fn write_page(
 }
 
 /// Re-simulates the finite cells and tiles them into `DIR/contact-sheet.gif`.
-fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
-    let mut prepared = Prepared::new(cfg)?;
+fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf, Error> {
+    let mut prepared = Prepared::new(cfg, &ctx.stop)?;
     let (tw, th) = contact_sheet::TILE;
     prepared.arm.model.ensure_offscreen_size(tw, th);
     let mut cells = Vec::new();
@@ -226,7 +227,7 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
     let fps = LoopParams::default().fps;
     let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
     let path = cfg.dir.join("contact-sheet.gif");
-    let gl = crate::config::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
+    let gl = crate::config::gl_request(None, ctx.mujoco_gl.as_deref())?;
     contact_sheet::write_contact_sheet(
         &path,
         &prepared.arm.model,
@@ -242,10 +243,14 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row]) -> Result<PathBuf, Error> {
 /// cell's values.
 /// A rendered cell's settings: every swept parameter counts as given, and the command line
 /// is the single run that repeats the cell.
-fn cell_provenance(cfg: &SweepConfig, cell: &crate::sweep::Cell) -> crate::config::Provenance {
+fn cell_provenance(
+    cfg: &SweepConfig,
+    cell: &crate::sweep::Cell,
+    ctx: &Context,
+) -> crate::config::Provenance {
     use crate::output::report::shell_quote;
     use crate::sweep::{Value, PARAMS};
-    let mujoco_gl = std::env::var("MUJOCO_GL").ok();
+    let mujoco_gl = ctx.mujoco_gl.clone();
     let mut args = vec!["simrun".to_string()];
     let mut given = Vec::new();
     if let crate::arm::ModelSource::File(path) = &cfg.arm.model {
@@ -286,13 +291,18 @@ fn cell_provenance(cfg: &SweepConfig, cell: &crate::sweep::Cell) -> crate::confi
     }
 }
 
-fn render_cells(cfg: &SweepConfig, rows: &[Row], which: RenderWhich) -> Result<(), Error> {
+fn render_cells(
+    cfg: &SweepConfig,
+    rows: &[Row],
+    which: RenderWhich,
+    ctx: &Context,
+) -> Result<(), Error> {
     let chosen: Vec<&Row> = match which {
         RenderWhich::Best => best_per_trajectory(rows).into_values().collect(),
         RenderWhich::All => rows.iter().collect(),
     };
-    let prepared = Prepared::new(cfg)?;
-    let gl = crate::config::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
+    let prepared = Prepared::new(cfg, &ctx.stop)?;
+    let gl = crate::config::gl_request(None, ctx.mujoco_gl.as_deref())?;
     for row in chosen {
         let c = &row.cell;
         let (traj, _, mut params) = prepared.setup(c)?;
@@ -315,9 +325,9 @@ fn render_cells(cfg: &SweepConfig, rows: &[Row], which: RenderWhich) -> Result<(
             verbose: false,
             quiet: true,
             report: true,
-            provenance: cell_provenance(cfg, c),
+            provenance: cell_provenance(cfg, c, ctx),
         };
-        let report = crate::app::run::run(&run_cfg)?;
+        let report = crate::app::run::run(&run_cfg, &ctx.stop)?;
         println!(
             "rendered {} -> {}",
             c.label(&cfg.grid),

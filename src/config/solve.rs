@@ -68,7 +68,8 @@ pub enum Targets {
 
 impl SolveConfig {
     /// Validates `args`.
-    pub fn from_args(args: &SolveArgs) -> Result<SolveConfig, Error> {
+    /// `mujoco_gl` is the `MUJOCO_GL` environment variable's value.
+    pub fn from_args(args: &SolveArgs, mujoco_gl: Option<&str>) -> Result<SolveConfig, Error> {
         let arm = super::arm_spec(&args.arm)?;
         let defaults = SolverOptions::for_static_ik(args.solver);
         let step_size = limits::STEP_SIZE.check(args.step_size)?;
@@ -139,7 +140,7 @@ impl SolveConfig {
                         out: args.out.clone(),
                         overwrite: args.overwrite,
                         report: !args.no_report,
-                        gl: super::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?,
+                        gl: super::gl_request(None, mujoco_gl)?,
                         command_line: String::new(),
                     })
                 })
@@ -153,7 +154,7 @@ impl SolveConfig {
                             path.display()
                         )));
                     }
-                    let gl = super::gl_request(None, std::env::var("MUJOCO_GL").ok().as_deref())?;
+                    let gl = super::gl_request(None, mujoco_gl)?;
                     Some((path.clone(), gl))
                 }
             },

@@ -1,6 +1,6 @@
 //! Levenberg-Marquardt (damped least squares).
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+use nalgebra::{DMatrix, DVector};
 
 use super::{check_finite, pseudo_inverse_step, IkError, Solver};
 
@@ -53,42 +53,13 @@ impl Solver for Lm {
     ) -> Result<DVector<f64>, IkError> {
         check_finite(jacobian, error)?;
         let lambda = self.options.damping + extra_damping;
-        // Position and pose targets (3 and 6 rows) solve on the stack; the closed loop takes
-        // four such steps per tick.
-        let damped = match jacobian.nrows() {
-            3 => damped_step::<3>(jacobian, error, lambda),
-            6 => damped_step::<6>(jacobian, error, lambda),
-            m => (jacobian * jacobian.transpose() + DMatrix::identity(m, m) * lambda)
-                .cholesky()
-                .map(|chol| jacobian.transpose() * chol.solve(error)),
-        };
-        // λ = 0 at a singular pose: the minimum-norm least-squares step.
-        let step = damped.unwrap_or_else(|| pseudo_inverse_step(jacobian, error, 1e-10));
+        let mut step = DVector::zeros(jacobian.ncols());
+        if !crate::linalg::dls_solve(jacobian, error, lambda, &mut step) {
+            // λ = 0 at a singular pose: the minimum-norm least-squares step.
+            step = pseudo_inverse_step(jacobian, error, 1e-10);
+        }
         Ok(step * self.options.step_size)
     }
-}
-
-/// `Jᵀ (JJᵀ + λI)⁻¹ e` for an `M`-row Jacobian, with the `M`×`M` algebra in fixed-size
-/// matrices: `JJᵀ` summed column by column, and `Jᵀy` written straight into the step;
-/// `None` when `JJᵀ + λI` is not positive definite.
-fn damped_step<const M: usize>(
-    jacobian: &DMatrix<f64>,
-    error: &DVector<f64>,
-    lambda: f64,
-) -> Option<DVector<f64>> {
-    let mut jjt = SMatrix::<f64, M, M>::identity() * lambda;
-    for col in jacobian.column_iter() {
-        let c: SVector<f64, M> = col.fixed_rows::<M>(0).into_owned();
-        jjt += c * c.transpose();
-    }
-    let e: SVector<f64, M> = error.fixed_rows::<M>(0).into_owned();
-    let y = jjt.cholesky()?.solve(&e);
-    Some(DVector::from_iterator(
-        jacobian.ncols(),
-        jacobian
-            .column_iter()
-            .map(|col| col.fixed_rows::<M>(0).dot(&y)),
-    ))
 }
 
 #[cfg(test)]

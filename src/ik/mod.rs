@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 pub use gd::{Gd, GdOptions};
 pub use gn::{Gn, GnOptions};
 pub use lm::{Lm, LmOptions};
-pub use solve::{solve, Kinematics, Pose, Solution, SolveOptions};
+pub use solve::{solve, solve_until, Kinematics, Pose, Solution, SolveOptions};
 
 /// What went wrong in a solve.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -64,9 +64,7 @@ pub trait Solver: Send + Sync {
 }
 
 /// Which solver, by name: `lm`, `gn` or `gd` on the command line, in sweeps and in files.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
     /// Levenberg-Marquardt (damped least squares).
@@ -78,6 +76,18 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// Every solver, in the order `--help` lists them.
+    pub const ALL: [SolverKind; 3] = [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd];
+
+    /// What `--help` says of the solver.
+    pub fn help(self) -> &'static str {
+        match self {
+            SolverKind::Lm => "Levenberg-Marquardt (damped least squares)",
+            SolverKind::Gn => "Gauss-Newton (pseudo-inverse)",
+            SolverKind::Gd => "gradient descent (Jacobian transpose)",
+        }
+    }
+
     /// The name users type: `lm`, `gn` or `gd`.
     pub fn name(self) -> &'static str {
         match self {
@@ -97,8 +107,10 @@ impl std::fmt::Display for SolverKind {
 impl std::str::FromStr for SolverKind {
     type Err = IkError;
     fn from_str(s: &str) -> Result<SolverKind, IkError> {
-        <SolverKind as clap::ValueEnum>::from_str(s, false)
-            .map_err(|_| IkError::Invalid(format!("unknown solver {s:?} (lm, gn, gd)")))
+        SolverKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| IkError::Invalid(format!("unknown solver {s:?} (lm, gn, gd)")))
     }
 }
 
@@ -377,11 +389,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_solver_has_one_name_on_the_command_line_in_files_and_in_messages() {
-        use clap::ValueEnum;
-        for &kind in SolverKind::value_variants() {
-            assert_eq!(kind.to_possible_value().unwrap().get_name(), kind.name());
+    fn a_solver_has_one_name_in_files_in_messages_and_when_parsed() {
+        for kind in SolverKind::ALL {
             assert_eq!(serde_json::to_value(kind).unwrap(), kind.name());
+            assert_eq!(kind.to_string(), kind.name());
             assert_eq!(kind.name().parse::<SolverKind>().unwrap(), kind);
         }
     }

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
 use super::{linearize, rotation_error, IkError, Solver, Target};
+use crate::Stop;
 
 /// An end-effector pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -197,6 +198,18 @@ pub fn solve<K: Kinematics + ?Sized>(
     start: &[f64],
     opts: &SolveOptions,
 ) -> Result<Solution, IkError> {
+    solve_until(kin, solver, target, start, opts, &Stop::never())
+}
+
+/// [`solve`], ending early with the best configuration so far when `stop` is requested.
+pub fn solve_until<K: Kinematics + ?Sized>(
+    kin: &mut K,
+    solver: &dyn Solver,
+    target: &Target,
+    start: &[f64],
+    opts: &SolveOptions,
+    stop: &Stop,
+) -> Result<Solution, IkError> {
     let n = kin.limits().len();
     if start.len() != n {
         return Err(IkError::Invalid(format!(
@@ -222,7 +235,7 @@ pub fn solve<K: Kinematics + ?Sized>(
             kin.periodic().get(j).copied().unwrap_or(false) && hi - lo >= TAU
         })
         .collect();
-    let mut descent = Descent::new(kin.limits().to_vec(), wraps, target, opts, Instant::now());
+    let mut descent = Descent::new(kin.limits().to_vec(), wraps, target, opts, stop);
     let mut rng = SplitMix(opts.seed);
     let mut q = start.to_vec();
     let mut best: Option<Best> = None;
@@ -269,6 +282,7 @@ struct Descent<'a> {
     target: &'a Target,
     opts: &'a SolveOptions,
     began: Instant,
+    stop: &'a Stop,
     rotation: bool,
     jac: DMatrix<f64>,
     jac_new: DMatrix<f64>,
@@ -288,7 +302,7 @@ impl<'a> Descent<'a> {
         wraps: Vec<bool>,
         target: &'a Target,
         opts: &'a SolveOptions,
-        began: Instant,
+        stop: &'a Stop,
     ) -> Descent<'a> {
         let n = limits.len();
         let rotation = target.orientation.is_some();
@@ -298,7 +312,8 @@ impl<'a> Descent<'a> {
             wraps,
             target,
             opts,
-            began,
+            began: Instant::now(),
+            stop,
             rotation,
             jac: DMatrix::zeros(rows, n),
             jac_new: DMatrix::zeros(rows, n),
@@ -312,12 +327,12 @@ impl<'a> Descent<'a> {
         }
     }
 
-    /// Out of time, or asked to stop (Ctrl-C): the best configuration so far is returned.
+    /// Out of time, or asked to stop: the best configuration so far is returned.
     fn out_of_time(&self) -> bool {
         self.opts
             .time_budget
             .is_some_and(|b| self.began.elapsed() > b)
-            || crate::interrupt::requested()
+            || self.stop.requested()
     }
 
     fn converged(&self, (p, r): (f64, Option<f64>)) -> bool {

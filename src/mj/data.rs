@@ -158,6 +158,20 @@ impl<'m> Data<'m> {
         let n = self.model.nu();
         slice_of!(mut self, ctrl, n)
     }
+    /// Joint positions and velocities to read, and the actuator controls to write, at once.
+    pub fn state_and_ctrl_mut(&mut self) -> (&[f64], &[f64], &mut [f64]) {
+        let (nq, nv, nu) = (self.model.nq(), self.model.nv(), self.model.nu());
+        let raw = self.raw_mut();
+        // SAFETY: qpos, qvel and ctrl are three distinct arrays MuJoCo allocates with nq, nv
+        // and nu entries; &mut self makes the views exclusive to this call's borrow.
+        unsafe {
+            (
+                std::slice::from_raw_parts(raw.qpos, nq),
+                std::slice::from_raw_parts(raw.qvel, nv),
+                std::slice::from_raw_parts_mut(raw.ctrl, nu),
+            )
+        }
+    }
     /// Actuator forces of the last step, length nu.
     pub fn actuator_force(&self) -> &[f64] {
         slice_of!(self, actuator_force, self.model.nu())

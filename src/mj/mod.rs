@@ -22,10 +22,13 @@ use std::sync::Once;
 pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
 pub use model::{
-    ActuatorId, BodyId, CameraId, ChainBody, ChainJoint, Integrator, JointDrive, KeyId, Model,
-    SiteId,
+    ActuatorId, ActuatorSpec, Bias, BodyId, CameraId, ChainBody, ChainJoint, Gain, Integrator,
+    KeyId, Model, SiteId,
 };
 pub use render::{Camera, Decorations, Renderer};
+
+/// How many kinds of warning MuJoCo counts ([`Data::warning_counts`]'s length).
+pub const WARNING_KIND_COUNT: usize = compat::WARNING_KINDS.len();
 
 use crate::Error;
 

@@ -27,92 +27,46 @@ pub struct KeyId(pub(crate) usize);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CameraId(pub(crate) usize);
 
-/// One chain joint and the actuator driving it, through a gear `g`: either a position servo
-/// (the actuator's length is `g·q`, its force `kp·(ctrl − g·q) − kv·g·q̇`, and the joint feels
-/// `g` times that force, so `ctrl = g·q*` holds the joint at `q*`: [`JointDrive::command`]),
-/// or a torque motor (force `gain·ctrl`), whose loop simrun closes itself.
+/// An actuator as the model gives it: what it drives, and its gain and bias as MuJoCo
+/// defines them (force = gain·ctrl + bias₀ + bias₁·length + bias₂·velocity).
 #[derive(Debug, Clone, PartialEq)]
-pub struct JointDrive {
-    /// Joint name as written in the model.
-    pub joint: String,
-    /// Index of the joint's coordinate in `qpos`.
-    pub qpos_adr: usize,
-    /// Index of the joint's degree of freedom in `qvel`, `qfrc_*` and Jacobian columns.
-    pub dof_adr: usize,
-    /// Actuator driving the joint.
-    pub actuator: ActuatorId,
-    /// Position gain (N·m/rad).
-    pub kp: f64,
-    /// Velocity damping gain (N·m·s/rad).
-    pub kv: f64,
-    /// Joint range (rad); `None` when the joint is unlimited.
-    pub range: Option<(f64, f64)>,
-    /// Actuator force range (N·m); `None` when unlimited.
-    pub force_range: Option<(f64, f64)>,
-    /// Transmission gear (the actuator's `gear`, first entry); never 0.
+pub struct ActuatorSpec {
+    /// Its id.
+    pub id: ActuatorId,
+    /// Its name, or `#N` when it has none.
+    pub name: String,
+    /// The joint it drives, for a joint transmission.
+    pub joint: Option<usize>,
+    /// Its gain.
+    pub gain: Gain,
+    /// Its bias.
+    pub bias: Bias,
+    /// The transmission's gear (first entry).
     pub gear: f64,
-    /// The actuator's control range, when it is limited (MuJoCo clamps `ctrl` to it).
+    /// Its force range, when limited.
+    pub force_range: Option<(f64, f64)>,
+    /// Its control range, when limited.
     pub ctrl_range: Option<(f64, f64)>,
-    /// For a torque motor, its gain (force per unit of ctrl); `None` for a position servo,
-    /// whose `kp` and `kv` are then the model's (a motor's are 0 here: simrun chooses them).
-    pub motor_gain: Option<f64>,
-    /// Hinge (rad) or slide (m).
-    pub hinge: bool,
-    /// The joint's own damping (`dof_damping`, N·m·s/rad).
-    pub damping: f64,
 }
 
-impl JointDrive {
-    /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s)
-    /// fed forward through the servo's damping.
-    pub fn command(&self, target: f64, velocity: f64) -> f64 {
-        self.gear * (target + self.kv / self.kp * velocity)
-    }
+/// An actuator's gain type.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Gain {
+    /// `gaintype="fixed"`, with `gainprm[0]`.
+    Fixed(f64),
+    /// Any other.
+    Other,
+}
 
-    /// The input that makes the drive apply the joint torque (or force) `torque` with the joint
-    /// at `q`, moving at `qd`: for a servo `ctrl = g·q + (τ/g + kv·g·q̇)/kp` (its force is
-    /// `kp·(ctrl − g·q) − kv·g·q̇`, the joint feels g times that); for a motor
-    /// [`JointDrive::motor_command`].
-    pub fn torque_command(&self, torque: f64, q: f64, qd: f64) -> f64 {
-        if self.motor_gain.is_some() {
-            return self.motor_command(torque);
-        }
-        let g = self.gear;
-        g * q + (torque / g + self.kv * g * qd) / self.kp
-    }
-
-    /// The damping (N·m·s/rad) the integrator treats implicitly for this joint: the joint's own,
-    /// and under `implicit` integrators the servo's `kv` through the gear (g²·kv).
-    pub fn implicit_damping(&self, integrator: Integrator) -> f64 {
-        match integrator {
-            Integrator::Rk4 => 0.0,
-            Integrator::Euler => self.damping,
-            Integrator::Implicit => self.damping + self.gear * self.gear * self.kv,
-        }
-    }
-
-    /// The motor input that applies the joint torque (or force) `torque`, within the control
-    /// range; for a servo, [`JointDrive::command`] applies.
-    pub fn motor_command(&self, torque: f64) -> f64 {
-        let gain = self.motor_gain.unwrap_or(1.0);
-        let ctrl = torque / (self.gear * gain);
-        match self.ctrl_range {
-            Some((lo, hi)) => ctrl.clamp(lo, hi),
-            None => ctrl,
-        }
-    }
-
-    /// The joint targets the drive can be sent: the joint range, and for a servo within its
-    /// control range divided by the gear (a motor's control range bounds torque, not position).
-    pub fn target_range(&self) -> (f64, f64) {
-        let (mut lo, mut hi) = self.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-        if let Some((c_lo, c_hi)) = self.ctrl_range.filter(|_| self.motor_gain.is_none()) {
-            let (a, b) = (c_lo / self.gear, c_hi / self.gear);
-            lo = lo.max(a.min(b));
-            hi = hi.min(a.max(b));
-        }
-        (lo, hi)
-    }
+/// An actuator's bias type.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bias {
+    /// `biastype="none"`.
+    None,
+    /// `biastype="affine"`, with `biasprm[0..3]`.
+    Affine([f64; 3]),
+    /// Any other.
+    Other,
 }
 
 /// A model's integrator, as far as the controller cares: which damping it treats implicitly.
@@ -519,23 +473,12 @@ impl Model {
         )
     }
 
-    /// The position servo driving each joint of `chain` (from [`Model::joint_chain`]), in
-    /// chain order. Joints off the chain and the actuators driving them are not looked at.
-    ///
-    /// Fails, naming the joint, unless each chain joint is driven by exactly one position
-    /// servo (`gaintype fixed`, `biastype affine`, bias `0 −kp −kv`) with a non-zero gear.
-    pub fn chain_servos(&self, chain: &[ChainBody]) -> Result<Vec<JointDrive>, Error> {
+    /// Every actuator as the model describes it, in id order.
+    pub fn actuators(&self) -> Vec<ActuatorSpec> {
         let m = self.raw();
-        let njnt = m.njnt as usize;
         let nu = m.nu as usize;
-        // SAFETY (all slices below): MuJoCo sizes these arrays by njnt or nu (times the
-        // per-entry width given in mjmodel.h).
-        let (jnt_limited, jnt_range) = unsafe {
-            (
-                std::slice::from_raw_parts(m.jnt_limited, njnt),
-                std::slice::from_raw_parts(m.jnt_range, 2 * njnt),
-            )
-        };
+        // SAFETY (all slices below): MuJoCo sizes these arrays by nu (times the per-entry
+        // width given in mjmodel.h).
         let (trntype, trnid, gaintype, gainprm, biastype, biasprm, forcelimited, forcerange) = unsafe {
             (
                 std::slice::from_raw_parts(m.actuator_trntype, nu),
@@ -548,8 +491,6 @@ impl Model {
                 std::slice::from_raw_parts(m.actuator_forcerange, 2 * nu),
             )
         };
-        // SAFETY: dof_damping has nv entries.
-        let dof_damping = unsafe { std::slice::from_raw_parts(m.dof_damping, m.nv as usize) };
         let (gear, ctrllimited, ctrlrange) = unsafe {
             (
                 std::slice::from_raw_parts(m.actuator_gear, 6 * nu),
@@ -557,92 +498,67 @@ impl Model {
                 std::slice::from_raw_parts(m.actuator_ctrlrange, 2 * nu),
             )
         };
-        let joint_name = |j: usize| {
-            self.id2name(ffi::mjOBJ_JOINT, j)
-                .unwrap_or_else(|| format!("#{j}"))
-        };
-        let actuator_name = |a: usize| {
-            self.id2name(ffi::mjOBJ_ACTUATOR, a)
-                .unwrap_or_else(|| format!("#{a}"))
-        };
-        let mut servos = Vec::new();
-        for cj in chain.iter().flat_map(|b| &b.joints) {
-            let j = cj.id;
-            let drivers: Vec<usize> = (0..nu)
-                .filter(|&a| trntype[a] as u32 == ffi::mjTRN_JOINT && trnid[2 * a] as usize == j)
-                .collect();
-            let a = match drivers.as_slice() {
-                [a] => *a,
-                [] => {
-                    return Err(Error::Model(format!(
-                        "joint {} on the end effector's chain has no actuator: simrun drives each chain joint through a position servo",
-                        joint_name(j)
-                    )))
+        (0..nu)
+            .map(|a| {
+                let g = &gainprm[ffi::mjNGAIN as usize * a..];
+                let b = &biasprm[ffi::mjNBIAS as usize * a..];
+                ActuatorSpec {
+                    id: ActuatorId(a),
+                    name: self
+                        .id2name(ffi::mjOBJ_ACTUATOR, a)
+                        .unwrap_or_else(|| format!("#{a}")),
+                    joint: (trntype[a] as u32 == ffi::mjTRN_JOINT).then_some(trnid[2 * a] as usize),
+                    gain: match gaintype[a] as u32 {
+                        ffi::mjGAIN_FIXED => Gain::Fixed(g[0]),
+                        _ => Gain::Other,
+                    },
+                    bias: match biastype[a] as u32 {
+                        ffi::mjBIAS_NONE => Bias::None,
+                        ffi::mjBIAS_AFFINE => Bias::Affine([b[0], b[1], b[2]]),
+                        _ => Bias::Other,
+                    },
+                    gear: gear[6 * a],
+                    force_range: forcelimited[a]
+                        .is_set()
+                        .then(|| (forcerange[2 * a], forcerange[2 * a + 1])),
+                    ctrl_range: ctrllimited[a]
+                        .is_set()
+                        .then(|| (ctrlrange[2 * a], ctrlrange[2 * a + 1])),
                 }
-                _ => {
-                    return Err(Error::Model(format!(
-                        "joint {} is driven by {} actuators; simrun needs exactly one position servo per chain joint",
-                        joint_name(j),
-                        drivers.len()
-                    )))
-                }
-            };
-            let g = &gainprm[ffi::mjNGAIN as usize * a..];
-            let b = &biasprm[ffi::mjNBIAS as usize * a..];
-            let kp = g[0];
-            let is_servo = gaintype[a] as u32 == ffi::mjGAIN_FIXED
-                && biastype[a] as u32 == ffi::mjBIAS_AFFINE
-                && kp > 0.0
-                && b[0] == 0.0
-                && (b[1] + kp).abs() <= 1e-9 * kp;
-            // A torque motor: force = gain · ctrl, no bias.
-            let is_motor = gaintype[a] as u32 == ffi::mjGAIN_FIXED
-                && biastype[a] as u32 == ffi::mjBIAS_NONE
-                && kp > 0.0;
-            if !is_servo && !is_motor {
-                return Err(Error::Model(format!(
-                    "actuator {} on joint {} is neither a position servo (gaintype=\"fixed\" biastype=\"affine\" biasprm=\"0 -kp -kv\" with kp = gainprm) nor a torque motor (<motor>)",
-                    actuator_name(a),
-                    joint_name(j)
-                )));
-            }
-            let gear = gear[6 * a];
-            if !gear.is_finite() || gear == 0.0 {
-                return Err(Error::Model(format!(
-                    "actuator {} on joint {} has gear {gear}: it cannot move the joint",
-                    actuator_name(a),
-                    joint_name(j)
-                )));
-            }
-            servos.push(JointDrive {
-                motor_gain: is_motor.then_some(kp),
-                joint: joint_name(j),
-                qpos_adr: cj.qpos_adr,
-                dof_adr: cj.dof,
-                actuator: ActuatorId(a),
-                kp: if is_motor { 0.0 } else { kp },
-                kv: if is_motor { 0.0 } else { -b[2] },
-                range: jnt_limited[j]
-                    .is_set()
-                    .then(|| (jnt_range[2 * j], jnt_range[2 * j + 1])),
-                force_range: forcelimited[a]
-                    .is_set()
-                    .then(|| (forcerange[2 * a], forcerange[2 * a + 1])),
-                gear,
-                ctrl_range: ctrllimited[a]
-                    .is_set()
-                    .then(|| (ctrlrange[2 * a], ctrlrange[2 * a + 1])),
-                hinge: cj.hinge,
-                damping: dof_damping[cj.dof],
-            });
-        }
-        Ok(servos)
+            })
+            .collect()
     }
 
-    /// The position servos of the chain from the world to `body`: [`Model::joint_chain`]
-    /// then [`Model::chain_servos`].
-    pub fn arm_servos(&self, body: BodyId) -> Result<Vec<JointDrive>, Error> {
-        self.chain_servos(&self.joint_chain(body)?)
+    /// A joint's name, or `#id` when it has none.
+    pub fn joint_name(&self, joint: usize) -> String {
+        assert!(joint < self.njnt(), "joint id from another model");
+        self.id2name(ffi::mjOBJ_JOINT, joint)
+            .unwrap_or_else(|| format!("#{joint}"))
+    }
+
+    /// A joint's range, when it is limited.
+    pub fn joint_range(&self, joint: usize) -> Option<(f64, f64)> {
+        let m = self.raw();
+        let njnt = m.njnt as usize;
+        assert!(joint < njnt, "joint id from another model");
+        // SAFETY: jnt_limited has njnt entries, jnt_range 2 per joint.
+        let (limited, range) = unsafe {
+            (
+                std::slice::from_raw_parts(m.jnt_limited, njnt),
+                std::slice::from_raw_parts(m.jnt_range, 2 * njnt),
+            )
+        };
+        limited[joint]
+            .is_set()
+            .then(|| (range[2 * joint], range[2 * joint + 1]))
+    }
+
+    /// A degree of freedom's damping (`dof_damping`, N·m·s/rad).
+    pub fn dof_damping(&self, dof: usize) -> f64 {
+        let m = self.raw();
+        assert!(dof < m.nv as usize, "dof from another model");
+        // SAFETY: dof_damping has nv entries; dof < nv.
+        unsafe { *m.dof_damping.add(dof) }
     }
 
     /// The reference configuration `qpos0` (all `nq` values).

@@ -1,7 +1,8 @@
 //! A run's summary figures, accumulated tick by tick.
 
-use super::{TargetUpdater, Tick};
-use crate::mj::JointDrive;
+use super::control::TargetUpdate;
+use super::Tick;
+use crate::drive::JointDrive;
 
 /// Summary figures of a run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -107,9 +108,9 @@ impl MetricsAccumulator {
 
     /// What the controller did this tick: which limits bound, how close to a singularity
     /// and how far from the goal its targets are.
-    pub(crate) fn add_update(&mut self, updater: &TargetUpdater) {
-        let bound = updater.bound();
-        let n = updater.velocity().len();
+    pub(crate) fn add_update(&mut self, update: &TargetUpdate<'_>) {
+        let bound = update.bound;
+        let n = update.velocity.len();
         self.velocity_bound.resize(n, 0);
         self.acceleration_bound.resize(n, 0);
         if let Some(k) = bound.velocity {
@@ -118,9 +119,9 @@ impl MetricsAccumulator {
         if let Some(k) = bound.acceleration {
             self.acceleration_bound[k] += 1;
         }
-        self.min_manipulability = self.min_manipulability.min(updater.manipulability());
-        self.target_error = updater.target_error();
-        self.target_rot_error = updater.target_rot_error();
+        self.min_manipulability = self.min_manipulability.min(update.manipulability);
+        self.target_error = update.target_error;
+        self.target_rot_error = update.target_rot_error;
     }
 
     pub(crate) fn add(&mut self, tick: &Tick<'_>) {

@@ -11,7 +11,7 @@ use std::fmt;
 
 use crate::ik::SolverKind;
 use crate::limits::{self, Bounds};
-use crate::sim::{Controller, LoopParams, PerJoint};
+use crate::sim::{LoopParams, PerJoint, Preset};
 use crate::Error;
 
 /// Largest grid simrun expands.
@@ -172,7 +172,7 @@ pub const PARAMS: [Param; 12] = [
         default_list: None,
         get: |c| Value::Name(c.params.controller_name().to_string()),
         set: |c, v| {
-            let preset = <Controller as clap::ValueEnum>::from_str(name(v), false)?;
+            let preset: Preset = name(v).parse().map_err(|e: crate::sim::control::UnknownPreset| e.to_string())?;
             c.params.options = preset.options();
             Ok(())
         },
@@ -402,11 +402,9 @@ impl Param {
                 vec![Value::Name(kind.name().to_string())]
             }
             Kind::Controller => {
-                let c = <Controller as clap::ValueEnum>::from_str(item, false).map_err(|_| {
-                    Error::Config(format!(
-                        "{flag}: unknown controller {item:?} (default, blog)"
-                    ))
-                })?;
+                let c: Preset = item
+                    .parse()
+                    .map_err(|e| Error::Config(format!("{flag}: {e}")))?;
                 vec![Value::Name(c.name().to_string())]
             }
             Kind::Count(bounds) => parse_values(flag, item)?

@@ -12,7 +12,7 @@ use super::results::{check_inputs, read_rows, write_grid, Row, RowWriter};
 use crate::arm::{Arm, ArmSpec, Setup};
 use crate::sim::{simulate_with, LoopParams, Observer};
 use crate::traj::Trajectory;
-use crate::Error;
+use crate::{Error, Stop};
 
 /// Everything a sweep needs.
 #[derive(Debug, Clone)]
@@ -50,6 +50,8 @@ pub struct Prepared {
     pub trajectories: BTreeMap<String, Setup>,
     /// Every cell of the grid.
     pub cells: Vec<Cell>,
+    /// Ends a cell's loop early.
+    pub stop: Stop,
 }
 
 /// What a sweep's results depend on besides each cell's own values (which its key holds):
@@ -89,7 +91,7 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 impl Prepared {
     /// Loads the arm and the trajectories and expands the grid.
-    pub fn new(cfg: &SweepConfig) -> Result<Prepared, Error> {
+    pub fn new(cfg: &SweepConfig, stop: &Stop) -> Result<Prepared, Error> {
         if cfg.grid.len() > MAX_CELLS {
             return Err(Error::Config(format!(
                 "the grid has {} cells; the limit is {MAX_CELLS}",
@@ -117,6 +119,7 @@ impl Prepared {
             arm,
             trajectories,
             cells,
+            stop: stop.clone(),
         })
     }
 
@@ -150,6 +153,7 @@ impl Prepared {
             &start,
             &params,
             observer,
+            &self.stop,
         )
     }
 
@@ -182,8 +186,8 @@ pub struct SweepReport {
 }
 
 /// Runs the cells of `cfg` not yet in its results file, on `cfg.jobs` threads.
-pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
-    let prepared = Prepared::new(cfg)?;
+pub fn run_sweep(cfg: &SweepConfig, stop: &Stop) -> Result<SweepReport, Error> {
+    let prepared = Prepared::new(cfg, stop)?;
     std::fs::create_dir_all(&cfg.dir)
         .map_err(|e| Error::Output(format!("cannot create {}: {e}", cfg.dir.display())))?;
     let inputs = input_digests(cfg, &prepared);
@@ -214,7 +218,7 @@ pub fn run_sweep(cfg: &SweepConfig) -> Result<SweepReport, Error> {
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| loop {
-                if crate::interrupt::requested() || failure.lock().map_or(true, |f| f.is_some()) {
+                if stop.requested() || failure.lock().map_or(true, |f| f.is_some()) {
                     return;
                 }
                 let i = next.fetch_add(1, Ordering::Relaxed);

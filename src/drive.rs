@@ -1,0 +1,135 @@
+//! How simrun drives the arm: which actuator moves each chain joint, and whether it is a
+//! position servo or a torque motor. This is simrun's policy over the model's actuators
+//! ([`crate::mj::ActuatorSpec`]); the actuation law that uses it is
+//! [`crate::sim::control::actuation`].
+
+use crate::mj::{ActuatorId, Bias, ChainBody, Gain, Model};
+use crate::Error;
+
+/// One chain joint and the actuator driving it, through a gear `g`: either a position servo
+/// (the actuator's length is `g·q`, its force `kp·(ctrl − g·q) − kv·g·q̇`, and the joint feels
+/// `g` times that force, so `ctrl = g·q*` holds the joint at `q*`), or a torque motor (force
+/// `gain·ctrl`), whose loop simrun closes itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointDrive {
+    /// Joint name as written in the model.
+    pub joint: String,
+    /// Index of the joint's coordinate in `qpos`.
+    pub qpos_adr: usize,
+    /// Index of the joint's degree of freedom in `qvel`, `qfrc_*` and Jacobian columns.
+    pub dof_adr: usize,
+    /// Actuator driving the joint.
+    pub actuator: ActuatorId,
+    /// Position gain (N·m/rad).
+    pub kp: f64,
+    /// Velocity damping gain (N·m·s/rad).
+    pub kv: f64,
+    /// Joint range (rad); `None` when the joint is unlimited.
+    pub range: Option<(f64, f64)>,
+    /// Actuator force range (N·m); `None` when unlimited.
+    pub force_range: Option<(f64, f64)>,
+    /// Transmission gear (the actuator's `gear`, first entry); never 0.
+    pub gear: f64,
+    /// The actuator's control range, when it is limited (MuJoCo clamps `ctrl` to it).
+    pub ctrl_range: Option<(f64, f64)>,
+    /// For a torque motor, its gain (force per unit of ctrl); `None` for a position servo,
+    /// whose `kp` and `kv` are then the model's (a motor's are 0 here: simrun chooses them).
+    pub motor_gain: Option<f64>,
+    /// Hinge (rad) or slide (m).
+    pub hinge: bool,
+    /// The joint's own damping (`dof_damping`, N·m·s/rad).
+    pub damping: f64,
+}
+
+impl JointDrive {
+    /// The joint targets the drive can be sent: the joint range, and for a servo within its
+    /// control range divided by the gear (a motor's control range bounds torque, not position).
+    pub fn target_range(&self) -> (f64, f64) {
+        let (mut lo, mut hi) = self.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        if let Some((c_lo, c_hi)) = self.ctrl_range.filter(|_| self.motor_gain.is_none()) {
+            let (a, b) = (c_lo / self.gear, c_hi / self.gear);
+            lo = lo.max(a.min(b));
+            hi = hi.min(a.max(b));
+        }
+        (lo, hi)
+    }
+}
+
+/// The drive of each joint of `chain` (from [`Model::joint_chain`]), in chain order. Joints
+/// off the chain and the actuators driving them are not looked at.
+///
+/// Fails, naming the joint, unless each chain joint is driven by exactly one position servo
+/// (`gaintype fixed`, `biastype affine`, bias `0 −kp −kv`) or torque motor with a non-zero gear.
+pub fn chain_drives(model: &Model, chain: &[ChainBody]) -> Result<Vec<JointDrive>, Error> {
+    let actuators = model.actuators();
+    let mut drives = Vec::new();
+    for cj in chain.iter().flat_map(|b| &b.joints) {
+        let j = cj.id;
+        let drivers: Vec<_> = actuators.iter().filter(|a| a.joint == Some(j)).collect();
+        let a = match drivers.as_slice() {
+            [a] => *a,
+            [] => {
+                return Err(Error::Model(format!(
+                    "joint {} on the end effector's chain has no actuator: simrun drives each chain joint through a position servo",
+                    model.joint_name(j)
+                )))
+            }
+            _ => {
+                return Err(Error::Model(format!(
+                    "joint {} is driven by {} actuators; simrun needs exactly one position servo per chain joint",
+                    model.joint_name(j),
+                    drivers.len()
+                )))
+            }
+        };
+        let kp = match a.gain {
+            Gain::Fixed(kp) if kp > 0.0 => Some(kp),
+            _ => None,
+        };
+        let (servo, motor) = match (kp, a.bias) {
+            (Some(kp), Bias::Affine(b)) if b[0] == 0.0 && (b[1] + kp).abs() <= 1e-9 * kp => {
+                (Some((kp, -b[2])), None)
+            }
+            // A torque motor: force = gain · ctrl, no bias.
+            (Some(gain), Bias::None) => (None, Some(gain)),
+            _ => {
+                return Err(Error::Model(format!(
+                    "actuator {} on joint {} is neither a position servo (gaintype=\"fixed\" biastype=\"affine\" biasprm=\"0 -kp -kv\" with kp = gainprm) nor a torque motor (<motor>)",
+                    a.name,
+                    model.joint_name(j)
+                )))
+            }
+        };
+        let gear = a.gear;
+        if !gear.is_finite() || gear == 0.0 {
+            return Err(Error::Model(format!(
+                "actuator {} on joint {} has gear {gear}: it cannot move the joint",
+                a.name,
+                model.joint_name(j)
+            )));
+        }
+        let (kp, kv) = servo.unwrap_or((0.0, 0.0));
+        drives.push(JointDrive {
+            motor_gain: motor,
+            joint: model.joint_name(j),
+            qpos_adr: cj.qpos_adr,
+            dof_adr: cj.dof,
+            actuator: a.id,
+            kp,
+            kv,
+            range: model.joint_range(j),
+            force_range: a.force_range,
+            gear,
+            ctrl_range: a.ctrl_range,
+            hinge: cj.hinge,
+            damping: model.dof_damping(cj.dof),
+        });
+    }
+    Ok(drives)
+}
+
+/// The drives of the chain from the world to `body`: [`Model::joint_chain`] then
+/// [`chain_drives`].
+pub fn arm_drives(model: &Model, body: crate::mj::BodyId) -> Result<Vec<JointDrive>, Error> {
+    chain_drives(model, &model.joint_chain(body)?)
+}

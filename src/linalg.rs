@@ -1,0 +1,154 @@
+//! The small dense linear algebra that the IK solvers and the controller share: the damped
+//! least-squares solve, the smallest singular value and the manipulability of a task Jacobian.
+//! Position and pose tasks (3 and 6 rows) run in fixed-size matrices on the stack, since these
+//! run several times a tick; other row counts take the general path.
+
+use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector};
+
+/// `out = Jᵀ (JJᵀ + μI)⁻¹ x`: the damped least-squares solution of `J out = x` (`out` has J's
+/// column count). Returns false, leaving `out` untouched, when `JJᵀ + μI` is not positive
+/// definite (μ = 0 at a singular pose); the caller chooses the fallback.
+pub fn dls_solve(jac: &DMatrix<f64>, x: &DVector<f64>, mu: f64, out: &mut DVector<f64>) -> bool {
+    match jac.nrows() {
+        3 => dls_fixed::<3>(jac, x, mu, out),
+        6 => dls_fixed::<6>(jac, x, mu, out),
+        m => match (jac * jac.transpose() + DMatrix::identity(m, m) * mu).cholesky() {
+            Some(c) => {
+                out.copy_from(&(jac.transpose() * c.solve(x)));
+                true
+            }
+            None => false,
+        },
+    }
+}
+
+/// [`dls_solve`] for an `M`-row Jacobian: `JJᵀ + μI` summed column by column, `Jᵀy` written
+/// straight into `out`.
+fn dls_fixed<const M: usize>(
+    jac: &DMatrix<f64>,
+    x: &DVector<f64>,
+    mu: f64,
+    out: &mut DVector<f64>,
+) -> bool {
+    let mut jjt = SMatrix::<f64, M, M>::identity() * mu;
+    for col in jac.column_iter() {
+        let c: SVector<f64, M> = col.fixed_rows::<M>(0).into_owned();
+        jjt += c * c.transpose();
+    }
+    let Some(chol) = jjt.cholesky() else {
+        return false;
+    };
+    let y = chol.solve(&x.fixed_rows::<M>(0).into_owned());
+    for (o, col) in out.iter_mut().zip(jac.column_iter()) {
+        *o = col.fixed_rows::<M>(0).dot(&y);
+    }
+    true
+}
+
+/// `JJᵀ` of a 3- or 6-row Jacobian, on the stack.
+fn gram<const M: usize>(jac: &DMatrix<f64>) -> SMatrix<f64, M, M> {
+    let j = jac.fixed_rows::<M>(0);
+    j * j.transpose()
+}
+
+/// The smallest singular value of `jac` (m×n, m ≤ n): the square root of `JJᵀ`'s smallest
+/// eigenvalue.
+pub fn smallest_singular_value(jac: &DMatrix<f64>) -> f64 {
+    let smallest = match jac.nrows() {
+        3 => smallest_eigenvalue3(&gram::<3>(jac)),
+        6 => gram::<6>(jac).symmetric_eigenvalues().min(),
+        _ => (jac * jac.transpose()).symmetric_eigenvalues().min(),
+    };
+    smallest.max(0.0).sqrt()
+}
+
+/// The smallest eigenvalue of a symmetric 3×3 matrix, in closed form (the trigonometric
+/// solution of its characteristic cubic).
+pub fn smallest_eigenvalue3(a: &Matrix3<f64>) -> f64 {
+    let off = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let spread = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2);
+    let p = ((spread + 2.0 * off) / 6.0).sqrt();
+    if p <= f64::EPSILON * q.abs().max(f64::MIN_POSITIVE) {
+        return q; // a multiple of the identity
+    }
+    let b = (a - Matrix3::identity() * q) / p;
+    let phi = (b.determinant() / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
+}
+
+/// Yoshikawa's manipulability `√det(J Jᵀ)` of the task Jacobian `jac` (3 position rows, or
+/// 6 with the rotation rows, which are scaled by `rotation_weight` as the IK weighs them):
+/// 0 at a singularity. In m³ for position goals.
+pub fn manipulability(jac: &DMatrix<f64>, rotation_weight: f64) -> f64 {
+    // Scaling three rows by w scales det(JJᵀ) by w⁶.
+    let det = match jac.nrows() {
+        3 => gram::<3>(jac).determinant(),
+        _ => gram::<6>(jac).determinant() * rotation_weight.powi(6),
+    };
+    det.max(0.0).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_damped_solve_matches_the_normal_equations_on_every_row_count() {
+        for rows in [2, 3, 6] {
+            let j = DMatrix::from_fn(rows, 7, |r, c| ((r * 7 + c * 3) % 5) as f64 - 1.7);
+            let x = DVector::from_fn(rows, |r, _| 0.1 * r as f64 - 0.2);
+            let jt = j.transpose();
+            let expected = (&jt * &j + DMatrix::identity(7, 7) * 0.15)
+                .try_inverse()
+                .unwrap()
+                * (&jt * &x);
+            let mut out = DVector::zeros(7);
+            assert!(dls_solve(&j, &x, 0.15, &mut out));
+            assert!((out - expected).norm() < 1e-10, "{rows} rows");
+        }
+    }
+
+    #[test]
+    fn an_undamped_singular_solve_reports_failure_and_leaves_the_output() {
+        let j = DMatrix::from_row_slice(3, 2, &[1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        let mut out = DVector::from_element(2, 7.0);
+        assert!(!dls_solve(
+            &j,
+            &DVector::from_element(3, 1.0),
+            0.0,
+            &mut out
+        ));
+        assert_eq!(out, DVector::from_element(2, 7.0));
+    }
+
+    #[test]
+    fn the_closed_form_smallest_eigenvalue_agrees_with_nalgebras() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..1000 {
+            let m = Matrix3::from_fn(|_, _| next());
+            let a = m * m.transpose();
+            let exact = a.symmetric_eigenvalues().min();
+            assert!((smallest_eigenvalue3(&a) - exact).abs() < 1e-12, "{a}");
+        }
+        assert_eq!(smallest_eigenvalue3(&(Matrix3::identity() * 2.0)), 2.0);
+    }
+
+    #[test]
+    fn singular_values_and_manipulability_of_known_matrices() {
+        let j = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
+        assert!(
+            smallest_singular_value(&j).abs() < 1e-12,
+            "rank 2 of 3 rows"
+        );
+        let j = DMatrix::from_row_slice(3, 3, &[3.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.5]);
+        assert!((smallest_singular_value(&j) - 0.5).abs() < 1e-12);
+        assert!((manipulability(&j, 1.0) - 3.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,160 @@
+//! The actuation law: from the state, the joint targets and their motion, the input of each
+//! chain actuator. simrun closes each joint's loop itself (ë + 2ωė + ω²e = 0 through the mass
+//! matrix) or leaves it to the position servo with the targets' motion fed forward; a torque
+//! motor is always driven through simrun's loop. Pure: the mass-matrix product is the
+//! caller's (`M·a` from MuJoCo), everything else is arithmetic on the drive description.
+
+use super::{LoopOptions, TargetUpdate};
+use crate::drive::JointDrive;
+use crate::mj::Integrator;
+
+/// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s) fed
+/// forward through the servo's damping: `ctrl = g·(q* + kv/kp·q̇*)`.
+pub fn servo_command(drive: &JointDrive, target: f64, velocity: f64) -> f64 {
+    drive.gear * (target + drive.kv / drive.kp * velocity)
+}
+
+/// The input that makes the drive apply the joint torque (or force) `torque` with the joint
+/// at `q`, moving at `qd`: for a servo `ctrl = g·q + (τ/g + kv·g·q̇)/kp` (its force is
+/// `kp·(ctrl − g·q) − kv·g·q̇`, the joint feels g times that); for a motor `τ/(g·gain)`, within
+/// its control range.
+pub fn torque_command(drive: &JointDrive, torque: f64, q: f64, qd: f64) -> f64 {
+    if let Some(gain) = drive.motor_gain {
+        let ctrl = torque / (drive.gear * gain);
+        return match drive.ctrl_range {
+            Some((lo, hi)) => ctrl.clamp(lo, hi),
+            None => ctrl,
+        };
+    }
+    let g = drive.gear;
+    g * q + (torque / g + drive.kv * g * qd) / drive.kp
+}
+
+/// The damping (N·m·s/rad) the integrator treats implicitly for this joint: the joint's own,
+/// and under `implicit` integrators the servo's `kv` through the gear (g²·kv).
+pub fn implicit_damping(drive: &JointDrive, integrator: Integrator) -> f64 {
+    match integrator {
+        Integrator::Rk4 => 0.0,
+        Integrator::Euler => drive.damping,
+        Integrator::Implicit => drive.damping + drive.gear * drive.gear * drive.kv,
+    }
+}
+
+/// The joint state the law reads: the model's whole `qpos` and `qvel`.
+#[derive(Debug, Clone, Copy)]
+pub struct JointState<'a> {
+    /// Joint positions (all `nq`).
+    pub qpos: &'a [f64],
+    /// Joint velocities (all `nv`).
+    pub qvel: &'a [f64],
+}
+
+/// The joint loop's constants for one run: gains from the bandwidth, and the damping the
+/// integrator treats implicitly, which the arm's effective inertia includes.
+#[derive(Debug, Clone)]
+pub struct JointLoop {
+    options: LoopOptions,
+    /// ω² (s⁻²) and 2ω (s⁻¹).
+    kp: f64,
+    kd: f64,
+    dt: f64,
+    /// Per chain joint (N·m·s/rad); zeros without [`LoopOptions::implicit_inertia`].
+    implicit: Vec<f64>,
+}
+
+impl JointLoop {
+    /// The loop at natural frequency `omega` (rad/s), critically damped, on a model stepping
+    /// at `dt` with `integrator`.
+    pub fn new(
+        options: LoopOptions,
+        omega: f64,
+        dt: f64,
+        drives: &[JointDrive],
+        integrator: Integrator,
+    ) -> JointLoop {
+        let implicit = drives
+            .iter()
+            .map(|d| {
+                if options.implicit_inertia {
+                    implicit_damping(d, integrator)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        JointLoop {
+            options,
+            kp: omega * omega,
+            kd: 2.0 * omega,
+            dt,
+            implicit,
+        }
+    }
+
+    /// Whether simrun closes this drive's loop (rather than its servo).
+    fn closes(&self, drive: &JointDrive) -> bool {
+        self.options.computed_torque || drive.motor_gain.is_some()
+    }
+
+    /// The velocity fed forward for chain joint `k`.
+    fn velocity(&self, update: &TargetUpdate<'_>, k: usize) -> f64 {
+        if self.options.velocity_feedforward {
+            update.velocity[k]
+        } else {
+            0.0
+        }
+    }
+
+    /// The joint acceleration asked for, into `accel` (all `nv`, chain dofs set): the
+    /// targets' own, plus (where simrun closes the loop) the PD toward them. `M_eff` times it
+    /// is the torque to apply.
+    pub fn acceleration(
+        &self,
+        drives: &[JointDrive],
+        state: JointState<'_>,
+        target: &[f64],
+        update: &TargetUpdate<'_>,
+        accel: &mut [f64],
+    ) {
+        accel.fill(0.0);
+        for (k, d) in drives.iter().enumerate() {
+            let (q, qd) = (state.qpos[d.qpos_adr], state.qvel[d.dof_adr]);
+            let velocity = self.velocity(update, k);
+            let mut a = if self.options.acceleration_feedforward {
+                update.acceleration[k]
+            } else {
+                0.0
+            };
+            if self.closes(d) {
+                a += self.kd * (velocity - qd) + self.kp * (target[k] - q);
+            }
+            accel[d.dof_adr] = a;
+        }
+    }
+
+    /// Each chain actuator's input into `ctrl` (all `nu`), given `torque = M·accel` (all `nv`)
+    /// for the `accel` of [`JointLoop::acceleration`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn commands(
+        &self,
+        drives: &[JointDrive],
+        state: JointState<'_>,
+        target: &[f64],
+        update: &TargetUpdate<'_>,
+        accel: &[f64],
+        torque: &[f64],
+        ctrl: &mut [f64],
+    ) {
+        for (k, d) in drives.iter().enumerate() {
+            let (q, qd) = (state.qpos[d.qpos_adr], state.qvel[d.dof_adr]);
+            let tau = torque[d.dof_adr] + self.dt * self.implicit[k] * accel[d.dof_adr];
+            ctrl[d.actuator.0] = if self.closes(d) {
+                torque_command(d, tau, q, qd)
+            } else {
+                // The servo's own loop toward the target, with the targets' velocity and the
+                // feed-forward torque added to its input.
+                servo_command(d, target[k], self.velocity(update, k)) + tau / (d.gear * d.kp)
+            };
+        }
+    }
+}

@@ -1,0 +1,254 @@
+//! The target update: the joint targets of the next tick from the state, the goal and the
+//! arm's kinematics. Pure: no MuJoCo inside, so it can be tested on a toy arm.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::feedforward::{FeedForward, JointMotion};
+use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
+use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
+use super::UpdateLaw;
+use crate::ik::{self, IkError, Kinematics, Solver, SolverOptions, Target};
+use crate::linalg::{manipulability, smallest_singular_value};
+use crate::traj::GoalMotion;
+
+/// The smallest singular value (m/rad) below which [`singularity_damping`] grows.
+pub const SINGULAR_BELOW: f64 = 0.05;
+/// The damping [`singularity_damping`] reaches at a singularity (m²).
+pub const SINGULAR_DAMPING: f64 = 0.05;
+
+/// The singularity rule: extra damping (added to `JJᵀ`, in m²) that grows from 0 as the
+/// Jacobian's smallest singular value `sigma` falls below [`SINGULAR_BELOW`], to
+/// [`SINGULAR_DAMPING`] at a singularity: `SINGULAR_DAMPING · (1 − (σ/ε)²)` for σ < ε
+/// (Maciejewski and Klein's rule; ε and the ceiling measured on the UR5e, see the README).
+pub fn singularity_damping(sigma: f64) -> f64 {
+    if sigma >= SINGULAR_BELOW {
+        0.0
+    } else {
+        SINGULAR_DAMPING * (1.0 - (sigma / SINGULAR_BELOW).powi(2))
+    }
+}
+
+/// What one tick's target update decided, beside the targets themselves.
+#[derive(Debug, Clone, Copy)]
+pub struct TargetUpdate<'a> {
+    /// The targets' velocity (rad/s): the goal's velocity mapped through the Jacobian while
+    /// the targets follow the goal, else their own step per tick.
+    pub velocity: &'a DVector<f64>,
+    /// The targets' acceleration (rad/s²), as the velocity.
+    pub acceleration: &'a DVector<f64>,
+    /// Which rate limit bound the step, if any.
+    pub bound: Bound,
+    /// The manipulability of the task Jacobian at the targets ([`manipulability`]).
+    pub manipulability: f64,
+    /// How far (m) the targets' own end effector is from the goal: what the arm can at best
+    /// reach.
+    pub target_error: f64,
+    /// How far (rad) the targets' own end effector is turned from the goal's orientation, for
+    /// pose goals (0 otherwise).
+    pub target_rot_error: f64,
+}
+
+/// Moves the joint targets toward the goal each tick: one solver and the buffers it reuses,
+/// so an update allocates nothing unless a joint is held at its range.
+pub struct TargetUpdater {
+    solver: Box<dyn Solver>,
+    jacobian: DMatrix<f64>,
+    residual: DVector<f64>,
+    previous: DVector<f64>,
+    step: DVector<f64>,
+    velocity: DVector<f64>,
+    /// The targets' own motion last tick (their step / dt): what the limits compare with.
+    last_velocity: DVector<f64>,
+    acceleration: DVector<f64>,
+    feedforward: FeedForward,
+    /// This tick's reachable ranges: the joint ranges, narrowed to where each joint can still
+    /// brake before their ends.
+    ranges: Vec<(f64, f64)>,
+}
+
+impl TargetUpdater {
+    /// An updater for `nv` joints and `rows` task rows (3 for position goals, 6 for poses).
+    pub fn new(solver: &SolverOptions, rows: usize, nv: usize) -> TargetUpdater {
+        TargetUpdater {
+            solver: solver.build(),
+            jacobian: DMatrix::zeros(rows, nv),
+            residual: DVector::zeros(rows),
+            previous: DVector::zeros(nv),
+            step: DVector::zeros(nv),
+            velocity: DVector::zeros(nv),
+            last_velocity: DVector::zeros(nv),
+            acceleration: DVector::zeros(nv),
+            feedforward: FeedForward::new(rows, nv),
+            ranges: vec![(f64::NEG_INFINITY, f64::INFINITY); nv],
+        }
+    }
+
+    /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward `goal`,
+    /// moving as `motion` says, with the arm measured at `measured` (rad). Targets stay within
+    /// `kin`'s joint ranges and `law.rates`; the returned [`TargetUpdate`] gives their motion,
+    /// for feed-forward.
+    pub fn update(
+        &mut self,
+        law: &UpdateLaw<'_>,
+        kin: &mut dyn Kinematics,
+        measured: &[f64],
+        goal: &Target,
+        motion: &GoalMotion,
+        target: &mut DVector<f64>,
+    ) -> Result<TargetUpdate<'_>, IkError> {
+        self.previous.copy_from(target);
+        reachable_ranges(kin.limits(), target, law.rates, law.dt, &mut self.ranges);
+        let extra_damping = self.solve(law, kin, measured, goal, target)?;
+        let rotation = self.jacobian.nrows() == 6;
+        // Where the targets would go, and how they would move there: the goal's own velocity
+        // and acceleration mapped through the Jacobian at the new targets when they follow the
+        // goal (kinematic targets).
+        let mut pose = kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
+        let mut manipulability = manipulability(&self.jacobian, law.rotation_weight);
+        if law.options.kinematic_targets {
+            self.feedforward.goal_motion(
+                law,
+                kin,
+                motion,
+                target,
+                &self.ranges,
+                &mut self.jacobian,
+                extra_damping,
+                JointMotion {
+                    velocity: &mut self.velocity,
+                    acceleration: &mut self.acceleration,
+                },
+            );
+        } else {
+            self.velocity.fill(0.0);
+            self.acceleration.fill(0.0);
+        }
+        let bound = self.limit(law, kin.limits(), target);
+        if bound != Bound::default() {
+            pose = kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
+            manipulability = crate::linalg::manipulability(&self.jacobian, law.rotation_weight);
+        }
+        // Kept for the next tick: the limits compare with what the targets did.
+        self.last_velocity.copy_from(target);
+        self.last_velocity -= &self.previous;
+        self.last_velocity /= law.dt;
+        Ok(TargetUpdate {
+            velocity: &self.velocity,
+            acceleration: &self.acceleration,
+            bound,
+            manipulability,
+            target_error: (goal.position - pose.position).norm(),
+            target_rot_error: goal
+                .orientation
+                .map_or(0.0, |g| ik::rotation_error(&g, &pose.orientation).norm()),
+        })
+    }
+
+    /// The IK updates of one tick, from the targets warm-started where they are heading
+    /// (kinematic targets) or from the measured arm (the blog). Returns the singularity
+    /// rule's extra damping, taken at the first update.
+    fn solve(
+        &mut self,
+        law: &UpdateLaw<'_>,
+        kin: &mut dyn Kinematics,
+        measured: &[f64],
+        goal: &Target,
+        target: &mut DVector<f64>,
+    ) -> Result<f64, IkError> {
+        let opts = &law.options;
+        if opts.kinematic_targets {
+            // Warm start where the targets are heading: last tick's velocity carried on (the
+            // goal's own motion mapped through J while the targets follow it, so that no
+            // motion in the nullspace carries on by itself).
+            target.axpy(law.dt, &self.velocity, 1.0);
+            clamp_to_ranges(target, &self.ranges);
+        } else {
+            target.copy_from_slice(measured);
+        }
+        let rotation = self.jacobian.nrows() == 6;
+        let mut moved = false;
+        let mut extra_damping = 0.0;
+        for update in 0..law.updates() {
+            let pose = if opts.jacobian_at_goal {
+                kin.evaluate_at(target.as_slice(), &goal.position, &mut self.jacobian)
+            } else {
+                kin.evaluate(target.as_slice(), rotation, &mut self.jacobian)
+            };
+            ik::linearize(
+                goal,
+                &pose.position,
+                &pose.orientation,
+                law.rotation_weight,
+                &mut self.jacobian,
+                &mut self.residual,
+            );
+            if update == 0 && opts.singularity_damping {
+                extra_damping = singularity_damping(smallest_singular_value(&self.jacobian));
+            }
+            if opts.hold_below_tol && (goal.position - pose.position).norm() < law.tol {
+                break;
+            }
+            let mut dq = self
+                .solver
+                .step(&self.jacobian, &self.residual, extra_damping)?;
+            add_nullspace_motion(&mut dq, &self.jacobian, target, law, kin.limits());
+            let system = StepSystem {
+                solver: &*self.solver,
+                jacobian: &self.jacobian,
+                residual: &self.residual,
+                extra_damping,
+            };
+            hold_at_limits(&system, law, kin.limits(), &self.ranges, target, &mut dq)?;
+            *target += dq;
+            clamp_to_ranges(target, &self.ranges);
+            moved = true;
+        }
+        if !opts.kinematic_targets && !moved {
+            target.copy_from(&self.previous); // the blog holds its last targets below tol
+        }
+        Ok(extra_damping)
+    }
+
+    /// This tick's step within the rate limits. Where a limit bound, the targets are moved
+    /// back onto the limited step and their velocity and acceleration become its own; returns
+    /// which limit bound.
+    fn limit(
+        &mut self,
+        law: &UpdateLaw<'_>,
+        joint_ranges: &[(f64, f64)],
+        target: &mut DVector<f64>,
+    ) -> Bound {
+        self.step.copy_from(target);
+        self.step -= &self.previous;
+        let bound = limit_step(
+            &mut self.step,
+            &self.velocity,
+            &self.last_velocity,
+            &self.previous,
+            joint_ranges,
+            law.rates,
+            law.dt,
+        );
+        if bound != Bound::default() {
+            target.copy_from(&self.previous);
+            *target += &self.step;
+            clamp_to_ranges(target, joint_ranges);
+            self.velocity.copy_from(target);
+            self.velocity -= &self.previous;
+            self.velocity /= law.dt;
+            self.own_acceleration(law.dt);
+        } else if !law.options.kinematic_targets {
+            self.velocity.copy_from(&self.step);
+            self.velocity /= law.dt;
+            self.own_acceleration(law.dt);
+        }
+        bound
+    }
+
+    /// The targets' acceleration from their own velocity and last tick's.
+    fn own_acceleration(&mut self, dt: f64) {
+        self.acceleration.copy_from(&self.velocity);
+        self.acceleration -= &self.last_velocity;
+        self.acceleration /= dt;
+    }
+}

@@ -1,0 +1,136 @@
+//! What the loop hands out as it runs: each tick ([`Tick`]) and each frame's state
+//! ([`FrameState`]), to an [`Observer`].
+
+use nalgebra::Vector3;
+
+use super::Metrics;
+use crate::Error;
+
+/// One physics tick as the loop sees it, handed to an [`Observer`]. It borrows the loop's
+/// buffers, so observing a tick allocates nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick<'a> {
+    /// Simulated time (s).
+    pub t: f64,
+    /// The chain joints' positions (rad or m), root first.
+    pub q: &'a [f64],
+    /// The chain servos' inputs sent this tick: gear × (joint target + velocity feed-forward).
+    pub ctrl: &'a [f64],
+    /// Joint targets of this tick (rad), before feed-forward.
+    pub target: &'a [f64],
+    /// The chain actuators' force (N·m or N, in the actuator's own units, as its force range
+    /// is given) over the step that led to this tick.
+    pub force: &'a [f64],
+    /// End-effector position (m).
+    pub ee: Vector3<f64>,
+    /// Goal position (m).
+    pub goal: Vector3<f64>,
+    /// ‖goal − ee‖ (m).
+    pub error: f64,
+    /// Angle between goal and end-effector orientation (rad), for pose targets.
+    pub rot_error: Option<f64>,
+}
+
+/// An owned copy of a [`Tick`], as [`simulate`] keeps them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Simulated time (s).
+    pub t: f64,
+    /// Joint positions (rad).
+    pub q: Vec<f64>,
+    /// Servo inputs sent this tick (rad).
+    pub ctrl: Vec<f64>,
+    /// Joint targets of this tick (rad).
+    pub target: Vec<f64>,
+    /// End-effector position (m).
+    pub ee: Vector3<f64>,
+    /// Goal position (m).
+    pub goal: Vector3<f64>,
+    /// ‖goal − ee‖ (m).
+    pub error: f64,
+    /// Orientation error (rad), for pose targets.
+    pub rot_error: Option<f64>,
+}
+
+impl From<&Tick<'_>> for TickRecord {
+    fn from(t: &Tick<'_>) -> TickRecord {
+        TickRecord {
+            t: t.t,
+            q: t.q.to_vec(),
+            ctrl: t.ctrl.to_vec(),
+            target: t.target.to_vec(),
+            ee: t.ee,
+            goal: t.goal,
+            error: t.error,
+            rot_error: t.rot_error,
+        }
+    }
+}
+
+/// What a run does with its ticks and frames as they happen: write them, plot them, keep them.
+/// The loop itself keeps nothing per tick, so a run's memory does not grow with its length.
+/// Both methods ignore what they are given unless an observer overrides them.
+pub trait Observer {
+    /// Every tick, in order, and once more for the final state at t = duration. An error stops
+    /// the run.
+    fn tick(&mut self, _tick: &Tick<'_>) -> Result<(), Error> {
+        Ok(())
+    }
+    /// Every frame time, in order.
+    fn frame(&mut self, _frame: FrameState) -> Result<(), Error> {
+        Ok(())
+    }
+}
+
+/// Keeps nothing: a sweep cell needs only the [`Metrics`].
+impl Observer for () {}
+
+/// Keeps the frames only: what rendering needs.
+impl Observer for Vec<FrameState> {
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
+        self.push(frame);
+        Ok(())
+    }
+}
+
+/// Keeps every tick and frame, for [`simulate`].
+#[derive(Debug, Default)]
+pub(super) struct Recorder {
+    pub(super) ticks: Vec<TickRecord>,
+    pub(super) frames: Vec<FrameState>,
+}
+
+impl Observer for Recorder {
+    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
+        self.ticks.push(tick.into());
+        Ok(())
+    }
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
+        self.frames.push(frame);
+        Ok(())
+    }
+}
+
+/// What the renderer needs to draw frame `index` at `t = index / fps`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameState {
+    /// Frame number.
+    pub index: usize,
+    /// Simulated time (s).
+    pub t: f64,
+    /// Joint positions at `t`, interpolated between the two ticks around it (rad).
+    pub qpos: Vec<f64>,
+    /// Goal at `t` (m).
+    pub goal: Vector3<f64>,
+}
+
+/// Result of [`simulate`]: everything the run produced, kept in memory.
+#[derive(Debug, Clone)]
+pub struct SimResult {
+    /// One record per tick, plus one for the final state at t = duration.
+    pub ticks: Vec<TickRecord>,
+    /// Frames to render, at `fps` Hz of simulated time.
+    pub frames: Vec<FrameState>,
+    /// Summary figures.
+    pub metrics: Metrics,
+}

@@ -1,0 +1,176 @@
+//! The closed loop's parameters, their defaults and the per-joint limits they resolve to.
+
+use super::control::{LoopOptions, Preset, RateLimits, UpdateLaw};
+use crate::drive::JointDrive;
+use crate::ik::SolverOptions;
+use crate::Error;
+
+/// Parameters of the closed loop; `LoopParams::default()` gives the defaults each field names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopParams {
+    /// What the update does; [`Preset`] names the presets. Default: `Preset::Default`.
+    pub options: LoopOptions,
+    /// The IK step and its options (step size α: too small lags, too large overshoots near
+    /// singularities; LM's damping λ in m²: too little gives huge steps near singular poses,
+    /// too much slow convergence). Default LM, α 0.5, λ 0.15.
+    pub solver: SolverOptions,
+    /// Error (m) counted as reached; the blog controller stops updating below it. Default 0.01.
+    pub tol: f64,
+    /// Metres per radian when a trajectory has an orientation. Default 0.3.
+    pub rotation_weight: f64,
+    /// Largest speed of each joint target (rad/s, m/s for a slide); `None` for
+    /// [`DEFAULT_MAX_JOINT_VEL`].
+    pub max_joint_vel: Option<PerJoint>,
+    /// Largest acceleration of each joint target (rad/s², m/s²); `None` for
+    /// [`DEFAULT_MAX_JOINT_ACC`].
+    pub max_joint_acc: Option<PerJoint>,
+    /// Posture (rad) the arm is drawn toward in the directions the target leaves free
+    /// (the nullspace of J); `None` for none.
+    pub posture: Option<Vec<f64>>,
+    /// Gain of that pull per update (0 to 1). Default 0.05.
+    pub posture_gain: f64,
+    /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: with the
+    /// targets warm-started where they are heading, one update leaves 0.015 mm RMS on the
+    /// circle, two 0.007 mm, four 0.003 mm, at 0.6 µs an update.
+    pub updates_per_tick: u32,
+    /// Run length (s).
+    pub duration: f64,
+    /// Frame rate for rendering (Hz of simulated time). Default 60.
+    pub fps: f64,
+    /// Natural frequency ω (rad/s) of the joint loop simrun closes (through a servo with
+    /// [`LoopOptions::computed_torque`], and always around a torque motor): the joint error
+    /// obeys ë + 2ωė + ω²e = 0, critically damped. Default 40: higher tracks closer (the
+    /// error on the circle halves as ω doubles) but the loop is explicit, so ω·timestep must
+    /// stay well below 1.
+    pub bandwidth: f64,
+}
+
+/// One value for every joint, or one per joint (chain order).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(untagged)]
+pub enum PerJoint {
+    /// The same for every joint.
+    All(f64),
+    /// One per chain joint.
+    Each(Vec<f64>),
+}
+
+impl PerJoint {
+    /// The values for `n` joints; `what` names the option in the error.
+    pub fn resolve(&self, n: usize, what: &str) -> Result<Vec<f64>, Error> {
+        match self {
+            PerJoint::All(v) => Ok(vec![*v; n]),
+            PerJoint::Each(v) if v.len() == n => Ok(v.clone()),
+            PerJoint::Each(v) => Err(Error::Config(format!(
+                "{what} gives {} values; the arm has {n} joints (give one value for all, or one per joint)",
+                v.len()
+            ))),
+        }
+    }
+}
+
+/// Largest ω·timestep of the joint loop (see [`LoopParams::effective_bandwidth`]).
+pub const MAX_BANDWIDTH_TIMESTEP: f64 = 0.25;
+
+/// Joint target speed limit when neither a flag nor the model gives one: π rad/s for a hinge
+/// (the UR5e's datasheet figure for every joint), 1 m/s for a slide.
+pub const DEFAULT_MAX_JOINT_VEL: (f64, f64) = (std::f64::consts::PI, 1.0);
+/// Joint target acceleration limit by default: 20 rad/s² for a hinge, 5 m/s² for a slide
+/// (at 10 the 7-DoF test arm still closes in on the circle after 1 s: 3.7 mm RMS, 0.015 mm at
+/// 20).
+pub const DEFAULT_MAX_JOINT_ACC: (f64, f64) = (20.0, 5.0);
+
+impl LoopParams {
+    /// The controller preset's name, or `custom` for options that match none.
+    pub fn controller_name(&self) -> &'static str {
+        self.options.preset().map_or("custom", Preset::name)
+    }
+
+    /// The joint loop's natural frequency on a model stepping at `dt`: `bandwidth`, at most
+    /// `MAX_BANDWIDTH_TIMESTEP / dt`. The loop is explicit (its torque is computed from the
+    /// state at the start of the tick), so a coarse timestep needs a slower loop to stay
+    /// stable; 40 rad/s needs dt ≤ 6 ms.
+    pub fn effective_bandwidth(&self, dt: f64) -> f64 {
+        self.bandwidth.min(MAX_BANDWIDTH_TIMESTEP / dt)
+    }
+
+    /// The part of the parameters the update law reads.
+    pub fn law<'a>(&'a self, rates: &'a RateLimits, dt: f64) -> UpdateLaw<'a> {
+        UpdateLaw {
+            options: self.options,
+            rotation_weight: self.rotation_weight,
+            tol: self.tol,
+            updates_per_tick: self.updates_per_tick,
+            dt,
+            rates,
+            posture: self.posture.as_deref().map(|p| (p, self.posture_gain)),
+        }
+    }
+}
+
+impl Default for LoopParams {
+    fn default() -> Self {
+        LoopParams {
+            options: LoopOptions::default(),
+            solver: SolverOptions::default(),
+            rotation_weight: 0.3,
+            max_joint_vel: None,
+            max_joint_acc: None,
+            posture: None,
+            posture_gain: 0.05,
+            tol: 0.01,
+            updates_per_tick: 2,
+            duration: 4.0,
+            fps: 60.0,
+            bandwidth: 40.0,
+        }
+    }
+}
+
+/// The chain joints' target speed and acceleration limits: from the flags, else the defaults
+/// for hinges and slides.
+pub fn rate_limits(servos: &[JointDrive], params: &LoopParams) -> Result<RateLimits, Error> {
+    let n = servos.len();
+    let default = |(hinge, slide): (f64, f64)| -> Vec<f64> {
+        servos
+            .iter()
+            .map(|s| if s.hinge { hinge } else { slide })
+            .collect()
+    };
+    let velocity = match &params.max_joint_vel {
+        Some(v) => v.resolve(n, "--max-joint-vel")?,
+        None => default(DEFAULT_MAX_JOINT_VEL),
+    };
+    let acceleration = match &params.max_joint_acc {
+        Some(v) => v.resolve(n, "--max-joint-acc")?,
+        None => default(DEFAULT_MAX_JOINT_ACC),
+    };
+    for (what, values) in [
+        ("--max-joint-vel", &velocity),
+        ("--max-joint-acc", &acceleration),
+    ] {
+        if let Some(v) = values.iter().find(|v| v.is_nan() || **v <= 0.0) {
+            return Err(Error::Config(format!("{what} {v} must be above 0")));
+        }
+    }
+    Ok(RateLimits {
+        velocity,
+        acceleration,
+    })
+}
+
+/// Physics ticks of a run of `duration` at timestep `dt` (the loop records one more, the
+/// final state).
+pub fn tick_count(duration: f64, dt: f64) -> usize {
+    (duration / dt).round() as usize
+}
+
+/// The time a run of `duration` actually simulates at timestep `dt`: a whole number of ticks.
+pub fn simulated_duration(duration: f64, dt: f64) -> f64 {
+    tick_count(duration, dt) as f64 * dt
+}
+
+/// Frames of a run: frame k at t = k/fps for every t < duration (240 for 4 s at 60 Hz).
+pub fn frame_count(duration: f64, fps: f64) -> usize {
+    ((duration * fps - 1e-9).floor() as usize) + 1
+}
