@@ -1,4 +1,4 @@
-//! Command-line interface: clap types only. Validation lives in `config.rs`.
+//! Command-line interface: clap types only. Validation lives in [`crate::config`].
 
 use std::path::PathBuf;
 
@@ -45,7 +45,7 @@ Examples:
                                            a Menagerie arm (the current-MuJoCo build)
   MUJOCO_GL=osmesa simrun --traj circle    render with OSMesa instead of EGL";
 
-/// Closed-loop differential-IK simulation of a robot arm on MuJoCo 2.2, rendered headlessly.
+/// Closed-loop differential-IK simulation of a robot arm on MuJoCo, rendered headlessly.
 ///
 /// Every physics tick reads the arm's state, computes a damped-least-squares IK update from the
 /// end effector's Jacobian, sends joint targets to the position servos and steps MuJoCo.

@@ -29,9 +29,8 @@ pub struct LoopParams {
     pub posture: Option<Vec<f64>>,
     /// Gain of that pull per update (0 to 1). Default 0.05.
     pub posture_gain: f64,
-    /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: with the
-    /// targets warm-started where they are heading, one update leaves 0.015 mm RMS on the
-    /// circle, two 0.007 mm, four 0.003 mm, at 0.6 µs an update.
+    /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: more
+    /// track closer at a small cost each (the README's controller table has the figures).
     pub updates_per_tick: u32,
     /// Run length (s).
     pub duration: f64,
@@ -76,8 +75,7 @@ pub const MAX_BANDWIDTH_TIMESTEP: f64 = 0.25;
 /// (the UR5e's datasheet figure for every joint), 1 m/s for a slide.
 pub const DEFAULT_MAX_JOINT_VEL: (f64, f64) = (std::f64::consts::PI, 1.0);
 /// Joint target acceleration limit by default: 20 rad/s² for a hinge, 5 m/s² for a slide
-/// (at 10 the 7-DoF test arm still closes in on the circle after 1 s: 3.7 mm RMS, 0.015 mm at
-/// 20).
+/// (the README's Controllers section says why 20).
 pub const DEFAULT_MAX_JOINT_ACC: (f64, f64) = (20.0, 5.0);
 
 impl LoopParams {
