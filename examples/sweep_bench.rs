@@ -30,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("damping", "0.01,0.05,0.15,0.5,1"),
         ("step-size", "0.1,0.25,0.5,1"),
     ] {
-        let i = simrun::sweep::grid::param(name).expect("a swept parameter");
+        let i = simrun::sweep::params::param(name).expect("a swept parameter");
         grid.lists[i] = simrun::sweep::PARAMS[i].parse_list(list)?;
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -115,7 +115,7 @@ impl Arm {
             return Err(Error::Model("the model has no joints to drive".into()));
         }
         let ee = EndEffector::find(&model, &spec.body, spec.site.as_deref())?;
-        let chain = model.joint_chain(ee.body(&model))?;
+        let chain = crate::drive::arm_chain(&model, ee.body(&model))?;
         if model.nu() == 0 {
             return Err(Error::Model(
                 "the model has no actuators: simrun drives the arm's joints through position servos"

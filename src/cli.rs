@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, ValueEnum};
 
+use crate::config::Flag;
 use crate::ik::{LmOptions, SolveOptions, SolverKind, SolverOptions};
 use crate::sim::{LoopParams, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL};
 use crate::sweep::PARAMS;
@@ -80,7 +81,7 @@ impl Cli {
                 .filter(|id| {
                     m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
                 })
-                .map(|id| id.to_string())
+                .filter_map(|id| Flag::named(&id.as_str().replace('_', "-")))
                 .collect();
         }
         Ok(cli)
@@ -506,10 +507,10 @@ pub struct RunArgs {
     #[arg(short, long, conflicts_with = "verbose")]
     pub quiet: bool,
 
-    /// The arguments given on the command line (clap's ids, the field names), which the
-    /// report names as the source of their values; filled by [`Cli::from_matches`].
+    /// The flags given on the command line, which the report names as the source of their
+    /// values; filled by [`Cli::from_matches`].
     #[arg(skip)]
-    pub given: Vec<String>,
+    pub given: Vec<Flag>,
 }
 
 /// `--gl`.
@@ -538,6 +539,26 @@ mod tests {
             .iter()
             .map(|v| v.get_name().to_string())
             .collect()
+    }
+
+    #[test]
+    fn every_flag_the_report_names_is_a_flag_of_a_run_and_is_seen_when_given() {
+        let command = Cli::command();
+        for flag in Flag::ALL {
+            let long = &flag.name()[2..];
+            assert!(
+                command.get_arguments().any(|a| a.get_long() == Some(long)),
+                "{} is not a flag of a run",
+                flag.name()
+            );
+        }
+        let m = Cli::command()
+            .try_get_matches_from(["simrun", "--step-size", "0.3", "--max-joint-vel", "2"])
+            .unwrap();
+        let cli = Cli::from_matches(&m).unwrap();
+        let mut given = cli.run.given.clone();
+        given.sort_by_key(|f| f.name());
+        assert_eq!(given, [Flag::MaxJointVel, Flag::StepSize]);
     }
 
     #[test]

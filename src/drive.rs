@@ -3,7 +3,7 @@
 //! ([`crate::mj::ActuatorSpec`]); the actuation law that uses it is
 //! [`crate::sim::control::actuation`].
 
-use crate::mj::{ActuatorId, Bias, ChainBody, Gain, Model};
+use crate::mj::{ActuatorId, Bias, BodyId, ChainBody, Gain, JointKind, Model};
 use crate::Error;
 
 /// One chain joint and the actuator driving it, through a gear `g`: either a position servo
@@ -55,7 +55,7 @@ impl JointDrive {
     }
 }
 
-/// The drive of each joint of `chain` (from [`Model::joint_chain`]), in chain order. Joints
+/// The drive of each joint of `chain` (from [`arm_chain`]), in chain order. Joints
 /// off the chain and the actuators driving them are not looked at.
 ///
 /// Fails, naming the joint, unless each chain joint is driven by exactly one position servo
@@ -121,15 +121,46 @@ pub fn chain_drives(model: &Model, chain: &[ChainBody]) -> Result<Vec<JointDrive
             force_range: a.force_range,
             gear,
             ctrl_range: a.ctrl_range,
-            hinge: cj.hinge,
+            hinge: cj.kind == JointKind::Hinge,
             damping: model.dof_damping(cj.dof),
         });
     }
     Ok(drives)
 }
 
-/// The drives of the chain from the world to `body`: [`Model::joint_chain`] then
-/// [`chain_drives`].
-pub fn arm_drives(model: &Model, body: crate::mj::BodyId) -> Result<Vec<JointDrive>, Error> {
-    chain_drives(model, &model.joint_chain(body)?)
+/// The chain from the world to `body` ([`Model::joint_chain`]) when simrun can drive it: no
+/// mocap body on the way, only hinge and slide joints, and at least one of them. An error
+/// names the body or joint otherwise.
+pub fn arm_chain(model: &Model, body: BodyId) -> Result<Vec<ChainBody>, Error> {
+    let chain = model.joint_chain(body);
+    for b in &chain {
+        if b.mocap {
+            return Err(Error::Model(format!(
+                "the end effector moves with mocap body {}: simrun drives joints",
+                model.body_name(b.id)
+            )));
+        }
+        for j in &b.joints {
+            let what = match j.kind {
+                JointKind::Hinge | JointKind::Slide => continue,
+                JointKind::Free => "free",
+                JointKind::Ball => "ball",
+            };
+            return Err(Error::Model(format!(
+                "joint {} on the end effector's chain is a {what} joint: simrun drives hinge and slide joints",
+                model.joint_name(j.id)
+            )));
+        }
+    }
+    if chain.iter().all(|b| b.joints.is_empty()) {
+        return Err(Error::Model(
+            "the end effector's chain has no joints: it is fixed to the world".into(),
+        ));
+    }
+    Ok(chain)
+}
+
+/// The drives of the chain from the world to `body`: [`arm_chain`] then [`chain_drives`].
+pub fn arm_drives(model: &Model, body: BodyId) -> Result<Vec<JointDrive>, Error> {
+    chain_drives(model, &arm_chain(model, body)?)
 }

@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, Unit, UnitQuaternion, Vector3};
 
 use crate::ik::{Kinematics, Pose};
-use crate::mj::{BodyId, ChainBody, Data, Model, SiteId};
+use crate::mj::{BodyId, ChainBody, Data, JointKind, Model, SiteId};
 use crate::Error;
 
 /// The point the IK steers: a body's frame or a site.
@@ -67,7 +67,7 @@ impl EndEffector {
 /// The IK updates evaluate the end effector several times a tick at configurations that are
 /// not the simulated state, so this computes the forward kinematics of the end effector's
 /// chain itself — MuJoCo's `mj_kinematics` recurrence over the chain's bodies only, from the
-/// model's constants ([`Model::joint_chain`]) — and the Jacobian from the joints' world axes
+/// model's constants ([`crate::drive::arm_chain`]) — and the Jacobian from the joints' world axes
 /// (a hinge's column is `axis × (point − anchor)`, its rotation rows `axis`; a slide's column
 /// is `axis`). Both agree with MuJoCo (`mj_kinematics`, `mj_jac`) to rounding
 /// (tests/model.rs), at a fraction of the cost of running those on a scratch `mjData`
@@ -91,7 +91,7 @@ impl ArmKinematics {
     /// lists). Joint limits are the joint ranges, narrowed to what each servo's control range
     /// can command.
     pub fn new(model: &Model, end_effector: EndEffector) -> Result<ArmKinematics, Error> {
-        let chain = model.joint_chain(end_effector.body(model))?;
+        let chain = crate::drive::arm_chain(model, end_effector.body(model))?;
         let servos = crate::drive::chain_drives(model, &chain)?;
         let limits = servos.iter().map(|s| s.target_range()).collect();
         let hinges = servos.iter().map(|s| s.hinge).collect();
@@ -158,14 +158,15 @@ impl ArmKinematics {
                 let axis = quat * j.axis;
                 let anchor = quat * j.pos + pos;
                 let value = q[k] - j.qpos0;
-                if j.hinge {
+                if j.kind == JointKind::Hinge {
                     // A turn about the axis through the anchor (the axis is a unit vector).
                     quat *= UnitQuaternion::from_axis_angle(&Unit::new_unchecked(j.axis), value);
                     pos = anchor - quat * j.pos;
                 } else {
                     pos += axis * value;
                 }
-                self.axes.push((k, j.hinge, anchor, axis));
+                self.axes
+                    .push((k, j.kind == JointKind::Hinge, anchor, axis));
                 k += 1;
             }
             quat.renormalize_fast();

@@ -184,10 +184,7 @@ pub fn render_frames(
     remove_old_frames(&frames_dir)?;
     let (width, height) = renderer.size();
     let fps = job.fps;
-    let mut gif_delays = vec![None; frames.len()];
-    for (k, delay) in output::gif::schedule(frames.len(), fps, job.duration) {
-        gif_delays[k] = Some(delay);
-    }
+    let gif_delays = gif_delays(frames.len(), fps, job.duration);
     let model = renderer.model();
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
     let palette_started = Instant::now();
@@ -243,56 +240,28 @@ pub fn render_frames(
             Ok((Some(feed), t.elapsed()))
         });
 
-        let mut render_busy = Duration::ZERO;
-        let mut data = Data::new(model);
-        let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(trail_frames(fps) + 1);
-        let mut rgb = Vec::new();
-        let mut interrupted = false;
-        let mut failed = None;
-        let mut rendered = 0;
-        for frame in frames {
-            if job.stop.requested() {
-                interrupted = true;
-                break;
-            }
-            let ee_pos = pose(&mut data, ee, frame, mocap);
-            trail.push_back(ee_pos);
-            if trail.len() > trail_frames(fps) {
-                trail.pop_front();
-            }
-            let overlay = job.overlay.then(|| overlay_text(frame, &ee_pos));
-            let decor = Decorations {
-                goal_marker: mocap.is_none().then_some(frame.goal),
-                trail: trail.make_contiguous(),
-                overlay: overlay.as_deref(),
-            };
-            let t = Instant::now();
-            if let Err(e) = renderer.render_decorated(&mut data, &decor, &mut rgb) {
-                failed = Some(e);
-                break;
-            }
-            render_busy += t.elapsed();
-            progress.tick();
-            let shared = Arc::new(std::mem::take(&mut rgb));
-            // A closed channel means that encoder failed; its error is reported below.
-            if !deliver(&png_tx, (frame.index, shared.clone()), job.stop) {
-                break;
-            }
-            if let Some(delay) = gif_delays[frame.index] {
-                if !deliver(&gif_tx, (shared.clone(), delay), job.stop) {
-                    break;
-                }
-            }
-            if job.mp4.is_some() && !deliver(&mp4_tx, shared, job.stop) {
-                break;
-            }
-            rendered += 1;
-        }
+        let queues = Queues {
+            png: png_tx,
+            gif: gif_tx,
+            mp4: job.mp4.is_some().then_some(mp4_tx),
+        };
+        let drawn = draw_frames(
+            job,
+            &mut renderer,
+            ee,
+            frames,
+            mocap,
+            &gif_delays,
+            &queues,
+            &mut progress,
+        );
+        let (render_busy, mut interrupted, failed, rendered) =
+            (drawn.busy, drawn.interrupted, drawn.failed, drawn.rendered);
         progress.finish();
         // An encoder that failed because of the same interrupt (a signal sent to the whole
         // process group) must not turn the interrupt into an output error.
         interrupted |= job.stop.requested();
-        drop((png_tx, gif_tx, mp4_tx));
+        drop(queues);
         if rendered < frames.len() {
             // Cut short: stop ffmpeg first, so that a thread blocked feeding an encoder that
             // no longer reads is released and the joins below return.
@@ -328,6 +297,101 @@ pub fn render_frames(
         times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
         Ok(renderer.backend())
     })
+}
+
+/// Each frame's GIF delay (cs), for the frames the GIF keeps.
+fn gif_delays(frames: usize, fps: f64, duration: f64) -> Vec<Option<u16>> {
+    let mut delays = vec![None; frames];
+    for (k, delay) in output::gif::schedule(frames, fps, duration) {
+        delays[k] = Some(delay);
+    }
+    delays
+}
+
+/// The encoders' queues: PNG frames by index, GIF frames with their delays, and MP4 frames
+/// when an MP4 is written.
+struct Queues {
+    png: SyncSender<(usize, Frame)>,
+    gif: SyncSender<(Frame, u16)>,
+    mp4: Option<SyncSender<Frame>>,
+}
+
+/// How the render loop ended.
+struct Drawn {
+    /// Time spent rendering and reading back.
+    busy: Duration,
+    /// A stop was requested.
+    interrupted: bool,
+    /// Rendering failed.
+    failed: Option<Error>,
+    /// Frames rendered and handed to every encoder.
+    rendered: usize,
+}
+
+/// Draws `frames` in order and hands each to the encoders; stops at a stop request, a render
+/// failure or an encoder that ended.
+#[allow(clippy::too_many_arguments)]
+fn draw_frames(
+    job: &RenderJob<'_>,
+    renderer: &mut Renderer<'_>,
+    ee: EndEffector,
+    frames: &[FrameState],
+    mocap: Option<usize>,
+    gif_delays: &[Option<u16>],
+    queues: &Queues,
+    progress: &mut Progress,
+) -> Drawn {
+    let fps = job.fps;
+    let mut drawn = Drawn {
+        busy: Duration::ZERO,
+        interrupted: false,
+        failed: None,
+        rendered: 0,
+    };
+    let mut data = Data::new(renderer.model());
+    let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(trail_frames(fps) + 1);
+    let mut rgb = Vec::new();
+    for frame in frames {
+        if job.stop.requested() {
+            drawn.interrupted = true;
+            break;
+        }
+        let ee_pos = pose(&mut data, ee, frame, mocap);
+        trail.push_back(ee_pos);
+        if trail.len() > trail_frames(fps) {
+            trail.pop_front();
+        }
+        let overlay = job.overlay.then(|| overlay_text(frame, &ee_pos));
+        let decor = Decorations {
+            goal_marker: mocap.is_none().then_some(frame.goal),
+            trail: trail.make_contiguous(),
+            overlay: overlay.as_deref(),
+        };
+        let t = Instant::now();
+        if let Err(e) = renderer.render_decorated(&mut data, &decor, &mut rgb) {
+            drawn.failed = Some(e);
+            break;
+        }
+        drawn.busy += t.elapsed();
+        progress.tick();
+        let shared = Arc::new(std::mem::take(&mut rgb));
+        // A closed channel means that encoder failed; its error is reported by the caller.
+        if !deliver(&queues.png, (frame.index, shared.clone()), job.stop) {
+            break;
+        }
+        if let Some(delay) = gif_delays[frame.index] {
+            if !deliver(&queues.gif, (shared.clone(), delay), job.stop) {
+                break;
+            }
+        }
+        if let Some(mp4) = &queues.mp4 {
+            if !deliver(mp4, shared, job.stop) {
+                break;
+            }
+        }
+        drawn.rendered += 1;
+    }
+    drawn
 }
 
 /// Hands `item` to an encoder's queue, waiting while it is full, unless a stop is requested

@@ -256,26 +256,7 @@ pub fn solve_all(
             });
         }
         drop(tx);
-        let mut waiting = std::collections::BTreeMap::new();
-        let (mut written, mut printed) = (0, 0);
-        for (block, result) in rx {
-            waiting.insert(block, result);
-            while let Some(result) = waiting.remove(&written) {
-                let done = match result {
-                    Ok(done) => done,
-                    Err(e) => return (printed, Some(e)),
-                };
-                if let Err(e) = out.write_all(done.lines.as_bytes()) {
-                    return (printed, Some(write_err(e)));
-                }
-                printed += done.solved;
-                written += 1;
-                if !done.whole {
-                    return (printed, None); // cut short by an interrupt
-                }
-            }
-        }
-        (printed, None)
+        write_in_order(rx, out)
     });
     out.flush().map_err(write_err)?;
     if let Some(e) = failure {
@@ -291,6 +272,36 @@ pub fn solve_all(
         solved: printed,
         threads,
     })
+}
+
+/// Writes each block of printed lines to `out` as soon as every block before it has been;
+/// returns how many targets were printed, and the first error (a solve's, or writing's).
+/// Stops at a block an interrupt cut short.
+fn write_in_order(
+    blocks: std::sync::mpsc::Receiver<(usize, Result<Block, Error>)>,
+    out: &mut impl Write,
+) -> (usize, Option<Error>) {
+    let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
+    let mut waiting = std::collections::BTreeMap::new();
+    let (mut written, mut printed) = (0, 0);
+    for (block, result) in blocks {
+        waiting.insert(block, result);
+        while let Some(result) = waiting.remove(&written) {
+            let done = match result {
+                Ok(done) => done,
+                Err(e) => return (printed, Some(e)),
+            };
+            if let Err(e) = out.write_all(done.lines.as_bytes()) {
+                return (printed, Some(write_err(e)));
+            }
+            printed += done.solved;
+            written += 1;
+            if !done.whole {
+                return (printed, None); // cut short by an interrupt
+            }
+        }
+    }
+    (printed, None)
 }
 
 /// `--all-solutions` output for one target: with `json`, one object holding the `solutions`

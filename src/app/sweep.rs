@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::app::Context;
 use crate::cli::{RenderWhich, SweepArgs, SweepCommand};
 use crate::config::sweep::sweep_config;
-use crate::config::RunConfig;
+use crate::config::{Flag, RunConfig};
 use crate::render::CameraSpec;
 use crate::sim::LoopParams;
 use crate::sweep::results::{best_per_trajectory, merge, write_json_rows, write_rows_sorted, Row};
@@ -255,13 +255,13 @@ fn cell_provenance(
     let mut given = Vec::new();
     if let crate::arm::ModelSource::File(path) = &cfg.arm.model {
         args.extend(["--model".into(), path.display().to_string()]);
-        given.push("model".to_string());
+        given.push(Flag::Model);
     }
     args.extend(["--body".into(), cfg.arm.body.clone()]);
-    given.push("body".into());
+    given.push(Flag::Body);
     if let Some(site) = &cfg.arm.site {
         args.extend(["--site".into(), site.clone()]);
-        given.push("site".into());
+        given.push(Flag::Site);
     }
     for (p, value) in PARAMS.iter().zip(&cell.values) {
         if matches!(value, Value::Absent) {
@@ -276,7 +276,7 @@ fn cell_provenance(
             args.push("--posture".into());
         }
         args.extend([format!("--{}", p.name), value.to_string()]);
-        given.push(p.name.replace('-', "_"));
+        given.extend(Flag::named(p.name));
     }
     args.push("--overlay".into());
     let line = crate::output::report::command_line(&args, mujoco_gl.as_deref());

@@ -56,11 +56,107 @@ pub struct RunConfig {
     pub provenance: Provenance,
 }
 
+/// A run flag whose value the report can name as given (see [`Provenance`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[allow(missing_docs)] // each is the flag of the same name
+pub enum Flag {
+    Traj,
+    Goal,
+    Quat,
+    Duration,
+    Model,
+    Body,
+    Site,
+    Solver,
+    Controller,
+    StepSize,
+    Damping,
+    RotationWeight,
+    Tol,
+    UpdatesPerTick,
+    MaxJointVel,
+    MaxJointAcc,
+    Posture,
+    PostureGain,
+    Bandwidth,
+    Fps,
+    Size,
+    Gl,
+    Camera,
+    Overlay,
+}
+
+impl Flag {
+    /// Every flag, in the report's order.
+    pub const ALL: [Flag; 24] = [
+        Flag::Traj,
+        Flag::Goal,
+        Flag::Quat,
+        Flag::Duration,
+        Flag::Model,
+        Flag::Body,
+        Flag::Site,
+        Flag::Solver,
+        Flag::Controller,
+        Flag::StepSize,
+        Flag::Damping,
+        Flag::RotationWeight,
+        Flag::Tol,
+        Flag::UpdatesPerTick,
+        Flag::MaxJointVel,
+        Flag::MaxJointAcc,
+        Flag::Posture,
+        Flag::PostureGain,
+        Flag::Bandwidth,
+        Flag::Fps,
+        Flag::Size,
+        Flag::Gl,
+        Flag::Camera,
+        Flag::Overlay,
+    ];
+
+    /// The flag as typed: `--step-size`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Flag::Traj => "--traj",
+            Flag::Goal => "--goal",
+            Flag::Quat => "--quat",
+            Flag::Duration => "--duration",
+            Flag::Model => "--model",
+            Flag::Body => "--body",
+            Flag::Site => "--site",
+            Flag::Solver => "--solver",
+            Flag::Controller => "--controller",
+            Flag::StepSize => "--step-size",
+            Flag::Damping => "--damping",
+            Flag::RotationWeight => "--rotation-weight",
+            Flag::Tol => "--tol",
+            Flag::UpdatesPerTick => "--updates-per-tick",
+            Flag::MaxJointVel => "--max-joint-vel",
+            Flag::MaxJointAcc => "--max-joint-acc",
+            Flag::Posture => "--posture",
+            Flag::PostureGain => "--posture-gain",
+            Flag::Bandwidth => "--bandwidth",
+            Flag::Fps => "--fps",
+            Flag::Size => "--size",
+            Flag::Gl => "--gl",
+            Flag::Camera => "--camera",
+            Flag::Overlay => "--overlay",
+        }
+    }
+
+    /// The flag whose name (with or without the leading `--`) is `name`.
+    pub fn named(name: &str) -> Option<Flag> {
+        let name = name.trim_start_matches("--");
+        Flag::ALL.into_iter().find(|f| &f.name()[2..] == name)
+    }
+}
+
 /// Where a run's settings came from, as its report shows them.
 #[derive(Debug, Clone, Default)]
 pub struct Provenance {
-    /// The arguments given on the command line, by clap id (the field names of `RunArgs`).
-    pub given: Vec<String>,
+    /// The flags given on the command line.
+    pub given: Vec<Flag>,
     /// `MUJOCO_GL`'s value, when it was set.
     pub mujoco_gl: Option<String>,
     /// The command line that reproduces the run.
@@ -68,9 +164,9 @@ pub struct Provenance {
 }
 
 impl Provenance {
-    /// Whether the argument `id` was given on the command line.
-    pub fn given(&self, id: &str) -> bool {
-        self.given.iter().any(|g| g == id)
+    /// Whether `flag` was given on the command line.
+    pub fn given(&self, flag: Flag) -> bool {
+        self.given.contains(&flag)
     }
 }
 
@@ -317,6 +413,20 @@ pub fn parse_quat(flag: &str, text: &str) -> Result<nalgebra::UnitQuaternion<f64
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_swept_parameter_with_a_flag_is_a_flag_a_report_can_name() {
+        for p in crate::sweep::PARAMS {
+            assert!(
+                Flag::named(p.name).is_some(),
+                "--{} is swept but not a Flag",
+                p.name
+            );
+        }
+        for flag in Flag::ALL {
+            assert_eq!(Flag::named(flag.name()), Some(flag));
+        }
+    }
 
     #[test]
     fn sizes() {

@@ -2,7 +2,7 @@
 //! by its row of the sweep's table ([`PARAMS`]).
 
 use crate::cli::SweepArgs;
-use crate::sweep::grid::param;
+use crate::sweep::params::param;
 use crate::sweep::{Grid, Shard, SweepConfig, PARAMS};
 use crate::Error;
 

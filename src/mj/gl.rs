@@ -170,6 +170,28 @@ fn missing(lib: &str, packages: &str, err: &libloading::Error) -> Error {
     ))
 }
 
+/// The EGL config simrun renders into: a pbuffer-capable desktop-OpenGL config with 8-bit RGBA,
+/// a 24-bit depth and an 8-bit stencil buffer.
+const CONFIG_ATTRIBS: [c_int; 17] = [
+    EGL_SURFACE_TYPE,
+    EGL_PBUFFER_BIT,
+    EGL_RENDERABLE_TYPE,
+    EGL_OPENGL_BIT,
+    EGL_RED_SIZE,
+    8,
+    EGL_GREEN_SIZE,
+    8,
+    EGL_BLUE_SIZE,
+    8,
+    EGL_ALPHA_SIZE,
+    8,
+    EGL_DEPTH_SIZE,
+    24,
+    EGL_STENCIL_SIZE,
+    8,
+    EGL_NONE,
+];
+
 impl Egl {
     fn new() -> Result<Egl, Error> {
         // A plain, closable dlopen (not RTLD_NODELETE): see the module docs.
@@ -236,28 +258,9 @@ impl Egl {
                     "eglInitialize failed on the surfaceless platform (install Debian's {EGL_PACKAGES})"
                 )));
             }
-            let attribs = [
-                EGL_SURFACE_TYPE,
-                EGL_PBUFFER_BIT,
-                EGL_RENDERABLE_TYPE,
-                EGL_OPENGL_BIT,
-                EGL_RED_SIZE,
-                8,
-                EGL_GREEN_SIZE,
-                8,
-                EGL_BLUE_SIZE,
-                8,
-                EGL_ALPHA_SIZE,
-                8,
-                EGL_DEPTH_SIZE,
-                24,
-                EGL_STENCIL_SIZE,
-                8,
-                EGL_NONE,
-            ];
             let mut config: EglConfig = std::ptr::null_mut();
             let mut count = 0;
-            if choose_config(display, attribs.as_ptr(), &mut config, 1, &mut count) == 0
+            if choose_config(display, CONFIG_ATTRIBS.as_ptr(), &mut config, 1, &mut count) == 0
                 || count < 1
             {
                 terminate_unused(display);

@@ -23,7 +23,7 @@ pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
 pub use model::{
     ActuatorId, ActuatorSpec, Bias, BodyId, CameraId, ChainBody, ChainJoint, Gain, Integrator,
-    KeyId, Model, SiteId,
+    JointKind, KeyId, Model, SiteId,
 };
 pub use render::{Camera, Decorations, Renderer};
 

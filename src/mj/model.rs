@@ -80,17 +80,30 @@ pub enum Integrator {
     Implicit,
 }
 
-/// A hinge or slide joint on the path from the world to a body (see [`Model::joint_chain`]).
+/// A joint's kind, as MuJoCo names them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotates about its axis.
+    Hinge,
+    /// Moves along its axis.
+    Slide,
+    /// Rotates about its anchor (a quaternion).
+    Ball,
+    /// Six degrees of freedom.
+    Free,
+}
+
+/// A joint on the path from the world to a body (see [`Model::joint_chain`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainJoint {
     /// The joint's id.
     pub id: usize,
+    /// Its kind.
+    pub kind: JointKind,
     /// Its coordinate in `qpos`.
     pub qpos_adr: usize,
     /// Its degree of freedom (column of the Jacobian).
     pub dof: usize,
-    /// Hinge (rotates about its axis) or slide (moves along it).
-    pub hinge: bool,
     /// Anchor in the body's frame (m).
     pub pos: Vector3<f64>,
     /// Unit axis in the body's frame.
@@ -103,6 +116,10 @@ pub struct ChainJoint {
 /// joints in model order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChainBody {
+    /// The body's id.
+    pub id: BodyId,
+    /// Whether it is a mocap body (moved by `mocap_pos`, not by joints).
+    pub mocap: bool,
     /// Position in the parent's frame (m).
     pub pos: Vector3<f64>,
     /// Orientation in the parent's frame.
@@ -342,6 +359,16 @@ impl Model {
             .unwrap_or_else(|| format!("actuator {}", actuator.0))
     }
 
+    /// A body's name, or `#id` when it has none.
+    pub fn body_name(&self, body: BodyId) -> String {
+        assert!(
+            body.0 < self.raw().nbody as usize,
+            "body id from another model"
+        );
+        self.id2name(ffi::mjOBJ_BODY, body.0)
+            .unwrap_or_else(|| format!("#{}", body.0))
+    }
+
     /// Names of all bodies, in id order (unnamed bodies are skipped).
     pub fn body_names(&self) -> Vec<String> {
         (0..self.raw().nbody as usize)
@@ -369,9 +396,8 @@ impl Model {
     }
 
     /// The bodies from the world (excluded) down to `body`, with the constants of their frames
-    /// and joints: what forward kinematics of that chain needs. An error naming the joint or
-    /// body if a joint on the way is not a hinge or slide, or a body is a mocap body.
-    pub fn joint_chain(&self, body: BodyId) -> Result<Vec<ChainBody>, Error> {
+    /// and joints: what forward kinematics of that chain needs.
+    pub fn joint_chain(&self, body: BodyId) -> Vec<ChainBody> {
         let m = self.raw();
         let (nbody, njnt, nq) = (m.nbody as usize, m.njnt as usize, m.nq as usize);
         assert!(body.0 < nbody, "body id from another model");
@@ -401,34 +427,20 @@ impl Model {
         let mut chain = Vec::new();
         let mut b = body.0;
         while b != 0 {
-            if mocap[b] >= 0 {
-                return Err(Error::Model(format!(
-                    "the end effector moves with mocap body {}: simrun drives joints",
-                    self.id2name(ffi::mjOBJ_BODY, b)
-                        .unwrap_or_else(|| format!("#{b}"))
-                )));
-            }
             let mut joints = Vec::new();
             for j in (jntadr[b].max(0) as usize..).take(jntnum[b].max(0) as usize) {
-                let kind = jnt_type[j] as u32;
-                if kind != ffi::mjJNT_HINGE && kind != ffi::mjJNT_SLIDE {
-                    let what = if kind == ffi::mjJNT_FREE {
-                        "free"
-                    } else {
-                        "ball"
-                    };
-                    return Err(Error::Model(format!(
-                        "joint {} on the end effector's chain is a {what} joint: simrun drives hinge and slide joints",
-                        self.id2name(ffi::mjOBJ_JOINT, j)
-                            .unwrap_or_else(|| format!("#{j}"))
-                    )));
-                }
+                let kind = match jnt_type[j] as u32 {
+                    ffi::mjJNT_HINGE => JointKind::Hinge,
+                    ffi::mjJNT_SLIDE => JointKind::Slide,
+                    ffi::mjJNT_BALL => JointKind::Ball,
+                    _ => JointKind::Free,
+                };
                 let adr = qposadr[j] as usize;
                 joints.push(ChainJoint {
                     id: j,
+                    kind,
                     qpos_adr: adr,
                     dof: dofadr[j] as usize,
-                    hinge: kind == ffi::mjJNT_HINGE,
                     pos: v3(jnt_pos, j),
                     axis: v3(jnt_axis, j),
                     qpos0: qpos0[adr],
@@ -436,6 +448,8 @@ impl Model {
             }
             let q = &body_quat[4 * b..4 * b + 4];
             chain.push(ChainBody {
+                id: BodyId(b),
+                mocap: mocap[b] >= 0,
                 pos: v3(body_pos, b),
                 quat: UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
                 joints,
@@ -443,12 +457,7 @@ impl Model {
             b = parent[b] as usize;
         }
         chain.reverse();
-        if chain.iter().all(|b| b.joints.is_empty()) {
-            return Err(Error::Model(
-                "the end effector's chain has no joints: it is fixed to the world".into(),
-            ));
-        }
-        Ok(chain)
+        chain
     }
 
     /// A site's frame in its body's frame: position (m) and orientation.

@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::grid::{Value, PARAMS};
+use super::params::{Value, PARAMS};
 use super::results::Row;
 use super::table::{extras_of, varying_extras};
 use crate::Error;
@@ -176,6 +176,44 @@ pub fn best<'r>(metric: &Metric, cells: impl IntoIterator<Item = &'r Row>) -> Op
     best.map(|(r, _)| r)
 }
 
+/// Where a metric's value falls between the grid's smallest and largest finite values, 0 to 1
+/// (on a log scale for metrics that span decades).
+struct ColourScale {
+    lo: f64,
+    hi: f64,
+    log: bool,
+}
+
+impl ColourScale {
+    fn of(layout: &Layout<'_>, metric: &Metric) -> ColourScale {
+        let (lo, hi) = layout
+            .all
+            .iter()
+            .filter_map(metric.value)
+            .filter(|v| v.is_finite())
+            .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
+        ColourScale {
+            lo,
+            hi,
+            log: metric.log,
+        }
+    }
+
+    fn at(&self, v: f64) -> f64 {
+        let (lo, hi) = (self.lo, self.hi);
+        if hi <= lo || hi.is_nan() || lo.is_nan() {
+            return 0.5;
+        }
+        if self.log {
+            let floor = lo.max(1e-6);
+            ((v.max(floor).ln() - floor.ln()) / (hi.max(floor * 1.0001).ln() - floor.ln()))
+                .clamp(0.0, 1.0)
+        } else {
+            ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+        }
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     layout: &Layout<'_>,
@@ -195,27 +233,8 @@ where
         ..
     } = layout;
     let (x_axis, y_axis) = (*x_axis, *y_axis);
-    let values: Vec<f64> = layout
-        .all
-        .iter()
-        .filter_map(metric.value)
-        .filter(|v| v.is_finite())
-        .collect();
-    let (lo, hi) = values
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
-    let scale = |v: f64| -> f64 {
-        if hi <= lo || hi.is_nan() || lo.is_nan() {
-            return 0.5;
-        }
-        if metric.log {
-            let floor = lo.max(1e-6);
-            ((v.max(floor).ln() - floor.ln()) / (hi.max(floor * 1.0001).ln() - floor.ln()))
-                .clamp(0.0, 1.0)
-        } else {
-            ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
-        }
-    };
+    let scale = ColourScale::of(layout, metric);
+    let scale = |v: f64| scale.at(v);
     root.fill(&WHITE)?;
     let root = root.titled(metric.title, ("sans-serif", 18))?;
     let areas = root.split_evenly((*rows_n as usize, *cols as usize));
@@ -313,7 +332,7 @@ fn centre(v: &SegmentValue<usize>) -> Option<usize> {
 
 /// The index of an axis parameter in [`PARAMS`].
 fn axis(name: &str) -> usize {
-    super::grid::param(name).expect("an axis is a swept parameter")
+    super::params::param(name).expect("an axis is a swept parameter")
 }
 
 /// An axis label: the value, or `-` when absent.

@@ -5,7 +5,8 @@
 //! appended as cells finish) and, once complete, `sweep.json` and `heatmap-*.png`. A shard
 //! writes `parts/shard-K-of-N.csv` instead; `simrun sweep merge DIR` joins the parts.
 //!
-//! - [`grid`]: the table of swept parameters, value lists, cells and shards;
+//! - [`params`]: the table of swept parameters and their value lists;
+//! - [`grid`]: the cells of a grid and its shards;
 //! - [`runner`]: checking a sweep and running its cells on a worker pool;
 //! - [`results`]: the results files, `grid.json` and merging;
 //! - [`table`], [`heatmap`], [`contact_sheet`]: what a finished sweep shows.
@@ -13,11 +14,13 @@
 pub mod contact_sheet;
 pub mod grid;
 pub mod heatmap;
+pub mod params;
 pub mod results;
 pub mod runner;
 pub mod table;
 
-pub use grid::{parse_values, Cell, Grid, Param, Shard, Value, PARAMS};
+pub use grid::{Cell, Grid, Shard};
+pub use params::{parse_values, Param, Value, PARAMS};
 pub use results::{best_per_trajectory, merge, read_rows, MergeReport, Row};
 pub use runner::{run_sweep, Prepared, SweepConfig, SweepReport};
 pub use table::table;

@@ -13,7 +13,8 @@ use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
-use super::grid::{Cell, Grid, Value, PARAMS};
+use super::grid::{Cell, Grid};
+use super::params::{Value, PARAMS};
 use crate::arm::{ArmSpec, ModelSource};
 use crate::sim::Metrics;
 use crate::Error;
@@ -41,8 +42,8 @@ pub struct Row {
     pub hit_force_limit: bool,
     /// Wall time of the cell (s).
     pub wall_s: f64,
-    /// Why the run failed, for a cell that is not finite (commas written as semicolons, so
-    /// the text is one CSV field).
+    /// Why the run failed, for a cell that is not finite (on one line: line breaks become
+    /// spaces, so that a row is one line of the results file).
     pub error: Option<String>,
 }
 
@@ -96,7 +97,7 @@ impl Row {
                 hit_joint_limit: false,
                 hit_force_limit: false,
                 wall_s,
-                error: Some(why.replace(',', ";").replace(['\n', '\r'], " ")),
+                error: Some(why.replace(['\n', '\r'], " ")),
             },
         }
     }
@@ -118,20 +119,20 @@ impl Row {
     }
 
     /// The row as one CSV line (no newline). Numbers use the shortest text that reads back
-    /// exactly; no field can hold a comma (list values are split at commas).
+    /// exactly; an error message is quoted when it holds a comma or a quote.
     pub fn to_csv(&self) -> String {
-        format!(
-            "{},{},{}",
-            self.cell.index,
-            self.cell.key(),
-            self.outcome().join(",")
-        )
+        let mut fields = vec![self.cell.index.to_string()];
+        fields.extend(self.cell.values.iter().map(Value::to_string));
+        fields.extend(self.outcome());
+        csv_line(&fields)
     }
 
     /// Parses a line written by [`Row::to_csv`]; `None` for anything else (a partial line).
-    /// Lines of the earlier format, without the `error` column, read too.
+    /// Lines of the earlier formats, without the `error` column or with commas in errors
+    /// written as semicolons, read too.
     pub fn from_csv(line: &str) -> Option<Row> {
-        let f: Vec<&str> = line.split(',').collect();
+        let fields = csv_fields(line)?;
+        let f: Vec<&str> = fields.iter().map(String::as_str).collect();
         let full = 1 + PARAMS.len() + OUTCOME.len();
         if f.len() != full && f.len() != full - 1 {
             return None;
@@ -188,6 +189,30 @@ impl Row {
         map.insert("error".into(), serde_json::json!(self.error));
         serde_json::Value::Object(map)
     }
+}
+
+/// `fields` as one CSV line, without its newline, quoted where a field needs it.
+fn csv_line(fields: &[String]) -> String {
+    let mut writer = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    // Writing to memory cannot fail.
+    let _ = writer.write_record(fields);
+    let mut bytes = writer.into_inner().unwrap_or_default();
+    if bytes.last() == Some(&b'\n') {
+        bytes.pop();
+    }
+    String::from_utf8(bytes).unwrap_or_default()
+}
+
+/// The fields of one CSV line; `None` when it is not one well-formed record.
+fn csv_fields(line: &str) -> Option<Vec<String>> {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(line.as_bytes());
+    let record = reader.records().next()?.ok()?;
+    Some(record.iter().map(str::to_string).collect())
 }
 
 /// Reads the complete rows of a results file. A last line without its newline (a write cut
@@ -387,7 +412,7 @@ pub fn read_grid(dir: &Path) -> Result<(Grid, ArmSpec), Error> {
         lists: vec![Vec::new(); PARAMS.len()],
     };
     for (name, texts) in &file.lists {
-        let i = super::grid::param(name).ok_or_else(|| {
+        let i = super::params::param(name).ok_or_else(|| {
             Error::Config(format!("{}: unknown parameter {name:?}", path.display()))
         })?;
         grid.lists[i] = PARAMS[i].parse_list(&texts.join(","))?;
@@ -480,21 +505,31 @@ mod tests {
     #[test]
     fn rows_round_trip_through_csv() {
         let mut grid = Grid::default();
-        let i = super::super::grid::param("max-joint-vel").unwrap();
+        let i = super::super::params::param("max-joint-vel").unwrap();
         grid.lists[i] = PARAMS[i].parse_list("2").unwrap();
         let cell = grid.cells().unwrap().remove(1);
-        let row = Row::new(cell, Err("unstable at t = 0.1, NaN\nin qacc"), 0.125);
-        let back = Row::from_csv(&row.to_csv()).unwrap();
+        let row = Row::new(cell, Err("unstable at t = 0.1, \"NaN\"\nin qacc"), 0.125);
+        let line = row.to_csv();
+        let back = Row::from_csv(&line).unwrap();
         assert_eq!(back.cell, row.cell);
         assert!(!back.finite && back.final_error.is_nan());
         assert_eq!(
             back.error.as_deref(),
-            Some("unstable at t = 0.1; NaN in qacc")
+            Some("unstable at t = 0.1, \"NaN\" in qacc"),
+            "the message keeps its commas and quotes: {line}"
         );
         // A line of the format before the error column still reads.
-        let old = row.to_csv();
-        let old = &old[..old.rfind(',').unwrap()];
-        assert!(Row::from_csv(old).is_some_and(|r| r.error.is_none()));
+        let old = line[..line.rfind(",\"").unwrap()].to_string();
+        assert!(Row::from_csv(&old).is_some_and(|r| r.error.is_none()));
+        // And one of the format that wrote commas in errors as semicolons.
+        let semicolons = format!("{old},unstable at t = 0.1; NaN in qacc");
+        assert_eq!(
+            Row::from_csv(&semicolons).and_then(|r| r.error).as_deref(),
+            Some("unstable at t = 0.1; NaN in qacc")
+        );
+        // A finished cell's line is what it was before the csv crate wrote it.
+        let fine = Row::new(back.cell.clone(), Err("x"), 0.5);
+        assert!(!fine.to_csv().contains('"'));
         assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
         assert_eq!(
             header(),

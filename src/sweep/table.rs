@@ -1,6 +1,7 @@
 //! The table a sweep prints: one line per cell, the best cell of each trajectory marked.
 
-use super::grid::{Cell, Value, PARAMS};
+use super::grid::Cell;
+use super::params::{Value, PARAMS};
 use super::results::{best_per_trajectory, Row};
 
 /// Of the parameters without a column of their own, those whose values differ between `rows`

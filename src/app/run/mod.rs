@@ -1,0 +1,412 @@
+//! One run end to end: load the arm, simulate, render, encode, write the run folder.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use crate::arm::Arm;
+use crate::config::RunConfig;
+use crate::mj::{Camera, GlBackend, Renderer};
+use crate::output::plot::{JointAxis, JointSeries, PlotSeries};
+use crate::output::report::{self as page, Animation, ModelInfo};
+use crate::output::summary::{file_name, StageTimes, Summary};
+use crate::output::{self, MetricsCsv};
+use crate::render::{frame_the_motion, render_frames, RenderJob, RenderTimes};
+use crate::sim::{self, FrameState, Metrics, Observer, Tick};
+use crate::{Error, Stop};
+
+mod describe;
+
+use describe::{joint_axes, model_info, parameter_rows, parameters};
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct RunReport {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Summary figures of the closed loop.
+    pub metrics: Metrics,
+    /// Frames rendered (0 without rendering).
+    pub frames: usize,
+    /// Stage times.
+    pub times: StageTimes,
+    /// GL backend used, when rendering.
+    pub backend: Option<GlBackend>,
+    /// The GIF, when rendering.
+    pub gif: Option<PathBuf>,
+}
+
+/// Runs `cfg` and writes the run folder: prepare → simulate → render → write.
+///
+/// Everything that can fail on bad input or a missing capability (model, names, start pose,
+/// camera, GL context, plot font) is settled before the run folder is created. The loop then
+/// streams `metrics.csv` into it, so memory does not grow with the run's length; a run that
+/// fails after that (an unstable simulation, a full disk) removes the folder again if it made
+/// it. Only an interrupted render keeps it, for the frames it finished.
+pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
+    let started = Instant::now();
+    let prepared = prepare(cfg)?;
+    let renderer = match cfg.render {
+        true => Some(Renderer::new(
+            &prepared.model,
+            cfg.gl,
+            cfg.width,
+            cfg.height,
+            &Camera::ModelDefault,
+        )?),
+        false => None,
+    };
+    let mut times = StageTimes {
+        load_s: started.elapsed().as_secs_f64(),
+        ..StageTimes::default()
+    };
+    let dir = output::prepare_run_dir(cfg.out.as_deref(), &cfg.trajectory.name, cfg.overwrite)?;
+    if cfg.verbose && !dir.stale.is_empty() {
+        eprintln!(
+            "simrun: removed {} unfinished file(s) an earlier, killed run left in {}",
+            dir.stale.len(),
+            dir.path().display()
+        );
+    }
+    let t = Instant::now();
+    let simulated = simulate(&prepared, dir.path(), renderer.is_some(), stop)?;
+    times.simulate_s = t.elapsed().as_secs_f64();
+    let rendered = match renderer {
+        Some(renderer) => {
+            match render(
+                cfg,
+                &prepared,
+                dir.path(),
+                renderer,
+                &simulated.frames,
+                stop,
+            ) {
+                Ok((rendered, render_times)) => {
+                    times.render_s = render_times.render_s;
+                    times.png_s = render_times.png_s;
+                    times.gif_s = render_times.gif_s;
+                    times.mp4_s = render_times.mp4_s;
+                    Some(rendered)
+                }
+                Err(e @ Error::Interrupted(_)) => {
+                    dir.keep();
+                    return Err(e);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        None => None,
+    };
+    let report = write(
+        cfg,
+        &prepared,
+        dir.path(),
+        simulated,
+        rendered,
+        times,
+        started,
+    )?;
+    dir.keep();
+    Ok(report)
+}
+
+/// What a run settles before it creates its folder.
+struct Prepared {
+    model: crate::mj::Model,
+    ee: crate::kin::EndEffector,
+    setup: crate::arm::Setup,
+    params: sim::LoopParams,
+    fixed_camera: Option<crate::mj::CameraId>,
+    motors: bool,
+    rates: sim::RateLimits,
+    joint_axes: Vec<JointAxis>,
+    model_info: ModelInfo,
+}
+
+/// Loads the arm and settles the trajectory, start pose, posture, camera, plot font and the
+/// model's offscreen size.
+fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
+    let mut arm = Arm::load(&cfg.arm)?;
+    let setup = arm.setup(&cfg.trajectory)?;
+    if cfg.verbose {
+        eprintln!("simrun: starting from {}", setup.start_from);
+    }
+    let mut params = cfg.params.clone();
+    if cfg.posture {
+        params.posture = Some(arm.posture_target("--posture")?);
+    }
+    let fixed_camera = match &cfg.camera.name {
+        Some(name) => Some(arm.model.camera(name).ok_or_else(|| Error::NotFound {
+            kind: "camera",
+            name: name.clone(),
+            available: arm.model.camera_names(),
+        })?),
+        None => None,
+    };
+    output::plot::ensure_font()?;
+    if cfg.render {
+        arm.model.ensure_offscreen_size(cfg.width, cfg.height);
+    }
+    let motors = arm.servos.iter().any(|s| s.motor_gain.is_some());
+    let rates = sim::rate_limits(&arm.servos, &cfg.params)?;
+    let joint_axes = joint_axes(&arm.servos);
+    let model_info = model_info(cfg, &arm, &setup);
+    let Arm { model, ee, .. } = arm;
+    Ok(Prepared {
+        model,
+        ee,
+        setup,
+        params,
+        fixed_camera,
+        motors,
+        rates,
+        joint_axes,
+        model_info,
+    })
+}
+
+/// What the closed loop left: metrics, the open metrics.csv, the series for the plot and the
+/// report, and the frames to render.
+struct Simulated {
+    metrics: Metrics,
+    csv: MetricsCsv,
+    plot: PlotSeries,
+    joints: JointSeries,
+    frames: Vec<FrameState>,
+}
+
+/// Runs the closed loop, streaming `metrics.csv` into `dir` and keeping the frames when
+/// `keep_frames`.
+fn simulate(
+    prepared: &Prepared,
+    dir: &std::path::Path,
+    keep_frames: bool,
+    stop: &Stop,
+) -> Result<Simulated, Error> {
+    let (model, params) = (&prepared.model, &prepared.params);
+    let ticks = sim::tick_count(params.duration, model.timestep()) + 1;
+    let mut observer = RunObserver {
+        csv: MetricsCsv::create(&dir.join("metrics.csv"))?,
+        plot: PlotSeries::new(ticks),
+        joints: JointSeries::new(ticks, prepared.joint_axes.len()),
+        frames: keep_frames.then(Vec::new),
+    };
+    let setup = &prepared.setup;
+    let metrics = sim::simulate_with(
+        model,
+        &setup.trajectory,
+        prepared.ee,
+        &setup.start,
+        params,
+        &mut observer,
+        stop,
+    )?;
+    Ok(Simulated {
+        metrics,
+        csv: observer.csv,
+        plot: observer.plot,
+        joints: observer.joints,
+        frames: observer.frames.unwrap_or_default(),
+    })
+}
+
+/// What rendering wrote.
+struct Rendered {
+    gif: PathBuf,
+    mp4: Option<PathBuf>,
+    backend: GlBackend,
+    gl_renderer: String,
+}
+
+/// Frames the camera and renders `frames` into PNGs, the GIF and (with `--mp4`) the MP4.
+fn render(
+    cfg: &RunConfig,
+    prepared: &Prepared,
+    dir: &std::path::Path,
+    mut renderer: Renderer<'_>,
+    frames: &[FrameState],
+    stop: &Stop,
+) -> Result<(Rendered, RenderTimes), Error> {
+    let gl_renderer = renderer.gl_renderer().to_string();
+    let camera = match prepared.fixed_camera {
+        Some(id) => Camera::Fixed(id),
+        None => frame_the_motion(&prepared.model, frames, &cfg.camera),
+    };
+    renderer.set_camera(&camera);
+    let gif = dir.join(format!("{}.gif", cfg.trajectory.name));
+    let mp4 = cfg
+        .mp4
+        .then(|| dir.join(format!("{}.mp4", cfg.trajectory.name)));
+    let params = &prepared.params;
+    let job = RenderJob {
+        dir,
+        gif: &gif,
+        mp4: mp4.as_deref(),
+        fps: params.fps,
+        duration: sim::simulated_duration(params.duration, prepared.model.timestep()),
+        overlay: cfg.overlay,
+        progress: !cfg.quiet,
+        stop,
+    };
+    let mut times = RenderTimes::default();
+    let backend = render_frames(&job, renderer, prepared.ee, frames, &mut times)?;
+    Ok((
+        Rendered {
+            gif,
+            mp4,
+            backend,
+            gl_renderer,
+        },
+        times,
+    ))
+}
+
+/// Finishes `metrics.csv` and writes the plot, `report.html` and `summary.json`.
+fn write(
+    cfg: &RunConfig,
+    prepared: &Prepared,
+    dir: &std::path::Path,
+    simulated: Simulated,
+    rendered: Option<Rendered>,
+    mut times: StageTimes,
+    started: Instant,
+) -> Result<RunReport, Error> {
+    let Simulated {
+        metrics,
+        csv,
+        plot,
+        joints,
+        frames,
+    } = simulated;
+    let params = &prepared.params;
+    csv.finish()?;
+    let title = format!(
+        "simrun: {} ({} controller, {} steps)",
+        cfg.trajectory.name,
+        params.controller_name(),
+        params.solver.kind()
+    );
+    let plot = plot.finish();
+    output::plot::write_plot(&dir.join("plot.png"), &plot, params.tol, &title)?;
+    times.total_s = started.elapsed().as_secs_f64();
+    let backend = rendered.as_ref().map(|r| r.backend);
+    let mut summary = Summary {
+        simrun_version: env!("CARGO_PKG_VERSION"),
+        mujoco_version: crate::mj::version_text(crate::mj::library_version()),
+        parameters: parameters(
+            prepared.motors,
+            &prepared.rates,
+            cfg,
+            &prepared.setup.trajectory,
+            params,
+            prepared.model.timestep(),
+            backend,
+        ),
+        metrics: metrics.clone(),
+        frames: frames.len(),
+        gif: file_name(rendered.as_ref().map(|r| &r.gif)),
+        mp4: file_name(rendered.as_ref().and_then(|r| r.mp4.as_ref())),
+        plot: "plot.png",
+        wall_time: times.clone(),
+    };
+    if cfg.report {
+        let t = Instant::now();
+        let page = page::RunPage {
+            summary: &summary,
+            animation: animation(&summary),
+            charts: page::RunCharts {
+                error: output::plot::error_svg(&plot, params.tol)?,
+                paths: output::plot::paths_svg(&plot)?,
+                joints: output::plot::joint_svgs(&joints.finish(), &prepared.joint_axes)?,
+            },
+            parameters: parameter_rows(cfg, &summary.parameters, &prepared.setup.trajectory),
+            model: prepared.model_info.clone(),
+            gl_renderer: rendered.as_ref().map(|r| r.gl_renderer.clone()),
+            command_line: cfg.provenance.command_line.clone(),
+        };
+        page::write(&dir.join("report.html"), &page::run_page(&page))?;
+        times.report_s = t.elapsed().as_secs_f64();
+        times.total_s = started.elapsed().as_secs_f64();
+        summary.wall_time = times.clone();
+    }
+    summary.write(&dir.join("summary.json"))?;
+    Ok(RunReport {
+        dir: dir.to_path_buf(),
+        metrics,
+        frames: frames.len(),
+        times,
+        backend,
+        gif: rendered.map(|r| r.gif),
+    })
+}
+
+/// The report's animation: the MP4 with the GIF as its fallback, or the GIF.
+fn animation(summary: &Summary) -> Option<Animation> {
+    match (&summary.gif, &summary.mp4) {
+        (Some(gif), Some(mp4)) => Some(Animation::Mp4 {
+            mp4: mp4.clone(),
+            gif: gif.clone(),
+        }),
+        (Some(gif), None) => Some(Animation::Gif(gif.clone())),
+        _ => None,
+    }
+}
+
+/// Where a run's ticks and frames go: `metrics.csv` row by row, the thinned plot series, and
+/// the frame states when rendering.
+struct RunObserver {
+    csv: MetricsCsv,
+    plot: PlotSeries,
+    joints: JointSeries,
+    frames: Option<Vec<FrameState>>,
+}
+
+impl Observer for RunObserver {
+    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
+        self.plot.add(tick);
+        self.joints.add(tick);
+        self.csv.row(tick)
+    }
+
+    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
+        if let Some(frames) = &mut self.frames {
+            frames.push(frame);
+        }
+        Ok(())
+    }
+}
+
+/// Prints what a run wrote: one line on stdout, stage details on stderr with `-v`.
+pub fn print_report(cfg: &RunConfig, report: &RunReport) {
+    if cfg.quiet {
+        return;
+    }
+    let m = &report.metrics;
+    let t = &report.times;
+    if cfg.verbose {
+        if let Some(b) = report.backend {
+            eprintln!("simrun: rendered with {b}");
+        }
+        eprintln!(
+            "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, report {:.3} s, total {:.3} s",
+            t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.report_s, t.total_s
+        );
+    }
+    let gif = report
+        .gif
+        .as_ref()
+        .and_then(|g| {
+            std::fs::metadata(g)
+                .ok()
+                .map(|meta| format!(", {} ({:.2} MB)", g.display(), meta.len() as f64 / 1e6))
+        })
+        .unwrap_or_default();
+    println!(
+        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {:.2} mm, tol reached {}",
+        report.dir.display(),
+        m.ticks,
+        report.frames,
+        m.final_error * 1e3,
+        m.rms_error_after_1s * 1e3,
+        m.time_to_tol.map_or("never".to_string(), |t| format!("at {t:.3} s"))
+    );
+}

@@ -1,0 +1,280 @@
+//! The run's page: the animation, metrics, tracking and joint charts, parameters with their
+//! sources, the model, versions, stage times and the reproducing command line.
+
+use maud::{html, Markup, PreEscaped};
+
+use super::{mm, page, yes_no};
+use crate::output::summary::{StageTimes, Summary};
+
+/// Where a parameter's value came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// simrun's default.
+    Default,
+    /// A flag on the command line.
+    Flag(&'static str),
+    /// The trajectory file.
+    Trajectory,
+    /// An environment variable.
+    Environment(&'static str),
+    /// Worked out from the model.
+    Model,
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::Default => f.write_str("default"),
+            Source::Flag(flag) => write!(f, "flag {flag}"),
+            Source::Trajectory => f.write_str("trajectory file"),
+            Source::Environment(var) => write!(f, "environment {var}"),
+            Source::Model => f.write_str("the model"),
+        }
+    }
+}
+
+/// One row of a page's parameter table.
+#[derive(Debug, Clone)]
+pub struct Parameter {
+    /// Its name.
+    pub name: &'static str,
+    /// Its value, as text.
+    pub value: String,
+    /// Where the value came from.
+    pub source: Source,
+}
+
+/// A chain joint as a run's page lists it.
+#[derive(Debug, Clone)]
+pub struct JointRow {
+    /// Joint name.
+    pub name: String,
+    /// `hinge` or `slide`.
+    pub kind: &'static str,
+    /// Its range, as text (`unlimited` when none).
+    pub range: String,
+    /// Its actuator: name and kind (position servo with kp/kv, or torque motor), gear,
+    /// force range.
+    pub actuator: String,
+    /// Start position.
+    pub start: f64,
+}
+
+/// The model part of a run's page.
+#[derive(Debug, Clone)]
+pub struct ModelInfo {
+    /// `builtin:models/ur5e.xml` or the model file.
+    pub file: String,
+    /// The end effector: body, or body and site.
+    pub end_effector: String,
+    /// The chain, root first.
+    pub joints: Vec<JointRow>,
+    /// Where the start pose came from.
+    pub start_from: String,
+}
+
+/// The animation a page shows.
+#[derive(Debug, Clone)]
+pub enum Animation {
+    /// A GIF beside the page.
+    Gif(String),
+    /// An MP4 beside the page, and the GIF written with it.
+    Mp4 {
+        /// The MP4's file name.
+        mp4: String,
+        /// The GIF's.
+        gif: String,
+    },
+}
+
+/// The charts of a run's page, as SVG documents.
+#[derive(Debug, Clone)]
+pub struct RunCharts {
+    /// Tracking error over time.
+    pub error: String,
+    /// Goal and end-effector paths from above.
+    pub paths: String,
+    /// Per joint: position and target over time, and actuator force against its limits.
+    pub joints: Vec<[String; 2]>,
+}
+
+/// Everything a run's page shows.
+#[derive(Debug)]
+pub struct RunPage<'a> {
+    /// What `summary.json` records.
+    pub summary: &'a Summary,
+    /// The animation, when rendered.
+    pub animation: Option<Animation>,
+    /// The charts.
+    pub charts: RunCharts,
+    /// Every parameter with its source.
+    pub parameters: Vec<Parameter>,
+    /// The model.
+    pub model: ModelInfo,
+    /// `GL_RENDERER` and `GL_VERSION`, when rendered.
+    pub gl_renderer: Option<String>,
+    /// The command line that reproduces the run.
+    pub command_line: String,
+}
+
+/// A run's page.
+pub fn run_page(p: &RunPage<'_>) -> Markup {
+    let s = p.summary;
+    let m = &s.metrics;
+    let par = &s.parameters;
+    let title = format!("simrun: {} on {}", par.trajectory, par.model);
+    let body = html! {
+        h1 { (title) }
+        p.lead {
+            (par.solver.name()) " steps, " (par.controller) " controller, "
+            (format!("{:.2}", par.duration_s)) " s simulated at " (format!("{}", par.timestep_s * 1e3)) " ms a tick; "
+            "final error " strong { (mm(m.final_error)) } "."
+        }
+        @match &p.animation {
+            Some(Animation::Gif(gif)) => {
+                figure.media {
+                    img #animation src=(gif) alt="the run's animation" width=(par.width) height=(par.height);
+                    figcaption { (s.frames) " frames at " (par.fps) " Hz of simulated time. " a href=(gif) { (gif) } }
+                }
+            }
+            Some(Animation::Mp4 { mp4, gif }) => {
+                figure.media {
+                    video #animation src=(mp4) width=(par.width) height=(par.height) autoplay loop muted playsinline controls {}
+                    figcaption {
+                        (s.frames) " frames at " (par.fps) " Hz of simulated time. "
+                        a href=(mp4) { (mp4) } " · " a href=(gif) { (gif) }
+                    }
+                }
+            }
+            None => p { "Not rendered (" code { "--no-render" } ")." }
+        }
+        p {
+            "Beside this page: "
+            @if p.animation.is_some() { a href="frames/" { "frames/" } " (one PNG per frame), " }
+            a href="metrics.csv" { "metrics.csv" } " (one row per tick), "
+            a href="summary.json" { "summary.json" } ", "
+            a href="plot.png" { "plot.png" } "."
+        }
+
+        h2 { "Metrics" }
+        (metrics_table(s))
+
+        h2 { "Tracking" }
+        div.grid {
+            figure { (PreEscaped(&p.charts.error)) figcaption { "Distance between goal and end effector, log scale." } }
+            figure { (PreEscaped(&p.charts.paths)) figcaption { "Goal and end effector seen from above (equal scales); the dot is the start." } }
+        }
+
+        h2 { "Joints" }
+        p.lead { "Each joint's position and servo target over time; its actuator's force against the force range (black lines)." }
+        div.small {
+            @for (chart, joint) in p.charts.joints.iter().zip(&p.model.joints) {
+                figure { (PreEscaped(&chart[0])) figcaption { (joint.name) ": position and target" } }
+                figure { (PreEscaped(&chart[1])) figcaption { (joint.name) ": actuator force" } }
+            }
+        }
+
+        h2 { "Parameters" }
+        div.scroll { table {
+            tr { th { "parameter" } th { "value" } th { "from" } }
+            @for row in &p.parameters {
+                tr { td { (row.name) } td { (row.value) } td.src { (row.source.to_string()) } }
+            }
+        } }
+
+        h2 { "Model" }
+        (model_tables(&p.model))
+
+        h2 { "Versions and timing" }
+        div.scroll { table.kv {
+            tr { td { "simrun" } td { (s.simrun_version) } }
+            tr { td { "MuJoCo" } td { (s.mujoco_version) } }
+            tr { td { "GL backend" } td { (par.gl.as_deref().unwrap_or("none (not rendered)")) } }
+            @if let Some(r) = &p.gl_renderer { tr { td { "GL renderer" } td { (r) } } }
+        } }
+        (stage_table(&s.wall_time))
+
+        h2 { "Reproduce" }
+        pre { code { (p.command_line) } }
+    };
+    page(&title, body, None)
+}
+
+/// The metrics as a table.
+fn metrics_table(s: &Summary) -> Markup {
+    let (m, par) = (&s.metrics, &s.parameters);
+    let limit_ticks: Vec<String> = m
+        .limit_ticks
+        .iter()
+        .filter(|l| l.velocity + l.acceleration > 0)
+        .map(|l| {
+            format!(
+                "{} (speed {}, acceleration {})",
+                l.joint, l.velocity, l.acceleration
+            )
+        })
+        .collect();
+    html! {
+        div.scroll { table.kv {
+            tr { td { "final error" } td { (mm(m.final_error)) } }
+            tr { td { "RMS error after 1 s" } td { (mm(m.rms_error_after_1s)) } }
+            tr { td { "max error after 1 s" } td { (mm(m.max_error_after_1s)) } }
+            @if let Some(rot) = m.rms_rot_error_after_1s {
+                tr { td { "RMS orientation error after 1 s" } td { (format!("{:.4} rad", rot)) } }
+            }
+            tr { td { "time to tol (" (mm(par.tol)) ")" } td {
+                @match m.time_to_tol { Some(t) => (format!("{t:.3} s")), None => span.bad { "never" } }
+            } }
+            tr { td { "fraction of ticks within tol" } td { (format!("{:.1} %", m.fraction_within_tol * 100.0)) } }
+            tr { td { "goal within reach" } td {
+                (format!("{:?}", m.reach).to_lowercase())
+                @if m.unreachable_distance > par.tol { " (the targets ended " (mm(m.unreachable_distance)) " off)" }
+            } }
+            tr { td { "joint range reached" } td { (yes_no(m.hit_joint_limit)) } }
+            tr { td { "actuator force limit reached" } td { (yes_no(m.hit_force_limit)) } }
+            tr { td { "speed/acceleration limits bound" } td {
+                @if limit_ticks.is_empty() { "never" } @else { (limit_ticks.join("; ")) " ticks" }
+            } }
+            tr { td { "smallest manipulability" } td { (format!("{:.4}", m.min_manipulability)) } }
+            tr { td { "ticks" } td { (m.ticks) } }
+        } }
+    }
+}
+
+/// The model: file, end effector, start pose, and a row per joint.
+fn model_tables(model: &ModelInfo) -> Markup {
+    html! {
+        div.scroll { table.kv {
+            tr { td { "file" } td { (model.file) } }
+            tr { td { "end effector" } td { (model.end_effector) } }
+            tr { td { "start pose" } td { "from " (model.start_from) } }
+        } }
+        div.scroll { table {
+            tr { th { "joint" } th { "kind" } th { "range" } th { "actuator" } th.num { "start" } }
+            @for j in &model.joints {
+                tr { td { (j.name) } td { (j.kind) } td { (j.range) } td { (j.actuator) } td.num { (format!("{:.4}", j.start)) } }
+            }
+        } }
+    }
+}
+
+/// The wall time per stage.
+fn stage_table(t: &StageTimes) -> Markup {
+    let rows = [
+        ("load and check the model", t.load_s),
+        ("simulate", t.simulate_s),
+        ("render (GL and read-back)", t.render_s),
+        ("PNG frames (own thread)", t.png_s),
+        ("GIF (own thread)", t.gif_s),
+        ("MP4 (own thread)", t.mp4_s),
+        ("the run, to this page", t.total_s),
+    ];
+    html! {
+        div.scroll { table {
+            tr { th { "stage" } th.num { "wall time" } }
+            @for (name, s) in rows {
+                tr { td { (name) } td.num { (format!("{s:.3} s")) } }
+            }
+        } }
+    }
+}
