@@ -103,6 +103,8 @@ pub struct Setup {
     pub start: Vec<f64>,
     /// Where the start pose came from.
     pub start_from: StartFrom,
+    /// How a built-in trajectory was carried over to this arm, when it was.
+    pub placement: Option<Placement>,
 }
 
 impl Arm {
@@ -178,6 +180,15 @@ impl Arm {
         Ok((q, from))
     }
 
+    /// The end effector as reports name it: `body B`, or `site S on body B`.
+    pub fn describe_end_effector(&self) -> String {
+        let body = self.model.body_name(self.ee.body(&self.model));
+        match self.ee {
+            EndEffector::Body(_) => format!("body {body}"),
+            EndEffector::Site(s) => format!("site {} on body {body}", self.model.site_name(s)),
+        }
+    }
+
     /// Checks that `q` has one value per chain joint.
     pub fn check_pose(&self, q: &[f64], what: &str) -> Result<(), Error> {
         if q.len() != self.servos.len() {
@@ -224,17 +235,32 @@ impl Arm {
     /// `traj` made ready for this arm. A built-in trajectory on another model than the
     /// built-in UR5e starts from the model's own start pose (`home`, else `qpos0`) and is
     /// placed by [`Placement`]: from the UR5e at its `home` pose onto this arm at its start.
-    /// Any other trajectory is used as written, from its `start` when it has one.
+    /// Any other trajectory, and whatever the command line gave (`--goal`, `--quat`), is used
+    /// as written, in world coordinates, from the trajectory's `start` when it has one.
     pub fn setup(&self, traj: &Trajectory) -> Result<Setup, Error> {
         if traj.builtin && !self.builtin {
             let (start, start_from) = self.start_pose(None, "")?;
-            let (ur_base, ur_ee) = ur5e_reach()?;
-            let (base, ee) = self.reach(&start)?;
-            let placement = Placement::between(ur_base, ur_ee, base, ee);
+            let moves = !traj.given.path || (traj.orientation.is_some() && !traj.given.orientation);
+            let placement = match moves {
+                false => None,
+                true => {
+                    let (ur_base, ur_ee) = ur5e_reach()?;
+                    let (base, ee) = self.reach(&start)?;
+                    Some(Placement::between(ur_base, ur_ee, base, ee))
+                }
+            };
             return Ok(Setup {
-                trajectory: traj.placed(&placement),
+                trajectory: match &placement {
+                    Some(p) => traj.placed(p),
+                    None => Trajectory {
+                        start: None,
+                        builtin: false,
+                        ..traj.clone()
+                    },
+                },
                 start,
                 start_from,
+                placement,
             });
         }
         let (start, start_from) = self.start_pose(
@@ -245,6 +271,7 @@ impl Arm {
             trajectory: traj.clone(),
             start,
             start_from,
+            placement: None,
         })
     }
 }

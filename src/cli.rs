@@ -263,13 +263,8 @@ pub struct SolveArgs {
     )]
     pub goal_at: Option<String>,
 
-    /// Goal orientation as a quaternion w,x,y,z (scalar first); omit for a position-only goal.
-    #[arg(
-        long,
-        value_name = "W,X,Y,Z",
-        allow_hyphen_values = true,
-        requires = "goal"
-    )]
+    /// Goal orientation as a quaternion w,x,y,z (scalar first), with --goal or --goal-at; omit for a position-only goal.
+    #[arg(long, value_name = "W,X,Y,Z", allow_hyphen_values = true)]
     pub quat: Option<String>,
 
     /// Many targets: a CSV file with x,y,z[,qw,qx,qy,qz] per line; prints one JSON object per line.

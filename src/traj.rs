@@ -129,6 +129,43 @@ pub struct Trajectory {
     /// Whether it is one of the built-in trajectories, found by name (`fixed`, `circle`,
     /// `square`): written for the built-in UR5e, and placed for other arms ([`Placement`]).
     pub builtin: bool,
+    /// The parts the user gave on the command line (`--goal`, `--quat`): in world
+    /// coordinates on every model, so placement leaves them as given.
+    pub given: Given,
+}
+
+/// Which parts of a trajectory the command line replaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Given {
+    /// The path (`--goal`).
+    pub path: bool,
+    /// The held orientation (`--quat`).
+    pub orientation: bool,
+}
+
+impl std::fmt::Display for GoalPath {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let at = |p: &[f64]| format!("({:.4}, {:.4}, {:.4}) m", p[0], p[1], p[2]);
+        match self {
+            GoalPath::Fixed { position } => write!(f, "fixed at {}", at(position)),
+            GoalPath::Circle {
+                center,
+                radius,
+                frequency,
+            } => write!(
+                f,
+                "circle of radius {radius:.4} m at {frequency} Hz around {}",
+                at(center)
+            ),
+            GoalPath::Waypoints { points, .. } => write!(
+                f,
+                "{} waypoints from {} to {}",
+                points.len(),
+                at(&points[0][1..]),
+                at(&points[points.len() - 1][1..])
+            ),
+        }
+    }
 }
 
 /// How a built-in trajectory, written for the built-in UR5e, is carried over to another arm:
@@ -179,9 +216,11 @@ impl Placement {
 
 impl Trajectory {
     /// The same trajectory carried over by `placement`: positions moved, lengths scaled, a
-    /// held orientation turned with it; no start pose (the arm starts from its own).
+    /// held orientation turned with it; no start pose (the arm starts from its own). What
+    /// the user gave ([`Given`]) stays as given, in world coordinates.
     pub fn placed(&self, placement: &Placement) -> Trajectory {
         let path = match &self.path {
+            path if self.given.path => path.clone(),
             GoalPath::Fixed { position } => GoalPath::Fixed {
                 position: placement.point(*position),
             },
@@ -210,7 +249,10 @@ impl Trajectory {
         };
         Trajectory {
             path,
-            orientation: self.orientation.map(|q| placement.turn() * q),
+            orientation: match self.given.orientation {
+                true => self.orientation,
+                false => self.orientation.map(|q| placement.turn() * q),
+            },
             start: None,
             // Placed: its points are now this arm's, used as written.
             builtin: false,
@@ -328,14 +370,17 @@ impl Trajectory {
             start: file.start.map(Spanned::into_inner),
             duration: file.duration.map(Spanned::into_inner),
             builtin: false,
+            given: Given::default(),
         })
     }
 
-    /// Replaces a fixed trajectory's goal. Fails for paths that are not fixed.
+    /// Replaces a fixed trajectory's goal, in world coordinates. Fails for paths that are
+    /// not fixed.
     pub fn set_fixed_goal(&mut self, goal: [f64; 3]) -> Result<(), Error> {
         match &mut self.path {
             GoalPath::Fixed { position } => {
                 *position = goal;
+                self.given.path = true;
                 Ok(())
             }
             _ => Err(Error::Config(format!(
@@ -343,6 +388,12 @@ impl Trajectory {
                 self.name
             ))),
         }
+    }
+
+    /// Holds `orientation` along the path, in world coordinates.
+    pub fn set_orientation(&mut self, orientation: UnitQuaternion<f64>) {
+        self.orientation = Some(orientation);
+        self.given.orientation = true;
     }
 
     /// The IK target at time `t` (s): [`Trajectory::goal`] and the orientation, if any.

@@ -58,10 +58,7 @@ pub fn compare(
             tol: opts.tol,
             max_iters: opts.max_iters,
             model: cfg.arm.model.describe(),
-            end_effector: match &cfg.arm.site {
-                Some(site) => format!("site {site} on body {}", cfg.arm.body),
-                None => format!("body {}", cfg.arm.body),
-            },
+            end_effector: arm.describe_end_effector(),
             gl_renderer: &gl_renderer,
             times: [
                 ("solve and time the solvers", solve_s),

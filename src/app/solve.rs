@@ -33,7 +33,7 @@ pub fn main(cfg: &SolveConfig, stop: &Stop) -> Result<(), Error> {
     let targets = match &cfg.targets {
         Targets::Given(targets) => Cow::Borrowed(targets.as_slice()),
         Targets::File(path) => Cow::Owned(read_targets(path)?),
-        Targets::At(q) => Cow::Owned(vec![target_at(&arm, q)?]),
+        Targets::At { q, orientation } => Cow::Owned(vec![target_at(&arm, q, *orientation)?]),
     };
     if let Some(compare) = &cfg.compare {
         return super::compare::compare(cfg, compare, &mut arm, &targets[0], stop);
@@ -67,12 +67,18 @@ pub fn main(cfg: &SolveConfig, stop: &Stop) -> Result<(), Error> {
 /// printed as without `--png`.
 /// `--goal-at Q`: a position-only target where the end effector is at the chain angles `q`
 /// (checked against the joints and their ranges).
-fn target_at(arm: &Arm, q: &[f64]) -> Result<Target, Error> {
+/// `--goal-at q`: where the end effector is at `q`, with `orientation` (`--quat`) to reach
+/// there when given.
+fn target_at(
+    arm: &Arm,
+    q: &[f64],
+    orientation: Option<nalgebra::UnitQuaternion<f64>>,
+) -> Result<Target, Error> {
     let (qpos, _) = arm.start_pose(Some(q), "--goal-at")?;
     let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
     Ok(Target {
         position: kin.pose(&arm.chain_q(&qpos)).position,
-        orientation: None,
+        orientation,
     })
 }
 

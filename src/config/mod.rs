@@ -211,7 +211,7 @@ impl RunConfig {
             trajectory.set_fixed_goal(parse_point("--goal", goal)?)?;
         }
         if let Some(q) = &cli.quat {
-            trajectory.orientation = Some(parse_quat("--quat", q)?);
+            trajectory.set_orientation(parse_quat("--quat", q)?);
         }
         let rotation_weight = limits::ROTATION_WEIGHT.check(cli.rotation_weight)?;
         if cli.max_joint_step.is_some() {

@@ -5,6 +5,8 @@ use std::time::Duration;
 
 use crate::arm::ArmSpec;
 use crate::cli::SolveArgs;
+use nalgebra::UnitQuaternion;
+
 use crate::ik::{SolveOptions, SolverOptions, Target};
 use crate::limits;
 use crate::Error;
@@ -63,7 +65,12 @@ pub enum Targets {
     File(std::path::PathBuf),
     /// `--goal-at Q`: the end effector's position at these joint angles (and `--quat`'s
     /// orientation, if given), worked out once the model is loaded.
-    At(Vec<f64>),
+    At {
+        /// The joint angles (rad).
+        q: Vec<f64>,
+        /// `--quat`: the orientation to reach there; `None` for a position goal.
+        orientation: Option<UnitQuaternion<f64>>,
+    },
 }
 
 impl SolveConfig {
@@ -111,8 +118,16 @@ impl SolveConfig {
         };
         let targets = match (&args.goal, &args.targets, &args.goal_at) {
             (Some(goal), _, _) => given(super::parse_point("--goal", goal)?),
+            (None, Some(_), _) if orientation.is_some() => {
+                return Err(Error::Config(
+                    "--quat applies to --goal or --goal-at; a --targets file gives an orientation per line".into(),
+                ))
+            }
             (None, Some(file), _) => Targets::File(file.clone()),
-            (None, None, Some(q)) => Targets::At(super::parse_list("--goal-at", q, None, "")?),
+            (None, None, Some(q)) => Targets::At {
+                q: super::parse_list("--goal-at", q, None, "")?,
+                orientation,
+            },
             (None, None, None) if args.compare => given(BLOG_GOAL),
             (None, None, None) => {
                 return Err(Error::Config(

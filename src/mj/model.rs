@@ -344,6 +344,16 @@ impl Model {
             .collect()
     }
 
+    /// A site's name, or `#id` when it has none.
+    pub fn site_name(&self, site: SiteId) -> String {
+        assert!(
+            site.0 < self.raw().nsite as usize,
+            "site id from another model"
+        );
+        self.id2name(ffi::mjOBJ_SITE, site.0)
+            .unwrap_or_else(|| format!("#{}", site.0))
+    }
+
     /// Names of all sites, in id order (unnamed sites are skipped).
     pub fn site_names(&self) -> Vec<String> {
         (0..self.raw().nsite as usize)

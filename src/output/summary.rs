@@ -35,12 +35,15 @@ pub struct StageTimes {
 pub struct Parameters {
     /// Trajectory name.
     pub trajectory: String,
-    /// The trajectory's goal path.
+    /// The trajectory's goal path, in world coordinates, as the run followed it.
     pub path: GoalPath,
+    /// How a built-in trajectory was carried over from the built-in UR5e to this arm;
+    /// `null` when the path was used as written.
+    pub placement: Option<Placed>,
     /// `builtin:models/ur5e.xml` or the model file.
     pub model: String,
-    /// End-effector body.
-    pub body: String,
+    /// End-effector body; `null` when a site was steered instead.
+    pub body: Option<String>,
     /// End-effector site, when one was steered instead of the body.
     pub site: Option<String>,
     /// IK step.
@@ -84,6 +87,30 @@ pub struct Parameters {
     pub camera: Option<String>,
     /// Whether frames carry the time and error overlay.
     pub overlay: bool,
+}
+
+/// A built-in trajectory's placement: every point `g` became `to + scale · Rz(yaw) · (g − from)`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Placed {
+    /// The built-in UR5e's first joint anchor (m).
+    pub from: [f64; 3],
+    /// This arm's first joint anchor (m).
+    pub to: [f64; 3],
+    /// Ratio of this arm's reach to the UR5e's.
+    pub scale: f64,
+    /// Turn about the vertical (rad).
+    pub yaw_rad: f64,
+}
+
+impl From<&crate::traj::Placement> for Placed {
+    fn from(p: &crate::traj::Placement) -> Placed {
+        Placed {
+            from: p.from.into(),
+            to: p.to.into(),
+            scale: p.scale,
+            yaw_rad: p.yaw,
+        }
+    }
 }
 
 /// The whole of `summary.json`.

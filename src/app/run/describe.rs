@@ -15,16 +15,18 @@ pub(super) fn parameters(
     motors: bool,
     rates: &sim::RateLimits,
     cfg: &RunConfig,
-    trajectory: &crate::traj::Trajectory,
+    setup: &crate::arm::Setup,
     params: &sim::LoopParams,
     timestep_s: f64,
     backend: Option<GlBackend>,
 ) -> Parameters {
+    let trajectory = &setup.trajectory;
     Parameters {
         trajectory: trajectory.name.clone(),
         path: trajectory.path.clone(),
+        placement: setup.placement.as_ref().map(Into::into),
         model: cfg.arm.model.describe(),
-        body: cfg.arm.body.clone(),
+        body: cfg.arm.site.is_none().then(|| cfg.arm.body.clone()),
         site: cfg.arm.site.clone(),
         solver: params.solver.kind(),
         orientation: trajectory.orientation.map(|q| crate::kin::wxyz(&q)),
@@ -102,10 +104,7 @@ pub(super) fn model_info(cfg: &RunConfig, arm: &Arm, setup: &crate::arm::Setup) 
         .collect();
     ModelInfo {
         file: cfg.arm.model.describe(),
-        end_effector: match &cfg.arm.site {
-            Some(site) => format!("site {site} on body {}", cfg.arm.body),
-            None => format!("body {}", cfg.arm.body),
-        },
+        end_effector: arm.describe_end_effector(),
         joints,
         start_from: setup.start_from.to_string(),
     }
@@ -199,7 +198,13 @@ fn goal_rows(s: &Sources<'_>, p: &crate::output::summary::Parameters) -> Vec<Par
             s.flag_or_file(Flag::Duration, s.trajectory.duration.is_some()),
         ),
         row("model", p.model.clone(), s.from(Flag::Model)),
-        row("body", p.body.clone(), s.from(Flag::Body)),
+        row(
+            "body",
+            p.body
+                .clone()
+                .unwrap_or("none (the site is steered)".into()),
+            s.from(Flag::Body),
+        ),
         row(
             "site",
             p.site.clone().unwrap_or("none".into()),

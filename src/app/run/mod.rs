@@ -129,6 +129,15 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
     let setup = arm.setup(&cfg.trajectory)?;
     if cfg.verbose {
         eprintln!("simrun: starting from {}", setup.start_from);
+        if let Some(p) = &setup.placement {
+            eprintln!(
+                "simrun: built-in trajectory {} placed for this arm (scale {:.3}, turned {:.1}°): {}",
+                cfg.trajectory.name,
+                p.scale,
+                p.yaw.to_degrees(),
+                setup.trajectory.path
+            );
+        }
     }
     let mut params = cfg.params.clone();
     if cfg.posture {
@@ -296,7 +305,7 @@ fn write(
             prepared.motors,
             &prepared.rates,
             cfg,
-            &prepared.setup.trajectory,
+            &prepared.setup,
             params,
             prepared.model.timestep(),
             backend,

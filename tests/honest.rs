@@ -1,0 +1,175 @@
+//! Every number and status means what it says (issue 22): each test here failed on the code
+//! before its fix.
+
+mod common;
+
+use std::path::Path;
+
+use common::{assert_success, repo, simrun, workdir};
+
+/// `summary.json` of the run in `dir`.
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// The last row of `metrics.csv` in `dir`, by column name.
+fn last_row(dir: &Path) -> std::collections::HashMap<String, f64> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let last = lines.last().unwrap();
+    header
+        .iter()
+        .zip(last.split(','))
+        .map(|(h, v)| (h.to_string(), v.parse().unwrap()))
+        .collect()
+}
+
+/// Item 1: on a model other than the built-in one, `--goal` and `--quat` are world
+/// coordinates; only the built-in named path is placed, and the summary says where to.
+#[test]
+fn a_goal_given_on_the_command_line_is_world_coordinates_on_every_model() {
+    let dir = workdir();
+    let model = repo().join("tests/models/arm7.xml");
+    let model = model.to_str().unwrap();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--model",
+            model,
+            "--body",
+            "link7",
+            "--traj",
+            "fixed",
+            "--goal",
+            "0.3,0.2,0.6",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "given",
+        ],
+    );
+    assert_success(&out, "fixed with --goal");
+    let s = summary(&dir.path().join("given"));
+    assert_eq!(
+        s["parameters"]["path"]["position"],
+        serde_json::json!([0.3, 0.2, 0.6])
+    );
+    assert!(
+        s["parameters"]["placement"].is_null(),
+        "{}",
+        s["parameters"]
+    );
+    let row = last_row(&dir.path().join("given"));
+    let reached = [row["ee_x"], row["ee_y"], row["ee_z"]];
+    for (got, want) in reached.iter().zip([0.3, 0.2, 0.6]) {
+        assert!(
+            (got - want).abs() < 1e-3,
+            "ended at {reached:?}, asked (0.3, 0.2, 0.6)"
+        );
+    }
+
+    // The built-in path without --goal is placed, and both -v and the summary say so.
+    let out = simrun(
+        dir.path(),
+        &[
+            "--model",
+            model,
+            "--body",
+            "link7",
+            "--traj",
+            "circle",
+            "--duration",
+            "0.5",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "placed",
+            "-v",
+        ],
+    );
+    assert_success(&out, "circle placed");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("placed for this arm"), "{stderr}");
+    let s = summary(&dir.path().join("placed"));
+    let placement = &s["parameters"]["placement"];
+    assert!(placement["scale"].as_f64().unwrap() > 0.0, "{placement}");
+    assert_ne!(
+        s["parameters"]["path"]["center"],
+        serde_json::json!([0.5, 0.0, 0.5])
+    );
+}
+
+/// Item 12: `parameters.body` names the body only when the body was steered.
+#[test]
+fn the_summary_names_the_site_that_was_steered_not_the_default_body() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--site",
+            "attachment_site",
+            "--duration",
+            "0.1",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "r",
+        ],
+    );
+    assert_success(&out, "site run");
+    let p = &summary(&dir.path().join("r"))["parameters"];
+    assert!(p["body"].is_null(), "{p}");
+    assert_eq!(p["site"], "attachment_site");
+}
+
+/// Item 2: `--goal-at Q --quat` solves the pose — at the position of Q, turned to `--quat` —
+/// in `--json`, `--all-solutions` and `--compare` alike.
+#[test]
+fn goal_at_with_quat_solves_the_pose() {
+    let dir = workdir();
+    let goal = [
+        "solve",
+        "--goal-at",
+        "0.5,-1,1,0,0.5,0",
+        "--quat",
+        "1,0,0,0",
+    ];
+    let out = simrun(dir.path(), &[&goal[..], &["--json"]].concat());
+    assert_success(&out, "solve --goal-at --quat --json");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["converged"], true, "{v}");
+    let rot = v["rotation_error"]
+        .as_f64()
+        .expect("a rotation error for a pose goal");
+    assert!(rot < 1e-3, "{v}");
+
+    let out = simrun(dir.path(), &[&goal[..], &["--all-solutions"]].concat());
+    assert_success(&out, "solve --goal-at --quat --all-solutions");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("8 solutions"), "{text}");
+
+    let out = simrun(
+        dir.path(),
+        &[&goal[..], &["--compare", "--out", "cmp"]].concat(),
+    );
+    assert_success(&out, "solve --goal-at --quat --compare");
+    let text = std::fs::read_to_string(dir.path().join("cmp/compare.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["orientation"], serde_json::json!([1.0, 0.0, 0.0, 0.0]));
+    assert!(
+        v["solvers"][0]["rotation_error"].as_f64().unwrap() < 1e-3,
+        "{v}"
+    );
+
+    // A targets file carries its own orientations: --quat beside it is refused in one line.
+    std::fs::write(dir.path().join("t.csv"), "0.4,0.1,0.5\n").unwrap();
+    let out = simrun(
+        dir.path(),
+        &["solve", "--targets", "t.csv", "--quat", "1,0,0,0"],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+}
