@@ -31,6 +31,12 @@ impl Bounds {
         }
     }
 
+    /// The same range under another name: a trajectory file's key (`duration`) checked against
+    /// its flag's bounds (`--duration`), so that flags and files share one table.
+    pub const fn named(self, flag: &'static str) -> Bounds {
+        Bounds { flag, ..self }
+    }
+
     /// `v` if it is a whole number within bounds, else an error naming the option and range.
     pub fn check_whole(&self, v: f64) -> Result<u32, Error> {
         if v.fract() == 0.0 && self.check(v).is_ok() {
@@ -55,14 +61,28 @@ impl Bounds {
         if v.is_finite() && low_ok && v <= self.max {
             return Ok(v);
         }
-        let open = if self.above_min { "(" } else { "[" };
-        Err(Error::Config(format!(
-            "{} must be a number in {open}{}, {}], got {}",
-            self.flag,
-            show(self.min),
-            show(self.max),
-            show(v)
-        )))
+        Err(Error::Config(self.refusal(v)))
+    }
+
+    /// Why `v` is refused, naming the limit it passes: `--duration must be at most 3600, got
+    /// 4000`.
+    pub fn refusal(&self, v: f64) -> String {
+        let (flag, got) = (self.flag, show(v));
+        if !v.is_finite() {
+            let open = if self.above_min { "(" } else { "[" };
+            return format!(
+                "{flag} must be a finite number in {open}{}, {}], got {got}",
+                show(self.min),
+                show(self.max)
+            );
+        }
+        if v > self.max {
+            return format!("{flag} must be at most {}, got {got}", show(self.max));
+        }
+        match self.above_min {
+            true => format!("{flag} must be above {}, got {got}", show(self.min)),
+            false => format!("{flag} must be at least {}, got {got}", show(self.min)),
+        }
     }
 }
 
@@ -93,6 +113,15 @@ pub const DISTANCE: Bounds = Bounds::new("--distance", 0.0, true, 100.0);
 /// A coordinate of a point (m), for `--goal` and `--lookat`. A goal out of reach is a valid run (the
 /// arm stretches toward it); a kilometre away is a typo.
 pub const COORDINATE: Bounds = Bounds::new("a coordinate", -1e3, false, 1e3);
+/// A waypoint's time in a trajectory file (s): within the longest run.
+pub const WAYPOINT_TIME: Bounds = Bounds::new("a waypoint's time", 0.0, false, DURATION.max);
+/// A joint position (rad or m): `--init`, `--goal-at` and a trajectory file's `start`. The
+/// joint ranges are checked once the model is loaded; this only catches typos.
+pub const JOINT_POSITION: Bounds = Bounds::new("a joint position", -1e3, false, 1e3);
+/// A circle's radius in a trajectory file (m).
+pub const RADIUS: Bounds = Bounds::new("radius", 0.0, true, 1e3);
+/// A circle's revolutions per second in a trajectory file (Hz); negative turns clockwise.
+pub const FREQUENCY: Bounds = Bounds::new("frequency", -100.0, false, 100.0);
 /// `simrun solve`'s time budget per target (ms).
 pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
 
@@ -105,11 +134,33 @@ pub const MAX_ITERS: Bounds = Bounds::new("--max-iters", 1.0, false, 1e6);
 /// `simrun solve`'s restarts: whole numbers.
 pub const RESTARTS: Bounds = Bounds::new("--restarts", 0.0, false, 1e5);
 
-/// A number as an error message shows it: short, also when huge or tiny.
+/// A number as an error message shows it: short, also when huge or tiny (`1e300`, not 301
+/// digits).
 pub fn show(v: f64) -> String {
     if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
         format!("{v:e}")
     } else {
         format!("{v}")
     }
+}
+
+/// Parses one finite number of option `what`: the one number parser behind every flag,
+/// list, grid and targets file.
+pub fn number(what: &str, text: &str) -> Result<f64, Error> {
+    let text = text.trim();
+    let v: f64 = text
+        .parse()
+        .map_err(|_| Error::Config(format!("{what}: {text:?} is not a number")))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::Config(format!(
+            "{what} must be a finite number, got {text}"
+        )))
+    }
+}
+
+/// Parses comma-separated finite numbers of option `what`.
+pub fn numbers(what: &str, text: &str) -> Result<Vec<f64>, Error> {
+    text.split(',').map(|part| number(what, part)).collect()
 }

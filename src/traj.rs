@@ -23,6 +23,7 @@ use crate::ik::Target;
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::limits::{self, Bounds};
 use crate::Error;
 
 /// The trajectories shipped with simrun, by name. The files in `trajectories/` are the same
@@ -346,21 +347,14 @@ impl Trajectory {
         };
         let path = path_from_table(file.path).map_err(|At(span, what)| located(span, &what))?;
         if let Some(start) = &file.start {
-            if !start.get_ref().iter().all(|x| bounded(*x)) {
-                return Err(located(
-                    start.span(),
-                    "start: every joint angle must be a finite number within ±1e6 (rad)",
-                ));
+            for &v in start.get_ref() {
+                checked(limits::JOINT_POSITION.named("start"), v, start.span())
+                    .map_err(|At(span, what)| located(span, &what))?;
             }
         }
         if let Some(d) = &file.duration {
-            let v = *d.get_ref();
-            if !(bounded(v) && v > 0.0) {
-                return Err(located(
-                    d.span(),
-                    &format!("duration must be a positive number of seconds, got {v}"),
-                ));
-            }
+            checked(limits::DURATION.named("duration"), *d.get_ref(), d.span())
+                .map_err(|At(span, what)| located(span, &what))?;
         }
         Ok(Trajectory {
             name: name.to_string(),
@@ -554,43 +548,22 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
     {
         return Err(At(kind_span, format!("a {kind} path needs `{key}`")));
     }
-    let vec3 = |v: Spanned<[f64; 3]>, key: &str| {
-        if v.get_ref().iter().all(|x| bounded(*x)) {
-            Ok(v.into_inner())
-        } else {
-            Err(At(
-                v.span(),
-                format!("{key} must be three finite numbers within ±1e6 (m)"),
-            ))
+    let vec3 = |v: Spanned<[f64; 3]>, key: &'static str| -> Result<[f64; 3], At> {
+        for &x in v.get_ref() {
+            checked(limits::COORDINATE.named(key), x, v.span())?;
         }
+        Ok(v.into_inner())
     };
+    let number = |v: Spanned<f64>, bounds: Bounds| checked(bounds, *v.get_ref(), v.span());
     match kind.as_str() {
         "fixed" => Ok(GoalPath::Fixed {
             position: vec3(t.position.expect("checked"), "position")?,
         }),
-        "circle" => {
-            let radius = t.radius.expect("checked");
-            let frequency = t.frequency.expect("checked");
-            let r = *radius.get_ref();
-            if !(bounded(r) && r > 0.0) {
-                return Err(At(
-                    radius.span(),
-                    format!("radius must be a positive number of metres, got {r}"),
-                ));
-            }
-            let f = *frequency.get_ref();
-            if !bounded(f) {
-                return Err(At(
-                    frequency.span(),
-                    format!("frequency must be a finite number of Hz, got {f}"),
-                ));
-            }
-            Ok(GoalPath::Circle {
-                center: vec3(t.center.expect("checked"), "center")?,
-                radius: r,
-                frequency: f,
-            })
-        }
+        "circle" => Ok(GoalPath::Circle {
+            center: vec3(t.center.expect("checked"), "center")?,
+            radius: number(t.radius.expect("checked"), limits::RADIUS)?,
+            frequency: number(t.frequency.expect("checked"), limits::FREQUENCY)?,
+        }),
         _ => {
             let spanned = t.points.expect("checked");
             let span = spanned.span();
@@ -602,11 +575,15 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
                 ));
             }
             for (i, p) in points.iter().enumerate() {
-                if !p.iter().all(|x| bounded(*x)) {
-                    return Err(At(
-                        span,
-                        format!("points[{i}] has a value that is not a finite number within ±1e6"),
-                    ));
+                checked(limits::WAYPOINT_TIME, p[0], span.clone())
+                    .map_err(|At(s, what)| At(s, format!("points[{i}]: {what}")))?;
+                for &x in &p[1..] {
+                    checked(
+                        limits::COORDINATE.named("a waypoint's coordinate"),
+                        x,
+                        span.clone(),
+                    )
+                    .map_err(|At(s, what)| At(s, format!("points[{i}]: {what}")))?;
                 }
                 if i == 0 && p[0] != 0.0 {
                     return Err(At(span, "points[0] must be at t = 0".into()));
@@ -623,12 +600,10 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
     }
 }
 
-/// Largest magnitude accepted for any number in a trajectory file (m, s, Hz, rad). Values
-/// beyond it are typos, and near f64::MAX the goal arithmetic would overflow.
-pub const MAX_MAGNITUDE: f64 = 1e6;
-
-fn bounded(x: f64) -> bool {
-    x.is_finite() && x.abs() <= MAX_MAGNITUDE
+/// `v` if `bounds` accept it, else the refusal at `span`: a trajectory file's numbers are
+/// checked against the same table as the flags ([`limits`]).
+fn checked(bounds: Bounds, v: f64, span: std::ops::Range<usize>) -> Result<f64, At> {
+    bounds.check(v).map_err(|_| At(span, bounds.refusal(v)))
 }
 
 /// 1-based line and column of a byte offset.

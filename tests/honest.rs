@@ -173,3 +173,76 @@ fn goal_at_with_quat_solves_the_pose() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
 }
+
+/// Runs simrun expecting a refusal: exit 2 and one line on stderr, which is returned.
+fn refused(cwd: &Path, args: &[&str]) -> String {
+    let out = simrun(cwd, args);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+    stderr
+}
+
+/// Item 5: a bandwidth above what the model's timestep holds is refused, not clamped.
+#[test]
+fn a_bandwidth_the_timestep_cannot_hold_is_refused_not_clamped() {
+    let dir = workdir();
+    let e = refused(
+        dir.path(),
+        &["--bandwidth", "200", "--no-render", "--duration", "0.1"],
+    );
+    assert!(e.contains("at most 125 rad/s"), "{e}");
+    let out = simrun(
+        dir.path(),
+        &[
+            "--bandwidth",
+            "100",
+            "--no-render",
+            "--no-report",
+            "--duration",
+            "0.1",
+            "--out",
+            "r",
+        ],
+    );
+    assert_success(&out, "--bandwidth 100");
+    assert_eq!(
+        summary(&dir.path().join("r"))["parameters"]["bandwidth"],
+        100.0
+    );
+}
+
+/// Item 8: a trajectory file's numbers meet the same ranges as the flags, and the message
+/// names the limit with the number written compactly.
+#[test]
+fn trajectory_files_meet_the_flags_ranges() {
+    let dir = workdir();
+    let cases = [
+        (
+            "duration = 4000\n[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.5]\n",
+            "duration must be at most 3600, got 4000",
+        ),
+        (
+            "[path]\nkind = \"fixed\"\nposition = [5000, 0, 0.5]\n",
+            "position must be at most 1000, got 5000",
+        ),
+        (
+            "[path]\nkind = \"circle\"\ncenter = [0.4, 0, 0.5]\nradius = 1e300\nfrequency = 0.5\n",
+            "radius must be at most 1000, got 1e300",
+        ),
+        (
+            "[path]\nkind = \"waypoints\"\npoints = [[0, 0.4, 0, 0.5], [5000, 0.4, 0, 0.5]]\n",
+            "at most 3600, got 5000",
+        ),
+        (
+            "start = [0, 0, 0, 0, 0, 1e9]\n[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.5]\n",
+            "start must be at most 1000, got 1e9",
+        ),
+    ];
+    for (text, expected) in cases {
+        std::fs::write(dir.path().join("t.toml"), text).unwrap();
+        let e = refused(dir.path(), &["--traj", "t.toml", "--no-render"]);
+        assert!(e.contains(expected), "{text}: {e}");
+        assert!(e.len() < 120, "{e}");
+    }
+}

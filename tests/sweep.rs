@@ -307,17 +307,14 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
         (&["--damping", "abc"], "not a number"),
         (
             &["--damping", "-0.1"],
-            "--damping must be a number in [0, 1000]",
+            "--damping must be at least 0, got -0.1",
         ),
         (
             &["--damping", "0.01:1"],
             "neither a number nor START:STOP:N",
         ),
         (&["--damping", "0:1:log5"], "log range"),
-        (
-            &["--step-size", "0"],
-            "--step-size must be a number in (0, 2]",
-        ),
+        (&["--step-size", "0"], "--step-size must be above 0, got 0"),
         (&["--max-joint-vel", "0"], "--max-joint-vel"),
         (&["--max-joint-vel", "none,x"], "not a number"),
         (&["--posture-gain", "2"], "--posture-gain"),
@@ -327,6 +324,8 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
         (&["--traj", "nowhere"], "unknown trajectory"),
         (&["--jobs", "0"], "--jobs"),
         (&["--updates-per-tick", "1.5"], "whole numbers"),
+        (&["--damping", "0.1,0.1"], "--damping lists 0.1 twice"),
+        (&["--bandwidth", "100,200"], "at most 125 rad/s"),
         (
             &["--solver", "lm,gn", "--damping", "0.01,0.1"],
             "lm solver only",

@@ -322,17 +322,6 @@ pub fn arm_spec(arm: &ArmArgs) -> Result<ArmSpec, Error> {
     })
 }
 
-/// Checks that `v` is finite.
-pub fn finite(flag: &str, v: f64) -> Result<f64, Error> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(Error::Config(format!(
-            "{flag} must be a finite number, got {v}"
-        )))
-    }
-}
-
 /// Parses `WxH`, each side 1 to [`MAX_FRAME_SIDE`].
 pub fn parse_size(text: &str) -> Result<(u32, u32), Error> {
     let bad = || Error::Config(format!("--size must look like 640x480, got {text:?}"));
@@ -347,27 +336,29 @@ pub fn parse_size(text: &str) -> Result<(u32, u32), Error> {
     Ok((w, h))
 }
 
-/// Parses comma-separated finite numbers; `expect` says what was wanted (when `count` is set).
+/// Parses comma-separated finite numbers ([`limits::numbers`]); `expect` says what was wanted
+/// (when `count` is set).
 pub fn parse_list(
     flag: &str,
     text: &str,
     count: Option<usize>,
     expect: &str,
 ) -> Result<Vec<f64>, Error> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if count.is_some_and(|n| parts.len() != n) {
+    if count.is_some_and(|n| text.split(',').count() != n) {
         return Err(Error::Config(format!(
             "{flag} needs {expect}, got {text:?}"
         )));
     }
-    parts
-        .iter()
-        .map(|part| {
-            let v: f64 = part
-                .parse()
-                .map_err(|_| Error::Config(format!("{flag}: {part:?} is not a number")))?;
-            finite(flag, v)
-        })
+    limits::numbers(flag, text)
+}
+
+/// Parses one joint position per chain joint (`--init`, `--goal-at`), each within
+/// [`limits::JOINT_POSITION`].
+pub fn parse_joints(flag: &'static str, text: &str) -> Result<Vec<f64>, Error> {
+    let bounds = limits::JOINT_POSITION.named(flag);
+    limits::numbers(flag, text)?
+        .into_iter()
+        .map(|v| bounds.check(v))
         .collect()
 }
 

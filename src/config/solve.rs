@@ -125,7 +125,7 @@ impl SolveConfig {
             }
             (None, Some(file), _) => Targets::File(file.clone()),
             (None, None, Some(q)) => Targets::At {
-                q: super::parse_list("--goal-at", q, None, "")?,
+                q: super::parse_joints("--goal-at", q)?,
                 orientation,
             },
             (None, None, None) if args.compare => given(BLOG_GOAL),
@@ -138,7 +138,7 @@ impl SolveConfig {
         let init = args
             .init
             .as_deref()
-            .map(|text| super::parse_list("--init", text, None, ""))
+            .map(|text| super::parse_joints("--init", text))
             .transpose()?;
         Ok(SolveConfig {
             arm,
@@ -201,14 +201,7 @@ pub fn parse_targets(text: &str, origin: &str) -> Result<Vec<Target>, Error> {
             continue;
         }
         let at = |what: String| Error::Config(format!("{origin}:{}: {what}", i + 1));
-        let values: Vec<f64> = line
-            .split(',')
-            .map(|v| {
-                v.trim()
-                    .parse::<f64>()
-                    .map_err(|_| at(format!("{:?} is not a number", v.trim())))
-            })
-            .collect::<Result<_, _>>()?;
+        let values = crate::limits::numbers("a target", line).map_err(|e| at(e.to_string()))?;
         let target = match values.as_slice() {
             [x, y, z] => Target::new([*x, *y, *z], None),
             [x, y, z, w, qx, qy, qz] => Target::new([*x, *y, *z], Some([*w, *qx, *qy, *qz])),
@@ -250,7 +243,7 @@ mod tests {
         let e = parse_targets("0.4,0.1,nan\n", "t.csv")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("non-finite"), "{e}");
+        assert!(e.contains("finite number"), "{e}");
         let e = parse_targets("0.4,0.1,0.5,0,0,0,0\n", "t.csv")
             .unwrap_err()
             .to_string();

@@ -92,6 +92,23 @@ impl LoopParams {
         self.bandwidth.min(MAX_BANDWIDTH_TIMESTEP / dt)
     }
 
+    /// Refuses a `bandwidth` the model's timestep `dt` cannot hold: above
+    /// `MAX_BANDWIDTH_TIMESTEP / dt` the explicit loop is unstable, and simrun would run with
+    /// the cap instead of the number given. Runs and sweeps check a given bandwidth here;
+    /// the default is capped on a coarse timestep, and the summary records the value used.
+    pub fn check_bandwidth(bandwidth: f64, dt: f64) -> Result<(), Error> {
+        let cap = MAX_BANDWIDTH_TIMESTEP / dt;
+        if bandwidth > cap {
+            return Err(Error::Config(format!(
+                "--bandwidth {} is above what this model's timestep allows: at most {} rad/s ({MAX_BANDWIDTH_TIMESTEP} / {} s)",
+                crate::limits::show(bandwidth),
+                crate::limits::show(cap),
+                crate::limits::show(dt)
+            )));
+        }
+        Ok(())
+    }
+
     /// The part of the parameters the update law reads.
     pub fn law<'a>(&'a self, rates: &'a RateLimits, dt: f64) -> UpdateLaw<'a> {
         UpdateLaw {

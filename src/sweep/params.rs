@@ -363,7 +363,14 @@ impl Param {
                     "{flag} has an empty value in {text:?}"
                 )));
             }
-            values.extend(self.parse_item(&flag, item)?);
+            for v in self.parse_item(&flag, item)? {
+                if values.contains(&v) {
+                    return Err(Error::Config(format!(
+                        "{flag} lists {v} twice: each value makes one cell, give it once"
+                    )));
+                }
+                values.push(v);
+            }
         }
         Ok(values)
     }
@@ -423,9 +430,28 @@ pub fn param(name: &str) -> Option<usize> {
         .position(|p| p.name == name || p.column_name() == name)
 }
 
+/// Significant digits a grid value keeps: a range's steps land on round numbers
+/// (`0.01:1:log3` is 0.01, 0.1, 1, not 0.010000000000000004), and a results file written
+/// before the rounding still matches its cells on resume, since its fields are read through
+/// the same rounding.
+pub const GRID_DIGITS: usize = 12;
+
+/// `v` rounded to [`GRID_DIGITS`] significant digits.
+pub fn round_grid_value(v: f64) -> f64 {
+    format!("{v:.*e}", GRID_DIGITS - 1).parse().unwrap_or(v)
+}
+
 /// Parses a value list: `0.1,0.5,1`, or a range `START:STOP:N` (N linearly spaced values) or
-/// `START:STOP:logN` (N log-spaced values, both ends > 0), or a mix, e.g. `0:1:5,2`.
+/// `START:STOP:logN` (N log-spaced values, both ends > 0), or a mix, e.g. `0:1:5,2`. Every
+/// value is rounded to [`GRID_DIGITS`] significant digits.
 pub fn parse_values(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
+    Ok(parse_unrounded(flag, text)?
+        .into_iter()
+        .map(round_grid_value)
+        .collect())
+}
+
+fn parse_unrounded(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
     let mut values = Vec::new();
     for item in text.split(',').map(str::trim) {
         if item.is_empty() {
@@ -435,9 +461,9 @@ pub fn parse_values(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
         }
         let parts: Vec<&str> = item.split(':').collect();
         match parts.as_slice() {
-            [one] => values.push(number(flag, one)?),
+            [one] => values.push(limits::number(flag, one)?),
             [start, stop, count] => {
-                let (a, b) = (number(flag, start)?, number(flag, stop)?);
+                let (a, b) = (limits::number(flag, start)?, limits::number(flag, stop)?);
                 let (log, count) = match count.strip_prefix("log") {
                     Some(n) => (true, n),
                     None => (false, *count),
@@ -469,16 +495,34 @@ pub fn parse_values(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
     Ok(values)
 }
 
-fn number(flag: &str, text: &str) -> Result<f64, Error> {
-    let v: f64 = text
-        .trim()
-        .parse()
-        .map_err(|_| Error::Config(format!("{flag}: {text:?} is not a number")))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(Error::Config(format!(
-            "{flag} must be a finite number, got {v}"
-        )))
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_values_are_rounded_to_twelve_significant_digits() {
+        let v = parse_values("--damping", "0.01:1:log10").unwrap();
+        assert_eq!(v[0], 0.01, "{v:?}");
+        assert_eq!(v[9], 1.0, "{v:?}");
+        assert_eq!(v[1], 0.0166810053720, "{v:?}");
+        assert_eq!(
+            parse_values("--step-size", "0:0.3:4").unwrap(),
+            [0.0, 0.1, 0.2, 0.3]
+        );
+        // A field written before the rounding reads back as the rounded value: resume
+        // recognises the cell.
+        let damping = &PARAMS[param("damping").unwrap()];
+        assert_eq!(
+            damping.parse_field("0.010000000000000004"),
+            Some(Value::Number(0.01))
+        );
+    }
+
+    #[test]
+    fn a_value_listed_twice_is_refused() {
+        let damping = &PARAMS[param("damping").unwrap()];
+        let e = damping.parse_list("0.1,0.1").unwrap_err().to_string();
+        assert!(e.contains("--damping lists 0.1 twice"), "{e}");
+        assert!(damping.parse_list("0.1:0.2:3,0.15").is_err());
     }
 }

@@ -8,6 +8,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use super::grid::{Cell, Grid, Shard, MAX_CELLS};
+use super::params::{param, Value};
 use super::results::{check_inputs, read_rows, write_grid, Row, RowWriter};
 use crate::arm::{Arm, ArmSpec, Setup};
 use crate::sim::{simulate_with, LoopParams, Observer};
@@ -108,6 +109,10 @@ impl Prepared {
             }
             let t = Trajectory::find(name)?;
             trajectories.insert(name.to_string(), arm.setup(&t)?);
+        }
+        let swept = &cfg.grid.lists[param("bandwidth").expect("bandwidth is a sweep parameter")];
+        for b in swept.iter().filter_map(Value::number) {
+            LoopParams::check_bandwidth(b, arm.model.timestep())?;
         }
         let wants_posture = cells
             .iter()

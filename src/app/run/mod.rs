@@ -140,6 +140,9 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
         }
     }
     let mut params = cfg.params.clone();
+    if cfg.provenance.given(crate::config::Flag::Bandwidth) {
+        sim::LoopParams::check_bandwidth(params.bandwidth, arm.model.timestep())?;
+    }
     if cfg.posture {
         params.posture = Some(arm.posture_target("--posture")?);
     }
