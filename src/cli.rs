@@ -420,6 +420,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = LoopParams::default().tol, value_name = "M")]
     pub tol: f64,
 
+    /// Orientation error counted as reached, in radians, for a held orientation (--quat or a trajectory's orientation).
+    #[arg(long, default_value_t = LoopParams::default().rot_tol, value_name = "RAD")]
+    pub rot_tol: f64,
+
     /// IK updates per physics tick (default controller).
     #[arg(long, default_value_t = LoopParams::default().updates_per_tick, value_name = "N")]
     pub updates_per_tick: u32,

@@ -92,6 +92,8 @@ pub const STEP_SIZE: Bounds = Bounds::new("--step-size", 0.0, true, 2.0);
 pub const DAMPING: Bounds = Bounds::new("--damping", 0.0, false, 1e3);
 /// Tolerance (m, and rad for `simrun solve`); the arm reaches about 1 m.
 pub const TOL: Bounds = Bounds::new("--tol", 0.0, true, 1.0);
+/// Orientation error counted as reached (rad), for pose goals.
+pub const ROT_TOL: Bounds = Bounds::new("--rot-tol", 0.0, true, std::f64::consts::PI);
 /// Metres per radian of orientation error.
 pub const ROTATION_WEIGHT: Bounds = Bounds::new("--rotation-weight", 0.0, true, 100.0);
 /// Joint target speed limit (rad/s or m/s): above 0; 1000 rad/s is no limit at all.

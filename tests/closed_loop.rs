@@ -153,12 +153,12 @@ fn joint_targets_stay_inside_the_ranges() {
     // With the elbow held the goal is out of reach: the arm ends at the closest point its
     // targets found, and the summary says so.
     assert_eq!(
-        metrics.reach,
-        simrun::sim::Reach::Unreachable,
+        metrics.status,
+        simrun::sim::Status::Unreachable,
         "{metrics:?}"
     );
     assert!(
-        (metrics.final_error - metrics.unreachable_distance).abs() < 1e-3,
+        (metrics.final_error - metrics.closest_distance).abs() < 1e-3,
         "{metrics:?}"
     );
 }
@@ -383,7 +383,7 @@ fn a_path_through_the_wrist_singularity_keeps_joint_speeds_down() {
 /// stays there without a joint speed spike, and the summary says "unreachable" and how far.
 #[test]
 fn a_goal_out_of_reach_settles_at_the_closest_point_and_says_so() {
-    use simrun::sim::Reach;
+    use simrun::sim::Status;
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
     let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
     let run_to = |goal: nalgebra::Vector3<f64>| {
@@ -397,10 +397,10 @@ fn a_goal_out_of_reach_settles_at_the_closest_point_and_says_so() {
     let goal = edge + (far - edge).normalize() * 0.2;
     let r = run_to(goal);
     let m = &r.metrics;
-    assert_eq!(m.reach, Reach::Unreachable, "{m:?}");
-    assert!((m.unreachable_distance - 0.2).abs() < 5e-3, "{m:?}");
+    assert_eq!(m.status, Status::Unreachable, "{m:?}");
+    assert!((m.closest_distance - 0.2).abs() < 5e-3, "{m:?}");
     assert!(
-        (m.final_error - m.unreachable_distance).abs() < 1e-3,
+        (m.final_error - m.closest_distance).abs() < 1e-3,
         "the arm settles where its targets are: {m:?}"
     );
     // Settled: the last second barely moves.
@@ -412,7 +412,7 @@ fn a_goal_out_of_reach_settles_at_the_closest_point_and_says_so() {
     );
     // A reachable goal says "reached".
     assert_eq!(
-        run_to(edge - (far - edge).normalize() * 0.1).metrics.reach,
-        Reach::Reached
+        run_to(edge - (far - edge).normalize() * 0.1).metrics.status,
+        Status::Reached
     );
 }

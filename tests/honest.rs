@@ -246,3 +246,99 @@ fn trajectory_files_meet_the_flags_ranges() {
         assert!(e.len() < 120, "{e}");
     }
 }
+
+/// Item 9: `--max-iters` caps an attempt, its continuation included.
+#[test]
+fn max_iters_is_a_cap() {
+    let dir = workdir();
+    for goal in ["2,0,0.5", "0.05,0.02,0.1"] {
+        for n in [3, 10] {
+            let out = simrun(
+                dir.path(),
+                &[
+                    "solve",
+                    "--goal",
+                    goal,
+                    "--max-iters",
+                    &n.to_string(),
+                    "--restarts",
+                    "0",
+                    "--json",
+                ],
+            );
+            assert_success(&out, "solve");
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let its = v["iterations"].as_u64().unwrap();
+            assert!(its <= n, "--max-iters {n} on {goal}: {its} iterations");
+        }
+    }
+    let out = simrun(
+        dir.path(),
+        &[
+            "solve",
+            "--compare",
+            "--goal",
+            "0.05,0.02,0.1",
+            "--max-iters",
+            "20",
+            "--out",
+            "cmp",
+        ],
+    );
+    assert_success(&out, "compare");
+    let text = std::fs::read_to_string(dir.path().join("cmp/compare.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for s in v["solvers"].as_array().unwrap() {
+        assert!(s["iterations"].as_u64().unwrap() <= 20, "{s}");
+    }
+}
+
+/// The status and figures of a run of the built-in arm with `args` (no frames, no report).
+fn run_status(args: &[&str]) -> serde_json::Value {
+    let dir = workdir();
+    let all = [args, &["--no-render", "--no-report", "--out", "r"]].concat();
+    let out = simrun(dir.path(), &all);
+    assert_success(&out, &format!("{args:?}"));
+    summary(&dir.path().join("r"))["metrics"].clone()
+}
+
+/// Item 4: reached, on the way, unreachable and held back are told apart, the holder named;
+/// for a pose goal the time to tolerance counts the orientation too.
+#[test]
+fn the_status_tells_slow_from_unreachable_from_held_back() {
+    // Only slow: a speed limit of 0.5 rad/s.
+    let m = run_status(&["--traj", "fixed", "--max-joint-vel", "0.5"]);
+    assert_eq!(m["status"], "on_the_way", "{m}");
+    // A pose reached in 5.5 s of a 4 s run: on the way, and the tolerance not yet met in
+    // orientation, although the position was within it from 1.8 s.
+    let pose = [
+        "--traj",
+        "fixed",
+        "--goal",
+        "0.4,0.1,0.5",
+        "--quat",
+        "0,1,0,0",
+    ];
+    let m = run_status(&pose);
+    assert_eq!(m["status"], "on_the_way", "{m}");
+    assert!(m["time_to_tol"].is_null(), "{m}");
+    assert_eq!(m["fraction_within_tol"], 0.0, "{m}");
+    let m = run_status(&[&pose[..], &["--duration", "8"]].concat());
+    assert_eq!(m["status"], "reached", "{m}");
+    assert!(m["time_to_tol"].as_f64().unwrap() > 4.0, "{m}");
+    // Out of reach.
+    let m = run_status(&["--traj", "fixed", "--goal", "2,0,0.5"]);
+    assert_eq!(m["status"], "unreachable", "{m}");
+    assert!(
+        (m["closest_distance"].as_f64().unwrap() - m["final_error"].as_f64().unwrap()).abs() < 1e-3,
+        "{m}"
+    );
+    // Held at wrist 1's range end while a solution exists elsewhere.
+    let m = run_status(&["--traj", "circle", "--quat", "0,1,0,0"]);
+    assert_eq!(m["status"], "held_back", "{m}");
+    assert_eq!(
+        m["held_back_by"], "joint wrist_1_joint at its range end",
+        "{m}"
+    );
+    assert!(m["closest_angle"].as_f64().unwrap() < 1e-3, "{m}");
+}

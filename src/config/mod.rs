@@ -73,6 +73,7 @@ pub enum Flag {
     Damping,
     RotationWeight,
     Tol,
+    RotTol,
     UpdatesPerTick,
     MaxJointVel,
     MaxJointAcc,
@@ -88,7 +89,7 @@ pub enum Flag {
 
 impl Flag {
     /// Every flag, in the report's order.
-    pub const ALL: [Flag; 24] = [
+    pub const ALL: [Flag; 25] = [
         Flag::Traj,
         Flag::Goal,
         Flag::Quat,
@@ -102,6 +103,7 @@ impl Flag {
         Flag::Damping,
         Flag::RotationWeight,
         Flag::Tol,
+        Flag::RotTol,
         Flag::UpdatesPerTick,
         Flag::MaxJointVel,
         Flag::MaxJointAcc,
@@ -131,6 +133,7 @@ impl Flag {
             Flag::Damping => "--damping",
             Flag::RotationWeight => "--rotation-weight",
             Flag::Tol => "--tol",
+            Flag::RotTol => "--rot-tol",
             Flag::UpdatesPerTick => "--updates-per-tick",
             Flag::MaxJointVel => "--max-joint-vel",
             Flag::MaxJointAcc => "--max-joint-acc",
@@ -179,6 +182,7 @@ impl RunConfig {
         let solver = SolverOptions::new(cli.solver, step_size, damping)
             .map_err(|e| Error::Config(e.to_string()))?;
         let tol = limits::TOL.check(cli.tol)?;
+        let rot_tol = limits::ROT_TOL.check(cli.rot_tol)?;
         let updates_per_tick = limits::UPDATES_PER_TICK.check_whole(cli.updates_per_tick as f64)?;
         let (width, height) = parse_size(&cli.size)?;
         let fps = limits::FPS.check(cli.fps)?;
@@ -248,6 +252,7 @@ impl RunConfig {
                 posture: None,
                 posture_gain,
                 tol,
+                rot_tol,
                 updates_per_tick,
                 duration,
                 fps,

@@ -125,8 +125,17 @@ const STALL_WINDOW: usize = 3;
 /// (forward kinematics only, a fraction of an iteration's cost each).
 const RESTART_CANDIDATES: usize = 8;
 
-/// The best attempt so far: weighted residual, configuration, (position, rotation) error.
-type Best = (f64, Vec<f64>, (f64, Option<f64>));
+/// The best attempt so far.
+struct Best {
+    /// Its weighted residual norm.
+    norm: f64,
+    /// Where it ended.
+    qpos: Vec<f64>,
+    /// Its position and rotation errors.
+    err: (f64, Option<f64>),
+    /// Iterations it ran.
+    spent: usize,
+}
 
 impl Solution {
     /// The solution if converged, else [`IkError::NotConverged`] with the iterations and the
@@ -246,23 +255,37 @@ pub fn solve_until<K: Kinematics + ?Sized>(
             descent.restart_configuration(kin, &mut rng, &mut q);
         }
         attempts += 1;
-        let (norm, err) = descent.run(kin, solver, &mut q, creep_test)?;
-        if best.as_ref().is_none_or(|(b, _, _)| norm < *b) {
-            best = Some((norm, q.clone(), err));
+        let before = descent.iterations;
+        let (norm, err) = descent.run(kin, solver, &mut q, creep_test, opts.max_iters)?;
+        let spent = descent.iterations - before;
+        if best.as_ref().is_none_or(|b| norm < b.norm) {
+            best = Some(Best {
+                norm,
+                qpos: q.clone(),
+                err,
+                spent,
+            });
         }
         if descent.converged(err) || descent.out_of_time() {
             break;
         }
     }
-    let (mut norm, mut qpos, mut err) = best.expect("at least one attempt runs");
-    if creep_test && !descent.converged(err) && !descent.out_of_time() {
-        // No attempt converged: carry the best one on to its end.
-        let (polished, polished_err) = descent.run(kin, solver, &mut qpos, false)?;
+    let Best {
+        norm,
+        mut qpos,
+        mut err,
+        spent,
+    } = best.expect("at least one attempt runs");
+    let left = opts.max_iters - spent;
+    if creep_test && !descent.converged(err) && !descent.out_of_time() && left > 0 {
+        // No attempt converged: carry the best one on to its end, within what is left of
+        // its `max_iters`, so that no attempt runs more than `max_iters` iterations.
+        let mut carried = qpos.clone();
+        let (polished, polished_err) = descent.run(kin, solver, &mut carried, false, left)?;
         if polished <= norm {
-            (norm, err) = (polished, polished_err);
+            (qpos, err) = (carried, polished_err);
         }
     }
-    let _ = norm;
     let (position_error, rotation_error) = err;
     Ok(Solution {
         converged: descent.converged(err),
@@ -390,6 +413,7 @@ impl<'a> Descent<'a> {
         solver: &dyn Solver,
         q: &mut Vec<f64>,
         creep_test: bool,
+        max_iters: usize,
     ) -> Result<(f64, (f64, Option<f64>)), IkError> {
         Self::clamp(&self.limits, &self.wraps, q);
         let (target, weight) = (self.target, self.opts.rotation_weight);
@@ -409,7 +433,7 @@ impl<'a> Descent<'a> {
         // The residual over the last iterations, to tell an attempt creeping toward a local
         // minimum from one converging.
         let mut recent = [f64::INFINITY; STALL_WINDOW];
-        for it in 0..self.opts.max_iters {
+        for it in 0..max_iters {
             if self.converged(err) || self.out_of_time() {
                 break;
             }

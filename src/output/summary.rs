@@ -66,6 +66,9 @@ pub struct Parameters {
     pub damping: Option<f64>,
     /// Error counted as reached (m).
     pub tol: f64,
+    /// Orientation error counted as reached (rad), for a held orientation; `null` for a
+    /// position goal.
+    pub rot_tol: Option<f64>,
     /// IK updates per tick.
     pub updates_per_tick: u32,
     /// Natural frequency of the joint loop simrun closes (rad/s); `null` when it closes none

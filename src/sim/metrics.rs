@@ -29,27 +29,58 @@ pub struct Metrics {
     /// (position rows, m³; for pose goals with the rotation rows weighted as the IK weighs
     /// them): near 0 means near a singularity.
     pub min_manipulability: f64,
-    /// `reached` when the targets' own end effector ended within tol of the goal (tol in
-    /// metres, and in radians for a held orientation);
-    /// `unreachable` when even the targets could not get there (the goal is out of reach or
-    /// out of the joint ranges): the arm then settles at the closest point it finds.
-    pub reach: Reach,
-    /// How far (m) the targets' end effector ended from the goal: what no tracking can close.
-    pub unreachable_distance: f64,
-    /// How far (rad) the targets' end effector ended turned from a held orientation.
-    pub unreachable_angle: Option<f64>,
+    /// How the run ended ([`Status`]).
+    pub status: Status,
+    /// What held the arm back, for `held_back`: `joint NAME at its range end` or `actuator
+    /// NAME at its force limit`.
+    pub held_back_by: Option<String>,
+    /// The closest the arm can get to the final goal inside its joint ranges, as static IK
+    /// (with restarts) finds it (m): about 0 for a goal within reach.
+    pub closest_distance: f64,
+    /// The same for a held orientation (rad).
+    pub closest_angle: Option<f64>,
     /// Physics ticks simulated.
     pub ticks: usize,
 }
 
-/// Whether the goal at the end of the run was within the arm's reach.
+/// How a run ended, judged at its final goal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Reach {
-    /// The targets reached the goal within tol.
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// The end effector ended within `tol` of the goal (and within `rot_tol` of a held
+    /// orientation).
     Reached,
-    /// They ended further than tol from it.
+    /// Not there yet, but a solution inside the joint ranges exists and nothing held the arm
+    /// back: it was still on its way (slowed by its speed or acceleration limits) when the
+    /// run ended; a longer run gets there.
+    OnTheWay,
+    /// Static IK at the final goal finds no configuration inside the joint ranges within
+    /// `tol` (and `rot_tol`): no run gets there.
     Unreachable,
+    /// A solution exists, but at the end a joint sat at its range end or an actuator at its
+    /// force limit ([`Metrics::held_back_by`] names it).
+    HeldBack,
+}
+
+impl Status {
+    /// The name summary.json and the reports use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Reached => "reached",
+            Status::OnTheWay => "on_the_way",
+            Status::Unreachable => "unreachable",
+            Status::HeldBack => "held_back",
+        }
+    }
+}
+
+/// What the end of a run needs to be judged: the final goal's static solution and what held
+/// the arm at the last tick.
+pub(crate) struct Ending {
+    /// Static IK's closest position error (m) and rotation error (rad) at the final goal.
+    pub closest: (f64, Option<f64>),
+    /// `joint NAME at its range end` or `actuator NAME at its force limit`, at the last tick.
+    pub held_by: Option<String>,
 }
 
 /// How often one joint's rate limits bound.
@@ -66,6 +97,7 @@ pub struct JointLimitTicks {
 /// The summary figures, accumulated tick by tick.
 pub(crate) struct MetricsAccumulator {
     tol: f64,
+    rot_tol: f64,
     within: usize,
     time_to_tol: Option<f64>,
     final_error: f64,
@@ -81,14 +113,14 @@ pub(crate) struct MetricsAccumulator {
     velocity_bound: Vec<usize>,
     acceleration_bound: Vec<usize>,
     min_manipulability: f64,
-    target_error: f64,
-    target_rot_error: f64,
+    final_rot_error: Option<f64>,
 }
 
 impl MetricsAccumulator {
-    pub(crate) fn new(tol: f64) -> MetricsAccumulator {
+    pub(crate) fn new(tol: f64, rot_tol: f64) -> MetricsAccumulator {
         MetricsAccumulator {
             tol,
+            rot_tol,
             within: 0,
             time_to_tol: None,
             final_error: f64::NAN,
@@ -101,13 +133,12 @@ impl MetricsAccumulator {
             velocity_bound: Vec::new(),
             acceleration_bound: Vec::new(),
             min_manipulability: f64::INFINITY,
-            target_error: 0.0,
-            target_rot_error: 0.0,
+            final_rot_error: None,
         }
     }
 
-    /// What the controller did this tick: which limits bound, how close to a singularity
-    /// and how far from the goal its targets are.
+    /// What the controller did this tick: which limits bound and how close to a
+    /// singularity its targets are.
     pub(crate) fn add_update(&mut self, update: &TargetUpdate<'_>) {
         let bound = update.bound;
         let n = update.velocity.len();
@@ -120,17 +151,22 @@ impl MetricsAccumulator {
             self.acceleration_bound[k] += 1;
         }
         self.min_manipulability = self.min_manipulability.min(update.manipulability);
-        self.target_error = update.target_error;
-        self.target_rot_error = update.target_rot_error;
+    }
+
+    /// Whether the error of `tick` is within the tolerances: position, and orientation for a
+    /// pose goal.
+    fn within(&self, tick: &Tick<'_>) -> bool {
+        tick.error < self.tol && tick.rot_error.is_none_or(|r| r < self.rot_tol)
     }
 
     pub(crate) fn add(&mut self, tick: &Tick<'_>) {
         let e = tick.error;
-        if e < self.tol {
+        if self.within(tick) {
             self.within += 1;
             self.time_to_tol.get_or_insert(tick.t);
         }
         self.final_error = e;
+        self.final_rot_error = tick.rot_error;
         let add_to = |(sum, max, n): &mut (f64, f64, usize)| {
             *sum += e * e;
             *max = f64::max(*max, e);
@@ -153,7 +189,24 @@ impl MetricsAccumulator {
         }
     }
 
-    pub(crate) fn finish(self, servos: &[JointDrive]) -> Metrics {
+    /// Reached if the arm ended within the tolerances; else unreachable when static IK finds
+    /// no solution, held back when a range end or a force limit held the arm, and on the way
+    /// otherwise.
+    fn status(&self, ending: &Ending) -> Status {
+        let within = |e: f64, r: Option<f64>| e <= self.tol && r.is_none_or(|r| r <= self.rot_tol);
+        if within(self.final_error, self.final_rot_error) {
+            Status::Reached
+        } else if !within(ending.closest.0, ending.closest.1) {
+            Status::Unreachable
+        } else if ending.held_by.is_some() {
+            Status::HeldBack
+        } else {
+            Status::OnTheWay
+        }
+    }
+
+    pub(crate) fn finish(self, servos: &[JointDrive], ending: Ending) -> Metrics {
+        let status = self.status(&ending);
         let (sum, max, n) = if self.late.2 > 0 { self.late } else { self.all };
         let (rot_sum, rot_n) = if self.rot_late.1 > 0 {
             self.rot_late
@@ -180,13 +233,10 @@ impl MetricsAccumulator {
             rms_rot_error_after_1s: (rot_n > 0).then(|| (rot_sum / rot_n as f64).sqrt()),
             limit_ticks,
             min_manipulability: self.min_manipulability,
-            reach: if self.target_error <= self.tol && self.target_rot_error <= self.tol {
-                Reach::Reached
-            } else {
-                Reach::Unreachable
-            },
-            unreachable_distance: self.target_error,
-            unreachable_angle: (self.rot_all.1 > 0).then_some(self.target_rot_error),
+            status,
+            held_back_by: ending.held_by.filter(|_| status == Status::HeldBack),
+            closest_distance: ending.closest.0,
+            closest_angle: ending.closest.1,
             ticks: self.all.2.saturating_sub(1),
         }
     }

@@ -10,7 +10,7 @@ mod params;
 use nalgebra::DVector;
 
 pub use control::{Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, UpdateLaw};
-pub use metrics::{JointLimitTicks, Metrics, Reach};
+pub use metrics::{JointLimitTicks, Metrics, Status};
 pub use observe::{FrameState, Observer, SimResult, Tick, TickRecord};
 pub use params::{
     frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint,
@@ -25,7 +25,7 @@ use crate::traj::Trajectory;
 use crate::{Error, Stop};
 use control::actuation::servo_command;
 use control::{clamp_to_ranges, JointLoop, JointState};
-use metrics::MetricsAccumulator;
+use metrics::{Ending, MetricsAccumulator};
 use observe::Recorder;
 
 /// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj` and keeps
@@ -95,8 +95,13 @@ pub fn simulate_with(
         run.advance();
         frames.emit(t, dt, &run.qpos_now, run.data.qpos(), traj, observer)?;
     }
-    Ok(run.summary.finish(&run.drives))
+    let ending = run.ending(n_ticks as f64 * dt)?;
+    Ok(run.summary.finish(&run.drives, ending))
 }
+
+/// How close (rad or m) a joint or its target must be to a range end for the run's status to
+/// call the arm held there.
+const HELD_MARGIN: f64 = 1e-3;
 
 /// The goal and the measured end effector of one tick.
 struct Sensed {
@@ -132,6 +137,10 @@ struct ClosedLoop<'a> {
     force_now: Vec<f64>,
     /// The whole state, for the frames.
     qpos_now: Vec<f64>,
+    /// The chain joint at its range end, and the chain actuator at its force limit, in the
+    /// latest tick.
+    at_range_now: Option<usize>,
+    at_force_now: Option<usize>,
     summary: MetricsAccumulator,
     warnings_at_start: [i32; crate::mj::WARNING_KIND_COUNT],
 }
@@ -214,7 +223,9 @@ impl<'a> ClosedLoop<'a> {
             ctrl_now: vec![0.0; n],
             force_now: vec![0.0; n],
             qpos_now: vec![0.0; nq],
-            summary: MetricsAccumulator::new(params.tol),
+            at_range_now: None,
+            at_force_now: None,
+            summary: MetricsAccumulator::new(params.tol, params.rot_tol),
             drives,
             kin,
             data,
@@ -333,7 +344,47 @@ impl<'a> ClosedLoop<'a> {
             .iter()
             .zip(self.q_now.iter().zip(self.target.iter()))
             .any(at_range);
+        // Held at a range end: the joint or its target within a milliradian (or a
+        // millimetre) of it, where the soft joint limit and the braking before it keep them.
+        let held = |(d, (q, t)): (&JointDrive, (&f64, &f64))| {
+            d.range.is_some_and(|(lo, hi)| {
+                q.min(*t) <= lo + HELD_MARGIN || q.max(*t) >= hi - HELD_MARGIN
+            })
+        };
+        self.at_range_now = self
+            .drives
+            .iter()
+            .zip(self.q_now.iter().zip(self.target.iter()))
+            .position(held);
         Ok(())
+    }
+
+    /// How the run ended at time `t`: the closest static IK gets to the final goal inside the
+    /// joint ranges (LM with restarts, from where the arm ended), and what held the arm.
+    fn ending(&mut self, t: f64) -> Result<Ending, Error> {
+        let goal = self.traj.target(t);
+        let defaults = crate::ik::SolveOptions::default();
+        let opts = crate::ik::SolveOptions {
+            tol: defaults
+                .tol
+                .min(self.params.tol.min(self.params.rot_tol) * 0.1),
+            rotation_weight: self.params.rotation_weight,
+            ..defaults
+        };
+        let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
+        let solution = crate::ik::solve(&mut self.kin, solver.as_ref(), &goal, &self.q_now, &opts)?;
+        let held_by = match (self.at_range_now, self.at_force_now) {
+            (Some(k), _) => Some(format!("joint {} at its range end", self.drives[k].joint)),
+            (None, Some(k)) => Some(format!(
+                "actuator {} at its force limit",
+                self.model.actuator_name(self.drives[k].actuator)
+            )),
+            (None, None) => None,
+        };
+        Ok(Ending {
+            closest: (solution.position_error, solution.rotation_error),
+            held_by,
+        })
     }
 
     /// Adds this tick to the summary and hands it to `observer`.
@@ -365,12 +416,13 @@ impl<'a> ClosedLoop<'a> {
     fn advance(&mut self) {
         self.data.step2();
         let force = self.data.actuator_force();
-        self.summary.hit_force_limit |= self.drives.iter().any(|d| {
+        self.at_force_now = self.drives.iter().position(|d| {
             d.force_range.is_some_and(|(lo, hi)| {
                 let f = force[d.actuator.0];
                 f <= lo + 1e-9 || f >= hi - 1e-9
             })
         });
+        self.summary.hit_force_limit |= self.at_force_now.is_some();
     }
 }
 

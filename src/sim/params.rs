@@ -16,6 +16,8 @@ pub struct LoopParams {
     pub solver: SolverOptions,
     /// Error (m) counted as reached; the blog controller stops updating below it. Default 0.01.
     pub tol: f64,
+    /// Orientation error (rad) counted as reached, for pose goals. Default 0.01.
+    pub rot_tol: f64,
     /// Metres per radian when a trajectory has an orientation. Default 0.3.
     pub rotation_weight: f64,
     /// Largest speed of each joint target (rad/s, m/s for a slide); `None` for
@@ -134,6 +136,7 @@ impl Default for LoopParams {
             posture: None,
             posture_gain: 0.05,
             tol: 0.01,
+            rot_tol: 0.01,
             updates_per_tick: 2,
             duration: 4.0,
             fps: 60.0,

@@ -38,6 +38,7 @@ pub(super) fn parameters(
         step_size: params.solver.step_size(),
         damping: params.solver.damping(),
         tol: params.tol,
+        rot_tol: trajectory.orientation.map(|_| params.rot_tol),
         updates_per_tick: params.updates_per_tick,
         bandwidth: (motors || params.options.computed_torque)
             .then(|| params.effective_bandwidth(timestep_s)),

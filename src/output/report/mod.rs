@@ -77,6 +77,15 @@ fn mm(metres: f64) -> String {
     format!("{:.3} mm", metres * 1e3)
 }
 
+/// An angle in a unit that shows its value: rad, mrad or µrad.
+fn angle(rad: f64) -> String {
+    match rad.abs() {
+        a if a >= 0.1 || a == 0.0 => format!("{rad:.4} rad"),
+        a if a >= 1e-4 => format!("{:.3} mrad", rad * 1e3),
+        _ => format!("{:.3} µrad", rad * 1e6),
+    }
+}
+
 fn yes_no(v: bool) -> &'static str {
     if v {
         "yes"

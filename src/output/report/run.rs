@@ -3,7 +3,7 @@
 
 use maud::{html, Markup, PreEscaped};
 
-use super::{mm, page, yes_no};
+use super::{angle, mm, page, yes_no};
 use crate::output::summary::{StageTimes, Summary};
 
 /// Where a parameter's value came from.
@@ -220,15 +220,20 @@ fn metrics_table(s: &Summary) -> Markup {
             tr { td { "RMS error after 1 s" } td { (mm(m.rms_error_after_1s)) } }
             tr { td { "max error after 1 s" } td { (mm(m.max_error_after_1s)) } }
             @if let Some(rot) = m.rms_rot_error_after_1s {
-                tr { td { "RMS orientation error after 1 s" } td { (format!("{:.4} rad", rot)) } }
+                tr { td { "RMS orientation error after 1 s" } td { (angle(rot)) } }
             }
-            tr { td { "time to tol (" (mm(par.tol)) ")" } td {
+            tr { td { "time to tol (" (mm(par.tol)) @if let Some(r) = par.rot_tol { ", " (angle(r)) } ")" } td {
                 @match m.time_to_tol { Some(t) => (format!("{t:.3} s")), None => span.bad { "never" } }
             } }
             tr { td { "fraction of ticks within tol" } td { (format!("{:.1} %", m.fraction_within_tol * 100.0)) } }
-            tr { td { "goal within reach" } td {
-                (format!("{:?}", m.reach).to_lowercase())
-                @if m.unreachable_distance > par.tol { " (the targets ended " (mm(m.unreachable_distance)) " off)" }
+            tr { td { "status" } td {
+                (m.status.name())
+                @if let Some(by) = &m.held_back_by { " by " (by) }
+                @if m.status == crate::sim::Status::Unreachable {
+                    " (the closest inside the joint ranges is " (mm(m.closest_distance))
+                    @if let Some(a) = m.closest_angle { ", " (angle(a)) }
+                    " off)"
+                }
             } }
             tr { td { "joint range reached" } td { (yes_no(m.hit_joint_limit)) } }
             tr { td { "actuator force limit reached" } td { (yes_no(m.hit_force_limit)) } }
