@@ -133,12 +133,12 @@ pub struct SweepArgs {
     #[arg(long, default_value = "out/sweep", value_name = "DIR")]
     pub out: PathBuf,
 
-    /// Afterwards, render the best cell of each trajectory (best) or every cell (all) as a GIF run.
+    /// Afterwards, render the best cell of each trajectory (best) or every cell (all) as a GIF run; with --shard, give it to `simrun sweep merge` instead.
     #[arg(long, value_enum, value_name = "WHICH")]
     pub render: Option<RenderWhich>,
 
-    /// Afterwards, tile small animations of all cells (at most 64) into DIR/contact-sheet.gif, labelled with their parameters.
-    #[arg(long, conflicts_with = "shard")]
+    /// Afterwards, tile small animations of all cells (at most 64) into DIR/contact-sheet.gif, labelled with their parameters; with --shard, give it to `simrun sweep merge` instead.
+    #[arg(long)]
     pub contact_sheet: bool,
 
     /// Write no DIR/report.html.
@@ -199,6 +199,18 @@ pub enum SweepCommand {
     Merge {
         /// The sweep folder the shards wrote into.
         dir: PathBuf,
+
+        /// Afterwards, render the best cell of each trajectory (best) or every cell (all) as a GIF run.
+        #[arg(long, value_enum, value_name = "WHICH")]
+        render: Option<RenderWhich>,
+
+        /// Afterwards, tile small animations of all cells (at most 64) into DIR/contact-sheet.gif.
+        #[arg(long)]
+        contact_sheet: bool,
+
+        /// Write no DIR/report.html.
+        #[arg(long)]
+        no_report: bool,
     },
 }
 

@@ -123,6 +123,9 @@ pub enum Error {
     /// The simulation diverged.
     #[error("{0}")]
     Unstable(String),
+    /// A merged sweep lacks cells: its shards have not all run (exit code 6).
+    #[error("{0}")]
+    Incomplete(String),
     /// Stopped by SIGINT or SIGTERM (exit code 130).
     #[error("{0}")]
     Interrupted(String),
@@ -149,7 +152,8 @@ fn plural(kind: &str) -> String {
 
 impl Error {
     /// Process exit code: 2 for bad input, 3 for a missing system capability (GL, ffmpeg for
-    /// `--mp4`, a library/header mismatch), 4 for output failures, 5 for a diverging simulation, 130 when interrupted.
+    /// `--mp4`, a library/header mismatch), 4 for output failures, 5 for a diverging simulation,
+    /// 6 for a merged sweep with cells missing, 130 when interrupted.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Config(_)
@@ -160,6 +164,7 @@ impl Error {
             Error::Gl(_) | Error::Setup(_) => 3,
             Error::Output(_) => 4,
             Error::Unstable(_) => 5,
+            Error::Incomplete(_) => 6,
             Error::Interrupted(_) => 130,
         }
     }

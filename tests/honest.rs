@@ -342,3 +342,190 @@ fn the_status_tells_slow_from_unreachable_from_held_back() {
     );
     assert!(m["closest_angle"].as_f64().unwrap() < 1e-3, "{m}");
 }
+
+/// The `href`s of `render/…/report.html` links in a sweep page, with the row each is in.
+fn render_links(page: &str) -> Vec<(String, String)> {
+    page.split("<tr>")
+        .filter_map(|row| {
+            let at = row.find("href=\"render/")?;
+            let link = &row[at + 6..];
+            let link = &link[..link.find('"')?];
+            Some((row.to_string(), link.to_string()))
+        })
+        .collect()
+}
+
+/// Item 3: a rendered cell is found by its key, so a grid changed between runs into the same
+/// folder links each row to its own cell's rendering; what no longer matches is dropped.
+#[test]
+fn a_sweep_report_links_each_row_to_its_own_rendering_after_the_grid_changes() {
+    let dir = workdir();
+    let base = [
+        "sweep",
+        "--traj",
+        "fixed",
+        "--step-size",
+        "0.5",
+        "--duration",
+        "0.2",
+        "--out",
+        "s",
+    ];
+    let out = simrun(
+        dir.path(),
+        &[
+            &base[..],
+            &["--damping", "0.1,0.3", "--render", "all", "--contact-sheet"],
+        ]
+        .concat(),
+    );
+    assert_success(&out, "first sweep");
+    assert!(dir.path().join("s/contact-sheet.gif").is_file());
+    // One more damping value, which comes first in the grid: every cell is renumbered.
+    let out = simrun(
+        dir.path(),
+        &[&base[..], &["--damping", "0.05,0.1,0.3"]].concat(),
+    );
+    assert_success(&out, "grown sweep");
+    let page = std::fs::read_to_string(dir.path().join("s/report.html")).unwrap();
+    let links = render_links(&page);
+    assert_eq!(
+        links.len(),
+        2,
+        "the two cells rendered before keep their renders"
+    );
+    for (row, link) in &links {
+        let cell_report = std::fs::read_to_string(dir.path().join("s").join(link)).unwrap();
+        let damping = if row.contains(">0.1<") {
+            "--damping 0.1 "
+        } else {
+            "--damping 0.3 "
+        };
+        assert!(row.contains(">0.1<") || row.contains(">0.3<"), "{row}");
+        assert!(
+            cell_report.contains(damping),
+            "{link} is not the render of {damping}"
+        );
+    }
+    // The sheet tiled the old grid: dropped, not shown beside the new table.
+    assert!(!dir.path().join("s/contact-sheet.gif").exists());
+    assert!(!page.contains("contact-sheet.gif"));
+    // A smaller grid drops the renders of cells it no longer has.
+    let out = simrun(dir.path(), &[&base[..], &["--damping", "0.1"]].concat());
+    assert_success(&out, "smaller sweep");
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("s/render"))
+            .unwrap()
+            .count(),
+        1
+    );
+}
+
+/// Item 10: a shard refuses `--render` (and `--contact-sheet`), naming `merge`, and `sweep
+/// merge` renders the best cell, tiles the sheet and writes the report.
+#[test]
+fn sweep_merge_renders_the_best_cell_and_the_sheet_of_a_sharded_sweep() {
+    let dir = workdir();
+    let base = [
+        "sweep",
+        "--traj",
+        "fixed",
+        "--damping",
+        "0.1,0.3",
+        "--step-size",
+        "0.5",
+        "--duration",
+        "0.2",
+        "--out",
+        "s",
+    ];
+    for flag in [&["--render", "best"][..], &["--contact-sheet"][..]] {
+        let out = simrun(dir.path(), &[&base[..], &["--shard", "0/2"], flag].concat());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains("simrun sweep merge"), "{stderr}");
+    }
+    let out = simrun(dir.path(), &[&base[..], &["--shard", "0/2"]].concat());
+    assert_success(&out, "shard 0");
+    let out = simrun(dir.path(), &["sweep", "merge", "s", "--render", "best"]);
+    assert_eq!(
+        out.status.code(),
+        Some(6),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = simrun(dir.path(), &[&base[..], &["--shard", "1/2"]].concat());
+    assert_success(&out, "shard 1");
+    let out = simrun(
+        dir.path(),
+        &["sweep", "merge", "s", "--render", "best", "--contact-sheet"],
+    );
+    assert_success(&out, "merge --render best --contact-sheet");
+    assert!(dir.path().join("s/contact-sheet.gif").is_file());
+    let page = std::fs::read_to_string(dir.path().join("s/report.html")).unwrap();
+    assert_eq!(
+        render_links(&page).len(),
+        1,
+        "the best cell is rendered and linked"
+    );
+    assert!(page.contains("contact-sheet.gif"));
+}
+
+/// Item 7: the limits hold for the targets; the summary reports the measured joints' maxima
+/// beside them (finite differences of `metrics.csv`'s q, which now also has the targets), and
+/// `limit_ticks.acceleration` counts only ticks where the acceleration limit bound.
+#[test]
+fn the_measured_joint_speeds_are_reported_beside_the_limits() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "fixed",
+            "--max-joint-vel",
+            "0.2,3,3,3,3,3",
+            "--no-render",
+            "--out",
+            "r",
+        ],
+    );
+    assert_success(&out, "limited run");
+    let s = summary(&dir.path().join("r"));
+    let m = &s["metrics"];
+    let pan = &m["limit_ticks"][0];
+    assert_eq!(pan["velocity"], 2000, "{pan}");
+    assert!(
+        pan["acceleration"].as_u64().unwrap() < 100,
+        "cruising at the speed limit is not an acceleration limit: {pan}"
+    );
+    // The measured maxima, recomputed from metrics.csv.
+    let text = std::fs::read_to_string(dir.path().join("r/metrics.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert!(
+        header.contains(&"target0") && header.contains(&"target5"),
+        "{header:?}"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let q0 = header.iter().position(|h| *h == "q0").unwrap();
+    let mut fastest = 0.0f64;
+    for w in rows.windows(2) {
+        let h = w[1][0] - w[0][0];
+        if h > 0.0 {
+            fastest = fastest.max(((w[1][q0] - w[0][q0]) / h).abs());
+        }
+    }
+    let reported = m["measured_max_joint_vel"][0].as_f64().unwrap();
+    assert!(
+        (reported - fastest).abs() < 1e-9 * fastest.max(1.0),
+        "{reported} against {fastest}"
+    );
+    assert_eq!(m["measured_max_joint_acc"].as_array().unwrap().len(), 6);
+    let page = std::fs::read_to_string(dir.path().join("r/report.html")).unwrap();
+    assert!(
+        page.contains("largest measured joint speed"),
+        "the report shows them too"
+    );
+}

@@ -290,7 +290,11 @@ fn shards_partition_the_grid_and_merge_equals_a_local_run() {
     // A missing shard is reported, with the cells it held.
     std::fs::remove_file(dir.path().join("sharded/parts/shard-1-of-3.csv")).unwrap();
     let merged = simrun(dir.path(), &["sweep", "merge", "sharded"]);
-    assert!(!merged.status.success());
+    assert_eq!(
+        merged.status.code(),
+        Some(6),
+        "missing cells have an exit code of their own"
+    );
     let stderr = String::from_utf8_lossy(&merged.stderr);
     assert!(
         stderr.contains("5 of 16 cells are missing: [1, 4, 7, 10, 13]"),
@@ -550,13 +554,17 @@ fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
     assert_success(&out, "sweep --render all");
     let rows = common::sweep_results(&dir.path().join("s"));
     assert_eq!(rows.len(), 2, "without a posture pull and with one");
+    let sweep_page = std::fs::read_to_string(dir.path().join("s/report.html")).unwrap();
     for row in &rows {
         let index = row["index"].as_u64().unwrap();
-        let page = std::fs::read_to_string(
-            dir.path()
-                .join(format!("s/render/cell-{index:05}/report.html")),
-        )
-        .unwrap();
+        // The page links each row to its cell's rendering (a folder named by the cell's key).
+        let tr = sweep_page
+            .split("<tr>")
+            .find(|tr| tr.starts_with(&format!("<td class=\"num\">{index}</td>")))
+            .unwrap();
+        let link = &tr[tr.find("href=\"render/").unwrap() + 6..];
+        let link = &link[..link.find('"').unwrap()];
+        let page = std::fs::read_to_string(dir.path().join("s").join(link)).unwrap();
         let start = page.find("<pre><code>").unwrap() + "<pre><code>".len();
         let line = &page[start..start + page[start..].find("</code>").unwrap()];
         let command = line.split("  #").next().unwrap();

@@ -13,52 +13,51 @@ use crate::sweep::results::{best_per_trajectory, merge, write_json_rows, write_r
 use crate::sweep::{contact_sheet, heatmap, run_sweep, table, Prepared, SweepConfig};
 use crate::Error;
 
+/// What to make once the whole grid's rows are in: renders, the contact sheet, the report.
+struct Afterwards {
+    render: Option<RenderWhich>,
+    contact_sheet: bool,
+    report: bool,
+}
+
 /// Runs `simrun sweep` (or `simrun sweep merge`), printing the table to stdout.
 pub fn main(args: &SweepArgs, ctx: &Context) -> Result<(), Error> {
-    if let Some(SweepCommand::Merge { dir }) = &args.command {
-        let report = merge(dir)?;
-        finish_outputs(dir, &report.rows)?;
-        let (grid, arm) = crate::sweep::results::read_grid(dir)?;
-        let t = std::time::Instant::now();
-        write_page(dir, &grid, &arm, &report.rows)?;
-        print_page(&dir.join("report.html"), t);
-        print!("{}", table(&report.rows));
-        println!("{}: merged {} cells", dir.display(), report.rows.len());
-        if !report.duplicates.is_empty() {
-            println!("duplicate cells (kept the last): {:?}", report.duplicates);
-        }
-        if !report.missing.is_empty() {
-            return Err(Error::Output(format!(
-                "{} of {} cells are missing: {:?}{}",
-                report.missing.len(),
-                report.rows.len() + report.missing.len(),
-                &report.missing[..report.missing.len().min(20)],
-                if report.missing.len() > 20 {
-                    " …"
-                } else {
-                    ""
-                }
-            )));
-        }
-        return Ok(());
+    if let Some(SweepCommand::Merge {
+        dir,
+        render,
+        contact_sheet,
+        no_report,
+    }) = &args.command
+    {
+        let after = Afterwards {
+            render: *render,
+            contact_sheet: *contact_sheet,
+            report: !no_report,
+        };
+        return merge_and_finish(dir, &after, ctx);
     }
     let cfg = sweep_config(args, |k| std::env::var(k).ok())?;
-    if args.contact_sheet {
-        if cfg.shard.is_some() {
-            return Err(Error::Config(
-                "--contact-sheet needs the whole grid: run it without --shard (or after merging)"
-                    .into(),
-            ));
-        }
-        let max = contact_sheet::MAX_CELLS;
-        if cfg.grid.len() > max {
+    let after = Afterwards {
+        render: args.render,
+        contact_sheet: args.contact_sheet,
+        report: !args.no_report,
+    };
+    if let Some(s) = cfg.shard {
+        let refused = match (&after.render, after.contact_sheet) {
+            (Some(_), _) => Some("--render"),
+            (None, true) => Some("--contact-sheet"),
+            (None, false) => None,
+        };
+        if let Some(flag) = refused {
             return Err(Error::Config(format!(
-                "--contact-sheet holds at most {max} cells; this grid has {}",
-                cfg.grid.len()
+                "{flag} needs the whole grid, and shard {}/{} runs a slice of it: give it to `simrun sweep merge {}` once every shard has run",
+                s.index,
+                s.count,
+                cfg.dir.display()
             )));
         }
-        crate::output::plot::ensure_font()?;
     }
+    check_sheet(&cfg.grid, after.contact_sheet)?;
     let report = run_sweep(&cfg, &ctx.stop)?;
     // Ctrl-C or SIGTERM stopped handing out cells; the ones in flight finished.
     if ctx.stop.requested() {
@@ -96,17 +95,132 @@ pub fn main(args: &SweepArgs, ctx: &Context) -> Result<(), Error> {
                 cfg.jobs,
                 rate
             );
-            if let Some(which) = args.render {
-                render_cells(&cfg, &report.rows, which, ctx)?;
+            afterwards(&cfg, &report.rows, &after, ctx)?;
+        }
+    }
+    Ok(())
+}
+
+/// `simrun sweep merge DIR`: joins the shards' rows, writes the whole grid's outputs and,
+/// when every cell is in, renders and tiles as asked.
+fn merge_and_finish(dir: &Path, after: &Afterwards, ctx: &Context) -> Result<(), Error> {
+    let report = merge(dir)?;
+    let (grid, arm) = crate::sweep::results::read_grid(dir)?;
+    check_sheet(&grid, after.contact_sheet)?;
+    finish_outputs(dir, &report.rows)?;
+    print!("{}", table(&report.rows));
+    println!("{}: merged {} cells", dir.display(), report.rows.len());
+    if !report.duplicates.is_empty() {
+        println!("duplicate cells (kept the last): {:?}", report.duplicates);
+    }
+    let cfg = SweepConfig {
+        grid,
+        arm,
+        jobs: 1,
+        shard: None,
+        dir: dir.to_path_buf(),
+    };
+    if !report.missing.is_empty() {
+        // The page shows what is in; renders and the sheet wait for the whole grid.
+        if after.report {
+            write_page(dir, &cfg.grid, &cfg.arm, &report.rows)?;
+        }
+        return Err(Error::Incomplete(format!(
+            "{} of {} cells are missing: {:?}{}; run the shards that wrote them, then merge again",
+            report.missing.len(),
+            report.rows.len() + report.missing.len(),
+            &report.missing[..report.missing.len().min(20)],
+            if report.missing.len() > 20 {
+                " …"
+            } else {
+                ""
             }
-            if args.contact_sheet {
-                let path = write_sheet(&cfg, &report.rows, ctx)?;
-                println!("contact sheet: {}", path.display());
+        )));
+    }
+    afterwards(&cfg, &report.rows, after, ctx)
+}
+
+/// Refuses a contact sheet the grid is too large for, before any cell runs.
+fn check_sheet(grid: &crate::sweep::Grid, contact_sheet: bool) -> Result<(), Error> {
+    if !contact_sheet {
+        return Ok(());
+    }
+    let max = contact_sheet::MAX_CELLS;
+    if grid.len() > max {
+        return Err(Error::Config(format!(
+            "--contact-sheet holds at most {max} cells; this grid has {}",
+            grid.len()
+        )));
+    }
+    crate::output::plot::ensure_font()
+}
+
+/// Once the whole grid's rows are in: drops renders and a contact sheet that no longer match
+/// the grid, renders and tiles what was asked, and writes the page last, so that it links
+/// only what matches.
+fn afterwards(
+    cfg: &SweepConfig,
+    rows: &[Row],
+    after: &Afterwards,
+    ctx: &Context,
+) -> Result<(), Error> {
+    drop_stale(&cfg.dir, rows)?;
+    if let Some(which) = after.render {
+        render_cells(cfg, rows, which, ctx)?;
+    }
+    if after.contact_sheet {
+        let path = write_sheet(cfg, rows, ctx)?;
+        println!("contact sheet: {}", path.display());
+    }
+    if after.report {
+        let t = std::time::Instant::now();
+        write_page(&cfg.dir, &cfg.grid, &cfg.arm, rows)?;
+        print_page(&cfg.dir.join("report.html"), t);
+    }
+    Ok(())
+}
+
+/// The cells a contact sheet of `rows` tiles, one key per line: kept beside the sheet, so
+/// that a later run can tell whether the sheet still shows its grid.
+fn sheet_keys(rows: &[Row]) -> String {
+    rows.iter()
+        .filter(|r| r.finite)
+        .map(|r| r.cell.key() + "\n")
+        .collect()
+}
+
+/// Removes what an earlier run into `dir` made for cells the grid no longer has: rendered
+/// cells (`render/NAME`, by the cell's key) and a contact sheet of other cells.
+fn drop_stale(dir: &Path, rows: &[Row]) -> Result<(), Error> {
+    let current: std::collections::HashSet<String> =
+        rows.iter().map(|r| r.cell.render_dir_name()).collect();
+    let remove = |path: &Path, what: &str| -> Result<(), Error> {
+        let result = match path.is_dir() {
+            true => std::fs::remove_dir_all(path),
+            false => std::fs::remove_file(path),
+        };
+        result.map_err(|e| {
+            Error::Output(format!(
+                "cannot remove the stale {what} {}: {e}",
+                path.display()
+            ))
+        })
+    };
+    if let Ok(entries) = std::fs::read_dir(dir.join("render")) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if !current.contains(&name) {
+                remove(&entry.path(), "rendering")?;
             }
-            if !args.no_report {
-                let t = std::time::Instant::now();
-                write_page(&cfg.dir, &cfg.grid, &cfg.arm, &report.rows)?;
-                print_page(&cfg.dir.join("report.html"), t);
+        }
+    }
+    let sheet = dir.join("contact-sheet.gif");
+    let keys = dir.join("contact-sheet.keys");
+    let matches = std::fs::read_to_string(&keys).is_ok_and(|k| k == sheet_keys(rows));
+    if !matches {
+        for path in [&sheet, &keys] {
+            if path.exists() {
+                remove(path, "contact sheet")?;
             }
         }
     }
@@ -150,7 +264,7 @@ fn write_page(
     let view: Vec<SweepRow> = rows
         .iter()
         .map(|r| {
-            let link = format!("render/cell-{:05}/report.html", r.cell.index);
+            let link = format!("render/{}/report.html", r.cell.render_dir_name());
             SweepRow {
                 index: r.cell.index,
                 params: columns
@@ -236,6 +350,10 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf
         fps,
         frames as f64 / fps,
     )?;
+    let keys = sheet_keys(rows);
+    crate::output::write_atomic(&cfg.dir.join("contact-sheet.keys"), |w| {
+        w.write_all(keys.as_bytes())
+    })?;
     Ok(path)
 }
 
@@ -319,7 +437,7 @@ fn render_cells(
             overlay: true,
             camera: CameraSpec::default(),
             gl,
-            out: Some(cfg.dir.join("render").join(format!("cell-{:05}", c.index))),
+            out: Some(cfg.dir.join("render").join(c.render_dir_name())),
             overwrite: true,
             render: true,
             verbose: false,

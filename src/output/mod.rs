@@ -230,7 +230,7 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
 }
 
 /// `metrics.csv`, written row by row as the run goes: one row per tick, `t, q0..qn,
-/// ctrl0..ctrln, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
+/// ctrl0..ctrln, target0..targetn, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
 /// pose targets. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
 /// renames into place; dropped unfinished, it is removed.
 pub struct MetricsCsv {
@@ -265,6 +265,7 @@ impl MetricsCsv {
                 let mut header = vec!["t".to_string()];
                 header.extend((0..r.q.len()).map(|i| format!("q{i}")));
                 header.extend((0..r.ctrl.len()).map(|i| format!("ctrl{i}")));
+                header.extend((0..r.target.len()).map(|i| format!("target{i}")));
                 header.extend(
                     [
                         "ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z", "error",
@@ -285,6 +286,7 @@ impl MetricsCsv {
         for v in
             r.q.iter()
                 .chain(r.ctrl)
+                .chain(r.target)
                 .chain(r.ee.iter())
                 .chain(r.goal.iter())
         {

@@ -25,6 +25,14 @@ pub struct Metrics {
     pub rms_rot_error_after_1s: Option<f64>,
     /// Ticks in which a joint's target speed or acceleration limit bound, per chain joint.
     pub limit_ticks: Vec<JointLimitTicks>,
+    /// The measured joints' largest speed over the run, per chain joint (rad/s or m/s): finite
+    /// differences of q between ticks. The limits (`parameters.max_joint_vel`) hold for the
+    /// joint targets; the joints follow them through the servo or torque loop, and can pass
+    /// them by what that loop's lag makes up.
+    pub measured_max_joint_vel: Vec<f64>,
+    /// The same for acceleration (rad/s² or m/s²), second differences of q from the third
+    /// tick on.
+    pub measured_max_joint_acc: Vec<f64>,
     /// The smallest manipulability `√det(J Jᵀ)` of the targets' task Jacobian along the run
     /// (position rows, m³; for pose goals with the rotation rows weighted as the IK weighs
     /// them): near 0 means near a singularity.
@@ -114,6 +122,11 @@ pub(crate) struct MetricsAccumulator {
     acceleration_bound: Vec<usize>,
     min_manipulability: f64,
     final_rot_error: Option<f64>,
+    /// Last tick's time, positions and velocities (finite differences), and the largest
+    /// |velocity| and |acceleration| so far, per chain joint.
+    last: Option<(f64, Vec<f64>, Option<Vec<f64>>)>,
+    max_vel: Vec<f64>,
+    max_acc: Vec<f64>,
 }
 
 impl MetricsAccumulator {
@@ -134,6 +147,9 @@ impl MetricsAccumulator {
             acceleration_bound: Vec::new(),
             min_manipulability: f64::INFINITY,
             final_rot_error: None,
+            last: None,
+            max_vel: Vec::new(),
+            max_acc: Vec::new(),
         }
     }
 
@@ -167,6 +183,7 @@ impl MetricsAccumulator {
         }
         self.final_error = e;
         self.final_rot_error = tick.rot_error;
+        self.add_motion(tick);
         let add_to = |(sum, max, n): &mut (f64, f64, usize)| {
             *sum += e * e;
             *max = f64::max(*max, e);
@@ -187,6 +204,33 @@ impl MetricsAccumulator {
                 add_rot(&mut self.rot_late);
             }
         }
+    }
+
+    /// The measured joints' speed and acceleration by finite differences, without allocating
+    /// after the first two ticks.
+    fn add_motion(&mut self, tick: &Tick<'_>) {
+        let n = tick.q.len();
+        let Some((t0, q0, v0)) = &mut self.last else {
+            self.max_vel = vec![0.0; n];
+            self.max_acc = vec![0.0; n];
+            self.last = Some((tick.t, tick.q.to_vec(), None));
+            return;
+        };
+        let h = tick.t - *t0;
+        if h <= 0.0 {
+            return;
+        }
+        let v = v0.get_or_insert_with(|| vec![f64::NAN; n]);
+        for k in 0..n {
+            let vk = (tick.q[k] - q0[k]) / h;
+            if v[k].is_finite() {
+                self.max_acc[k] = self.max_acc[k].max(((vk - v[k]) / h).abs());
+            }
+            self.max_vel[k] = self.max_vel[k].max(vk.abs());
+            v[k] = vk;
+            q0[k] = tick.q[k];
+        }
+        *t0 = tick.t;
     }
 
     /// Reached if the arm ended within the tolerances; else unreachable when static IK finds
@@ -232,6 +276,8 @@ impl MetricsAccumulator {
             hit_force_limit: self.hit_force_limit,
             rms_rot_error_after_1s: (rot_n > 0).then(|| (rot_sum / rot_n as f64).sqrt()),
             limit_ticks,
+            measured_max_joint_vel: self.max_vel,
+            measured_max_joint_acc: self.max_acc,
             min_manipulability: self.min_manipulability,
             status,
             held_back_by: ending.held_by.filter(|_| status == Status::HeldBack),

@@ -49,6 +49,28 @@ impl Cell {
             .join(",")
     }
 
+    /// The folder under `DIR/render/` that holds this cell's rendered run: the trajectory's
+    /// name and a digest of the cell's key, so that a grid changed between runs never links a
+    /// row to another cell's rendering.
+    pub fn render_dir_name(&self) -> String {
+        let traj: String = self
+            .traj()
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .take(40)
+            .collect();
+        format!(
+            "{traj}-{:016x}",
+            super::runner::fnv1a(self.key().as_bytes())
+        )
+    }
+
     /// The value of parameter `name`.
     pub fn value(&self, name: &str) -> &Value {
         param(name).map_or(&Value::Absent, |i| &self.values[i])

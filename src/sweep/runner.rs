@@ -84,7 +84,7 @@ pub fn input_digests(cfg: &SweepConfig, prepared: &Prepared) -> BTreeMap<String,
 }
 
 /// 64-bit FNV-1a: a digest that is the same on every machine and Rust version.
-fn fnv1a(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
     })

@@ -240,6 +240,12 @@ fn metrics_table(s: &Summary) -> Markup {
             tr { td { "speed/acceleration limits bound" } td {
                 @if limit_ticks.is_empty() { "never" } @else { (limit_ticks.join("; ")) " ticks" }
             } }
+            tr { td { "largest measured joint speed (limit on the targets)" } td {
+                (measured(&m.measured_max_joint_vel, &par.max_joint_vel))
+            } }
+            tr { td { "largest measured joint acceleration (limit on the targets)" } td {
+                (measured(&m.measured_max_joint_acc, &par.max_joint_acc))
+            } }
             tr { td { "smallest manipulability" } td { (format!("{:.4}", m.min_manipulability)) } }
             tr { td { "ticks" } td { (m.ticks) } }
         } }
@@ -282,4 +288,14 @@ fn stage_table(t: &StageTimes) -> Markup {
             }
         } }
     }
+}
+
+/// Per joint, the measured maximum beside the limit on the targets: `0.226 (0.2)`.
+fn measured(values: &[f64], limits: &[f64]) -> String {
+    values
+        .iter()
+        .zip(limits)
+        .map(|(v, l)| format!("{v:.3} ({l:.3})"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

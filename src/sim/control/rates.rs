@@ -29,8 +29,13 @@ impl RateLimits {
 pub struct Bound {
     /// The joint whose velocity limit (or braking distance to its range) bound.
     pub velocity: Option<usize>,
-    /// The joint whose acceleration limit bound.
+    /// The joint whose acceleration limit bound: the change of velocity from last tick was
+    /// scaled down to it.
     pub acceleration: Option<usize>,
+    /// The joint whose braking distance set the rate at which the targets catch up on their
+    /// lag behind the IK (it shapes the step, but is neither limit binding; not counted in
+    /// `limit_ticks`).
+    pub catch_up: Option<usize>,
 }
 
 /// This tick's reachable ranges: `ranges` (the joint ranges), narrowed around the targets `q`
@@ -95,7 +100,7 @@ pub fn limit_step(
         let c = braking_speed(rates.acceleration[k], lag, dt, 0.5) / lag;
         if c < rate {
             rate = c;
-            bound.acceleration = Some(k);
+            bound.catch_up = Some(k);
         }
     }
     for k in 0..n {
