@@ -173,7 +173,7 @@ fn main() -> Result<(), simrun::Error> {
             "{:<56} {:>17.3} {:>21.3}",
             name,
             run(&fixed)?.final_error * 1e3,
-            run(&circle)?.rms_error_after_1s * 1e3
+            run(&circle)?.rms_error_after_1s.unwrap_or(f64::NAN) * 1e3
         );
     }
     Ok(())

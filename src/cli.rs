@@ -409,7 +409,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub posture: bool,
 
-    /// Gain of --posture per update (0 to 1).
+    /// Rate of the --posture pull, 1/s: its speed per radian from home (0 to 100).
     #[arg(long, default_value_t = LoopParams::default().posture_gain, value_name = "K", requires = "posture")]
     pub posture_gain: f64,
 

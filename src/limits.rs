@@ -100,8 +100,9 @@ pub const ROTATION_WEIGHT: Bounds = Bounds::new("--rotation-weight", 0.0, true, 
 pub const MAX_JOINT_VEL: Bounds = Bounds::new("--max-joint-vel", 0.0, true, 1e3);
 /// Joint target acceleration limit (rad/s² or m/s²).
 pub const MAX_JOINT_ACC: Bounds = Bounds::new("--max-joint-acc", 0.0, true, 1e6);
-/// Nullspace posture gain per update.
-pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 1.0);
+/// Nullspace posture gain (1/s): the pull's speed per radian (or metre) from home; at most
+/// 100/s, a time constant of 10 ms.
+pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 100.0);
 /// Run length (s of simulated time): at most an hour.
 pub const DURATION: Bounds = Bounds::new("--duration", 0.0, true, 3600.0);
 /// Frame rate (Hz of simulated time).

@@ -89,6 +89,32 @@ pub fn manipulability(jac: &DMatrix<f64>, rotation_weight: f64) -> f64 {
     det.max(0.0).sqrt()
 }
 
+/// How many independent directions the task Jacobian `jac` spans: its rank, singular values
+/// above 1e-9 of the largest counting. At a generic configuration this is the task's own
+/// dimension: 3 for a spatial arm's position, 2 for a planar chain or an arm of two joints.
+pub fn task_dimension(jac: &DMatrix<f64>) -> usize {
+    let sv = jac.clone().singular_values();
+    let largest = sv.max();
+    sv.iter().filter(|&&s| s > 1e-9 * largest).count()
+}
+
+/// The manipulability over a task of `dim` dimensions: [`manipulability`] when `dim` is every
+/// row of `jac`; else the product of its `dim` largest singular values (rotation rows weighted
+/// as there), the volume of the task the arm can do, so that an arm whose task has fewer
+/// dimensions than the goal's rows is not always 0.
+pub fn manipulability_in(jac: &DMatrix<f64>, rotation_weight: f64, dim: usize) -> f64 {
+    if dim >= jac.nrows() {
+        return manipulability(jac, rotation_weight);
+    }
+    let mut weighted = jac.clone();
+    if weighted.nrows() == 6 {
+        weighted.rows_mut(3, 3).scale_mut(rotation_weight);
+    }
+    let mut sv: Vec<f64> = weighted.singular_values().iter().copied().collect();
+    sv.sort_by(|a, b| b.total_cmp(a));
+    sv.iter().take(dim).product()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,5 +176,17 @@ mod tests {
         let j = DMatrix::from_row_slice(3, 3, &[3.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.5]);
         assert!((smallest_singular_value(&j) - 0.5).abs() < 1e-12);
         assert!((manipulability(&j, 1.0) - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_planar_task_has_two_dimensions_and_a_manipulability_above_zero() {
+        // A planar chain: no motion along z.
+        let j = DMatrix::from_row_slice(3, 3, &[1.0, 0.5, 0.2, 0.3, 1.0, 0.4, 0.0, 0.0, 0.0]);
+        assert_eq!(task_dimension(&j), 2);
+        assert_eq!(manipulability(&j, 1.0), 0.0);
+        let m = manipulability_in(&j, 1.0, 2);
+        let gram = &j * j.transpose();
+        let exact = (gram[(0, 0)] * gram[(1, 1)] - gram[(0, 1)] * gram[(1, 0)]).sqrt();
+        assert!((m - exact).abs() < 1e-12, "{m} against {exact}");
     }
 }

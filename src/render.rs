@@ -439,7 +439,8 @@ fn overlay_text(frame: &FrameState, ee_pos: &Vector3<f64>) -> String {
 
 /// The GIF palette's training set: frames a third, two thirds and all the way through the run,
 /// each drawn with and without its decorations, so that the trail, the marker and the text
-/// get colours of their own (frame 0, which has no trail yet, is added by the writer).
+/// get colours of their own; and frame 0's decorations (the whole frame is added by the
+/// writer), whose marker is lit from where the goal starts, unlike any later one.
 fn palette_training(
     renderer: &mut Renderer<'_>,
     ee: EndEffector,
@@ -450,8 +451,8 @@ fn palette_training(
 ) -> Result<PaletteTraining, Error> {
     let mut training = PaletteTraining::default();
     let n = frames.len();
-    let mut picks = vec![n / 3, 2 * n / 3, n.saturating_sub(1)];
-    picks.retain(|&k| k > 0 && k < n);
+    let mut picks = vec![0, n / 3, 2 * n / 3, n.saturating_sub(1)];
+    picks.retain(|&k| k < n);
     picks.dedup();
     let mut data = Data::new(renderer.model());
     let (mut decorated, mut plain) = (Vec::new(), Vec::new());
@@ -470,7 +471,9 @@ fn palette_training(
         };
         renderer.render_decorated(&mut data, &decor, &mut decorated)?;
         renderer.render(&mut data, &mut plain)?;
-        training.add_frame(&decorated);
+        if k > 0 {
+            training.add_frame(&decorated);
+        }
         training.add_features(&decorated, &plain);
     }
     Ok(training)

@@ -61,9 +61,9 @@ fn a_seven_joint_arm_runs_the_built_in_trajectories() {
     );
     let (circle, r) = run_arm(&spec, "circle");
     assert!(
-        circle.rms_error_after_1s < 2e-3,
+        circle.rms_error_after_1s.unwrap() < 2e-3,
         "circle: RMS {:.2} mm",
-        circle.rms_error_after_1s * 1e3
+        circle.rms_error_after_1s.unwrap() * 1e3
     );
     assert!(!fixed.hit_joint_limit && !circle.hit_joint_limit);
     assert_eq!(r.ticks[0].q.len(), 7, "seven joints driven");
@@ -91,11 +91,11 @@ fn a_torque_driven_arm_tracks_as_well_as_the_servo_driven_one() {
     let (circle, r) = run_arm(&motors, "circle");
     let (servo, _) = run_arm(&test_model("arm7.xml", "link7", None), "circle");
     assert!(
-        circle.rms_error_after_1s <= servo.rms_error_after_1s * 1.05
-            && circle.rms_error_after_1s <= 0.5e-3,
+        circle.rms_error_after_1s.unwrap() <= servo.rms_error_after_1s.unwrap() * 1.05
+            && circle.rms_error_after_1s.unwrap() <= 0.5e-3,
         "circle RMS: motors {:.3} mm, servos {:.3} mm",
-        circle.rms_error_after_1s * 1e3,
-        servo.rms_error_after_1s * 1e3
+        circle.rms_error_after_1s.unwrap() * 1e3,
+        servo.rms_error_after_1s.unwrap() * 1e3
     );
     // Torques stay within each motor's control range.
     for tick in &r.ticks {
@@ -118,9 +118,9 @@ fn a_gripper_off_the_chain_holds_its_home_control() {
     assert_eq!(arm.model.nq(), 9);
     let (circle, r) = run_arm(&spec, "circle");
     assert!(
-        circle.rms_error_after_1s < 2.5e-3,
+        circle.rms_error_after_1s.unwrap() < 2.5e-3,
         "circle: RMS {:.2} mm",
-        circle.rms_error_after_1s * 1e3
+        circle.rms_error_after_1s.unwrap() * 1e3
     );
     let last = r.frames.last().unwrap();
     for finger in [7, 8] {
@@ -178,8 +178,8 @@ fn a_free_cube_beside_the_arm_falls_and_the_arm_tracks_as_without_it() {
     )
     .unwrap();
     let (a, b) = (
-        with.metrics.rms_error_after_1s,
-        without.metrics.rms_error_after_1s,
+        with.metrics.rms_error_after_1s.unwrap(),
+        without.metrics.rms_error_after_1s.unwrap(),
     );
     assert!((a - b).abs() < 1e-5, "RMS with the cube {a}, without {b}");
     // The cube fell from 30 cm and rests on the floor (its centre 3 cm up).
@@ -309,7 +309,11 @@ fn targets_stay_within_what_the_control_range_can_command() {
         let model = Model::from_xml_string(xml, "arm.xml").unwrap();
         let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
         let r = simulate(&model, &traj, ee, &[0.0; 6], &LoopParams::default()).unwrap();
-        assert!(r.metrics.rms_error_after_1s < 2e-3, "{:?}", r.metrics);
+        assert!(
+            r.metrics.rms_error_after_1s.unwrap() < 2e-3,
+            "{:?}",
+            r.metrics
+        );
         r.ticks
             .iter()
             .map(|t| t.target[1].abs())
@@ -408,13 +412,13 @@ fn menagerie_arms_run_the_built_in_trajectories() {
         report.push(format!(
             "{file}: fixed {:.3} mm, circle RMS {:.3} mm, joint limit reached {}",
             fixed.final_error * 1e3,
-            circle.rms_error_after_1s * 1e3,
+            circle.rms_error_after_1s.unwrap() * 1e3,
             fixed.hit_joint_limit || circle.hit_joint_limit
         ));
         // The control bar (issue 15): 0.5 mm on the circle. The xArm7's joints have dry
         // friction (frictionloss 1 N·m) that nothing compensates: about 1 mm is left there.
         let circle_tol = if name == "xarm7" { 2e-3 } else { 0.5e-3 };
-        let ok = fixed.final_error < 1e-3 && circle.rms_error_after_1s < circle_tol;
+        let ok = fixed.final_error < 1e-3 && circle.rms_error_after_1s.unwrap() < circle_tol;
         assert!(ok, "{}", report.join("\n"));
         // A sweep and simrun solve on the same arm, through the binary.
         let dir = workdir();
@@ -457,10 +461,10 @@ fn a_redundant_arm_keeps_tracking_when_the_posture_pull_meets_a_limit() {
     let (plain, _) = run_arm(&spec, "circle");
     let (posture, _) = run_arm_with(&spec, "circle", true);
     assert!(
-        posture.rms_error_after_1s < 3e-3,
+        posture.rms_error_after_1s.unwrap() < 3e-3,
         "with --posture: RMS {:.2} mm (without: {:.2} mm)",
-        posture.rms_error_after_1s * 1e3,
-        plain.rms_error_after_1s * 1e3
+        posture.rms_error_after_1s.unwrap() * 1e3,
+        plain.rms_error_after_1s.unwrap() * 1e3
     );
     assert!(
         posture.hit_joint_limit,
@@ -497,10 +501,67 @@ fn tight_force_ranges_saturate_and_the_arm_recovers() {
     // 40 N·m binds during the first swing only: the circle is tracked as with 150.
     let tight = run(40.0);
     assert!(tight.hit_force_limit);
-    assert!(tight.rms_error_after_1s <= 1e-4, "{tight:?}");
+    assert!(tight.rms_error_after_1s.unwrap() <= 1e-4, "{tight:?}");
     // 15 N·m is too little for the first swing (on 2.2 the arm is still 20 mm behind after
     // 1 s): it falls behind, then catches up and ends on the circle.
     let starved = run(15.0);
     assert!(starved.hit_force_limit, "{starved:?}");
     assert!(starved.final_error < 1e-4, "{starved:?}");
+}
+
+/// Issue 22 item 12: an arm of two joints moves its end effector in a plane; its
+/// manipulability is that of its own two-dimensional task, not the 0 of a 3-row determinant.
+#[test]
+fn a_planar_arm_has_a_manipulability_above_zero() {
+    let xml = r#"<mujoco>
+      <compiler angle="radian" autolimits="true"/>
+      <option timestep="0.002" gravity="0 0 0"/>
+      <worldbody>
+        <body name="upper" pos="0 0 0.5">
+          <joint name="shoulder" type="hinge" axis="0 1 0" range="-3 3" damping="1"/>
+          <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1"/>
+          <body name="fore" pos="0.3 0 0">
+            <joint name="elbow" type="hinge" axis="0 1 0" range="-3 3" damping="1"/>
+            <geom type="capsule" fromto="0 0 0 0.25 0 0" size="0.02" mass="0.5"/>
+            <site name="tip" pos="0.25 0 0"/>
+          </body>
+        </body>
+      </worldbody>
+      <actuator>
+        <position joint="shoulder" kp="200"/>
+        <position joint="elbow" kp="100"/>
+      </actuator>
+    </mujoco>"#;
+    let model = Model::from_xml_string(xml, "planar.xml").unwrap_or_else(|e| panic!("{e}"));
+    let mut traj = Trajectory::find("fixed").unwrap();
+    traj.set_fixed_goal([0.35, 0.0, 0.75]).unwrap();
+    let ee = EndEffector::find(&model, "upper", Some("tip")).unwrap();
+    let r = simulate(&model, &traj, ee, &[0.3, 0.6], &LoopParams::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(r.metrics.final_error < 1e-3, "{:?}", r.metrics);
+    assert!(
+        r.metrics.min_manipulability > 1e-3,
+        "a planar arm's manipulability is its plane's: {:?}",
+        r.metrics
+    );
+}
+
+/// Issue 22 item 12: a run shorter than 1 s has no figures after 1 s: null, and a note says why.
+#[test]
+fn a_run_shorter_than_a_second_has_no_figures_after_one_second() {
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let traj = Trajectory::find("fixed").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let params = LoopParams {
+        duration: 0.5,
+        ..LoopParams::default()
+    };
+    let r = simulate(&model, &traj, ee, traj.start.as_deref().unwrap(), &params).unwrap();
+    assert_eq!(r.metrics.rms_error_after_1s, None);
+    assert_eq!(r.metrics.max_error_after_1s, None);
+    assert!(
+        r.metrics.notes[0].contains("shorter than 1 s"),
+        "{:?}",
+        r.metrics.notes
+    );
 }

@@ -292,3 +292,68 @@ fn the_sweep_report_names_each_failed_cell_with_its_error() {
     let cells = browser.eval(&page, "[...document.querySelectorAll('#cells tbody tr')].filter(r => r.textContent.includes('failed')).length");
     assert_eq!(cells, 2);
 }
+
+/// Issue 22 item 11: with a trajectory given as a path, the heatmaps' panel titles neither
+/// overlap nor run past their picture; every text of every heatmap is checked, as the browser
+/// lays it out.
+#[test]
+fn heatmap_texts_fit_their_panels_when_the_trajectory_is_a_path() {
+    let dir = workdir();
+    std::fs::create_dir_all(dir.path().join("some/dir")).unwrap();
+    std::fs::write(
+        dir.path().join("some/dir/pose.toml"),
+        "[path]\nkind = \"fixed\"\nposition = [0.4, 0.1, 0.5]\norientation = [0, 1, 0, 0]\n",
+    )
+    .unwrap();
+    run(
+        dir.path(),
+        &[
+            "sweep",
+            "--solver",
+            "gn,gd",
+            "--step-size",
+            "0.5,1",
+            "--traj",
+            "some/dir/pose.toml,fixed",
+            "--duration",
+            "0.3",
+            "--out",
+            "sw",
+        ],
+    );
+    let report = dir.path().join("sw/report.html");
+    let mut browser = Browser::launch();
+    let page = check_report(&mut browser, &report, 1280);
+    let problems = browser.eval(
+        &page,
+        r#"(() => {
+            const out = [];
+            for (const svg of document.querySelectorAll('svg')) {
+                const s = svg.getBoundingClientRect();
+                const boxes = [...svg.querySelectorAll('text')]
+                    .filter(t => t.textContent.trim() !== '')
+                    .map(t => [t.textContent, t.getBoundingClientRect()]);
+                for (const [text, b] of boxes) {
+                    if (b.left < s.left - 0.5 || b.right > s.right + 0.5 || b.top < s.top - 0.5)
+                        out.push(`"${text}" runs past its picture`);
+                }
+                for (let i = 0; i < boxes.length; i++) for (let j = i + 1; j < boxes.length; j++) {
+                    const [ta, a] = boxes[i], [tb, b] = boxes[j];
+                    const w = Math.min(a.right, b.right) - Math.max(a.left, b.left);
+                    const h = Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top);
+                    if (w > 1 && h > 1) out.push(`"${ta}" overlaps "${tb}"`);
+                }
+            }
+            return out;
+        })()"#,
+    );
+    assert_eq!(problems, serde_json::json!([]), "{problems}");
+    let titles = browser.eval(
+        &page,
+        "[...document.querySelectorAll('svg text')].map(t => t.textContent).filter(t => t.includes('pose.toml'))",
+    );
+    assert!(
+        !titles.as_array().unwrap().is_empty(),
+        "the panels are titled with the trajectory: {titles}"
+    );
+}

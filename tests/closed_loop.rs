@@ -39,9 +39,9 @@ fn default_controller_reaches_the_fixed_goal_within_a_millimetre() {
 fn default_controller_tracks_the_circle_within_a_tenth_of_a_millimetre_rms() {
     let r = run("circle", Preset::Default);
     assert!(
-        r.metrics.rms_error_after_1s <= 1e-4,
+        r.metrics.rms_error_after_1s.unwrap() <= 1e-4,
         "RMS {} m",
-        r.metrics.rms_error_after_1s
+        r.metrics.rms_error_after_1s.unwrap()
     );
     assert_eq!(r.metrics.rms_rot_error_after_1s, None, "a position goal");
     // It really moves along the circle: the end effector spans the 0.2 m diameter.
@@ -63,9 +63,9 @@ fn the_tool_held_pointing_down_along_the_circle_stays_within_a_milliradian() {
     let rot = m.rms_rot_error_after_1s.expect("a pose goal");
     assert!(rot <= 1e-3, "orientation RMS {rot} rad");
     assert!(
-        m.rms_error_after_1s <= 1e-4,
+        m.rms_error_after_1s.unwrap() <= 1e-4,
         "position RMS {} m",
-        m.rms_error_after_1s
+        m.rms_error_after_1s.unwrap()
     );
     // Without the feed-forward of acceleration through the implicit inertia (the last
     // release's controller), the same run is far off both.
@@ -81,7 +81,7 @@ fn the_tool_held_pointing_down_along_the_circle_stays_within_a_milliradian() {
         ..LoopParams::default()
     };
     let old = simulate(&model, &traj, ee, traj.start.as_deref().unwrap(), &before).unwrap();
-    assert!(old.metrics.rms_error_after_1s > 10.0 * m.rms_error_after_1s);
+    assert!(old.metrics.rms_error_after_1s.unwrap() > 10.0 * m.rms_error_after_1s.unwrap());
 }
 
 #[test]
@@ -95,9 +95,9 @@ fn blog_controller_sags_and_lags() {
     );
     let circle = run("circle", Preset::Blog);
     assert!(
-        circle.metrics.rms_error_after_1s > 0.05,
+        circle.metrics.rms_error_after_1s.unwrap() > 0.05,
         "RMS {}",
-        circle.metrics.rms_error_after_1s
+        circle.metrics.rms_error_after_1s.unwrap()
     );
 }
 
@@ -277,35 +277,32 @@ fn no_joint_target_moves_faster_or_accelerates_harder_than_its_limit() {
 #[test]
 fn the_posture_pull_holds() {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
-    let traj = Trajectory::find("circle").unwrap();
+    // The fixed goal from q = 0: the posture pull toward home in the nullspace moves the
+    // redundant joints toward it while the goal is still reached. (On the circle the start is
+    // home turned by whole turns on three joints, the same pose: nothing to pull.)
+    let traj = Trajectory::find("fixed").unwrap();
     let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
-    // Pulling toward home in the nullspace moves the redundant joints toward it while the
-    // circle is still tracked.
     let home = model.key_qpos(model.key("home").unwrap());
-    let free = simulate(
-        &model,
-        &traj,
-        ee,
-        traj.start.as_deref().unwrap(),
-        &LoopParams::default(),
-    )
-    .unwrap();
+    let start = traj.start.as_deref().unwrap();
+    let free = simulate(&model, &traj, ee, start, &LoopParams::default()).unwrap();
     let pulled = simulate(
         &model,
         &traj,
         ee,
-        traj.start.as_deref().unwrap(),
+        start,
         &LoopParams {
             posture: Some(home.clone()),
-            posture_gain: 0.05,
+            posture_gain: 1.0,
             ..LoopParams::default()
         },
     )
     .unwrap();
+    // Home and home + 2π are the same pose on a full-turn joint: the pull takes the nearest.
     let distance = |q: &[f64]| {
+        use std::f64::consts::{PI, TAU};
         q.iter()
             .zip(&home)
-            .map(|(a, b)| (a - b).powi(2))
+            .map(|(a, b)| ((a - b + PI).rem_euclid(TAU) - PI).powi(2))
             .sum::<f64>()
             .sqrt()
     };
@@ -317,11 +314,7 @@ fn the_posture_pull_holds() {
         d_pulled < d_free - 0.1,
         "posture: {d_pulled} vs {d_free} rad from home"
     );
-    assert!(
-        pulled.metrics.rms_error_after_1s < 5e-3,
-        "{:?}",
-        pulled.metrics
-    );
+    assert!(pulled.metrics.final_error < 1e-3, "{:?}", pulled.metrics);
 }
 
 /// The largest joint target speed of a run, over all joints (rad/s).

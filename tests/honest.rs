@@ -529,3 +529,68 @@ fn the_measured_joint_speeds_are_reported_beside_the_limits() {
         "the report shows them too"
     );
 }
+
+/// The final joint positions of a run of the built-in arm with `args`.
+fn final_q(args: &[&str]) -> Vec<f64> {
+    let dir = workdir();
+    let all = [args, &["--no-render", "--no-report", "--out", "r"]].concat();
+    assert_success(&simrun(dir.path(), &all), &format!("{args:?}"));
+    let row = last_row(&dir.path().join("r"));
+    (0..6).map(|k| row[&format!("q{k}")]).collect()
+}
+
+/// Item 6: the posture gain acts (three gains, three postures, the stronger pull ending
+/// nearer home), and a full-turn joint is pulled toward home's nearest equivalent angle.
+#[test]
+fn the_posture_gain_acts_and_full_turn_joints_take_the_nearest_way_home() {
+    use std::f64::consts::{PI, TAU};
+    let home = [-PI / 2.0, -PI / 2.0, PI / 2.0, -PI / 2.0, -PI / 2.0, 0.0];
+    let from_home = |q: &[f64]| -> f64 {
+        q.iter()
+            .zip(home)
+            .map(|(a, h)| ((a - h + PI).rem_euclid(TAU) - PI).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let d: Vec<f64> = ["0.03", "0.1", "0.3"]
+        .iter()
+        .map(|g| {
+            from_home(&final_q(&[
+                "--traj",
+                "fixed",
+                "--posture",
+                "--posture-gain",
+                g,
+            ]))
+        })
+        .collect();
+    assert!(
+        d[0] > d[1] + 1e-3 && d[1] > d[2] + 1e-3,
+        "distance from home by gain: {d:?}"
+    );
+    // On the circle the start is home turned by 2π on three joints: the pull leaves wrists 1
+    // and 2 where they are (they turned by 1.3–1.4 rad before).
+    let start = [
+        3.0 * PI / 2.0,
+        -PI / 2.0,
+        PI / 2.0,
+        3.0 * PI / 2.0,
+        3.0 * PI / 2.0,
+        0.0,
+    ];
+    let with = final_q(&["--traj", "circle", "--posture"]);
+    let without = final_q(&["--traj", "circle"]);
+    for k in [3, 4] {
+        assert!(
+            (with[k] - without[k]).abs() < 0.1,
+            "joint {k}: {} with, {} without",
+            with[k],
+            without[k]
+        );
+        assert!(
+            (with[k] - start[k]).abs() < 0.5,
+            "joint {k} turned to {}",
+            with[k]
+        );
+    }
+}

@@ -350,11 +350,18 @@ fn closed_loop_runs_with_each_solver_and_with_pose_targets() {
         .split(',')
         .map(|v| v.parse().unwrap())
         .collect();
+    let column = |name: &str| {
+        csv.lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .position(|h| h == name)
+            .unwrap()
+    };
+    let (error, rot_error) = (last[column("error")], last[column("rot_error")]);
     assert!(
-        last[19] < 1e-3 && last[20] < 1e-2,
-        "final position {} m, rotation {} rad",
-        last[19],
-        last[20]
+        error < 1e-3 && rot_error < 1e-2,
+        "final position {error} m, rotation {rot_error} rad"
     );
     let out = simrun(
         dir.path(),
@@ -913,5 +920,36 @@ fn goal_at_puts_the_goal_where_the_blog_test_coordinate_puts_the_end_effector() 
         dir.path(),
         &["solve", "--goal-at", "0,0,0"],
         "--goal-at has 3 values; the arm has 6 joints",
+    );
+}
+
+/// Issue 22 item 12: at an exact elbow singularity (the elbow at 0, stretched) elbow up and
+/// elbow down are one configuration: listed once, and the singularity named.
+#[test]
+fn closed_form_lists_a_stretched_elbow_once_and_names_it() {
+    use simrun::ik::ur;
+    let model = model();
+    let mut kin = ur5e_kinematics(&model);
+    let arm = ur::UrArm::recognise(&mut kin).unwrap();
+    let q = [0.5, -1.0, 0.0, 0.0, 0.5, 0.0];
+    let pose = kin.pose(&q);
+    let (solutions, singular) = ur::all_solutions(&mut kin, &arm, &pose);
+    assert_eq!(singular, Some(ur::Singularity::Elbow), "{solutions:?}");
+    for (i, a) in solutions.iter().enumerate() {
+        assert!(a.error < 1e-9 && a.rotation_error < 1e-9, "{a:?}");
+        for b in &solutions[i + 1..] {
+            let apart = a
+                .qpos
+                .iter()
+                .zip(&b.qpos)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(apart > 1e-3, "listed twice: {:?} and {:?}", a.qpos, b.qpos);
+        }
+    }
+    assert_eq!(
+        solutions.len(),
+        4,
+        "two shoulders × two wrists, one elbow each: {solutions:?}"
     );
 }

@@ -372,7 +372,8 @@ fn trail_and_marker_keep_their_colour_in_the_gif() {
     let run = dir.path().join("run");
     let (canvases, _, _, _) = gif_canvases(&run.join("circle.gif"));
     let (mut checked, mut worst, mut total) = (0usize, 0.0f64, 0.0f64);
-    for j in [30, 45, 59] {
+    // Frame 0 too: its marker is lit from where the goal starts, unlike any later one.
+    for j in [0, 30, 45, 59] {
         let png = image::open(run.join(format!("frames/{:05}.png", 2 * j)))
             .unwrap()
             .to_rgb8();

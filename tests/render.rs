@@ -88,14 +88,23 @@ fn circle_run_writes_frames_gif_metrics_and_summary() {
     let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.len(), 1 + 6 + 6 + 3 + 3 + 1);
+    assert_eq!(
+        header.len(),
+        1 + 6 + 6 + 6 + 3 + 3 + 1,
+        "t, q, ctrl, target, ee, goal, error"
+    );
     assert_eq!(header[0], "t");
     assert_eq!(*header.last().unwrap(), "error");
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 2001);
-    let late: Vec<f64> = rows.iter().filter(|r| r[0] >= 1.0).map(|r| r[19]).collect();
+    let error = header.iter().position(|h| *h == "error").unwrap();
+    let late: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[0] >= 1.0)
+        .map(|r| r[error])
+        .collect();
     let rms = (late.iter().map(|e| e * e).sum::<f64>() / late.len() as f64).sqrt();
     assert!(rms <= 2e-3, "RMS from metrics.csv {rms}");
 

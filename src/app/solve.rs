@@ -330,6 +330,9 @@ fn all_solutions_text(
             "; wrist singularity: axes 4 and 6 in line, a continuum of solutions, shown with joint 6 at 0",
         ),
         Some(ur::Singularity::Shoulder) => text.push_str("; shoulder singularity"),
+        Some(ur::Singularity::Elbow) => text.push_str(
+            "; elbow singularity: the elbow stretched or folded, elbow up and down are one solution",
+        ),
         None => {}
     }
     text.push('\n');

@@ -273,8 +273,12 @@ fn write_page(
                     .collect(),
                 figures: [
                     r.finite.then_some(r.final_error * 1e3),
-                    r.finite.then_some(r.rms_error_after_1s * 1e3),
-                    r.finite.then_some(r.max_error_after_1s * 1e3),
+                    r.finite
+                        .then_some(r.rms_error_after_1s * 1e3)
+                        .filter(|v| v.is_finite()),
+                    r.finite
+                        .then_some(r.max_error_after_1s * 1e3)
+                        .filter(|v| v.is_finite()),
                     r.time_to_tol,
                     r.finite.then_some(r.fraction_within_tol * 100.0),
                     Some(r.wall_s),

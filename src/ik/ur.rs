@@ -27,7 +27,12 @@ const GEOMETRY_TOL: f64 = 1e-6;
 /// this (m) is the shoulder singularity.
 const SINGULAR_TOL: f64 = 1e-9;
 
-/// Where a solution family degenerated into a continuum.
+/// Elbow angles within this of stretched or folded (rad) are the elbow singularity: the two
+/// elbows' difference there is rounding, and merging them moves the pose by l·spread²/2, under
+/// 1e-12 m for the UR5e.
+const ELBOW_SPREAD: f64 = 1e-6;
+
+/// Where the solutions degenerate: a family into a continuum, or two into one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Singularity {
@@ -35,6 +40,9 @@ pub enum Singularity {
     Wrist,
     /// W on axis 1: θ1 is free; the representative has θ1 = 0.
     Shoulder,
+    /// The elbow stretched out (or folded back): elbow up and elbow down meet in one
+    /// configuration, returned once.
+    Elbow,
 }
 
 /// The solutions of one pose: joint angles as the closed form gives them (in (−π, π], not
@@ -198,7 +206,11 @@ impl UrArm {
                 let link4 = rot(&self.w1, t1) * rot(&self.a, t234);
                 let p4_t = w_t - link4 * (self.w - self.p4);
                 let p4_local = rot(&self.w1, t1).inverse() * (p4_t - self.p1) + self.p1;
-                for (phi2, phi3) in self.planar(&p4_local) {
+                let (planar, stretched) = self.planar(&p4_local);
+                if stretched {
+                    singular = singular.or(Some(Singularity::Elbow));
+                }
+                for (phi2, phi3) in planar {
                     let phi4 = t234 - phi2 - phi3;
                     let q = [
                         t1,
@@ -219,23 +231,32 @@ impl UrArm {
     }
 
     /// Turns (φ2, φ3) about `a` of joints 2 and 3 that bring the anchor of axis 4 to `goal`
-    /// (all in the frame before joint 1): elbow up and elbow down.
-    fn planar(&self, goal: &Vector3<f64>) -> Vec<(f64, f64)> {
+    /// (all in the frame before joint 1): elbow up and elbow down, and whether the two met
+    /// (the elbow singularity: within [`ELBOW_SPREAD`] of stretched or folded, one is returned).
+    fn planar(&self, goal: &Vector3<f64>) -> (Vec<(f64, f64)>, bool) {
         let flat = |x: Vector3<f64>| x - self.a * self.a.dot(&x);
         let (u2, u3) = (flat(self.p3 - self.p2), flat(self.p4 - self.p3));
         let d = flat(goal - self.p2);
         let (l2, l3) = (u2.norm(), u3.norm());
         if l2 < GEOMETRY_TOL || l3 < GEOMETRY_TOL {
-            return Vec::new();
+            return (Vec::new(), false);
         }
         // |u2 + R(a, φ3) u3|² = |d|²  ⇔  u2 · R(a, φ3) u3 = (|d|² − l2² − l3²) / 2.
         let beta = u2.dot(&self.a.cross(&u3)).atan2(u2.dot(&u3));
         let cos = (d.norm_squared() - l2 * l2 - l3 * l3) / (2.0 * l2 * l3);
         if !(-1.0 - 1e-9..=1.0 + 1e-9).contains(&cos) {
-            return Vec::new();
+            return (Vec::new(), false);
         }
         let spread = cos.clamp(-1.0, 1.0).acos();
-        dedup_angles(vec![beta + spread, beta - spread])
+        // Near stretched (spread 0) or folded (spread π) the two elbows differ by rounding
+        // (acos of 1 − ε is √(2ε), 1e-8 rad): one configuration, the singularity named.
+        let stretched = spread < ELBOW_SPREAD || std::f64::consts::PI - spread < ELBOW_SPREAD;
+        let spread = match stretched {
+            true if spread < 1.0 => 0.0,
+            true => std::f64::consts::PI,
+            false => spread,
+        };
+        let solutions = dedup_angles(vec![beta + spread, beta - spread])
             .into_iter()
             .map(|phi3| {
                 let r3 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.a), phi3);
@@ -243,7 +264,8 @@ impl UrArm {
                 let phi2 = self.a.dot(&v.cross(&d)).atan2(v.dot(&d));
                 (phi2, phi3)
             })
-            .collect()
+            .collect();
+        (solutions, stretched)
     }
 }
 

@@ -31,6 +31,72 @@ pub fn ensure_font() -> Result<(), Error> {
     }
 }
 
+/// The width (px) of `text` in the plot font at `size` px, as its glyphs' advances and kerning
+/// lay it out.
+pub fn text_width(text: &str, size: f64) -> f64 {
+    use ab_glyph::{Font, ScaleFont};
+    let Ok(font) = ab_glyph::FontRef::try_from_slice(FONT) else {
+        return 0.6 * size * text.chars().count() as f64;
+    };
+    let font = font.as_scaled(size as f32);
+    let mut width = 0.0;
+    let mut prev = None;
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = prev {
+            width += font.kern(p, id);
+        }
+        width += font.h_advance(id);
+        prev = Some(id);
+    }
+    f64::from(width)
+}
+
+/// Draws `text` with its top-left corner at `at`, glyph by glyph. plotters' ab_glyph backend
+/// puts each glyph's ink box at the pen position, dropping its left side bearing: narrow
+/// glyphs are drawn too far left, which reads as a gap after them ("0. 05", "fi xed"). Each
+/// glyph is drawn on its own here, shifted right by its bearing, so that the text is spaced as
+/// the font says.
+pub fn draw_text<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    at: (i32, i32),
+    size: f64,
+    colour: &RGBColor,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    use ab_glyph::{Font, ScaleFont};
+    let Ok(font) = ab_glyph::FontRef::try_from_slice(FONT) else {
+        return area.draw(&Text::new(
+            text.to_string(),
+            at,
+            ("sans-serif", size).into_font().color(colour),
+        ));
+    };
+    let scaled = font.as_scaled(size as f32);
+    let style = ("sans-serif", size).into_font().color(colour);
+    let mut pen = 0.0f32;
+    let mut prev = None;
+    let mut buf = [0u8; 4];
+    for c in text.chars() {
+        let id = scaled.glyph_id(c);
+        if let Some(p) = prev {
+            pen += scaled.kern(p, id);
+        }
+        prev = Some(id);
+        let bearing = scaled
+            .outline_glyph(scaled.scaled_glyph(c))
+            .map_or(0.0, |g| g.px_bounds().min.x);
+        let x = at.0 + (pen + bearing).round() as i32;
+        area.draw(&Text::new(
+            c.encode_utf8(&mut buf).to_string(),
+            (x, at.1),
+            style.clone(),
+        ))?;
+        pen += scaled.h_advance(id);
+    }
+    Ok(())
+}
+
 /// One tick as the plot draws it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlotPoint {

@@ -9,10 +9,11 @@ use crate::drive::JointDrive;
 pub struct Metrics {
     /// Error at the end of the run (m).
     pub final_error: f64,
-    /// RMS of the error over ticks with t ≥ 1 s (m); over the whole run if shorter.
-    pub rms_error_after_1s: f64,
-    /// Largest error over ticks with t ≥ 1 s (m).
-    pub max_error_after_1s: f64,
+    /// RMS of the error over ticks with t ≥ 1 s (m); `None` for a run shorter than 1 s (then
+    /// [`Metrics::notes`] says so).
+    pub rms_error_after_1s: Option<f64>,
+    /// Largest error over ticks with t ≥ 1 s (m); `None` for a run shorter than 1 s.
+    pub max_error_after_1s: Option<f64>,
     /// First time the error fell below tol (s); `None` when it never did.
     pub time_to_tol: Option<f64>,
     /// Fraction of ticks with error < tol.
@@ -21,7 +22,8 @@ pub struct Metrics {
     pub hit_joint_limit: bool,
     /// Whether any actuator reached its force limit.
     pub hit_force_limit: bool,
-    /// RMS of the orientation error over ticks with t ≥ 1 s (rad), for pose targets.
+    /// RMS of the orientation error over ticks with t ≥ 1 s (rad), for pose targets; `None`
+    /// for position goals and for runs shorter than 1 s.
     pub rms_rot_error_after_1s: Option<f64>,
     /// Ticks in which a joint's target speed or acceleration limit bound, per chain joint.
     pub limit_ticks: Vec<JointLimitTicks>,
@@ -49,6 +51,9 @@ pub struct Metrics {
     pub closest_angle: Option<f64>,
     /// Physics ticks simulated.
     pub ticks: usize,
+    /// Why a figure is missing, one sentence each: `the run is shorter than 1 s, so it has no
+    /// figures after 1 s`.
+    pub notes: Vec<String>,
 }
 
 /// How a run ended, judged at its final goal.
@@ -115,9 +120,8 @@ pub(crate) struct MetricsAccumulator {
     all: (f64, f64, usize),
     pub(crate) hit_joint_limit: bool,
     pub(crate) hit_force_limit: bool,
-    /// (sum of squared orientation errors, ticks) over ticks with t ≥ 1 s, and over all.
+    /// (sum of squared orientation errors, ticks) over ticks with t ≥ 1 s.
     rot_late: (f64, usize),
-    rot_all: (f64, usize),
     velocity_bound: Vec<usize>,
     acceleration_bound: Vec<usize>,
     min_manipulability: f64,
@@ -142,7 +146,6 @@ impl MetricsAccumulator {
             hit_joint_limit: false,
             hit_force_limit: false,
             rot_late: (0.0, 0),
-            rot_all: (0.0, 0),
             velocity_bound: Vec::new(),
             acceleration_bound: Vec::new(),
             min_manipulability: f64::INFINITY,
@@ -194,15 +197,9 @@ impl MetricsAccumulator {
         if late {
             add_to(&mut self.late);
         }
-        if let Some(r) = tick.rot_error {
-            let add_rot = |(sum, n): &mut (f64, usize)| {
-                *sum += r * r;
-                *n += 1;
-            };
-            add_rot(&mut self.rot_all);
-            if late {
-                add_rot(&mut self.rot_late);
-            }
+        if let (Some(r), true) = (tick.rot_error, late) {
+            self.rot_late.0 += r * r;
+            self.rot_late.1 += 1;
         }
     }
 
@@ -251,12 +248,12 @@ impl MetricsAccumulator {
 
     pub(crate) fn finish(self, servos: &[JointDrive], ending: Ending) -> Metrics {
         let status = self.status(&ending);
-        let (sum, max, n) = if self.late.2 > 0 { self.late } else { self.all };
-        let (rot_sum, rot_n) = if self.rot_late.1 > 0 {
-            self.rot_late
-        } else {
-            self.rot_all
-        };
+        let (sum, max, n) = self.late;
+        let (rot_sum, rot_n) = self.rot_late;
+        let mut notes = Vec::new();
+        if n == 0 {
+            notes.push("the run is shorter than 1 s, so it has no figures after 1 s".to_string());
+        }
         let limit_ticks = servos
             .iter()
             .enumerate()
@@ -268,8 +265,8 @@ impl MetricsAccumulator {
             .collect();
         Metrics {
             final_error: self.final_error,
-            rms_error_after_1s: (sum / n as f64).sqrt(),
-            max_error_after_1s: max,
+            rms_error_after_1s: (n > 0).then(|| (sum / n as f64).sqrt()),
+            max_error_after_1s: (n > 0).then_some(max),
             time_to_tol: self.time_to_tol,
             fraction_within_tol: self.within as f64 / self.all.2 as f64,
             hit_joint_limit: self.hit_joint_limit,
@@ -284,6 +281,7 @@ impl MetricsAccumulator {
             closest_distance: ending.closest.0,
             closest_angle: ending.closest.1,
             ticks: self.all.2.saturating_sub(1),
+            notes,
         }
     }
 }

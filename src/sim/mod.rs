@@ -99,6 +99,33 @@ pub fn simulate_with(
     Ok(run.summary.finish(&run.drives, ending))
 }
 
+/// The dimension of the task `kin`'s arm can do (`rows` task rows, rotation rows weighted by
+/// `rotation_weight`): the rank of its Jacobian at a generic configuration inside the joint
+/// ranges (a start pose may be singular). 3 (or 6) for a spatial arm; 2 for a planar chain or
+/// an arm of two joints.
+fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) -> usize {
+    let q: Vec<f64> = kin
+        .limits()
+        .iter()
+        .enumerate()
+        .map(|(k, &(lo, hi))| {
+            // Fractions that no two joints share, so that no axes line up by design.
+            let f = (0.29 + 0.618 * k as f64).fract();
+            if lo.is_finite() && hi.is_finite() {
+                lo + (hi - lo) * f
+            } else {
+                0.4 + 1.3 * f
+            }
+        })
+        .collect();
+    let mut jac = nalgebra::DMatrix::zeros(rows, q.len());
+    kin.evaluate(&q, rows == 6, &mut jac);
+    if rows == 6 {
+        jac.rows_mut(3, 3).scale_mut(rotation_weight);
+    }
+    crate::linalg::task_dimension(&jac)
+}
+
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
@@ -185,7 +212,7 @@ impl<'a> ClosedLoop<'a> {
         let rows = if traj.orientation.is_some() { 6 } else { 3 };
         let mut data = Data::new(model);
         data.qpos_mut().copy_from_slice(start);
-        let kin = ArmKinematics::new(model, ee)?;
+        let mut kin = ArmKinematics::new(model, ee)?;
         if let Some(home) = model.key("home") {
             data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
         }
@@ -205,12 +232,14 @@ impl<'a> ClosedLoop<'a> {
             model.integrator(),
         );
         let warnings_at_start = data.warning_counts();
+        let mut updater = TargetUpdater::new(&params.solver, rows, n);
+        updater.set_task_dimension(task_dimension(&mut kin, rows, params.rotation_weight));
         Ok(ClosedLoop {
             model,
             traj,
             ee,
             params,
-            updater: TargetUpdater::new(&params.solver, rows, n),
+            updater,
             joint_loop,
             rates,
             posture,

@@ -29,7 +29,8 @@ pub struct LoopParams {
     /// Posture (rad) the arm is drawn toward in the directions the target leaves free
     /// (the nullspace of J); `None` for none.
     pub posture: Option<Vec<f64>>,
-    /// Gain of that pull per update (0 to 1). Default 0.05.
+    /// Rate of that pull (1/s): the speed per radian (or metre) from home, before the cap at
+    /// half the speed limit; full-turn hinges aim at home's nearest equivalent angle. Default 1.
     pub posture_gain: f64,
     /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: more
     /// track closer at a small cost each (the README's controller table has the figures).
@@ -134,7 +135,7 @@ impl Default for LoopParams {
             max_joint_vel: None,
             max_joint_acc: None,
             posture: None,
-            posture_gain: 0.05,
+            posture_gain: 1.0,
             tol: 0.01,
             rot_tol: 0.01,
             updates_per_tick: 2,

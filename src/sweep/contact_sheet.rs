@@ -86,11 +86,7 @@ fn label_tile(
         [(x, y), (x + TILE.0 as i32 - 1, y + 18)],
         RGBColor(0, 0, 0).mix(0.55).filled(),
     ))?;
-    root.draw(&Text::new(
-        label.to_string(),
-        (x + 4, y + 3),
-        ("sans-serif", 13).into_font().color(&WHITE),
-    ))?;
+    crate::output::plot::draw_text(&root, label, (x + 4, y + 3), 13.0, &WHITE)?;
     root.present()?;
     Ok(())
 }

@@ -30,7 +30,11 @@ pub const METRICS: [Metric; 4] = [
     Metric {
         name: "rms_error_after_1s",
         title: "RMS error after 1 s (mm)",
-        value: |r| r.finite.then_some(r.rms_error_after_1s * 1e3),
+        value: |r| {
+            r.finite
+                .then_some(r.rms_error_after_1s * 1e3)
+                .filter(|v| v.is_finite())
+        },
         log: true,
     },
     Metric {
@@ -113,12 +117,17 @@ impl<'a> Layout<'a> {
         // axes) and of the others that vary.
         let extras = varying_extras(rows);
         let (x_axis, y_axis) = (axis("damping"), axis("step-size"));
+        // Only what varies names a panel: a value every cell shares says nothing there.
+        let varies = |i: usize| {
+            rows.iter()
+                .any(|r| r.cell.values[i] != rows[0].cell.values[i])
+        };
+        let named: Vec<usize> = (0..PARAMS.len())
+            .filter(|&i| PARAMS[i].column && i != x_axis && i != y_axis && varies(i))
+            .collect();
         for r in rows {
             let c = &r.cell;
-            let mut key: Vec<String> = (0..PARAMS.len())
-                .filter(|&i| PARAMS[i].column && i != x_axis && i != y_axis)
-                .map(|i| c.values[i].to_string())
-                .collect();
+            let mut key: Vec<String> = named.iter().map(|&i| c.values[i].to_string()).collect();
             key.extend(extras_of(c, &extras));
             panels.entry(key.join(" · ")).or_default().push(r);
         }
@@ -133,8 +142,13 @@ impl<'a> Layout<'a> {
             v
         };
         let (dampings, steps) = (axis_values(x_axis), axis_values(y_axis));
+        // Each panel as wide as its grid, and as its title (13 px, within the chart's margins).
+        let widest_title = panels
+            .keys()
+            .map(|t| crate::output::plot::text_width(t, 13.0))
+            .fold(0.0, f64::max);
         let (pw, ph) = (
-            90 + 70 * dampings.len() as u32,
+            (90 + 70 * dampings.len() as u32).max(widest_title.ceil() as u32 + 40),
             90 + 40 * steps.len() as u32,
         );
         let cols = (panels.len() as u32).clamp(1, 3);
@@ -147,7 +161,17 @@ impl<'a> Layout<'a> {
             steps,
             cols,
             rows_n,
-            size: (pw * cols, ph * rows_n + 40),
+            // Wide enough for the longest metric's title (18 px) too.
+            size: (
+                (pw * cols).max(
+                    METRICS
+                        .iter()
+                        .map(|m| crate::output::plot::text_width(m.title, 18.0).ceil() as u32 + 20)
+                        .max()
+                        .unwrap_or(0),
+                ),
+                ph * rows_n + 40,
+            ),
             all: rows,
         }
     }

@@ -78,8 +78,8 @@ impl Row {
                 finite: true,
                 final_error: m.final_error,
                 time_to_tol: m.time_to_tol,
-                rms_error_after_1s: m.rms_error_after_1s,
-                max_error_after_1s: m.max_error_after_1s,
+                rms_error_after_1s: m.rms_error_after_1s.unwrap_or(f64::NAN),
+                max_error_after_1s: m.max_error_after_1s.unwrap_or(f64::NAN),
                 fraction_within_tol: m.fraction_within_tol,
                 hit_joint_limit: m.hit_joint_limit,
                 hit_force_limit: m.hit_force_limit,
@@ -483,15 +483,17 @@ pub fn merge(dir: &Path) -> Result<MergeReport, Error> {
     })
 }
 
-/// The best row of each trajectory by RMS error after 1 s (finite runs only).
+/// The best row of each trajectory by RMS error after 1 s (finite runs only); a cell shorter
+/// than 1 s, which has no such figure, is ranked by its final error.
 pub fn best_per_trajectory(rows: &[Row]) -> BTreeMap<String, &Row> {
+    let rank = |r: &Row| match r.rms_error_after_1s {
+        rms if rms.is_finite() => rms,
+        _ => r.final_error,
+    };
     let mut best: BTreeMap<String, &Row> = BTreeMap::new();
-    for r in rows
-        .iter()
-        .filter(|r| r.finite && r.rms_error_after_1s.is_finite())
-    {
+    for r in rows.iter().filter(|r| r.finite && rank(r).is_finite()) {
         let slot = best.entry(r.cell.traj().to_string()).or_insert(r);
-        if r.rms_error_after_1s < slot.rms_error_after_1s {
+        if rank(r) < rank(slot) {
             *slot = r;
         }
     }

@@ -69,7 +69,7 @@ pub fn table(rows: &[Row]) -> String {
             } else {
                 "unstable".into()
             },
-            if r.finite {
+            if r.finite && r.rms_error_after_1s.is_finite() {
                 format!("{:.2}", r.rms_error_after_1s * 1e3)
             } else {
                 "-".into()

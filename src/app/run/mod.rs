@@ -413,12 +413,13 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         })
         .unwrap_or_default();
     println!(
-        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {:.2} mm, tol reached {}; {}{}",
+        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {}, tol reached {}; {}{}",
         report.dir.display(),
         m.ticks,
         report.frames,
         m.final_error * 1e3,
-        m.rms_error_after_1s * 1e3,
+        m.rms_error_after_1s
+            .map_or("none (shorter than 1 s)".to_string(), |r| format!("{:.2} mm", r * 1e3)),
         m.time_to_tol.map_or("never".to_string(), |t| format!("at {t:.3} s")),
         m.status.name().replace('_', " "),
         m.held_back_by

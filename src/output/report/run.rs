@@ -217,8 +217,9 @@ fn metrics_table(s: &Summary) -> Markup {
     html! {
         div.scroll { table.kv {
             tr { td { "final error" } td { (mm(m.final_error)) } }
-            tr { td { "RMS error after 1 s" } td { (mm(m.rms_error_after_1s)) } }
-            tr { td { "max error after 1 s" } td { (mm(m.max_error_after_1s)) } }
+            tr { td { "RMS error after 1 s" } td { (after_1s(m.rms_error_after_1s)) } }
+            tr { td { "max error after 1 s" } td { (after_1s(m.max_error_after_1s)) } }
+            @for note in &m.notes { tr { td { "note" } td { (note) } } }
             @if let Some(rot) = m.rms_rot_error_after_1s {
                 tr { td { "RMS orientation error after 1 s" } td { (angle(rot)) } }
             }
@@ -298,4 +299,9 @@ fn measured(values: &[f64], limits: &[f64]) -> String {
         .map(|(v, l)| format!("{v:.3} ({l:.3})"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// A figure over the ticks after 1 s, or why there is none.
+fn after_1s(metres: Option<f64>) -> String {
+    metres.map_or("none (the run is shorter than 1 s)".into(), mm)
 }

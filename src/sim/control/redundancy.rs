@@ -20,13 +20,48 @@ pub fn add_nullspace_motion(
     q: &DVector<f64>,
     law: &UpdateLaw<'_>,
     joint_ranges: &[(f64, f64)],
+    hinges: &[bool],
 ) {
     if let Some((home, gain)) = law.posture {
-        *dq += nullspace_posture(jac, q, home, gain, law);
+        // The gain is a rate (1/s): over one update the pull covers gain · (home − q) · the
+        // update's share of the tick.
+        let per_update = law.dt / f64::from(law.updates().max(1));
+        let toward = nearest_equivalent(home, q, joint_ranges, hinges);
+        *dq += nullspace_posture(jac, q, toward.as_slice(), gain * per_update, law);
     }
     if let Some(away) = away_from_ends(joint_ranges, q, jac.nrows()) {
         *dq += nullspace_posture(jac, q, away.as_slice(), 1.0, law);
     }
+}
+
+/// `home` as the pull should aim at it from `q`: a hinge whose range spans a full turn (or
+/// more) aims at the equivalent angle nearest to where it is, inside its range, since home and
+/// home + 2π are the same pose; every other joint at `home` as given.
+fn nearest_equivalent(
+    home: &[f64],
+    q: &DVector<f64>,
+    ranges: &[(f64, f64)],
+    hinges: &[bool],
+) -> DVector<f64> {
+    use std::f64::consts::{PI, TAU};
+    DVector::from_iterator(
+        home.len(),
+        home.iter().enumerate().map(|(k, &h)| {
+            let (lo, hi) = ranges[k];
+            if !hinges.get(k).copied().unwrap_or(false) || hi - lo < TAU {
+                return h;
+            }
+            let near = q[k] + (h - q[k] + PI).rem_euclid(TAU) - PI;
+            // The nearest one may lie past a range's end; the next one over is then inside.
+            if near > hi {
+                near - TAU
+            } else if near < lo {
+                near + TAU
+            } else {
+                near
+            }
+        }),
+    )
 }
 
 /// For an arm with joints to spare (more joints than task rows), the configuration a joint
@@ -112,6 +147,7 @@ pub fn hold_at_limits(
     system: &StepSystem<'_>,
     law: &UpdateLaw<'_>,
     joint_ranges: &[(f64, f64)],
+    hinges: &[bool],
     ranges: &[(f64, f64)],
     target: &DVector<f64>,
     dq: &mut DVector<f64>,
@@ -149,7 +185,7 @@ pub fn hold_at_limits(
         let mut free = system
             .solver
             .step(&jacobian, &residual, system.extra_damping)?;
-        add_nullspace_motion(&mut free, &jacobian, target, law, joint_ranges);
+        add_nullspace_motion(&mut free, &jacobian, target, law, joint_ranges, hinges);
         for (k, step) in held.iter().enumerate() {
             if let Some(step) = step {
                 free[k] = *step;

@@ -8,7 +8,7 @@ use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
 use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
 use super::UpdateLaw;
 use crate::ik::{self, IkError, Kinematics, Solver, SolverOptions, Target};
-use crate::linalg::{manipulability, smallest_singular_value};
+use crate::linalg::{manipulability_in, smallest_singular_value};
 use crate::traj::GoalMotion;
 
 /// The smallest singular value (m/rad) below which [`singularity_damping`] grows.
@@ -38,7 +38,8 @@ pub struct TargetUpdate<'a> {
     pub acceleration: &'a DVector<f64>,
     /// Which rate limit bound the step, if any.
     pub bound: Bound,
-    /// The manipulability of the task Jacobian at the targets ([`manipulability`]).
+    /// The manipulability of the task Jacobian at the targets, over the task's own dimension
+    /// ([`manipulability_in`]).
     pub manipulability: f64,
     /// How far (m) the targets' own end effector is from the goal: what the arm can at best
     /// reach.
@@ -64,6 +65,9 @@ pub struct TargetUpdater {
     /// This tick's reachable ranges: the joint ranges, narrowed to where each joint can still
     /// brake before their ends.
     ranges: Vec<(f64, f64)>,
+    /// The task's own dimension (see [`crate::linalg::task_dimension`]), for the
+    /// manipulability: the rows, unless the arm cannot span them.
+    task_dim: usize,
 }
 
 impl TargetUpdater {
@@ -80,7 +84,13 @@ impl TargetUpdater {
             acceleration: DVector::zeros(nv),
             feedforward: FeedForward::new(rows, nv),
             ranges: vec![(f64::NEG_INFINITY, f64::INFINITY); nv],
+            task_dim: rows,
         }
+    }
+
+    /// Sets the task's own dimension, when the arm spans fewer directions than the rows.
+    pub fn set_task_dimension(&mut self, dim: usize) {
+        self.task_dim = dim;
     }
 
     /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward `goal`,
@@ -104,7 +114,8 @@ impl TargetUpdater {
         // and acceleration mapped through the Jacobian at the new targets when they follow the
         // goal (kinematic targets).
         let mut pose = kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
-        let mut manipulability = manipulability(&self.jacobian, law.rotation_weight);
+        let mut manipulability =
+            manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
         if law.options.kinematic_targets {
             self.feedforward.goal_motion(
                 law,
@@ -126,7 +137,7 @@ impl TargetUpdater {
         let bound = self.limit(law, kin.limits(), target);
         if bound != Bound::default() {
             pose = kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
-            manipulability = crate::linalg::manipulability(&self.jacobian, law.rotation_weight);
+            manipulability = manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
         }
         // Kept for the next tick: the limits compare with what the targets did.
         self.last_velocity.copy_from(target);
@@ -191,14 +202,29 @@ impl TargetUpdater {
             let mut dq = self
                 .solver
                 .step(&self.jacobian, &self.residual, extra_damping)?;
-            add_nullspace_motion(&mut dq, &self.jacobian, target, law, kin.limits());
+            add_nullspace_motion(
+                &mut dq,
+                &self.jacobian,
+                target,
+                law,
+                kin.limits(),
+                kin.periodic(),
+            );
             let system = StepSystem {
                 solver: &*self.solver,
                 jacobian: &self.jacobian,
                 residual: &self.residual,
                 extra_damping,
             };
-            hold_at_limits(&system, law, kin.limits(), &self.ranges, target, &mut dq)?;
+            hold_at_limits(
+                &system,
+                law,
+                kin.limits(),
+                kin.periodic(),
+                &self.ranges,
+                target,
+                &mut dq,
+            )?;
             *target += dq;
             clamp_to_ranges(target, &self.ranges);
             moved = true;
