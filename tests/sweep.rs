@@ -321,7 +321,7 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
         (&["--step-size", "0"], "--step-size must be above 0, got 0"),
         (&["--max-joint-vel", "0"], "--max-joint-vel"),
         (&["--max-joint-vel", "none,x"], "not a number"),
-        (&["--posture-gain", "2"], "--posture-gain"),
+        (&["--posture-gain", "200"], "--posture-gain"),
         (&["--rotation-weight", "0,1"], "--rotation-weight"),
         (&["--shard", "5/4"], "--shard"),
         (&["--solver", "newton"], "unknown solver"),

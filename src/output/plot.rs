@@ -697,4 +697,48 @@ mod tests {
         assert!(points.iter().any(|p| p.t == 123_457.0 && p.error == 9.0));
         assert!(points.iter().any(|p| p.t == 200_003.0 && p.error == -1.0));
     }
+
+    /// The inked columns of `text` drawn at 13 px by `draw` (white on black), as separate
+    /// runs: one per glyph when the glyphs stand apart as the font spaces them.
+    fn ink_runs(draw: impl Fn(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>)) -> usize {
+        let (w, h) = (120u32, 24u32);
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        {
+            let area = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            draw(&area);
+            area.present().unwrap();
+        }
+        let inked: Vec<bool> = (0..w as usize)
+            .map(|x| (0..h as usize).any(|y| buf[(y * w as usize + x) * 3] > 60))
+            .collect();
+        inked.windows(2).filter(|p| p[1] && !p[0]).count() + usize::from(inked[0])
+    }
+
+    /// Issue 22 item 11: labels keep their glyphs where the font puts them. plotters alone
+    /// draws each glyph's ink at the pen, without its left bearing, so a narrow glyph sits
+    /// against the one before it and leaves a gap after ("0. 05"); drawn glyph by glyph at
+    /// their bearings, every glyph of these numbers stands apart.
+    #[test]
+    fn labels_are_spaced_as_the_font_says() {
+        ensure_font().unwrap();
+        for text in ["0.05", "0.25", "20.5"] {
+            let glyphs = text.chars().count();
+            let ours = ink_runs(|a| draw_text(a, text, (2, 4), 13.0, &WHITE).unwrap());
+            let plain = ink_runs(|a| {
+                a.draw(&Text::new(
+                    text,
+                    (2, 4),
+                    ("sans-serif", 13).into_font().color(&WHITE),
+                ))
+                .unwrap()
+            });
+            assert_eq!(ours, glyphs, "{text:?}: glyphs run together");
+            if text == "0.05" {
+                assert!(
+                    plain < glyphs,
+                    "plotters now spaces \"0.05\" itself; draw_text may go"
+                );
+            }
+        }
+    }
 }
