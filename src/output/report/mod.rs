@@ -128,6 +128,16 @@ pub fn command_line(args: &[String], mujoco_gl: Option<&str>) -> String {
 mod tests {
     use super::*;
 
+    /// Issue 22 item 12: a small angle is shown in a unit that shows it (an orientation RMS
+    /// of 1.1e-5 rad read "0.0000 rad").
+    #[test]
+    fn angles_are_shown_in_a_unit_that_shows_them() {
+        assert_eq!(angle(1.1e-5), "11.000 µrad");
+        assert_eq!(angle(2.5e-3), "2.500 mrad");
+        assert_eq!(angle(0.5), "0.5000 rad");
+        assert_eq!(angle(0.0), "0.0000 rad");
+    }
+
     #[test]
     fn shell_quoting_keeps_plain_words_and_quotes_the_rest() {
         assert_eq!(shell_quote("--goal"), "--goal");
