@@ -45,7 +45,8 @@ pub struct Metrics {
     /// NAME at its force limit`.
     pub held_back_by: Option<String>,
     /// The closest the arm can get to the final goal inside its joint ranges, as static IK
-    /// (with restarts) finds it (m): about 0 for a goal within reach.
+    /// (with restarts) finds it (m): about 0 for a goal within reach. For a run that reached
+    /// its goal, the run's own final error (static IK is not needed to judge it).
     pub closest_distance: f64,
     /// The same for a held orientation (rad).
     pub closest_angle: Option<f64>,
@@ -228,6 +229,14 @@ impl MetricsAccumulator {
             q0[k] = tick.q[k];
         }
         *t0 = tick.t;
+    }
+
+    /// The final errors when the arm ended within the tolerances: then no static solve is
+    /// needed to judge the run.
+    pub(crate) fn reached(&self) -> Option<(f64, Option<f64>)> {
+        let within =
+            self.final_error <= self.tol && self.final_rot_error.is_none_or(|r| r <= self.rot_tol);
+        within.then_some((self.final_error, self.final_rot_error))
     }
 
     /// Reached if the arm ended within the tolerances; else unreachable when static IK finds

@@ -388,9 +388,16 @@ impl<'a> ClosedLoop<'a> {
         Ok(())
     }
 
-    /// How the run ended at time `t`: the closest static IK gets to the final goal inside the
-    /// joint ranges (LM with restarts, from where the arm ended), and what held the arm.
+    /// How the run ended at time `t`: unless it reached the goal, the closest static IK gets
+    /// to the final goal inside the joint ranges (LM with restarts, from where the arm ended),
+    /// and what held the arm.
     fn ending(&mut self, t: f64) -> Result<Ending, Error> {
+        if let Some(closest) = self.summary.reached() {
+            return Ok(Ending {
+                closest,
+                held_by: None,
+            });
+        }
         let goal = self.traj.target(t);
         let defaults = crate::ik::SolveOptions::default();
         let opts = crate::ik::SolveOptions {
