@@ -471,9 +471,10 @@ fn sweep_merge_renders_the_best_cell_and_the_sheet_of_a_sharded_sweep() {
     assert!(page.contains("contact-sheet.gif"));
 }
 
-/// Item 7: the limits hold for the targets; the summary reports the measured joints' maxima
-/// beside them (finite differences of `metrics.csv`'s q, which now also has the targets), and
-/// `limit_ticks.acceleration` counts only ticks where the acceleration limit bound.
+/// Item 7: the measured joints keep the speed and acceleration limits within 2%; the summary
+/// reports their maxima beside the limits (finite differences of `metrics.csv`'s q, which now
+/// also has the targets), and `limit_ticks.acceleration` counts only ticks where the
+/// acceleration limit bound.
 #[test]
 fn the_measured_joint_speeds_are_reported_beside_the_limits() {
     let dir = workdir();
@@ -519,10 +520,27 @@ fn the_measured_joint_speeds_are_reported_beside_the_limits() {
     }
     let reported = m["measured_max_joint_vel"][0].as_f64().unwrap();
     assert!(
+        reported <= 0.2 * 1.02,
+        "shoulder pan measured at {reported} rad/s against 0.2"
+    );
+    assert!(
         (reported - fastest).abs() < 1e-9 * fastest.max(1.0),
         "{reported} against {fastest}"
     );
     assert_eq!(m["measured_max_joint_acc"].as_array().unwrap().len(), 6);
+    // Every joint within 2% of its limits, on every built-in trajectory.
+    for traj in ["fixed", "circle", "square", "circle_down"] {
+        let m = run_status(&["--traj", traj]);
+        for (kind, limit) in [("vel", std::f64::consts::PI), ("acc", 20.0)] {
+            for v in m[format!("measured_max_joint_{kind}")].as_array().unwrap() {
+                let v = v.as_f64().unwrap();
+                assert!(
+                    v <= limit * 1.02,
+                    "{traj}: a joint's {kind} {v} against {limit}"
+                );
+            }
+        }
+    }
     let page = std::fs::read_to_string(dir.path().join("r/report.html")).unwrap();
     assert!(
         page.contains("largest measured joint speed"),

@@ -28,9 +28,8 @@ pub struct Metrics {
     /// Ticks in which a joint's target speed or acceleration limit bound, per chain joint.
     pub limit_ticks: Vec<JointLimitTicks>,
     /// The measured joints' largest speed over the run, per chain joint (rad/s or m/s): finite
-    /// differences of q between ticks. The limits (`parameters.max_joint_vel`) hold for the
-    /// joint targets; the joints follow them through the servo or torque loop, and can pass
-    /// them by what that loop's lag makes up.
+    /// differences of q between ticks, beside the limits (`parameters.max_joint_vel`), which
+    /// the joints keep where simrun closes their loop, and their targets everywhere.
     pub measured_max_joint_vel: Vec<f64>,
     /// The same for acceleration (rad/s² or m/s²), second differences of q from the third
     /// tick on.

@@ -230,7 +230,8 @@ impl<'a> ClosedLoop<'a> {
             dt,
             &drives,
             model.integrator(),
-        );
+        )
+        .limiting(&rates);
         let warnings_at_start = data.warning_counts();
         let mut updater = TargetUpdater::new(&params.solver, rows, n);
         updater.set_task_dimension(task_dimension(&mut kin, rows, params.rotation_weight));

@@ -60,6 +60,10 @@ pub struct JointLoop {
     dt: f64,
     /// Per chain joint (N·m·s/rad); zeros without [`LoopOptions::implicit_inertia`].
     implicit: Vec<f64>,
+    /// Per chain joint, the speed and acceleration limits the joint itself keeps where simrun
+    /// closes its loop ([`JointLoop::limiting`]); infinite for none.
+    max_vel: Vec<f64>,
+    max_acc: Vec<f64>,
 }
 
 impl JointLoop {
@@ -82,12 +86,42 @@ impl JointLoop {
                 }
             })
             .collect();
+        let n = drives.len();
         JointLoop {
             options,
             kp: omega * omega,
             kd: 2.0 * omega,
             dt,
             implicit,
+            max_vel: vec![f64::INFINITY; n],
+            max_acc: vec![f64::INFINITY; n],
+        }
+    }
+
+    /// The loop keeping each joint within `rates`: where simrun closes a joint's loop, the
+    /// acceleration it asks for is capped at the joint's acceleration limit, and at what takes
+    /// its speed to the speed limit within the tick. The targets already keep the limits; the
+    /// cap keeps the PD's correction of the joint's lag from taking the joint past them (it
+    /// did by 13% in speed and 15% in acceleration at the start of a limited motion).
+    pub fn limiting(mut self, rates: &super::RateLimits) -> JointLoop {
+        self.max_vel.clone_from(&rates.velocity);
+        self.max_acc.clone_from(&rates.acceleration);
+        self
+    }
+
+    /// `a` (the acceleration asked of chain joint `k`, moving at `qd`) within the joint's
+    /// limits: |a| ≤ a_max, and |qd + a·dt| ≤ v_max (a joint already faster than that is
+    /// slowed at a_max).
+    fn within_limits(&self, k: usize, a: f64, qd: f64) -> f64 {
+        let (v, acc) = (self.max_vel[k], self.max_acc[k]);
+        let hi = acc.min((v - qd) / self.dt);
+        let lo = (-acc).max((-v - qd) / self.dt);
+        if lo <= hi {
+            a.clamp(lo, hi)
+        } else if qd > 0.0 {
+            -acc
+        } else {
+            acc
         }
     }
 
@@ -127,6 +161,7 @@ impl JointLoop {
             };
             if self.closes(d) {
                 a += self.kd * (velocity - qd) + self.kp * (target[k] - q);
+                a = self.within_limits(k, a, qd);
             }
             accel[d.dof_adr] = a;
         }
