@@ -41,12 +41,6 @@ pub struct TargetUpdate<'a> {
     /// The manipulability of the task Jacobian at the targets, over the task's own dimension
     /// ([`manipulability_in`]).
     pub manipulability: f64,
-    /// How far (m) the targets' own end effector is from the goal: what the arm can at best
-    /// reach.
-    pub target_error: f64,
-    /// How far (rad) the targets' own end effector is turned from the goal's orientation, for
-    /// pose goals (0 otherwise).
-    pub target_rot_error: f64,
 }
 
 /// Moves the joint targets toward the goal each tick: one solver and the buffers it reuses,
@@ -113,7 +107,7 @@ impl TargetUpdater {
         // Where the targets would go, and how they would move there: the goal's own velocity
         // and acceleration mapped through the Jacobian at the new targets when they follow the
         // goal (kinematic targets).
-        let mut pose = kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
+        kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
         let mut manipulability =
             manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
         if law.options.kinematic_targets {
@@ -136,7 +130,7 @@ impl TargetUpdater {
         }
         let bound = self.limit(law, kin.limits(), target);
         if bound != Bound::default() {
-            pose = kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
+            kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
             manipulability = manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
         }
         // Kept for the next tick: the limits compare with what the targets did.
@@ -148,10 +142,6 @@ impl TargetUpdater {
             acceleration: &self.acceleration,
             bound,
             manipulability,
-            target_error: (goal.position - pose.position).norm(),
-            target_rot_error: goal
-                .orientation
-                .map_or(0.0, |g| ik::rotation_error(&g, &pose.orientation).norm()),
         })
     }
 
