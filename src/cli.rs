@@ -413,6 +413,20 @@ pub struct RunArgs {
     #[arg(long, default_value_t = LoopParams::default().posture_gain, value_name = "K", requires = "posture")]
     pub posture_gain: f64,
 
+    /// Distance (m) the arm keeps from the world's geometry and from itself.
+    #[arg(long, default_value_t = crate::sim::control::avoid::DEFAULT_MARGIN, value_name = "M", conflicts_with = "no_collision")]
+    pub collision_margin: f64,
+
+    /// Rate (1/s) at which the room above --collision-margin may close: the arm approaches a
+    /// geom no faster than this times the room left.
+    #[arg(long, default_value_t = crate::sim::control::avoid::DEFAULT_GAIN, value_name = "K", conflicts_with = "no_collision")]
+    pub collision_gain: f64,
+
+    /// Let the arm press into the world's geometry (no collision avoidance; distances are still
+    /// measured and reported).
+    #[arg(long)]
+    pub no_collision: bool,
+
     /// Metres per radian when weighing orientation error against position error.
     #[arg(long, default_value_t = LoopParams::default().rotation_weight, value_name = "M")]
     pub rotation_weight: f64,

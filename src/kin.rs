@@ -83,6 +83,20 @@ pub struct ArmKinematics {
     limits: Vec<(f64, f64)>,
     /// Per joint: a hinge, whose kinematics repeat every 2π turn.
     hinges: Vec<bool>,
+    /// Each chain body's world frame at the last evaluation, with the number of chain joints
+    /// from the root through it (the Jacobian columns that move it).
+    frames: Vec<BodyFrame>,
+}
+
+/// A chain body's world frame at the last evaluated configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyFrame {
+    /// Origin (m).
+    pub position: Vector3<f64>,
+    /// Orientation.
+    pub orientation: UnitQuaternion<f64>,
+    /// The chain joints that move it: the first this many, root first.
+    pub joints: usize,
 }
 
 impl ArmKinematics {
@@ -106,7 +120,24 @@ impl ArmKinematics {
             axes: Vec::with_capacity(joints),
             limits,
             hinges,
+            frames: Vec::new(),
         })
+    }
+
+    /// Each chain body's world frame at the last evaluated configuration, root first.
+    pub fn frames(&self) -> &[BodyFrame] {
+        &self.frames
+    }
+
+    /// The linear velocity Jacobian column of chain joint `k` at the world point `point`
+    /// (on a body that joint moves), at the last evaluated configuration.
+    pub fn point_column(&self, k: usize, point: &Vector3<f64>) -> Vector3<f64> {
+        let (_, hinge, anchor, axis) = self.axes[k];
+        if hinge {
+            axis.cross(&(point - anchor))
+        } else {
+            axis
+        }
     }
 
     /// Number of chain joints: the length of `q` and the Jacobian's columns.
@@ -150,6 +181,7 @@ impl ArmKinematics {
         let mut pos = Vector3::zeros();
         let mut quat = UnitQuaternion::identity();
         self.axes.clear();
+        self.frames.clear();
         let mut k = 0;
         for body in &self.chain {
             pos += quat * body.pos;
@@ -170,6 +202,11 @@ impl ArmKinematics {
                 k += 1;
             }
             quat.renormalize_fast();
+            self.frames.push(BodyFrame {
+                position: pos,
+                orientation: quat,
+                joints: k,
+            });
         }
         Pose {
             position: pos + quat * self.tip.0,

@@ -20,6 +20,7 @@
 //!   concern ([`sim::control`]: target update, feed-forward, rate limits, redundancy,
 //!   actuation) and the run's metrics ([`sim::metrics`]).
 //! - [`arm`]: the model, its end effector and its start pose: one copy of each rule.
+//! - [`world`]: the arm among the world's geometry: the pairs near it each tick.
 //! - [`kin`]: the end effector's chain kinematics for the solvers.
 //! - [`drive`]: which actuator drives each chain joint, and how (servo or motor).
 //! - [`traj`]: goal trajectories, built in and from TOML files.
@@ -58,6 +59,7 @@ pub mod render;
 pub mod sim;
 pub mod sweep;
 pub mod traj;
+pub mod world;
 
 /// A request to stop, passed down to the loops that can take long (the closed loop, static
 /// IK, rendering, sweeps): they check it between ticks, attempts, frames or cells and end

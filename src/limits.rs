@@ -103,6 +103,11 @@ pub const MAX_JOINT_ACC: Bounds = Bounds::new("--max-joint-acc", 0.0, true, 1e6)
 /// Nullspace posture gain (1/s): the pull's speed per radian (or metre) from home; at most
 /// 100/s, a time constant of 10 ms.
 pub const POSTURE_GAIN: Bounds = Bounds::new("--posture-gain", 0.0, false, 100.0);
+/// The distance the arm keeps from the world's geometry (m): up to 0.5 m.
+pub const COLLISION_MARGIN: Bounds = Bounds::new("--collision-margin", 0.0, false, 0.5);
+/// The rate at which the room above that margin may close (1/s): above 0, at most one tick's
+/// worth of the whole room at the finest timestep simrun runs (1/dt caps it anyway).
+pub const COLLISION_GAIN: Bounds = Bounds::new("--collision-gain", 0.0, true, 1e4);
 /// Run length (s of simulated time): at most an hour.
 pub const DURATION: Bounds = Bounds::new("--duration", 0.0, true, 3600.0);
 /// Frame rate (Hz of simulated time).

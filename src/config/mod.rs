@@ -13,6 +13,7 @@ use crate::ik::SolverOptions;
 use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
 use crate::mj::GlRequest;
 use crate::render::CameraSpec;
+use crate::sim::control::Avoidance;
 use crate::sim::{LoopParams, PerJoint};
 use crate::traj::Trajectory;
 use crate::Error;
@@ -80,6 +81,9 @@ pub enum Flag {
     Posture,
     PostureGain,
     Bandwidth,
+    CollisionMargin,
+    CollisionGain,
+    NoCollision,
     Fps,
     Size,
     Gl,
@@ -89,7 +93,7 @@ pub enum Flag {
 
 impl Flag {
     /// Every flag, in the report's order.
-    pub const ALL: [Flag; 25] = [
+    pub const ALL: [Flag; 28] = [
         Flag::Traj,
         Flag::Goal,
         Flag::Quat,
@@ -110,6 +114,9 @@ impl Flag {
         Flag::Posture,
         Flag::PostureGain,
         Flag::Bandwidth,
+        Flag::CollisionMargin,
+        Flag::CollisionGain,
+        Flag::NoCollision,
         Flag::Fps,
         Flag::Size,
         Flag::Gl,
@@ -140,6 +147,9 @@ impl Flag {
             Flag::Posture => "--posture",
             Flag::PostureGain => "--posture-gain",
             Flag::Bandwidth => "--bandwidth",
+            Flag::CollisionMargin => "--collision-margin",
+            Flag::CollisionGain => "--collision-gain",
+            Flag::NoCollision => "--no-collision",
             Flag::Fps => "--fps",
             Flag::Size => "--size",
             Flag::Gl => "--gl",
@@ -257,6 +267,14 @@ impl RunConfig {
                 duration,
                 fps,
                 bandwidth: limits::BANDWIDTH.check(cli.bandwidth)?,
+                avoidance: if cli.no_collision {
+                    None
+                } else {
+                    Some(Avoidance {
+                        margin: limits::COLLISION_MARGIN.check(cli.collision_margin)?,
+                        gain: limits::COLLISION_GAIN.check(cli.collision_gain)?,
+                    })
+                },
             },
             width,
             height,

@@ -187,3 +187,16 @@ pub const WARNING_KINDS: [&str; 7] = [
     "Nan, Inf or huge value in CTRL at actuator {}: the simulation is unstable",
 ];
 const _: () = assert!(WARNING_KINDS.len() == ffi::mjNWARNING as usize);
+
+/// The two bodies of a `<pair>` or `<exclude>` signature: `(b1 + 1) << 16 | (b2 + 1)` in 2.2,
+/// `b1 << 16 | b2` in current MuJoCo.
+pub(crate) fn signature_bodies(signature: i32) -> [usize; 2] {
+    #[cfg(not(mujoco3))]
+    const OFFSET: i32 = 1;
+    #[cfg(mujoco3)]
+    const OFFSET: i32 = 0;
+    [
+        ((signature >> 16) - OFFSET).max(0) as usize,
+        ((signature & 0xFFFF) - OFFSET).max(0) as usize,
+    ]
+}

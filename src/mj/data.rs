@@ -51,7 +51,7 @@ impl<'m> Data<'m> {
         self.model
     }
 
-    fn raw(&self) -> &ffi::mjData {
+    pub(super) fn raw(&self) -> &ffi::mjData {
         // SAFETY: ptr came from mj_makeData and stays valid until Drop.
         unsafe { self.ptr.as_ref() }
     }

@@ -8,6 +8,7 @@
 //! error anyway, simrun prints it on one line and exits with [`EXIT_MUJOCO_FATAL`] instead of
 //! blocking on stdin as the default handler does.
 
+mod collision;
 mod compat;
 mod data;
 mod ffi;
@@ -19,6 +20,7 @@ use std::ffi::CStr;
 use std::os::raw::c_char;
 use std::sync::Once;
 
+pub use collision::{Contact, GeomId, GeomShape};
 pub use data::Data;
 pub use gl::{GlBackend, GlRequest};
 pub use model::{

@@ -294,7 +294,7 @@ impl Model {
         usize::try_from(id).ok()
     }
 
-    fn id2name(&self, kind: u32, id: usize) -> Option<String> {
+    pub(super) fn id2name(&self, kind: u32, id: usize) -> Option<String> {
         // SAFETY: callers pass ids below the object count; mj_id2name returns NULL or a
         // NUL-terminated name owned by the model.
         let p = unsafe { ffi::mj_id2name(self.as_ptr(), kind as i32, id as i32) };

@@ -30,6 +30,15 @@ pub struct StageTimes {
     pub total_s: f64,
 }
 
+/// How a run kept clear of the world, as `summary.json` records it.
+#[derive(Debug, Clone, Serialize)]
+pub struct CollisionParameters {
+    /// d_min (m).
+    pub margin: f64,
+    /// The rate at which the room above the margin may close (1/s).
+    pub gain: f64,
+}
+
 /// Every parameter of a run, as `summary.json` records it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Parameters {
@@ -56,6 +65,9 @@ pub struct Parameters {
     pub max_joint_vel: Vec<f64>,
     /// Joint target acceleration limits (rad/s² or m/s²), one per chain joint.
     pub max_joint_acc: Vec<f64>,
+    /// The collision margin kept (m) and the gain (1/s) at which the room above it may close;
+    /// `null` with `--no-collision`.
+    pub collision: Option<CollisionParameters>,
     /// Posture gain, when `--posture` was on.
     pub posture_gain: Option<f64>,
     /// Controller preset, or `custom`.

@@ -3,6 +3,7 @@
 use super::control::TargetUpdate;
 use super::Tick;
 use crate::drive::JointDrive;
+use crate::world::PairReport;
 
 /// Summary figures of a run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -43,6 +44,15 @@ pub struct Metrics {
     /// What held the arm back, for `held_back`: `joint NAME at its range end` or `actuator
     /// NAME at its force limit`.
     pub held_back_by: Option<String>,
+    /// What held the arm back, for `blocked`: the pair kept at the collision margin (or, with
+    /// avoidance off, in contact) at the end, with their distance then.
+    pub blocked_by: Option<PairReport>,
+    /// The nearest any of the arm's pairs came over the run, and when (measured at the joint
+    /// targets each tick, pairs within the margin plus [`crate::world::DETECTION`]); `None`
+    /// when none came that near.
+    pub closest_pair: Option<PairReport>,
+    /// Ticks in which a pair held the step back (the constrained step was solved).
+    pub blocked_ticks: usize,
     /// The closest the arm can get to the final goal inside its joint ranges, as static IK
     /// (with restarts) finds it (m): about 0 for a goal within reach. For a run that reached
     /// its goal, the run's own final error (static IK is not needed to judge it).
@@ -73,6 +83,9 @@ pub enum Status {
     /// A solution exists, but at the end a joint sat at its range end or an actuator at its
     /// force limit ([`Metrics::held_back_by`] names it).
     HeldBack,
+    /// A solution exists, but at the end a pair of geoms held the arm back: kept at the
+    /// collision margin, or in contact with avoidance off ([`Metrics::blocked_by`] names it).
+    Blocked,
 }
 
 impl Status {
@@ -83,6 +96,7 @@ impl Status {
             Status::OnTheWay => "on_the_way",
             Status::Unreachable => "unreachable",
             Status::HeldBack => "held_back",
+            Status::Blocked => "blocked",
         }
     }
 }
@@ -94,6 +108,10 @@ pub(crate) struct Ending {
     pub closest: (f64, Option<f64>),
     /// `joint NAME at its range end` or `actuator NAME at its force limit`, at the last tick.
     pub held_by: Option<String>,
+    /// The pair that held the step back at the last tick, or the arm's pair in contact then.
+    pub blocked_by: Option<PairReport>,
+    /// The nearest pair over the run.
+    pub closest_pair: Option<PairReport>,
 }
 
 /// How often one joint's rate limits bound.
@@ -125,6 +143,7 @@ pub(crate) struct MetricsAccumulator {
     velocity_bound: Vec<usize>,
     acceleration_bound: Vec<usize>,
     min_manipulability: f64,
+    blocked_ticks: usize,
     final_rot_error: Option<f64>,
     /// Last tick's time, positions and velocities (finite differences), and the largest
     /// |velocity| and |acceleration| so far, per chain joint.
@@ -149,6 +168,7 @@ impl MetricsAccumulator {
             velocity_bound: Vec::new(),
             acceleration_bound: Vec::new(),
             min_manipulability: f64::INFINITY,
+            blocked_ticks: 0,
             final_rot_error: None,
             last: None,
             max_vel: Vec::new(),
@@ -170,6 +190,7 @@ impl MetricsAccumulator {
             self.acceleration_bound[k] += 1;
         }
         self.min_manipulability = self.min_manipulability.min(update.manipulability);
+        self.blocked_ticks += usize::from(update.blocked_by.is_some());
     }
 
     /// Whether the error of `tick` is within the tolerances: position, and orientation for a
@@ -239,14 +260,16 @@ impl MetricsAccumulator {
     }
 
     /// Reached if the arm ended within the tolerances; else unreachable when static IK finds
-    /// no solution, held back when a range end or a force limit held the arm, and on the way
-    /// otherwise.
+    /// no solution, blocked when a pair of geoms held the arm, held back when a range end or a
+    /// force limit did, and on the way otherwise.
     fn status(&self, ending: &Ending) -> Status {
         let within = |e: f64, r: Option<f64>| e <= self.tol && r.is_none_or(|r| r <= self.rot_tol);
         if within(self.final_error, self.final_rot_error) {
             Status::Reached
         } else if !within(ending.closest.0, ending.closest.1) {
             Status::Unreachable
+        } else if ending.blocked_by.is_some() {
+            Status::Blocked
         } else if ending.held_by.is_some() {
             Status::HeldBack
         } else {
@@ -286,6 +309,9 @@ impl MetricsAccumulator {
             min_manipulability: self.min_manipulability,
             status,
             held_back_by: ending.held_by.filter(|_| status == Status::HeldBack),
+            blocked_by: ending.blocked_by.filter(|_| status == Status::Blocked),
+            closest_pair: ending.closest_pair,
+            blocked_ticks: self.blocked_ticks,
             closest_distance: ending.closest.0,
             closest_angle: ending.closest.1,
             ticks: self.all.2.saturating_sub(1),

@@ -20,8 +20,10 @@ pub use params::{
 use crate::drive::{arm_drives, JointDrive};
 use crate::ik::{rotation_error, Kinematics, Pose, Target};
 use crate::kin::{ArmKinematics, EndEffector};
+use crate::mj::GeomId;
 use crate::mj::{Data, Model};
 use crate::traj::Trajectory;
+use crate::world::{Clearance, Surroundings};
 use crate::{Error, Stop};
 use control::actuation::servo_command;
 use control::{clamp_to_ranges, JointLoop, JointState};
@@ -66,7 +68,10 @@ pub fn simulate_with(
     observer: &mut dyn Observer,
     stop: &Stop,
 ) -> Result<Metrics, Error> {
-    let mut run = ClosedLoop::prepare(model, traj, ee, start, params)?;
+    let chain = crate::drive::arm_chain(model, ee.body(model))?;
+    let margin = params.avoidance.map_or(0.0, |a| a.margin);
+    let world = Surroundings::new(model, &chain, margin);
+    let mut run = ClosedLoop::prepare(model, traj, ee, start, params, &world)?;
     let dt = model.timestep();
     let n_ticks = tick_count(params.duration, dt);
     // Frames of the time actually simulated (a whole number of ticks), so that every count
@@ -130,6 +135,9 @@ fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) ->
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
 
+/// The distance (m) at or below which the arm's nearest pair counts as in contact.
+const TOUCHING: f64 = 1e-4;
+
 /// The goal and the measured end effector of one tick.
 struct Sensed {
     goal: Target,
@@ -170,6 +178,13 @@ struct ClosedLoop<'a> {
     at_force_now: Option<usize>,
     summary: MetricsAccumulator,
     warnings_at_start: [i32; crate::mj::WARNING_KIND_COUNT],
+    /// The pairs near the arm, measured at the targets every tick.
+    clearance: Clearance<'a>,
+    /// This tick's nearest pair, and the pair that held the step back (geoms, distance).
+    nearest_now: Option<([GeomId; 2], f64)>,
+    blocked_now: Option<([GeomId; 2], f64)>,
+    /// The nearest any pair came over the run, and when.
+    closest: Option<([GeomId; 2], f64, f64)>,
 }
 
 impl<'a> ClosedLoop<'a> {
@@ -182,6 +197,7 @@ impl<'a> ClosedLoop<'a> {
         ee: EndEffector,
         start: &[f64],
         params: &'a LoopParams,
+        world: &'a Surroundings<'a>,
     ) -> Result<ClosedLoop<'a>, Error> {
         let drives = arm_drives(model, ee.body(model))?;
         let n = drives.len();
@@ -235,7 +251,14 @@ impl<'a> ClosedLoop<'a> {
         let warnings_at_start = data.warning_counts();
         let mut updater = TargetUpdater::new(&params.solver, rows, n);
         updater.set_task_dimension(task_dimension(&mut kin, rows, params.rotation_weight));
+        let mut clearance = Clearance::new(world, &kin, &drives);
+        data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
+        clearance.ignore_overlaps(&data, target.as_slice());
         Ok(ClosedLoop {
+            clearance,
+            nearest_now: None,
+            blocked_now: None,
+            closest: None,
             model,
             traj,
             ee,
@@ -290,6 +313,13 @@ impl<'a> ClosedLoop<'a> {
                 .map(|p| (p, self.params.posture_gain)),
             ..self.params.law(&self.rates, self.model.timestep())
         };
+        // With avoidance off the loop runs as if alone (no measuring); the end of the run
+        // still looks for contacts.
+        let near = match law.avoidance {
+            Some(_) => self.clearance.measure(&self.data, self.target.as_slice()),
+            None => &[],
+        };
+        self.nearest_now = near.first().map(|p| (p.geoms, p.distance));
         let update = self
             .updater
             .update(
@@ -298,9 +328,16 @@ impl<'a> ClosedLoop<'a> {
                 &self.q_now,
                 goal,
                 &self.traj.motion(t),
+                near,
                 &mut self.target,
             )
             .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
+        self.blocked_now = update.blocked_by.map(|i| (near[i].geoms, near[i].distance));
+        if let Some((geoms, d)) = self.nearest_now {
+            if self.closest.is_none_or(|c| d < c.1) {
+                self.closest = Some((geoms, d, t));
+            }
+        }
         self.summary.add_update(&update);
         let state = JointState {
             qpos: self.data.qpos(),
@@ -393,12 +430,28 @@ impl<'a> ClosedLoop<'a> {
     /// to the final goal inside the joint ranges (LM with restarts, from where the arm ended),
     /// and what held the arm.
     fn ending(&mut self, t: f64) -> Result<Ending, Error> {
+        let world = self.clearance.world();
+        let closest_pair = self.closest.map(|(g, d, at)| world.report(g, d, at));
         if let Some(closest) = self.summary.reached() {
             return Ok(Ending {
                 closest,
                 held_by: None,
+                blocked_by: None,
+                closest_pair,
             });
         }
+        // Held back by a pair: the step was kept clear of it at the last tick, or the arm's
+        // nearest pair is in contact (avoidance off, or a pair it leaves alone).
+        let touching = self
+            .clearance
+            .measure(&self.data, &self.q_now)
+            .first()
+            .map(|p| (p.geoms, p.distance))
+            .filter(|n| n.1 <= TOUCHING);
+        let blocked_by = self
+            .blocked_now
+            .or(touching)
+            .map(|(g, d)| world.report(g, d, t));
         let goal = self.traj.target(t);
         let defaults = crate::ik::SolveOptions::default();
         let opts = crate::ik::SolveOptions {
@@ -421,6 +474,8 @@ impl<'a> ClosedLoop<'a> {
         Ok(Ending {
             closest: (solution.position_error, solution.rotation_error),
             held_by,
+            blocked_by,
+            closest_pair,
         })
     }
 

@@ -1,6 +1,6 @@
 //! The closed loop's parameters, their defaults and the per-joint limits they resolve to.
 
-use super::control::{LoopOptions, Preset, RateLimits, UpdateLaw};
+use super::control::{Avoidance, LoopOptions, Preset, RateLimits, UpdateLaw};
 use crate::drive::JointDrive;
 use crate::ik::SolverOptions;
 use crate::Error;
@@ -45,6 +45,10 @@ pub struct LoopParams {
     /// error on the circle halves as ω doubles) but the loop is explicit, so ω·timestep must
     /// stay well below 1.
     pub bandwidth: f64,
+    /// How the targets keep clear of the world's geometry (`--collision-margin`,
+    /// `--collision-gain`); `None` (`--no-collision`) to let the arm press into it. Default:
+    /// [`Avoidance::default`].
+    pub avoidance: Option<Avoidance>,
 }
 
 /// One value for every joint, or one per joint (chain order).
@@ -122,6 +126,7 @@ impl LoopParams {
             dt,
             rates,
             posture: self.posture.as_deref().map(|p| (p, self.posture_gain)),
+            avoidance: self.avoidance,
         }
     }
 }
@@ -142,6 +147,7 @@ impl Default for LoopParams {
             duration: 4.0,
             fps: 60.0,
             bandwidth: 40.0,
+            avoidance: Some(Avoidance::default()),
         }
     }
 }

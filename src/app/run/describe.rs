@@ -33,6 +33,12 @@ pub(super) fn parameters(
         rotation_weight: params.rotation_weight,
         max_joint_vel: rates.velocity.clone(),
         max_joint_acc: rates.acceleration.clone(),
+        collision: params
+            .avoidance
+            .map(|a| crate::output::summary::CollisionParameters {
+                margin: a.margin,
+                gain: a.gain,
+            }),
         posture_gain: cfg.posture.then_some(params.posture_gain),
         controller: params.controller_name(),
         step_size: params.solver.step_size(),
@@ -263,6 +269,20 @@ fn loop_rows(s: &Sources<'_>, p: &crate::output::summary::Parameters) -> Vec<Par
                     format!("{b} rad/s")
                 }),
             s.from(Flag::Bandwidth),
+        ),
+        row(
+            "collision margin",
+            p.collision
+                .as_ref()
+                .map_or("off (--no-collision)".into(), |c| format!("{} m", c.margin)),
+            s.flag_or(Flag::CollisionMargin, s.from(Flag::NoCollision)),
+        ),
+        row(
+            "collision gain",
+            p.collision
+                .as_ref()
+                .map_or("off (--no-collision)".into(), |c| format!("{} 1/s", c.gain)),
+            s.flag_or(Flag::CollisionGain, s.from(Flag::NoCollision)),
         ),
         row(
             "physics timestep",

@@ -150,6 +150,8 @@ pub struct UpdateLaw<'a> {
     pub rates: &'a RateLimits,
     /// Posture pulled toward in the nullspace (chain coordinates), with its gain per update.
     pub posture: Option<(&'a [f64], f64)>,
+    /// How the targets keep clear of the world; `None` for not at all.
+    pub avoidance: Option<super::Avoidance>,
 }
 
 impl UpdateLaw<'_> {

@@ -3,6 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::avoid::{keep_clear, StepBox};
 use super::feedforward::{FeedForward, JointMotion};
 use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
 use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
@@ -10,6 +11,7 @@ use super::UpdateLaw;
 use crate::ik::{self, IkError, Kinematics, Solver, SolverOptions, Target};
 use crate::linalg::{manipulability_in, smallest_singular_value};
 use crate::traj::GoalMotion;
+use crate::world::Proximity;
 
 /// The smallest singular value (m/rad) below which [`singularity_damping`] grows.
 pub const SINGULAR_BELOW: f64 = 0.05;
@@ -41,6 +43,9 @@ pub struct TargetUpdate<'a> {
     /// The manipulability of the task Jacobian at the targets, over the task's own dimension
     /// ([`manipulability_in`]).
     pub manipulability: f64,
+    /// The near pair (its index in the pairs the update was given) that held the step back,
+    /// if one did.
+    pub blocked_by: Option<usize>,
 }
 
 /// Moves the joint targets toward the goal each tick: one solver and the buffers it reuses,
@@ -62,6 +67,8 @@ pub struct TargetUpdater {
     /// The task's own dimension (see [`crate::linalg::task_dimension`]), for the
     /// manipulability: the rows, unless the arm cannot span them.
     task_dim: usize,
+    /// The damping of the metric the step is kept clear in (LM's own λ).
+    metric_damping: f64,
 }
 
 impl TargetUpdater {
@@ -79,6 +86,7 @@ impl TargetUpdater {
             feedforward: FeedForward::new(rows, nv),
             ranges: vec![(f64::NEG_INFINITY, f64::INFINITY); nv],
             task_dim: rows,
+            metric_damping: solver.damping().unwrap_or(super::avoid::METRIC_DAMPING),
         }
     }
 
@@ -89,8 +97,10 @@ impl TargetUpdater {
 
     /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward `goal`,
     /// moving as `motion` says, with the arm measured at `measured` (rad). Targets stay within
-    /// `kin`'s joint ranges and `law.rates`; the returned [`TargetUpdate`] gives their motion,
-    /// for feed-forward.
+    /// `kin`'s joint ranges and `law.rates`, and with `law.avoidance` clear of the pairs
+    /// `near` (measured at the targets `target` holds on entry); the returned
+    /// [`TargetUpdate`] gives their motion, for feed-forward.
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         law: &UpdateLaw<'_>,
@@ -98,6 +108,7 @@ impl TargetUpdater {
         measured: &[f64],
         goal: &Target,
         motion: &GoalMotion,
+        near: &[Proximity],
         target: &mut DVector<f64>,
     ) -> Result<TargetUpdate<'_>, IkError> {
         self.previous.copy_from(target);
@@ -129,7 +140,11 @@ impl TargetUpdater {
             self.acceleration.fill(0.0);
         }
         let bound = self.limit(law, kin.limits(), target);
-        if bound != Bound::default() {
+        let blocked_by = match &law.avoidance {
+            Some(_) if !near.is_empty() => self.avoid(law, kin, near, target),
+            _ => None,
+        };
+        if bound != Bound::default() || blocked_by.is_some() {
             kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
             manipulability = manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
         }
@@ -142,7 +157,67 @@ impl TargetUpdater {
             acceleration: &self.acceleration,
             bound,
             manipulability,
+            blocked_by,
         })
+    }
+
+    /// Keeps this tick's step clear of the pairs `near` ([`keep_clear`]); where a pair held it
+    /// back, the targets move by the constrained step and their velocity and acceleration
+    /// become its own. Returns the pair that held it.
+    fn avoid(
+        &mut self,
+        law: &UpdateLaw<'_>,
+        kin: &mut dyn Kinematics,
+        near: &[Proximity],
+        target: &mut DVector<f64>,
+    ) -> Option<usize> {
+        let avoidance = law.avoidance.as_ref()?;
+        let dt = law.dt;
+        self.step.copy_from(target);
+        self.step -= &self.previous;
+        let n = self.step.len();
+        let mut ranges = StepBox {
+            lower: vec![0.0; n],
+            upper: vec![0.0; n],
+        };
+        let mut rates = ranges.clone();
+        for k in 0..n {
+            let (lo, hi) = self.ranges[k];
+            ranges.lower[k] = lo - self.previous[k];
+            ranges.upper[k] = hi - self.previous[k];
+            let (v, a, last) = (
+                law.rates.velocity[k],
+                law.rates.acceleration[k],
+                self.last_velocity[k],
+            );
+            let lower = ranges.lower[k].max(dt * (-v).max(last - a * dt));
+            let upper = ranges.upper[k].min(dt * v.min(last + a * dt));
+            (rates.lower[k], rates.upper[k]) = if lower <= upper {
+                (lower, upper)
+            } else {
+                (ranges.lower[k], ranges.upper[k])
+            };
+        }
+        let rotation = self.jacobian.nrows() == 6;
+        let (jacobian, damping) = (&mut self.jacobian, self.metric_damping);
+        let metric = || {
+            kin.evaluate(target.as_slice(), rotation, jacobian);
+            if rotation {
+                let mut rows = jacobian.rows_mut(3, 3);
+                rows *= law.rotation_weight;
+            }
+            jacobian.tr_mul(jacobian) + DMatrix::identity(n, n) * damping
+        };
+        let blocked = keep_clear(&mut self.step, metric, near, avoidance, dt, &rates, &ranges);
+        if blocked.is_some() {
+            target.copy_from(&self.previous);
+            *target += &self.step;
+            clamp_to_ranges(target, &self.ranges);
+            self.velocity.copy_from(&self.step);
+            self.velocity /= dt;
+            self.own_acceleration(dt);
+        }
+        blocked
     }
 
     /// The IK updates of one tick, from the targets warm-started where they are heading
