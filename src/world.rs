@@ -385,8 +385,18 @@ fn exact(
     };
     let (s1, l1) = shape(pair[0])?;
     let (s2, l2) = shape(pair[1])?;
-    let c = parry3d_f64::query::contact(&(pa * l1), s1.as_ref(), &(pb * l2), s2.as_ref(), reach)
-        .ok()??;
+    let (p1, p2) = (pa * l1, pb * l2);
+    if world.geoms[pair[1].0].plane {
+        // parry 0.22 answers a shape against a half-space wrongly in that order (centimetres
+        // off, the plane's point mirrored); the half-space first is right, so ask that way.
+        let c = parry3d_f64::query::contact(&p2, s2.as_ref(), &p1, s1.as_ref(), reach).ok()??;
+        return Some((
+            c.dist,
+            [c.point2.coords, c.point1.coords],
+            c.normal2.into_inner(),
+        ));
+    }
+    let c = parry3d_f64::query::contact(&p1, s1.as_ref(), &p2, s2.as_ref(), reach).ok()??;
     Some((
         c.dist,
         [c.point1.coords, c.point2.coords],

@@ -292,32 +292,43 @@ impl Data<'_> {
 
     /// `mj_geomDistance`: the smallest signed distance between two geoms (m), up to
     /// `distmax`, and the segment from the first's nearest point to the second's. Needs
-    /// current kinematics. Current MuJoCo only (2.2 has no such call).
-    #[cfg(mujoco3)]
-    pub fn geom_distance(&mut self, geoms: [GeomId; 2], distmax: f64) -> (f64, [Vector3<f64>; 2]) {
+    /// current kinematics. `None` on 2.2, which has no such call.
+    pub fn geom_distance(
+        &mut self,
+        geoms: [GeomId; 2],
+        distmax: f64,
+    ) -> Option<(f64, [Vector3<f64>; 2])> {
         let n = self.model().ngeom();
         assert!(
             geoms[0].0 < n && geoms[1].0 < n,
             "geom id from another model"
         );
-        let mut fromto = [0.0f64; 6];
-        // SAFETY: geom ids checked; fromto holds 6 values.
-        let d = unsafe {
-            ffi::mj_geomDistance(
-                self.model().as_ptr(),
-                self.as_mut_ptr(),
-                geoms[0].0 as i32,
-                geoms[1].0 as i32,
-                distmax,
-                fromto.as_mut_ptr(),
-            )
-        };
-        (
-            d,
-            [
-                Vector3::new(fromto[0], fromto[1], fromto[2]),
-                Vector3::new(fromto[3], fromto[4], fromto[5]),
-            ],
-        )
+        #[cfg(mujoco3)]
+        {
+            let mut fromto = [0.0f64; 6];
+            // SAFETY: geom ids checked; fromto holds 6 values.
+            let d = unsafe {
+                ffi::mj_geomDistance(
+                    self.model().as_ptr(),
+                    self.as_mut_ptr(),
+                    geoms[0].0 as i32,
+                    geoms[1].0 as i32,
+                    distmax,
+                    fromto.as_mut_ptr(),
+                )
+            };
+            Some((
+                d,
+                [
+                    Vector3::new(fromto[0], fromto[1], fromto[2]),
+                    Vector3::new(fromto[3], fromto[4], fromto[5]),
+                ],
+            ))
+        }
+        #[cfg(not(mujoco3))]
+        {
+            let _ = distmax;
+            None
+        }
     }
 }

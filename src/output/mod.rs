@@ -231,12 +231,14 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
 
 /// `metrics.csv`, written row by row as the run goes: one row per tick, `t, q0..qn,
 /// ctrl0..ctrln, target0..targetn, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
-/// pose targets. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
+/// pose targets, and `clearance` (m, the nearest pair's distance at the targets; empty when
+/// none is near) where the run measures it. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
 /// renames into place; dropped unfinished, it is removed.
 pub struct MetricsCsv {
     path: PathBuf,
     writer: BufWriter<tempfile::NamedTempFile>,
-    with_rotation: Option<bool>,
+    /// Whether rows carry `rot_error` and `clearance`, once the first row said.
+    with_rotation: Option<(bool, bool)>,
 }
 
 impl MetricsCsv {
@@ -259,7 +261,7 @@ impl MetricsCsv {
 
     fn write_row(&mut self, r: &Tick<'_>) -> std::io::Result<()> {
         let w = &mut self.writer;
-        let with_rotation = match self.with_rotation {
+        let (with_rotation, with_clearance) = match self.with_rotation {
             Some(with) => with,
             None => {
                 let mut header = vec!["t".to_string()];
@@ -273,9 +275,12 @@ impl MetricsCsv {
                     .map(String::from),
                 );
                 // Pose targets add the orientation error (rad).
-                let with = r.rot_error.is_some();
-                if with {
+                let with = (r.rot_error.is_some(), r.clearance.is_some());
+                if with.0 {
                     header.push("rot_error".into());
+                }
+                if with.1 {
+                    header.push("clearance".into());
                 }
                 writeln!(w, "{}", header.join(","))?;
                 *self.with_rotation.insert(with)
@@ -295,6 +300,12 @@ impl MetricsCsv {
         write!(w, ",{}", r.error)?;
         if with_rotation {
             write!(w, ",{}", r.rot_error.unwrap_or(f64::NAN))?;
+        }
+        if with_clearance {
+            match r.clearance {
+                Some(d) if d.is_finite() => write!(w, ",{d}")?,
+                _ => write!(w, ",")?,
+            }
         }
         writeln!(w)
     }

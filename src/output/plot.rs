@@ -646,6 +646,7 @@ mod tests {
             goal: Vector3::zeros(),
             error,
             rot_error: None,
+            clearance: None,
         }
     }
 

@@ -185,6 +185,8 @@ struct ClosedLoop<'a> {
     blocked_now: Option<([GeomId; 2], f64)>,
     /// The nearest any pair came over the run, and when.
     closest: Option<([GeomId; 2], f64, f64)>,
+    /// Whether the loop measures its pairs each tick (avoidance on, and the arm has pairs).
+    measures: bool,
 }
 
 impl<'a> ClosedLoop<'a> {
@@ -259,6 +261,7 @@ impl<'a> ClosedLoop<'a> {
             nearest_now: None,
             blocked_now: None,
             closest: None,
+            measures: params.avoidance.is_some() && !world.pairs().is_empty(),
             model,
             traj,
             ee,
@@ -499,6 +502,9 @@ impl<'a> ClosedLoop<'a> {
                 .orientation
                 .map(|g| rotation_error(&g, &measured.orientation).norm()),
             error: (goal.position - measured.position).norm(),
+            clearance: self
+                .measures
+                .then(|| self.nearest_now.map_or(f64::INFINITY, |n| n.1)),
         };
         self.summary.add(&tick);
         observer.tick(&tick)

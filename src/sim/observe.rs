@@ -29,6 +29,11 @@ pub struct Tick<'a> {
     pub error: f64,
     /// Angle between goal and end-effector orientation (rad), for pose targets.
     pub rot_error: Option<f64>,
+    /// The distance of the arm's nearest pair of geoms at the joint targets (m), as the
+    /// collision avoidance measured it this tick: infinite when no pair is within the margin
+    /// plus [`crate::world::DETECTION`]; `None` when the run measures none (avoidance off, or
+    /// the arm has no collidable pairs).
+    pub clearance: Option<f64>,
 }
 
 /// An owned copy of a [`Tick`], as [`simulate`] keeps them.
@@ -50,6 +55,8 @@ pub struct TickRecord {
     pub error: f64,
     /// Orientation error (rad), for pose targets.
     pub rot_error: Option<f64>,
+    /// The nearest pair's distance (m), as [`Tick::clearance`].
+    pub clearance: Option<f64>,
 }
 
 impl From<&Tick<'_>> for TickRecord {
@@ -63,6 +70,7 @@ impl From<&Tick<'_>> for TickRecord {
             goal: t.goal,
             error: t.error,
             rot_error: t.rot_error,
+            clearance: t.clearance,
         }
     }
 }

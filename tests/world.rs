@@ -1,0 +1,389 @@
+//! The arm among the world's geometry (issue 23): scenes of our own, made of primitives, in
+//! which the collision avoidance must keep the arm out of an obstacle, a table and its own
+//! links, with MuJoCo's own collision detection as the judge on the logged joint positions.
+
+mod common;
+
+use simrun::ik::Kinematics;
+use simrun::kin::EndEffector;
+use simrun::mj::{Data, GeomId, Model};
+use simrun::sim::{simulate, LoopParams, SimResult, Status};
+use simrun::traj::Trajectory;
+use simrun::world::{Clearance, Surroundings};
+
+fn model(name: &str) -> Model {
+    Model::from_xml_path(&common::repo().join("tests/models").join(name)).expect("test model loads")
+}
+
+fn ur5e_end(model: &Model) -> EndEffector {
+    EndEffector::find(model, "wrist_3_link", Some("attachment_site")).expect("the UR5e's site")
+}
+
+/// A run from the model's home keyframe, as the command line starts a model file's arm
+/// (the built-in UR5e starts at the trajectory's own start).
+fn run(model: &Model, traj: &Trajectory, params: &LoopParams) -> SimResult {
+    let start = model.key_qpos(model.key("home").expect("a home keyframe"));
+    simulate(model, traj, ur5e_end(model), &start, params).expect("the run completes")
+}
+
+/// A run of the built-in UR5e from the trajectory's start.
+fn run_builtin(model: &Model, traj: &Trajectory, params: &LoopParams) -> SimResult {
+    let start = traj.start.clone().expect("a start pose");
+    simulate(model, traj, ur5e_end(model), &start, params).expect("the run completes")
+}
+
+fn no_collision() -> LoopParams {
+    LoopParams {
+        avoidance: None,
+        ..LoopParams::default()
+    }
+}
+
+/// The deepest overlap (m, ≥ 0) MuJoCo's own collision detection finds between the geom
+/// `name` and anything else, over every logged tick (the scenes' arms are all of `qpos`).
+fn deepest_penetration(model: &Model, result: &SimResult, name: &str) -> f64 {
+    let geom = (0..model.ngeom())
+        .map(GeomId)
+        .find(|g| model.geom_name(*g) == name)
+        .expect("the named geom");
+    let mut data = Data::new(model);
+    let mut deepest = 0.0f64;
+    for tick in &result.ticks {
+        data.qpos_mut().copy_from_slice(&tick.q);
+        data.collide();
+        for c in data.contacts().filter(|c| c.geoms.contains(&geom)) {
+            deepest = deepest.max(-c.distance);
+        }
+    }
+    deepest
+}
+
+/// RMS error (m) over the ticks after 1 s that are away from the obstacle: no pair within
+/// 1 cm of the margin at the targets, nor in the 0.2 s before (the arm catching up after it
+/// was held).
+fn rms_away(result: &SimResult, margin: f64) -> (f64, usize) {
+    let window = 100; // ticks: 0.2 s at 2 ms
+    let clear: Vec<bool> = result
+        .ticks
+        .iter()
+        .map(|t| t.clearance.is_none_or(|d| d > margin + 0.01))
+        .collect();
+    let picked: Vec<f64> = (0..result.ticks.len())
+        .filter(|&i| {
+            result.ticks[i].t >= 1.0 && clear[i.saturating_sub(window)..=i].iter().all(|c| *c)
+        })
+        .map(|i| result.ticks[i].error)
+        .collect();
+    let rms = (picked.iter().map(|e| e * e).sum::<f64>() / picked.len() as f64).sqrt();
+    (rms, picked.len())
+}
+
+#[test]
+fn a_post_on_the_circle_holds_the_arm_at_the_margin_and_it_tracks_away_from_it() {
+    let model = model("ur5e_obstacle.xml");
+    let traj = Trajectory::find("circle").unwrap();
+    let params = LoopParams::default();
+    let margin = params.avoidance.unwrap().margin;
+    let kept = run(&model, &traj, &params);
+    let pressed = run(&model, &traj, &no_collision());
+    let (kept_depth, pressed_depth) = (
+        deepest_penetration(&model, &kept, "obstacle"),
+        deepest_penetration(&model, &pressed, "obstacle"),
+    );
+    eprintln!(
+        "post: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
+        kept_depth * 1e3,
+        pressed_depth * 1e3
+    );
+    assert!(
+        pressed_depth > 1e-3,
+        "the check bites: without avoidance the arm presses in"
+    );
+    assert!(
+        kept_depth <= 1e-3,
+        "with avoidance: {:.3} mm deep",
+        kept_depth * 1e3
+    );
+    // The targets themselves stay at the margin, give or take the linearisation.
+    let closest = kept
+        .metrics
+        .closest_pair
+        .as_ref()
+        .expect("a pair came near");
+    assert!(closest.distance > 0.8 * margin, "{closest:?}");
+    assert!(
+        closest.geoms.contains(&"obstacle".to_string()),
+        "{closest:?}"
+    );
+    assert!(kept.metrics.blocked_ticks > 0);
+    let (rms, n) = rms_away(&kept, margin);
+    eprintln!("post: RMS away from it {:.4} mm over {n} ticks", rms * 1e3);
+    assert!(
+        n > 400,
+        "enough of the circle is away from the post: {n} ticks"
+    );
+    assert!(
+        rms <= 1e-3,
+        "tracking away from the post: {:.3} mm RMS",
+        rms * 1e3
+    );
+    // The goal passes through the post at t = 1.5 s and 3.5 s. The full run ends with the
+    // arm catching up behind the goal, on its way; a run that ends with the goal inside the
+    // post ends blocked, naming the pair.
+    assert!(kept.metrics.final_error > params.tol);
+    assert_eq!(kept.metrics.status, Status::OnTheWay, "{:?}", kept.metrics);
+    let short = LoopParams {
+        duration: 3.5,
+        ..params
+    };
+    let held = run(&model, &traj, &short);
+    assert_eq!(held.metrics.status, Status::Blocked, "{:?}", held.metrics);
+    let by = held.metrics.blocked_by.as_ref().expect("the blocking pair");
+    assert_eq!(by.geoms[1], "obstacle");
+    assert_eq!(by.bodies[1], "world");
+    assert!(by.distance > 0.0 && by.distance < 2.0 * margin, "{by:?}");
+    assert!(
+        held.metrics.final_error > params.tol,
+        "never blocked at the goal"
+    );
+}
+
+#[test]
+fn a_path_that_dips_into_a_table_stops_above_it_and_follows_again() {
+    let model = model("ur5e_table.xml");
+    let traj = Trajectory::from_file(&common::repo().join("tests/trajectories/dip.toml")).unwrap();
+    let params = LoopParams::default();
+    let kept = run(&model, &traj, &params);
+    let pressed = run(&model, &traj, &no_collision());
+    let (kept_depth, pressed_depth) = (
+        deepest_penetration(&model, &kept, "table"),
+        deepest_penetration(&model, &pressed, "table"),
+    );
+    eprintln!(
+        "table: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
+        kept_depth * 1e3,
+        pressed_depth * 1e3
+    );
+    assert!(pressed_depth > 1e-3, "the check bites");
+    assert!(kept_depth <= 1e-3, "{:.3} mm deep", kept_depth * 1e3);
+    let closest = kept
+        .metrics
+        .closest_pair
+        .as_ref()
+        .expect("the table came near");
+    assert_eq!(closest.geoms[1], "table");
+    // Held above the table while the goal is below it, then back on the path: reached.
+    let at = |t: f64| kept.ticks.iter().find(|k| k.t >= t).unwrap();
+    assert!(
+        at(2.0).error > 0.05,
+        "held above the table at the bottom of the dip"
+    );
+    assert!(at(2.0).clearance.unwrap() < 0.01, "at the table then");
+    assert_eq!(kept.metrics.status, Status::Reached, "{:?}", kept.metrics);
+    assert!(kept.metrics.final_error < 1e-4);
+}
+
+#[test]
+fn free_space_runs_exactly_as_without_avoidance() {
+    // The built-in UR5e's only pair is its links against the floor, far below the circle.
+    let model = Model::from_xml_string(simrun::arm::BUILTIN_MODEL, "ur5e.xml").unwrap();
+    for name in ["circle", "square", "fixed"] {
+        let traj = Trajectory::find(name).unwrap();
+        let on = run_builtin(&model, &traj, &LoopParams::default());
+        let off = run_builtin(&model, &traj, &no_collision());
+        assert_eq!(on.ticks.len(), off.ticks.len());
+        for (a, b) in on.ticks.iter().zip(&off.ticks) {
+            assert_eq!(
+                (&a.q, &a.target, a.error),
+                (&b.q, &b.target, b.error),
+                "{name} at t = {}",
+                a.t
+            );
+            assert!(
+                name == "fixed" || a.clearance == Some(f64::INFINITY),
+                "{name}: nothing near at t = {}",
+                a.t
+            );
+        }
+        assert_eq!(on.metrics.blocked_ticks, 0);
+        // The fixed goal's start pose has the wrist 2 cm above the floor: near, never held.
+        assert!(
+            name == "fixed" || on.metrics.closest_pair.is_none(),
+            "{name}"
+        );
+        assert_eq!(on.metrics.status, off.metrics.status);
+    }
+}
+
+/// The pairs simrun measures are the ones MuJoCo collides: at configurations where the arm
+/// folds onto itself and the scene, every overlap MuJoCo's own `mj_collision` reports
+/// between an arm geom and another is among the measured pairs with a negative distance, and
+/// every measured overlap deeper than a millimetre is one MuJoCo reports.
+#[test]
+fn the_measured_pairs_are_the_pairs_mujoco_collides() {
+    let model = model("arm7_self.xml");
+    let ee = EndEffector::find(&model, "link7", None).unwrap();
+    let chain = simrun::drive::arm_chain(&model, ee.body(&model)).unwrap();
+    let drives = simrun::drive::arm_drives(&model, ee.body(&model)).unwrap();
+    let kin = simrun::kin::ArmKinematics::new(&model, ee).unwrap();
+    let world = Surroundings::new(&model, &chain, 0.005);
+    let mut clearance = Clearance::new(&world, &kin, &drives);
+    let mut data = Data::new(&model);
+    let arm: Vec<bool> = (0..model.ngeom())
+        .map(|g| {
+            chain
+                .iter()
+                .any(|c| model.body_weld(model.geom_body(GeomId(g))) == c.id)
+        })
+        .collect();
+    let (mut seen, mut checked) = (0, 0);
+    for q in configurations(&kin, 400) {
+        for (d, v) in drives.iter().zip(&q) {
+            data.qpos_mut()[d.qpos_adr] = *v;
+        }
+        data.collide();
+        let arm_first = |[a, b]: [GeomId; 2]| match (arm[a.0], arm[b.0]) {
+            (true, true) => Some([a.min(b), a.max(b)]),
+            (true, false) => Some([a, b]),
+            (false, true) => Some([b, a]),
+            _ => None,
+        };
+        let overlapping = |depth: f64| -> Vec<[GeomId; 2]> {
+            data.contacts()
+                .filter(|c| c.distance < -depth)
+                .filter_map(|c| arm_first(c.geoms))
+                .collect()
+        };
+        let (mujoco, mujoco_any) = (overlapping(1e-3), overlapping(0.0));
+        let near = clearance.measure(&data, &q).to_vec();
+        let ours = |depth: f64| -> Vec<[GeomId; 2]> {
+            near.iter()
+                .filter(|p| p.distance < -depth)
+                .map(|p| {
+                    let [a, b] = p.geoms;
+                    if arm[b.0] {
+                        [a.min(b), a.max(b)]
+                    } else {
+                        [a, b]
+                    }
+                })
+                .collect()
+        };
+        let (ours_deep, ours_any) = (ours(2e-3), ours(0.0));
+        for pair in &mujoco {
+            assert!(
+                ours_any.contains(pair),
+                "MuJoCo collides {pair:?} at q = {q:?}; simrun measured {near:?}"
+            );
+        }
+        for pair in &ours_deep {
+            assert!(
+                mujoco_any.contains(pair),
+                "simrun measured an overlap MuJoCo does not collide: {pair:?} at q = {q:?}"
+            );
+        }
+        seen += mujoco.len();
+        checked += 1;
+    }
+    eprintln!("{checked} configurations, {seen} overlaps MuJoCo found, all measured");
+    assert!(
+        seen > 50,
+        "the configurations fold the arm onto itself often enough: {seen}"
+    );
+}
+
+/// `n` configurations spread over the joint ranges (a fixed xorshift sequence).
+fn configurations(kin: &simrun::kin::ArmKinematics, n: usize) -> Vec<Vec<f64>> {
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    (0..n)
+        .map(|_| {
+            kin.limits()
+                .iter()
+                .map(|(lo, hi)| {
+                    rng ^= rng << 13;
+                    rng ^= rng >> 7;
+                    rng ^= rng << 17;
+                    lo + (hi - lo) * (rng >> 11) as f64 / (1u64 << 53) as f64
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// simrun's distances (parry's exact queries) against MuJoCo's own: on current MuJoCo,
+/// `mj_geomDistance` for every measured pair that is apart (both iterative: within 50 µm),
+/// and the same sign for those that overlap; on both builds, the depth of every overlap
+/// MuJoCo's dedicated routines find (spheres, capsules, boxes, planes: exact in 2.2 too; its
+/// cylinders go through MPR, an estimate, and are left out of that comparison).
+#[test]
+fn distances_agree_with_mujoco() {
+    let model = model("arm7_self.xml");
+    let ee = EndEffector::find(&model, "link7", None).unwrap();
+    let chain = simrun::drive::arm_chain(&model, ee.body(&model)).unwrap();
+    let drives = simrun::drive::arm_drives(&model, ee.body(&model)).unwrap();
+    let kin = simrun::kin::ArmKinematics::new(&model, ee).unwrap();
+    let world = Surroundings::new(&model, &chain, 0.005);
+    let mut clearance = Clearance::new(&world, &kin, &drives);
+    let mut data = Data::new(&model);
+    // The pairs whose overlap MuJoCo measures as the distance between the surfaces: spheres,
+    // capsules and planes among themselves, and a box against a sphere or a plane. (Against a
+    // box, a capsule whose axis is inside reports its radius, and box on box half the depth;
+    // cylinders go through MPR, an estimate.)
+    use simrun::mj::GeomShape as S;
+    let exact_in_mujoco = |[a, b]: [GeomId; 2]| {
+        let round = |s: &S| matches!(s, S::Sphere(_) | S::Capsule { .. } | S::Plane);
+        match (model.geom_shape(a), model.geom_shape(b)) {
+            (x, y) if round(&x) && round(&y) => true,
+            (S::Box(_), S::Sphere(_) | S::Plane) | (S::Sphere(_) | S::Plane, S::Box(_)) => true,
+            _ => false,
+        }
+    };
+    let (mut worst_overlap, mut overlaps) = (0.0f64, 0);
+    let (mut worst_distance, mut distances) = (0.0f64, 0);
+    for q in configurations(&kin, 300) {
+        for (d, v) in drives.iter().zip(&q) {
+            data.qpos_mut()[d.qpos_adr] = *v;
+        }
+        data.collide();
+        let near = clearance.measure(&data, &q).to_vec();
+        for c in data.contacts().filter(|c| exact_in_mujoco(c.geoms)) {
+            let [a, b] = c.geoms;
+            if let Some(p) = near.iter().find(|p| p.geoms == [a, b] || p.geoms == [b, a]) {
+                // Box pairs give several contacts; the deepest is the pair's distance.
+                let deepest = data
+                    .contacts()
+                    .filter(|d| d.geoms == c.geoms)
+                    .map(|d| d.distance)
+                    .fold(f64::INFINITY, f64::min);
+                let diff = (p.distance - deepest).abs();
+                worst_overlap = worst_overlap.max(diff);
+                overlaps += 1;
+            }
+        }
+        for p in &near {
+            if let Some((d, _)) = data.geom_distance(p.geoms, 1.0) {
+                // Separated, both are distances between surfaces; overlapping, the two
+                // measure depth differently (MuJoCo's is not the least translation), so only
+                // the sign is compared there.
+                if d > 0.0 {
+                    worst_distance = worst_distance.max((p.distance - d).abs());
+                } else {
+                    assert!(p.distance < 1e-6, "overlap {d} measured as {}", p.distance);
+                }
+                distances += 1;
+            }
+        }
+    }
+    eprintln!(
+        "overlaps: {overlaps} compared with mj_collision, worst difference {:.2e} m; distances: {distances} compared with mj_geomDistance, worst difference {:.2e} m",
+        worst_overlap, worst_distance
+    );
+    assert!(overlaps > 100, "enough overlaps to compare: {overlaps}");
+    assert!(worst_overlap < 1e-6, "{worst_overlap}");
+    if simrun::mj::HEADER_VERSION >= 300 {
+        assert!(distances > 1000, "{distances}");
+        assert!(worst_distance < 5e-5, "{worst_distance}");
+    } else {
+        assert_eq!(distances, 0, "2.2 has no mj_geomDistance");
+    }
+}
