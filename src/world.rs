@@ -257,18 +257,19 @@ impl<'w> Clearance<'w> {
     }
 
     /// Notes the pairs that overlap with the world as `state` has it and the chain at `q`:
-    /// the start pose's own overlaps, left alone from then on. Returns them.
-    pub fn ignore_overlaps(&mut self, state: &Data<'_>, q: &[f64]) -> &[[GeomId; 2]] {
+    /// the start pose's own overlaps, left alone from then on. Returns them, with their
+    /// distances.
+    pub fn ignore_overlaps(&mut self, state: &Data<'_>, q: &[f64]) -> Vec<([GeomId; 2], f64)> {
         self.ignored.clear();
-        let overlaps: Vec<[GeomId; 2]> = self
+        let overlaps: Vec<([GeomId; 2], f64)> = self
             .measure(state, q)
             .iter()
             .filter(|p| p.distance < 0.0)
-            .map(|p| p.geoms)
+            .map(|p| (p.geoms, p.distance))
             .collect();
-        self.ignored = overlaps;
+        self.ignored = overlaps.iter().map(|o| o.0).collect();
         self.near.clear();
-        &self.ignored
+        overlaps
     }
 
     /// The pairs within the margin plus [`DETECTION`] with the world as `state` has it (the

@@ -342,7 +342,11 @@ fn closed_loop_runs_with_each_solver_and_with_pose_targets() {
     );
     assert_success(&out, "--quat");
     let csv = std::fs::read_to_string(dir.path().join("pose/metrics.csv")).unwrap();
-    assert!(csv.lines().next().unwrap().ends_with(",error,rot_error"));
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with(",error,rot_error,clearance"));
     let last: Vec<f64> = csv
         .lines()
         .last()

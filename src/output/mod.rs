@@ -231,8 +231,8 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
 
 /// `metrics.csv`, written row by row as the run goes: one row per tick, `t, q0..qn,
 /// ctrl0..ctrln, target0..targetn, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
-/// pose targets, and `clearance` (m, the nearest pair's distance at the targets; empty when
-/// none is near) where the run measures it. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
+/// pose targets, and `clearance` (m, the nearest pair's distance at the targets; `inf` when
+/// none is within the margin plus [`crate::world::DETECTION`]) where the run measures it. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
 /// renames into place; dropped unfinished, it is removed.
 pub struct MetricsCsv {
     path: PathBuf,
@@ -302,10 +302,7 @@ impl MetricsCsv {
             write!(w, ",{}", r.rot_error.unwrap_or(f64::NAN))?;
         }
         if with_clearance {
-            match r.clearance {
-                Some(d) if d.is_finite() => write!(w, ",{d}")?,
-                _ => write!(w, ",")?,
-            }
+            write!(w, ",{}", r.clearance.unwrap_or(f64::INFINITY))?;
         }
         writeln!(w)
     }

@@ -108,6 +108,8 @@ pub struct PlotPoint {
     pub ee: Vector3<f64>,
     /// Goal position (m).
     pub goal: Vector3<f64>,
+    /// The nearest pair's distance (m), where the run measures it ([`Tick::clearance`]).
+    pub clearance: Option<f64>,
 }
 
 impl From<&Tick<'_>> for PlotPoint {
@@ -117,6 +119,7 @@ impl From<&Tick<'_>> for PlotPoint {
             error: t.error,
             ee: t.ee,
             goal: t.goal,
+            clearance: t.clearance,
         }
     }
 }
@@ -507,6 +510,85 @@ pub fn tidy_svg(svg: &str) -> String {
 /// The tracking-error chart as SVG.
 pub fn error_svg(plot: &PlotData, tol: f64) -> Result<String, Error> {
     svg(SVG_CHART, |area| draw_error(area, plot, tol))
+}
+
+/// The nearest pair's distance over time as SVG, with the collision margin; `None` when the
+/// run measured none.
+pub fn clearance_svg(plot: &PlotData, margin: f64) -> Result<Option<String>, Error> {
+    if plot.error.iter().all(|p| p.clearance.is_none()) {
+        return Ok(None);
+    }
+    svg(SVG_CHART, |area| draw_clearance(area, plot, margin)).map(Some)
+}
+
+fn draw_clearance<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    plot: &PlotData,
+    margin: f64,
+) -> Drawn
+where
+    DB::ErrorType: 'static,
+{
+    let ticks = &plot.error;
+    let t_end = ticks.last().map_or(1.0, |r| r.t).max(1e-3);
+    let finite = |p: &PlotPoint| p.clearance.filter(|d| d.is_finite());
+    // Up to the detection distance above the margin: a pair farther away is not measured.
+    let top_mm = (margin + crate::world::DETECTION) * 1e3;
+    let low_mm = ticks
+        .iter()
+        .filter_map(finite)
+        .map(|d| d * 1e3)
+        .fold(0.0, f64::min);
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .caption("nearest pair", ("sans-serif", 18))
+        .build_cartesian_2d(0.0..t_end, low_mm..top_mm)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("distance (mm)")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    // One line per stretch of ticks with a pair near; gaps where none was.
+    let mut stretches: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for p in ticks {
+        match finite(p) {
+            Some(d) => stretches
+                .last_mut()
+                .expect("one stretch")
+                .push((p.t, d * 1e3)),
+            None if !stretches.last().expect("one stretch").is_empty() => {
+                stretches.push(Vec::new())
+            }
+            None => {}
+        }
+    }
+    let color = RGBColor(0x1f, 0x77, 0xb4);
+    for (k, stretch) in stretches.into_iter().filter(|s| !s.is_empty()).enumerate() {
+        let series = chart.draw_series(LineSeries::new(stretch, color.stroke_width(2)))?;
+        if k == 0 {
+            series
+                .label("distance of the nearest pair")
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+    }
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, margin * 1e3), (t_end, margin * 1e3)],
+            BLACK.mix(0.5),
+        ))?
+        .label("collision margin")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+    chart
+        .configure_series_labels()
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    Ok(())
 }
 
 /// The paths from above as SVG.

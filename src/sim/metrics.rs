@@ -51,8 +51,16 @@ pub struct Metrics {
     /// targets each tick, pairs within the margin plus [`crate::world::DETECTION`]); `None`
     /// when none came that near.
     pub closest_pair: Option<PairReport>,
+    /// The pairs that came nearest, up to five, nearest first: each with the nearest it came
+    /// and when.
+    pub closest_pairs: Vec<PairReport>,
     /// Ticks in which a pair held the step back (the constrained step was solved).
     pub blocked_ticks: usize,
+    /// How many pairs of geoms the collision avoidance watched (0 with it off).
+    pub collision_pairs: usize,
+    /// The pairs that overlapped in the start pose, which the avoidance leaves alone (no
+    /// motion of the arm may be able to part them: the model's own overlaps).
+    pub start_overlaps: Vec<PairReport>,
     /// The closest the arm can get to the final goal inside its joint ranges, as static IK
     /// (with restarts) finds it (m): about 0 for a goal within reach. For a run that reached
     /// its goal, the run's own final error (static IK is not needed to judge it).
@@ -110,8 +118,10 @@ pub(crate) struct Ending {
     pub held_by: Option<String>,
     /// The pair that held the step back at the last tick, or the arm's pair in contact then.
     pub blocked_by: Option<PairReport>,
-    /// The nearest pair over the run.
-    pub closest_pair: Option<PairReport>,
+    /// The pairs that came nearest over the run, nearest first.
+    pub closest_pairs: Vec<PairReport>,
+    /// Pairs watched, and those left alone for overlapping at the start.
+    pub pairs: (usize, Vec<PairReport>),
 }
 
 /// How often one joint's rate limits bound.
@@ -310,8 +320,11 @@ impl MetricsAccumulator {
             status,
             held_back_by: ending.held_by.filter(|_| status == Status::HeldBack),
             blocked_by: ending.blocked_by.filter(|_| status == Status::Blocked),
-            closest_pair: ending.closest_pair,
+            closest_pair: ending.closest_pairs.first().cloned(),
+            closest_pairs: ending.closest_pairs,
             blocked_ticks: self.blocked_ticks,
+            collision_pairs: ending.pairs.0,
+            start_overlaps: ending.pairs.1,
             closest_distance: ending.closest.0,
             closest_angle: ending.closest.1,
             ticks: self.all.2.saturating_sub(1),

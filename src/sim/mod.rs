@@ -135,6 +135,9 @@ fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) ->
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
 
+/// How many of the nearest pairs a run's summary names.
+const CLOSEST_PAIRS: usize = 5;
+
 /// The distance (m) at or below which the arm's nearest pair counts as in contact.
 const TOUCHING: f64 = 1e-4;
 
@@ -183,10 +186,12 @@ struct ClosedLoop<'a> {
     /// This tick's nearest pair, and the pair that held the step back (geoms, distance).
     nearest_now: Option<([GeomId; 2], f64)>,
     blocked_now: Option<([GeomId; 2], f64)>,
-    /// The nearest any pair came over the run, and when.
-    closest: Option<([GeomId; 2], f64, f64)>,
+    /// Each pair that came near: the nearest it came over the run, and when.
+    closest: Vec<([GeomId; 2], f64, f64)>,
     /// Whether the loop measures its pairs each tick (avoidance on, and the arm has pairs).
     measures: bool,
+    /// The pairs that overlap in the start pose, with their distance then.
+    start_overlaps: Vec<([GeomId; 2], f64)>,
 }
 
 impl<'a> ClosedLoop<'a> {
@@ -255,12 +260,13 @@ impl<'a> ClosedLoop<'a> {
         updater.set_task_dimension(task_dimension(&mut kin, rows, params.rotation_weight));
         let mut clearance = Clearance::new(world, &kin, &drives);
         data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
-        clearance.ignore_overlaps(&data, target.as_slice());
+        let start_overlaps = clearance.ignore_overlaps(&data, target.as_slice());
         Ok(ClosedLoop {
             clearance,
             nearest_now: None,
             blocked_now: None,
-            closest: None,
+            closest: Vec::new(),
+            start_overlaps,
             measures: params.avoidance.is_some() && !world.pairs().is_empty(),
             model,
             traj,
@@ -336,9 +342,11 @@ impl<'a> ClosedLoop<'a> {
             )
             .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
         self.blocked_now = update.blocked_by.map(|i| (near[i].geoms, near[i].distance));
-        if let Some((geoms, d)) = self.nearest_now {
-            if self.closest.is_none_or(|c| d < c.1) {
-                self.closest = Some((geoms, d, t));
+        for p in near {
+            match self.closest.iter_mut().find(|c| c.0 == p.geoms) {
+                Some(c) if p.distance < c.1 => (c.1, c.2) = (p.distance, t),
+                Some(_) => {}
+                None => self.closest.push((p.geoms, p.distance, t)),
             }
         }
         self.summary.add_update(&update);
@@ -434,13 +442,26 @@ impl<'a> ClosedLoop<'a> {
     /// and what held the arm.
     fn ending(&mut self, t: f64) -> Result<Ending, Error> {
         let world = self.clearance.world();
-        let closest_pair = self.closest.map(|(g, d, at)| world.report(g, d, at));
+        self.closest.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let closest_pairs: Vec<_> = (self.closest.iter().take(CLOSEST_PAIRS))
+            .map(|&(g, d, at)| world.report(g, d, at))
+            .collect();
+        let pairs = if self.measures {
+            let overlaps = self
+                .start_overlaps
+                .iter()
+                .map(|(g, d)| world.report(*g, *d, 0.0));
+            (world.pairs().len(), overlaps.collect())
+        } else {
+            (0, Vec::new())
+        };
         if let Some(closest) = self.summary.reached() {
             return Ok(Ending {
                 closest,
                 held_by: None,
                 blocked_by: None,
-                closest_pair,
+                closest_pairs,
+                pairs,
             });
         }
         // Held back by a pair: the step was kept clear of it at the last tick, or the arm's
@@ -478,7 +499,8 @@ impl<'a> ClosedLoop<'a> {
             closest: (solution.position_error, solution.rotation_error),
             held_by,
             blocked_by,
-            closest_pair,
+            closest_pairs,
+            pairs,
         })
     }
 

@@ -141,7 +141,7 @@ pub(super) fn name(v: &Value) -> &str {
 
 /// Every swept parameter, in the order of the results file's columns. Parameters are written
 /// into a cell in this order, so the solver comes before its step size and damping.
-pub const PARAMS: [Param; 12] = [
+pub const PARAMS: [Param; 14] = [
     Param {
         name: "traj",
         help: "Trajectories (names or .toml files)",
@@ -301,7 +301,7 @@ pub const PARAMS: [Param; 12] = [
     },
     Param {
         name: "posture-gain",
-        help: "Pull toward the model's home keyframe per update (0 to 1); 0 for none",
+        help: "Rates of the pull toward the model's home keyframe (1/s, 0 to 100); 0 for none",
         kind: Kind::Number(limits::POSTURE_GAIN),
         short: "posture",
         absent: "-",
@@ -329,7 +329,41 @@ pub const PARAMS: [Param; 12] = [
             Ok(())
         },
     },
+    Param {
+        name: "collision-margin",
+        help: "Distances (m) the arm keeps from the world's geometry",
+        kind: Kind::Number(limits::COLLISION_MARGIN),
+        short: "dmin",
+        absent: "-",
+        column: false,
+        nest: 12,
+        default_list: None,
+        get: |c| c.params.avoidance.map_or(Value::Absent, |a| Value::Number(a.margin)),
+        set: |c, v| {
+            c.params.avoidance.get_or_insert_default().margin = number_of(v);
+            Ok(())
+        },
+    },
+    Param {
+        name: "collision-gain",
+        help: "Rates (1/s) at which the room above the collision margin may close",
+        kind: Kind::Number(limits::COLLISION_GAIN),
+        short: "ξ",
+        absent: "-",
+        column: false,
+        nest: 13,
+        default_list: None,
+        get: |c| c.params.avoidance.map_or(Value::Absent, |a| Value::Number(a.gain)),
+        set: |c, v| {
+            c.params.avoidance.get_or_insert_default().gain = number_of(v);
+            Ok(())
+        },
+    },
 ];
+
+/// How many of [`PARAMS`] the results files of earlier versions have: those before the
+/// collision parameters. Their rows read with the later parameters at their defaults.
+pub const EARLIER_PARAMS: usize = 12;
 
 impl Param {
     /// The CSV column (and JSON key): the name with `_` for `-`.

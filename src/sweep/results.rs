@@ -133,16 +133,21 @@ impl Row {
     pub fn from_csv(line: &str) -> Option<Row> {
         let fields = csv_fields(line)?;
         let f: Vec<&str> = fields.iter().map(String::as_str).collect();
-        let full = 1 + PARAMS.len() + OUTCOME.len();
-        if f.len() != full && f.len() != full - 1 {
-            return None;
-        }
+        // Rows of the current format, or of the format before the collision parameters (which
+        // then take their defaults); each with or without the error column.
+        let params = [PARAMS.len(), super::params::EARLIER_PARAMS]
+            .into_iter()
+            .find(|n| [1 + n + OUTCOME.len(), n + OUTCOME.len()].contains(&f.len()))?;
+        let defaults = super::params::CellRun::default();
         let values = PARAMS
             .iter()
-            .zip(&f[1..])
-            .map(|(p, text)| p.parse_field(text))
+            .enumerate()
+            .map(|(i, p)| match f.get(1 + i).filter(|_| i < params) {
+                Some(text) => p.parse_field(text),
+                None => Some((p.get)(&defaults)),
+            })
             .collect::<Option<Vec<Value>>>()?;
-        let o = &f[1 + PARAMS.len()..];
+        let o = &f[1 + params..];
         let num = |s: &str| s.parse::<f64>().ok();
         Some(Row {
             cell: Cell {
@@ -529,13 +534,23 @@ mod tests {
             Row::from_csv(&semicolons).and_then(|r| r.error).as_deref(),
             Some("unstable at t = 0.1; NaN in qacc")
         );
+        // A line of the format before the collision parameters reads with their defaults.
+        let fields: Vec<&str> = line.split(',').collect();
+        let earlier = [
+            &fields[..1 + super::super::params::EARLIER_PARAMS],
+            &fields[1 + PARAMS.len()..],
+        ]
+        .concat()
+        .join(",");
+        let read = Row::from_csv(&earlier).expect("an earlier line reads");
+        assert_eq!(read.cell, row.cell, "{earlier}");
         // A finished cell's line is what it was before the csv crate wrote it.
         let fine = Row::new(back.cell.clone(), Err("x"), 0.5);
         assert!(!fine.to_csv().contains('"'));
         assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
         assert_eq!(
             header(),
-            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error"
+            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error"
         );
     }
 }

@@ -328,6 +328,10 @@ fn write(
             charts: page::RunCharts {
                 error: output::plot::error_svg(&plot, params.tol)?,
                 paths: output::plot::paths_svg(&plot)?,
+                clearance: output::plot::clearance_svg(
+                    &plot,
+                    params.avoidance.map_or(0.0, |a| a.margin),
+                )?,
                 joints: output::plot::joint_svgs(&joints.finish(), &prepared.joint_axes)?,
             },
             parameters: parameter_rows(cfg, &summary.parameters, &prepared.setup.trajectory),
@@ -398,6 +402,39 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         if let Some(b) = report.backend {
             eprintln!("simrun: rendered with {b}");
         }
+        match (&cfg.params.avoidance, m.collision_pairs) {
+            (None, _) => eprintln!("simrun: collision avoidance off (--no-collision)"),
+            (Some(_), 0) => {
+                eprintln!("simrun: collision avoidance: the arm has no collidable pairs")
+            }
+            (Some(a), n) => eprintln!(
+                "simrun: collision avoidance: {n} pairs kept {} m apart; nearest {}",
+                a.margin,
+                m.closest_pair
+                    .as_ref()
+                    .map_or("never within the margin + 0.05 m".into(), |p| {
+                        format!(
+                            "{:.2} mm ({} of {} and {} of {}) at t = {:.3} s",
+                            p.distance * 1e3,
+                            p.geoms[0],
+                            p.bodies[0],
+                            p.geoms[1],
+                            p.bodies[1],
+                            p.t
+                        )
+                    })
+            ),
+        }
+        for p in &m.start_overlaps {
+            eprintln!(
+                "simrun: {} of {} and {} of {} overlap by {:.2} mm in the start pose: left alone",
+                p.geoms[0],
+                p.bodies[0],
+                p.geoms[1],
+                p.bodies[1],
+                -p.distance * 1e3
+            );
+        }
         eprintln!(
             "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, report {:.3} s, total {:.3} s",
             t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.report_s, t.total_s
@@ -424,6 +461,15 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         m.status.name().replace('_', " "),
         m.held_back_by
             .as_ref()
+            .map(String::clone)
+            .or(m.blocked_by.as_ref().map(|p| format!(
+                "{} of {} and {} of {} ({:.2} mm apart)",
+                p.geoms[0],
+                p.bodies[0],
+                p.geoms[1],
+                p.bodies[1],
+                p.distance * 1e3
+            )))
             .map_or(String::new(), |by| format!(" by {by}"))
     );
 }

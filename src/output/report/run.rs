@@ -94,6 +94,8 @@ pub struct RunCharts {
     pub error: String,
     /// Goal and end-effector paths from above.
     pub paths: String,
+    /// The nearest pair's distance over time, where the run measured it.
+    pub clearance: Option<String>,
     /// Per joint: position and target over time, and actuator force against its limits.
     pub joints: Vec<[String; 2]>,
 }
@@ -165,6 +167,14 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
             figure { (PreEscaped(&p.charts.paths)) figcaption { "Goal and end effector seen from above (equal scales); the dot is the start." } }
         }
 
+        @if let Some(chart) = &p.charts.clearance {
+            h2 { "Collisions" }
+            div.grid {
+                figure { (PreEscaped(chart)) figcaption { "Distance of the arm's nearest pair of geoms at the joint targets; gaps where none was within 5 cm of the margin." } }
+                (pairs_table(m))
+            }
+        }
+
         h2 { "Joints" }
         p.lead { "Each joint's position and servo target over time; its actuator's force against the force range (black lines)." }
         div.small {
@@ -198,6 +208,30 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
         pre { code { (p.command_line) } }
     };
     page(&title, body, None)
+}
+
+/// The pairs that came nearest, the one that held the arm at the end and the start pose's
+/// overlaps.
+fn pairs_table(m: &crate::sim::Metrics) -> Markup {
+    let row = |what: &str, p: &crate::world::PairReport| {
+        html! {
+            tr {
+                td { (what) }
+                td { (p.geoms[0]) " (" (p.bodies[0]) ")" }
+                td { (p.geoms[1]) " (" (p.bodies[1]) ")" }
+                td.num { (format!("{:.2} mm", p.distance * 1e3)) }
+                td.num { (format!("{:.3} s", p.t)) }
+            }
+        }
+    };
+    html! {
+        div.scroll { table {
+            tr { th { "" } th { "arm's geom" } th { "other geom" } th { "distance" } th { "at" } }
+            @for p in &m.closest_pairs { (row("near", p)) }
+            @if let Some(p) = &m.blocked_by { (row("blocked by", p)) }
+            @for p in &m.start_overlaps { (row("overlap at start (left alone)", p)) }
+        } }
+    }
 }
 
 /// The metrics as a table.

@@ -6,15 +6,16 @@
 //! of the QP
 //!
 //! minimise ½ (Δ − Δ₀)ᵀ (JᵀJ + λI) (Δ − Δ₀)
-//! subject to gᵢᵀΔ ≥ −ξ (dᵢ − d_min) for each near pair i, and each joint's step within its
+//! subject to gᵢᵀΔ ≥ −ξ max(dᵢ − d_min, 0) for each near pair i, and each joint's step within its
 //! reachable range and its speed and acceleration limits,
 //!
 //! where Δ₀ is the update's step, J the task Jacobian and λ LM's damping: up to a constant
 //! this is the update's own LM cost ½‖JΔ − e‖² + ½λ‖Δ‖² when Δ₀ is its LM step. `gᵢ` is how the
 //! pair's distance `dᵢ` changes with the joints, so `d + gᵀΔ` is the distance after the step.
 //! ξ = gain · dt (at most 1) is the share of the room above the margin that one tick may
-//! close: the pair closes in no faster than `gain · (d − d_min)` m/s, and a pair inside the
-//! margin is pushed back out at that rate. Δ is a displacement per tick, so the room is not
+//! close: the pair closes in no faster than `gain · (d − d_min)` m/s. A pair inside the
+//! margin may come no closer (the room counts as 0), so holding still always satisfies
+//! every row. Δ is a displacement per tick, so the room is not
 //! divided by dt (the units mink's velocity-damper row mixes).
 
 use clarabel::algebra::CscMatrix;
@@ -54,9 +55,12 @@ impl Default for Avoidance {
 }
 
 impl Avoidance {
-    /// The least `gᵀΔ` pair `p` allows this tick.
+    /// The least `gᵀΔ` pair `p` allows this tick: a share of its room above the margin, and
+    /// inside the margin none (no closer; a pair need not be pushed out, which no motion may
+    /// manage: a link whose distance to the floor no joint changes). Never above 0, so that
+    /// holding still always keeps every pair.
     pub fn floor(&self, p: &Proximity, dt: f64) -> f64 {
-        -(self.gain * dt).min(1.0) * (p.distance - self.margin)
+        -(self.gain * dt).min(1.0) * (p.distance - self.margin).max(0.0)
     }
 }
 
@@ -237,48 +241,47 @@ mod tests {
     fn when_the_box_and_a_pair_conflict_the_rates_give_way_but_not_the_ranges() {
         let dt = 0.002;
         let avoidance = Avoidance::default();
-        // Inside the margin: the pair asks the joint back out by at least 0.2 mm; the rate box
-        // allows no motion at all, the range allows 1 mm.
-        let near = [pair(avoidance.margin - 0.005, &[1.0])];
-        let tight = StepBox {
-            lower: vec![0.0],
-            upper: vec![0.0],
+        // Inside the margin, the joint's motion closes the pair further: no closer allowed.
+        // The rate box asks for at least 0.5 mm of that motion (braking from its speed); the
+        // ranges allow anything within 1 mm.
+        let near = [pair(avoidance.margin - 0.002, &[-1.0])];
+        let braking = StepBox {
+            lower: vec![0.0005],
+            upper: vec![0.001],
         };
         let ranges = StepBox {
             lower: vec![-0.001],
             upper: vec![0.001],
         };
-        let mut step = DVector::from_vec(vec![0.0]);
+        let mut step = DVector::from_vec(vec![0.0008]);
         let bound = keep_clear(
             &mut step,
             || DMatrix::identity(1, 1),
             &near,
             &avoidance,
             dt,
-            &tight,
+            &braking,
             &ranges,
         );
         assert_eq!(bound, Some(0));
-        let floor = avoidance.floor(&near[0], dt);
         assert!(
-            step[0] >= floor - 1e-9 && step[0] <= 0.001 + 1e-12,
-            "{step}"
+            step[0].abs() < 1e-9,
+            "stops: no closer, within the range: {step}"
         );
-        let impossible = StepBox {
-            lower: vec![-0.001],
-            upper: vec![0.0],
-        };
-        let mut step = DVector::from_vec(vec![-0.0005]);
-        let bound = keep_clear(
+        assert_eq!(avoidance.floor(&near[0], dt), 0.0);
+        // Holding still keeps every pair, so with floors ≤ 0 a solution always exists.
+        let far = [pair(0.03, &[-1.0])];
+        let mut step = DVector::from_vec(vec![0.001]);
+        keep_clear(
             &mut step,
             || DMatrix::identity(1, 1),
-            &near,
+            &far,
             &avoidance,
             dt,
-            &impossible,
-            &impossible,
+            &ranges,
+            &ranges,
         );
-        assert_eq!(bound, Some(0));
-        assert_eq!(step[0], 0.0, "nothing solves it: the targets hold");
+        let allowed = avoidance.gain * dt * (0.03 - avoidance.margin);
+        assert!((step[0] - allowed).abs() < 1e-9, "{step}");
     }
 }
