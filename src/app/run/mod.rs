@@ -460,8 +460,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         m.time_to_tol.map_or("never".to_string(), |t| format!("at {t:.3} s")),
         m.status.name().replace('_', " "),
         m.held_back_by
-            .as_ref()
-            .map(String::clone)
+            .clone()
             .or(m.blocked_by.as_ref().map(|p| format!(
                 "{} of {} and {} of {} ({:.2} mm apart)",
                 p.geoms[0],
