@@ -84,9 +84,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..LoopParams::default()
         };
         let ticks = 2000.0;
-        let time = |params: &LoopParams| -> Result<f64, Box<dyn std::error::Error>> {
-            let mut runs = Vec::new();
-            for _ in 0..repeats {
+        // On and off alternate, so that the machine's drift falls on both alike.
+        let (mut runs_on, mut runs_off) = (Vec::new(), Vec::new());
+        for _ in 0..repeats {
+            for (params, runs) in [(&on, &mut runs_on), (&off, &mut runs_off)] {
                 let t = Instant::now();
                 simulate_with(
                     model,
@@ -99,9 +100,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 )?;
                 runs.push(t.elapsed().as_secs_f64() / ticks * 1e6);
             }
-            Ok(median(runs))
-        };
-        let (t_on, t_off) = (time(&on)?, time(&off)?);
+        }
+        let (t_on, t_off) = (median(runs_on), median(runs_off));
         // The pairs near the arm along the run's own targets, and measure's own cost.
         let run = simulate(model, &traj, ee, &start, &on)?;
         let chain = simrun::drive::arm_chain(model, ee.body(model))?;

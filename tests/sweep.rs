@@ -172,7 +172,7 @@ fn parallel_and_serial_sweeps_agree_and_write_every_output() {
     let csv = std::fs::read_to_string(dir.path().join("parallel/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 17, "header + 16 rows");
     assert!(csv.lines().next().unwrap().starts_with(
-        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,finite,"
+        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,finite,"
     ));
     for name in [
         "rms_error_after_1s",

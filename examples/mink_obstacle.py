@@ -1,0 +1,91 @@
+"""The peer side by side: mink's differential IK with its CollisionAvoidanceLimit on simrun's
+obstacle scene (tests/models/ur5e_obstacle.xml: the built-in UR5e and a post standing on the
+built-in circle), with the same terms as simrun's defaults: the circle of radius 0.1 m at
+0.5 Hz around (0.5, 0, 0.5) m for 4 s from the home keyframe, the attachment site's position
+only, 5 mm kept from the post, pairs counted from 5 cm beyond that, speed limits of pi rad/s,
+a 2 ms tick, the DAQP solver mink's examples use.
+
+mink integrates its configuration (no physics), so it is judged on its own q: the deepest
+penetration MuJoCo's collision finds between the arm and the post at any tick, the tracking
+error RMS after 1 s away from the post (the same rule as tests/world.rs: no pair within 1 cm
+of the margin, nor in the 0.2 s before), and the microseconds per tick of mink's solve. It
+runs mink's velocity-damper row as written, whose room is divided by dt, and once with the
+gain scaled by dt (the units simrun's row uses), to show what that changes.
+
+    python3 -m venv target/mink-venv && target/mink-venv/bin/pip install mink==1.1.0 daqp
+    target/mink-venv/bin/python examples/mink_obstacle.py
+"""
+
+import math
+import os
+import time
+
+import mink
+import mujoco
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCENE = os.path.join(HERE, "..", "tests", "models", "ur5e_obstacle.xml")
+DT, DURATION, MARGIN, DETECTION = 0.002, 4.0, 0.005, 0.05
+
+
+def goal(t):
+    a = 2 * math.pi * 0.5 * t
+    return np.array([0.5 + 0.1 * math.cos(a), 0.1 * math.sin(a), 0.5])
+
+
+def run(gain):
+    model = mujoco.MjModel.from_xml_path(SCENE)
+    data = mujoco.MjData(model)
+    obstacle = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obstacle")
+    arm_bodies = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"]
+    arm_geoms = [g for g in range(model.ngeom) if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[g]) in arm_bodies]
+    configuration = mink.Configuration(model)
+    configuration.update_from_keyframe("home")
+    task = mink.FrameTask("attachment_site", "site", position_cost=1.0, orientation_cost=0.0, lm_damping=0.15)
+    limits = [
+        mink.ConfigurationLimit(model),
+        mink.VelocityLimit(model, {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): math.pi for j in range(model.njnt)}),
+        mink.CollisionAvoidanceLimit(
+            model,
+            geom_pairs=[(arm_geoms, [obstacle])],
+            gain=gain,
+            minimum_distance_from_collisions=MARGIN,
+            collision_detection_distance=MARGIN + DETECTION,
+        ),
+    ]
+    ticks = int(round(DURATION / DT))
+    errors, clearances, deepest, solve_s = [], [], 0.0, []
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "attachment_site")
+    fromto = np.zeros(6)
+    for k in range(ticks + 1):
+        t = k * DT
+        target = mink.SE3.from_rotation_and_translation(mink.SO3.identity(), goal(t))
+        task.set_target(target)
+        data.qpos[:] = configuration.q
+        mujoco.mj_forward(model, data)
+        errors.append((t, float(np.linalg.norm(data.site_xpos[site] - goal(t)))))
+        near = [mujoco.mj_geomDistance(model, data, g, obstacle, MARGIN + DETECTION, fromto) for g in arm_geoms]
+        clearances.append(min(near))
+        for c in data.contact[: data.ncon]:
+            if obstacle in (c.geom1, c.geom2):
+                deepest = max(deepest, -c.dist)
+        if k == ticks:
+            break
+        started = time.perf_counter()
+        velocity = mink.solve_ik(configuration, [task], DT, "daqp", damping=1e-3, limits=limits)
+        solve_s.append(time.perf_counter() - started)
+        configuration.integrate_inplace(velocity, DT)
+    clear = [c > MARGIN + 0.01 for c in clearances]
+    window = int(round(0.2 / DT))
+    away = [e for i, (t, e) in enumerate(errors) if t >= 1.0 and all(clear[max(0, i - window): i + 1])]
+    rms = math.sqrt(sum(e * e for e in away) / len(away)) if away else float("nan")
+    solve_s.sort()
+    return deepest, rms, len(away), min(clearances), 1e6 * solve_s[len(solve_s) // 2]
+
+
+print("| mink | deepest penetration | RMS away from the post | ticks away | nearest distance | µs per solve (median) |")
+print("|---|---|---|---|---|---|")
+for name, gain in [("gain 0.85, room / dt (as written)", 0.85), ("gain 0.85 · dt (room per tick)", 0.85 * DT)]:
+    deepest, rms, n, nearest, us = run(gain)
+    print(f"| {name} | {deepest * 1e3:.2f} mm | {rms * 1e3:.3f} mm | {n} | {nearest * 1e3:.2f} mm | {us:.0f} |")
