@@ -184,6 +184,48 @@ fn a_path_that_dips_into_a_table_stops_above_it_and_follows_again() {
 }
 
 #[test]
+fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
+    // tests/models/arm7_self.xml: a head on the shoulder, a goal just beside it that the
+    // wrist cannot reach without passing through it.
+    let model = model("arm7_self.xml");
+    let ee = EndEffector::find(&model, "link7", None).unwrap();
+    let mut traj = Trajectory::find("fixed").unwrap();
+    traj.set_fixed_goal([0.05, 0.15, 0.45]).unwrap();
+    let start = model.key_qpos(model.key("home").unwrap());
+    let go = |params: &LoopParams| simulate(&model, &traj, ee, &start, params).unwrap();
+    let params = LoopParams::default();
+    let margin = params.avoidance.unwrap().margin;
+    let (kept, pressed) = (go(&params), go(&no_collision()));
+    let (kept_depth, pressed_depth) = (
+        deepest_penetration(&model, &kept, "head"),
+        deepest_penetration(&model, &pressed, "head"),
+    );
+    eprintln!(
+        "head: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
+        kept_depth * 1e3,
+        pressed_depth * 1e3
+    );
+    // Without avoidance the wrist presses into the head until the contact holds it.
+    assert!(pressed_depth > 0.3e-3, "the check bites: {pressed_depth}");
+    assert_eq!(
+        kept_depth, 0.0,
+        "with avoidance the wrist never touches its head"
+    );
+    assert_eq!(kept.metrics.status, Status::Blocked, "{:?}", kept.metrics);
+    let by = kept.metrics.blocked_by.as_ref().unwrap();
+    assert_eq!(
+        by.bodies,
+        ["head".to_string(), "link7".to_string()],
+        "a pair of the arm's own"
+    );
+    assert!(
+        by.distance > 0.8 * margin && by.distance < 1.2 * margin,
+        "{by:?}"
+    );
+    assert!(kept.metrics.final_error > params.tol);
+}
+
+#[test]
 fn free_space_runs_exactly_as_without_avoidance() {
     // The built-in UR5e's only pair is its links against the floor, far below the circle.
     let model = Model::from_xml_string(simrun::arm::BUILTIN_MODEL, "ur5e.xml").unwrap();

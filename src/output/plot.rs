@@ -512,10 +512,14 @@ pub fn error_svg(plot: &PlotData, tol: f64) -> Result<String, Error> {
     svg(SVG_CHART, |area| draw_error(area, plot, tol))
 }
 
-/// The nearest pair's distance over time as SVG, with the collision margin; `None` when the
-/// run measured none.
+/// The nearest pair's distance over time as SVG, with the collision margin; `None` when no
+/// pair came within the margin plus [`crate::world::DETECTION`].
 pub fn clearance_svg(plot: &PlotData, margin: f64) -> Result<Option<String>, Error> {
-    if plot.error.iter().all(|p| p.clearance.is_none()) {
+    if !plot
+        .error
+        .iter()
+        .any(|p| p.clearance.is_some_and(f64::is_finite))
+    {
         return Ok(None);
     }
     svg(SVG_CHART, |area| draw_clearance(area, plot, margin)).map(Some)

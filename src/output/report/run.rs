@@ -167,11 +167,17 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
             figure { (PreEscaped(&p.charts.paths)) figcaption { "Goal and end effector seen from above (equal scales); the dot is the start." } }
         }
 
-        @if let Some(chart) = &p.charts.clearance {
+        @if let Some(collision) = &par.collision {
             h2 { "Collisions" }
-            div.grid {
-                figure { (PreEscaped(chart)) figcaption { "Distance of the arm's nearest pair of geoms at the joint targets; gaps where none was within 5 cm of the margin." } }
-                (pairs_table(m))
+            @match &p.charts.clearance {
+                Some(chart) => div.grid {
+                    figure { (PreEscaped(chart)) figcaption { "Distance of the arm's nearest pair of geoms at the joint targets; gaps where none was within 5 cm of the margin." } }
+                    (pairs_table(m))
+                },
+                None => p {
+                    (m.collision_pairs) " pairs of geoms watched; none came within 5 cm of the "
+                    (format!("{} mm", collision.margin * 1e3)) " margin."
+                },
             }
         }
 
