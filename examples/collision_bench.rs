@@ -8,6 +8,10 @@
 //! small spheres around the circle, about 20 pairs near the arm at every tick. Plus the
 //! Menagerie UR5e (self-collision pairs) where ../shared/reference has it.
 //!
+//! Then the QP on its own: the dense active-set method against clarabel on problems of the
+//! tick's shape (6, 7, 12 and 30 joints, 1 to 5 pair rows, each joint's box), µs per solve
+//! and how far apart their solutions are.
+//!
 //! `cargo run --release --example collision_bench [-- REPEATS]` (default 5; medians).
 
 use std::time::Instant;
@@ -15,9 +19,10 @@ use std::time::Instant;
 use simrun::arm::BUILTIN_MODEL;
 use simrun::kin::EndEffector;
 use simrun::mj::{Data, Model};
+use simrun::sim::control::avoid::{Avoidance, Qp, StepBox};
 use simrun::sim::{simulate, simulate_with, LoopParams, Observer};
 use simrun::traj::Trajectory;
-use simrun::world::{Clearance, Surroundings};
+use simrun::world::{Clearance, Proximity, Surroundings};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -127,5 +132,68 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             run.metrics.blocked_ticks
         );
     }
+    qp_table();
     Ok(())
+}
+
+/// The QP on its own: both solvers on random problems of the tick's shape.
+fn qp_table() {
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rand = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let dt = 0.002;
+    println!();
+    println!("| joints | pair rows | active set µs | clarabel µs | clarabel / active set | largest difference |");
+    println!("|---|---|---|---|---|---|");
+    for n in [6, 7, 12, 30] {
+        for pairs in [1, 5] {
+            let problems: Vec<Qp> = (0..200)
+                .map(|_| {
+                    let j = nalgebra::DMatrix::from_fn(3, n, |_, _| rand());
+                    let metric = j.tr_mul(&j) + nalgebra::DMatrix::identity(n, n) * 0.15;
+                    let near: Vec<Proximity> = (0..pairs)
+                        .map(|_| Proximity {
+                            geoms: [simrun::mj::GeomId(0), simrun::mj::GeomId(1)],
+                            distance: 0.005 + 0.01 * rand().abs(),
+                            witness: [nalgebra::Vector3::zeros(); 2],
+                            gradient: nalgebra::DVector::from_fn(n, |_, _| rand()),
+                        })
+                        .collect();
+                    let step = nalgebra::DVector::from_fn(n, |_, _| 0.004 * rand());
+                    let bounds = StepBox {
+                        lower: vec![-0.006; n],
+                        upper: vec![0.006; n],
+                    };
+                    Qp::new(
+                        &metric,
+                        &(step / dt),
+                        &near,
+                        &Avoidance::default(),
+                        dt,
+                        &bounds,
+                    )
+                })
+                .collect();
+            let time = |f: &dyn Fn(&Qp) -> Option<nalgebra::DVector<f64>>| {
+                let t = Instant::now();
+                let x: Vec<_> = problems.iter().map(f).collect();
+                (t.elapsed().as_secs_f64() / problems.len() as f64 * 1e6, x)
+            };
+            let (t_active, active) = time(&|qp| qp.active_set(nalgebra::DVector::zeros(n)));
+            let (t_clarabel, clarabel) = time(&|qp| qp.clarabel());
+            let worst = active
+                .iter()
+                .zip(&clarabel)
+                .filter_map(|(a, b)| Some((a.as_ref()? - b.as_ref()?).amax() * dt))
+                .fold(0.0, f64::max);
+            println!(
+                "| {n} | {pairs} | {t_active:.1} | {t_clarabel:.1} | {:.0} | {worst:.1e} rad |",
+                t_clarabel / t_active
+            );
+        }
+    }
 }

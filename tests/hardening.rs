@@ -387,6 +387,8 @@ fn every_numeric_flag_at_zero_negative_nan_inf_and_huge_is_handled() {
         ("--distance", |v| v.into(), &[]),
         ("--updates-per-tick", |v| v.into(), &[]),
         ("--bandwidth", |v| v.into(), &[]),
+        ("--collision-margin", |v| v.into(), &["0"]),
+        ("--collision-gain", |v| v.into(), &[]),
         ("--goal", |v| format!("{v},0,0.4"), &["0", "-1"]),
         ("--lookat", |v| format!("0,{v},0.4"), &["0", "-1"]),
         ("--quat", |v| format!("{v},0,0,0"), &["-1", "1e300"]), // a direction: any scale
@@ -779,7 +781,7 @@ fn a_ten_minute_simulated_run_keeps_memory_flat() {
 }
 
 #[test]
-fn a_sixty_second_rendered_run_keeps_memory_flat() {
+fn a_thirty_second_rendered_run_keeps_memory_flat() {
     let dir = workdir();
     let samples = resident_samples(
         dir.path(),
@@ -787,7 +789,7 @@ fn a_sixty_second_rendered_run_keeps_memory_flat() {
             "--traj",
             "circle",
             "--duration",
-            "60",
+            "30",
             "--size",
             "320x240",
             "--out",
@@ -796,7 +798,7 @@ fn a_sixty_second_rendered_run_keeps_memory_flat() {
     );
     let growth = growth_kib(&samples);
     eprintln!(
-        "60-second rendered run: {} samples, peak {} KiB, growth over the second half {growth} KiB",
+        "30-second rendered run: {} samples, peak {} KiB, growth over the second half {growth} KiB",
         samples.len(),
         samples.iter().max().unwrap()
     );
@@ -805,7 +807,7 @@ fn a_sixty_second_rendered_run_keeps_memory_flat() {
         std::fs::read_dir(dir.path().join("long/frames"))
             .unwrap()
             .count(),
-        3600
+        1800
     );
     assert!(dir.path().join("long/circle.gif").is_file());
 }

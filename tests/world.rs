@@ -78,23 +78,34 @@ fn rms_away(result: &SimResult, margin: f64) -> (f64, usize) {
     (rms, picked.len())
 }
 
+/// The run with avoidance on and the same run with it off, and the deepest each pressed into
+/// the geom `name` (m), printed: the check bites only if the run without avoidance presses in.
+fn with_and_without(
+    model: &Model,
+    name: &str,
+    go: impl Fn(&LoopParams) -> SimResult,
+) -> (SimResult, f64, f64) {
+    let (kept, pressed) = (go(&LoopParams::default()), go(&no_collision()));
+    let depths = (
+        deepest_penetration(model, &kept, name),
+        deepest_penetration(model, &pressed, name),
+    );
+    eprintln!(
+        "{name}: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
+        depths.0 * 1e3,
+        depths.1 * 1e3
+    );
+    (kept, depths.0, depths.1)
+}
+
 #[test]
 fn a_post_on_the_circle_holds_the_arm_at_the_margin_and_it_tracks_away_from_it() {
     let model = model("ur5e_obstacle.xml");
     let traj = Trajectory::find("circle").unwrap();
     let params = LoopParams::default();
     let margin = params.avoidance.unwrap().margin;
-    let kept = run(&model, &traj, &params);
-    let pressed = run(&model, &traj, &no_collision());
-    let (kept_depth, pressed_depth) = (
-        deepest_penetration(&model, &kept, "obstacle"),
-        deepest_penetration(&model, &pressed, "obstacle"),
-    );
-    eprintln!(
-        "post: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
-        kept_depth * 1e3,
-        pressed_depth * 1e3
-    );
+    let (kept, kept_depth, pressed_depth) =
+        with_and_without(&model, "obstacle", |p| run(&model, &traj, p));
     assert!(
         pressed_depth > 1e-3,
         "the check bites: without avoidance the arm presses in"
@@ -152,18 +163,8 @@ fn a_post_on_the_circle_holds_the_arm_at_the_margin_and_it_tracks_away_from_it()
 fn a_path_that_dips_into_a_table_stops_above_it_and_follows_again() {
     let model = model("ur5e_table.xml");
     let traj = Trajectory::from_file(&common::repo().join("tests/trajectories/dip.toml")).unwrap();
-    let params = LoopParams::default();
-    let kept = run(&model, &traj, &params);
-    let pressed = run(&model, &traj, &no_collision());
-    let (kept_depth, pressed_depth) = (
-        deepest_penetration(&model, &kept, "table"),
-        deepest_penetration(&model, &pressed, "table"),
-    );
-    eprintln!(
-        "table: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
-        kept_depth * 1e3,
-        pressed_depth * 1e3
-    );
+    let (kept, kept_depth, pressed_depth) =
+        with_and_without(&model, "table", |p| run(&model, &traj, p));
     assert!(pressed_depth > 1e-3, "the check bites");
     assert!(kept_depth <= 1e-3, "{:.3} mm deep", kept_depth * 1e3);
     let closest = kept
@@ -195,16 +196,7 @@ fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
     let go = |params: &LoopParams| simulate(&model, &traj, ee, &start, params).unwrap();
     let params = LoopParams::default();
     let margin = params.avoidance.unwrap().margin;
-    let (kept, pressed) = (go(&params), go(&no_collision()));
-    let (kept_depth, pressed_depth) = (
-        deepest_penetration(&model, &kept, "head"),
-        deepest_penetration(&model, &pressed, "head"),
-    );
-    eprintln!(
-        "head: deepest penetration {:.2} mm with avoidance, {:.2} mm without",
-        kept_depth * 1e3,
-        pressed_depth * 1e3
-    );
+    let (kept, kept_depth, pressed_depth) = with_and_without(&model, "head", go);
     // Without avoidance the wrist presses into the head until the contact holds it.
     assert!(pressed_depth > 0.3e-3, "the check bites: {pressed_depth}");
     assert_eq!(

@@ -183,34 +183,16 @@ impl Model {
     pub fn geom_frame(&self, geom: GeomId) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let m = self.raw();
         assert!(geom.0 < m.ngeom as usize, "geom id from another model");
-        // SAFETY: geom_pos holds 3 values per geom, geom_quat 4.
-        let (p, q) = unsafe {
-            (
-                std::slice::from_raw_parts(m.geom_pos.add(3 * geom.0), 3),
-                std::slice::from_raw_parts(m.geom_quat.add(4 * geom.0), 4),
-            )
-        };
-        (
-            Vector3::new(p[0], p[1], p[2]),
-            UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
-        )
+        // SAFETY: geom_pos holds 3 values per geom and geom_quat 4; geom < ngeom.
+        unsafe { frame_at(m.geom_pos, m.geom_quat, geom.0) }
     }
 
     /// A body's frame in its parent's frame: position (m) and orientation.
     pub fn body_frame(&self, body: BodyId) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let m = self.raw();
         assert!(body.0 < m.nbody as usize, "body id from another model");
-        // SAFETY: body_pos holds 3 values per body, body_quat 4.
-        let (p, q) = unsafe {
-            (
-                std::slice::from_raw_parts(m.body_pos.add(3 * body.0), 3),
-                std::slice::from_raw_parts(m.body_quat.add(4 * body.0), 4),
-            )
-        };
-        (
-            Vector3::new(p[0], p[1], p[2]),
-            UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
-        )
+        // SAFETY: body_pos holds 3 values per body and body_quat 4; body < nbody.
+        unsafe { frame_at(m.body_pos, m.body_quat, body.0) }
     }
 
     /// The body pairs `<exclude>` leaves out.
@@ -241,6 +223,28 @@ impl Model {
             .map(|(&a, &b)| [GeomId(a.max(0) as usize), GeomId(b.max(0) as usize)])
             .collect()
     }
+}
+
+/// Entry `i` of a model's position (3 per entry) and quaternion (4, w first) arrays.
+///
+/// # Safety
+/// Both arrays must hold more than `i` entries.
+unsafe fn frame_at(
+    pos: *const f64,
+    quat: *const f64,
+    i: usize,
+) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    // SAFETY: the caller guarantees entry i exists in both.
+    let (p, q) = unsafe {
+        (
+            std::slice::from_raw_parts(pos.add(3 * i), 3),
+            std::slice::from_raw_parts(quat.add(4 * i), 4),
+        )
+    };
+    (
+        Vector3::new(p[0], p[1], p[2]),
+        UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
+    )
 }
 
 impl Data<'_> {
