@@ -12,7 +12,7 @@ of the margin, nor in the 0.2 s before), and the microseconds per tick of mink's
 runs mink's velocity-damper row as written, whose room is divided by dt, and once with the
 gain scaled by dt (the units simrun's row uses), to show what that changes.
 
-    python3 -m venv target/mink-venv && target/mink-venv/bin/pip install mink==1.1.0 daqp
+    python3 -m venv target/mink-venv && target/mink-venv/bin/pip install mink==1.3.0 daqp
     target/mink-venv/bin/python examples/mink_obstacle.py
 """
 
