@@ -7,7 +7,7 @@ use clap::{Parser, ValueEnum};
 
 use crate::config::Flag;
 use crate::ik::{LmOptions, SolveOptions, SolverKind, SolverOptions};
-use crate::sim::{LoopParams, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL};
+use crate::sim::{ApproachMode, LoopParams, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL};
 use crate::sweep::PARAMS;
 
 /// `--solver`: the names and help of [`SolverKind`], parsed by its `FromStr`.
@@ -22,6 +22,15 @@ fn static_lm_damping() -> f64 {
         SolverOptions::Lm(lm) => lm.damping,
         _ => f64::NAN,
     }
+}
+
+/// `--approach`: the names of [`ApproachMode`], parsed by its `FromStr`.
+fn approach_parser() -> impl TypedValueParser<Value = ApproachMode> {
+    PossibleValuesParser::new([
+        PossibleValue::new("plan").help("choose the branch that stays in range and clear along the whole path, and move onto it in joint space first when the local step would not"),
+        PossibleValue::new("direct").help("track from the start pose with the local step alone"),
+    ])
+    .try_map(|s| s.parse::<ApproachMode>())
 }
 
 /// `--controller`: the names and help of [`Preset`], parsed by its `FromStr`.
@@ -426,6 +435,11 @@ pub struct RunArgs {
     /// measured and reported).
     #[arg(long)]
     pub no_collision: bool,
+
+    /// How the run gets onto its path: plan looks along the whole path for the branch that
+    /// stays in range and free of overlaps, and moves there in joint space first when needed.
+    #[arg(long, value_parser = approach_parser(), default_value = "plan")]
+    pub approach: ApproachMode,
 
     /// Metres per radian when weighing orientation error against position error.
     #[arg(long, default_value_t = LoopParams::default().rotation_weight, value_name = "M")]

@@ -253,7 +253,7 @@ fn the_sweep_report_names_each_failed_cell_with_its_error() {
     std::fs::write(dir.path().join("unstable.xml"), unstable).unwrap();
     std::fs::write(
         dir.path().join("near.toml"),
-        "duration = 2.0\n[path]\nkind = \"fixed\"\nposition = [0.3, 0.1, 0.5]\n",
+        "duration = 2.0\n[path]\nkind = \"fixed\"\nposition = [0.3, 0.1, 0.4]\n",
     )
     .unwrap();
     run(

@@ -348,13 +348,18 @@ fn a_path_through_the_wrist_singularity_keeps_joint_speeds_down() {
     let traj = Trajectory::parse(&text, "wrist", "test").unwrap();
     let dt = model.timestep();
     let limit = simrun::sim::DEFAULT_MAX_JOINT_VEL.0;
-    let damped = simulate(&model, &traj, ee, &singular, &LoopParams::default()).unwrap();
+    // Through the singularity as the local step goes (a plan would look for another branch).
+    let direct = LoopParams {
+        approach: simrun::sim::ApproachMode::Direct,
+        ..LoopParams::default()
+    };
+    let damped = simulate(&model, &traj, ee, &singular, &direct).unwrap();
     let fixed = LoopParams {
         options: LoopOptions {
             singularity_damping: false,
             ..LoopParams::default().options
         },
-        ..LoopParams::default()
+        ..direct.clone()
     };
     let plain = simulate(&model, &traj, ee, &singular, &fixed).unwrap();
     let (peak_damped, peak_plain) = (peak_speed(&damped, dt), peak_speed(&plain, dt));

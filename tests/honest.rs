@@ -309,8 +309,9 @@ fn the_status_tells_slow_from_unreachable_from_held_back() {
     // Only slow: a speed limit of 0.5 rad/s.
     let m = run_status(&["--traj", "fixed", "--max-joint-vel", "0.5"]);
     assert_eq!(m["status"], "on_the_way", "{m}");
-    // A pose reached in 5.5 s of a 4 s run: on the way, and the tolerance not yet met in
-    // orientation, although the position was within it from 1.8 s.
+    // A pose reached in 5.5 s of a 4 s run by the local step: on the way, and the tolerance
+    // not yet met in orientation, although the position was within it from 1.8 s. (The plan
+    // would move to a solution in joint space first and be there at once.)
     let pose = [
         "--traj",
         "fixed",
@@ -318,6 +319,8 @@ fn the_status_tells_slow_from_unreachable_from_held_back() {
         "0.4,0.1,0.5",
         "--quat",
         "0,1,0,0",
+        "--approach",
+        "direct",
     ];
     let m = run_status(&pose);
     assert_eq!(m["status"], "on_the_way", "{m}");
@@ -333,8 +336,16 @@ fn the_status_tells_slow_from_unreachable_from_held_back() {
         (m["closest_distance"].as_f64().unwrap() - m["final_error"].as_f64().unwrap()).abs() < 1e-3,
         "{m}"
     );
-    // Held at wrist 1's range end while a solution exists elsewhere.
-    let m = run_status(&["--traj", "circle", "--quat", "0,1,0,0"]);
+    // Held at wrist 1's range end while a solution exists elsewhere (the trap the plan
+    // avoids: tests/world.rs).
+    let m = run_status(&[
+        "--traj",
+        "circle",
+        "--quat",
+        "0,1,0,0",
+        "--approach",
+        "direct",
+    ]);
     assert_eq!(m["status"], "held_back", "{m}");
     assert_eq!(
         m["held_back_by"], "joint wrist_1_joint at its range end",

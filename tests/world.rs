@@ -193,7 +193,14 @@ fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
     let mut traj = Trajectory::find("fixed").unwrap();
     traj.set_fixed_goal([0.05, 0.15, 0.45]).unwrap();
     let start = model.key_qpos(model.key("home").unwrap());
-    let go = |params: &LoopParams| simulate(&model, &traj, ee, &start, params).unwrap();
+    // The local step's way, into the head (the plan goes round it: the next test).
+    let go = |params: &LoopParams| {
+        let direct = LoopParams {
+            approach: simrun::sim::ApproachMode::Direct,
+            ..params.clone()
+        };
+        simulate(&model, &traj, ee, &start, &direct).unwrap()
+    };
     let params = LoopParams::default();
     let margin = params.avoidance.unwrap().margin;
     let (kept, kept_depth, pressed_depth) = with_and_without(&model, "head", go);
@@ -217,13 +224,49 @@ fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
     assert!(kept.metrics.final_error > params.tol);
 }
 
+/// The same goal beside the head with the plan: the local branch would press the wrist into
+/// the head, so the run first moves in joint space to a solution clear of it, and reaches the
+/// goal without touching (the Sawyer case: collision-free solutions exist).
 #[test]
-fn free_space_runs_exactly_as_without_avoidance() {
+fn a_redundant_arm_goes_round_its_own_head_to_a_solution_clear_of_it() {
+    let model = model("arm7_self.xml");
+    let ee = EndEffector::find(&model, "link7", None).unwrap();
+    let mut traj = Trajectory::find("fixed").unwrap();
+    traj.set_fixed_goal([0.05, 0.15, 0.45]).unwrap();
+    let start = model.key_qpos(model.key("home").unwrap());
+    for params in [LoopParams::default(), no_collision()] {
+        let run = simulate(&model, &traj, ee, &start, &params).unwrap();
+        let m = &run.metrics;
+        let plan = &m.approach;
+        eprintln!(
+            "head, plan (avoidance {}): {plan:?}, final error {:.4} mm, {:?}",
+            params.avoidance.is_some(),
+            m.final_error * 1e3,
+            m.status
+        );
+        assert!(plan.branch_found && !plan.local, "{plan:?}");
+        assert!(plan.local_break.is_some(), "{plan:?}");
+        assert_eq!(m.status, Status::Reached, "{m:?}");
+        assert!(m.final_error < 1e-4, "{m:?}");
+        assert_eq!(deepest_penetration(&model, &run, "head"), 0.0);
+    }
+}
+
+#[test]
+fn free_space_runs_exactly_as_without_avoidance_or_a_plan() {
     // The built-in UR5e's only pair is its links against the floor, far below the circle.
+    // Each path's local branch stays in range and clear, so the plan changes nothing either.
     let model = Model::from_xml_string(simrun::arm::BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let direct = LoopParams {
+        approach: simrun::sim::ApproachMode::Direct,
+        ..LoopParams::default()
+    };
     for name in ["circle", "square", "fixed"] {
         let traj = Trajectory::find(name).unwrap();
         let on = run_builtin(&model, &traj, &LoopParams::default());
+        assert!(on.metrics.approach.local && on.metrics.approach.branch_found);
+        let unplanned = run_builtin(&model, &traj, &direct);
+        assert_eq!(on.ticks, unplanned.ticks, "{name}: as --approach direct");
         let off = run_builtin(&model, &traj, &no_collision());
         assert_eq!(on.ticks.len(), off.ticks.len());
         for (a, b) in on.ticks.iter().zip(&off.ticks) {
@@ -420,4 +463,102 @@ fn distances_agree_with_mujoco() {
     } else {
         assert_eq!(distances, 0, "2.2 has no mj_geomDistance");
     }
+}
+
+/// The blog's start and the circle with the tool pointing down (`--quat 0,1,0,0`): the local
+/// step heads for wrist 1 at +2π and stays there, held at the range end. The plan finds the
+/// branch that stays inside the ranges along the whole circle, moves there in joint space and
+/// tracks it: the path's figures count from the end of that move.
+#[test]
+fn a_pose_circle_that_traps_the_local_step_is_tracked_on_a_branch_found_before_the_run() {
+    let model = Model::from_xml_string(simrun::arm::BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let mut traj = Trajectory::find("circle").unwrap();
+    traj.set_orientation(simrun::ik::quaternion_wxyz([0.0, 1.0, 0.0, 0.0]).unwrap());
+    let start = traj.start.clone().unwrap();
+    let go = |approach| {
+        let params = LoopParams {
+            approach,
+            ..LoopParams::default()
+        };
+        simulate(&model, &traj, ee, &start, &params).expect("the run completes")
+    };
+    let direct = go(simrun::sim::ApproachMode::Direct);
+    assert!(direct.metrics.hit_joint_limit, "{:?}", direct.metrics);
+    assert_ne!(direct.metrics.status, Status::Reached);
+    assert!(
+        direct.metrics.rms_rot_error_after_1s.unwrap() > 0.03,
+        "trapped"
+    );
+
+    let planned = go(simrun::sim::ApproachMode::Plan);
+    let m = &planned.metrics;
+    let plan = &m.approach;
+    assert!(plan.branch_found && !plan.local, "{plan:?}");
+    assert!(plan.duration_s > 0.1 && plan.duration_s < 3.0, "{plan:?}");
+    let rms = m.rms_error_after_1s.unwrap();
+    let rot = m.rms_rot_error_after_1s.unwrap();
+    eprintln!(
+        "trap: approach {:.3} s, then RMS {:.4} mm and {:.4} mrad (direct: {:.2} mm, {:.1} mrad)",
+        plan.duration_s,
+        rms * 1e3,
+        rot * 1e3,
+        direct.metrics.rms_error_after_1s.unwrap() * 1e3,
+        direct.metrics.rms_rot_error_after_1s.unwrap() * 1e3
+    );
+    assert!(rms <= 1e-4 && rot <= 1e-3, "{m:?}");
+    assert_eq!(m.status, Status::Reached);
+    // The whole run, approach included: simulated for the approach and the path's 4 s, the
+    // joints inside their ranges and below their speed limits, nothing pressed into the floor.
+    let dt = model.timestep();
+    let last = planned.ticks.last().unwrap().t;
+    assert!((last - (plan.duration_s + 4.0)).abs() < dt / 2.0, "{last}");
+    assert_eq!(m.ticks, 2000, "the path's ticks");
+    let kin = simrun::kin::ArmKinematics::new(&model, ee).unwrap();
+    let limit = simrun::sim::DEFAULT_MAX_JOINT_VEL.0;
+    for pair in planned.ticks.windows(2) {
+        for (k, (a, b)) in pair[0].target.iter().zip(&pair[1].target).enumerate() {
+            let (lo, hi) = kin.limits()[k];
+            assert!((lo..=hi).contains(b));
+            assert!(
+                (b - a).abs() / dt <= limit + 1e-6,
+                "joint {k} at t = {}",
+                pair[1].t
+            );
+        }
+    }
+    assert!(deepest_penetration(&model, &planned, "floor") <= 1e-3);
+    // The frames cover the approach too: 60 Hz of everything simulated.
+    assert_eq!(
+        planned.frames.len(),
+        simrun::sim::frame_count(last, 60.0),
+        "frames"
+    );
+}
+
+/// A path with no branch free of overlaps (it dips into the table) is said so before the run,
+/// which then tracks as the local step does.
+#[test]
+fn a_path_with_no_clear_branch_is_reported_and_tracked_directly() {
+    let model = model("ur5e_table.xml");
+    let traj = Trajectory::from_file(&common::repo().join("tests/trajectories/dip.toml")).unwrap();
+    let planned = run(&model, &traj, &LoopParams::default());
+    let plan = &planned.metrics.approach;
+    assert!(!plan.branch_found, "{plan:?}");
+    assert!(plan.duration_s == 0.0 && plan.branch_start.is_none());
+    let why = plan
+        .local_break
+        .as_deref()
+        .expect("where the local branch breaks");
+    assert!(why.contains("table") && why.contains("overlap"), "{why}");
+    let direct = run(
+        &model,
+        &traj,
+        &LoopParams {
+            approach: simrun::sim::ApproachMode::Direct,
+            ..LoopParams::default()
+        },
+    );
+    assert_eq!(planned.ticks.len(), direct.ticks.len());
+    assert_eq!(planned.metrics.final_error, direct.metrics.final_error);
 }

@@ -84,6 +84,7 @@ pub enum Flag {
     CollisionMargin,
     CollisionGain,
     NoCollision,
+    Approach,
     Fps,
     Size,
     Gl,
@@ -93,7 +94,7 @@ pub enum Flag {
 
 impl Flag {
     /// Every flag, in the report's order.
-    pub const ALL: [Flag; 28] = [
+    pub const ALL: [Flag; 29] = [
         Flag::Traj,
         Flag::Goal,
         Flag::Quat,
@@ -117,6 +118,7 @@ impl Flag {
         Flag::CollisionMargin,
         Flag::CollisionGain,
         Flag::NoCollision,
+        Flag::Approach,
         Flag::Fps,
         Flag::Size,
         Flag::Gl,
@@ -150,6 +152,7 @@ impl Flag {
             Flag::CollisionMargin => "--collision-margin",
             Flag::CollisionGain => "--collision-gain",
             Flag::NoCollision => "--no-collision",
+            Flag::Approach => "--approach",
             Flag::Fps => "--fps",
             Flag::Size => "--size",
             Flag::Gl => "--gl",
@@ -275,6 +278,7 @@ impl RunConfig {
                         gain: limits::COLLISION_GAIN.check(cli.collision_gain)?,
                     })
                 },
+                approach: cli.approach,
             },
             width,
             height,

@@ -67,8 +67,11 @@ pub struct Metrics {
     pub closest_distance: f64,
     /// The same for a held orientation (rad).
     pub closest_angle: Option<f64>,
-    /// Physics ticks simulated.
+    /// Physics ticks of the path (after the approach, if one was made).
     pub ticks: usize,
+    /// Where the path starts in joint space and how the arm got there (`--approach`); every
+    /// other figure counts from the end of that move, on the path's clock.
+    pub approach: super::PlanReport,
     /// Why a figure is missing, one sentence each: `the run is shorter than 1 s, so it has no
     /// figures after 1 s`.
     pub notes: Vec<String>,
@@ -328,6 +331,7 @@ impl MetricsAccumulator {
             closest_distance: ending.closest.0,
             closest_angle: ending.closest.1,
             ticks: self.all.2.saturating_sub(1),
+            approach: super::PlanReport::direct(),
             notes,
         }
     }

@@ -2,6 +2,7 @@
 //! IK, compute each actuator's input ([`control`]), check stability, hand the tick and any
 //! frames due to an [`Observer`], step the physics. [`metrics`] sums the run up.
 
+pub mod approach;
 pub mod control;
 pub mod metrics;
 mod observe;
@@ -9,6 +10,7 @@ mod params;
 
 use nalgebra::DVector;
 
+pub use approach::{ApproachMode, PlanReport};
 pub use control::{Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, UpdateLaw};
 pub use metrics::{JointLimitTicks, Metrics, Status};
 pub use observe::{FrameState, Observer, SimResult, Tick, TickRecord};
@@ -72,14 +74,17 @@ pub fn simulate_with(
     let margin = params.avoidance.map_or(0.0, |a| a.margin);
     let world = Surroundings::new(model, &chain, margin);
     let mut run = ClosedLoop::prepare(model, traj, ee, start, params, &world)?;
+    observer.planned(&run.plan)?;
     let dt = model.timestep();
-    let n_ticks = tick_count(params.duration, dt);
+    // The approach's ticks, then the path's.
+    let n_ticks = run.approach_ticks + tick_count(params.duration, dt);
     // Frames of the time actually simulated (a whole number of ticks), so that every count
     // agrees with what is written: --duration 4.0009 simulates 4.000 s, 240 frames.
     let mut frames = FrameSampler {
-        count: frame_count(simulated_duration(params.duration, dt), params.fps),
+        count: frame_count(n_ticks as f64 * dt, params.fps),
         done: 0,
         fps: params.fps,
+        lead: run.lead,
     };
     for tick in 0..=n_ticks {
         let t = tick as f64 * dt;
@@ -101,7 +106,9 @@ pub fn simulate_with(
         frames.emit(t, dt, &run.qpos_now, run.data.qpos(), traj, observer)?;
     }
     let ending = run.ending(n_ticks as f64 * dt)?;
-    Ok(run.summary.finish(&run.drives, ending))
+    let mut metrics = run.summary.finish(&run.drives, ending);
+    metrics.approach = run.plan;
+    Ok(metrics)
 }
 
 /// The dimension of the task `kin`'s arm can do (`rows` task rows, rotation rows weighted by
@@ -134,6 +141,10 @@ fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) ->
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
+
+/// How recently (s) a joint must have been held at its range end for the run's status to call
+/// the arm held there.
+const HELD_WINDOW: f64 = 0.5;
 
 /// How many of the nearest pairs a run's summary names.
 const CLOSEST_PAIRS: usize = 5;
@@ -178,6 +189,8 @@ struct ClosedLoop<'a> {
     /// The chain joint at its range end, and the chain actuator at its force limit, in the
     /// latest tick.
     at_range_now: Option<usize>,
+    /// The chain joint last held at its range end, and when (s).
+    last_held: Option<(usize, f64)>,
     at_force_now: Option<usize>,
     summary: MetricsAccumulator,
     warnings_at_start: [i32; crate::mj::WARNING_KIND_COUNT],
@@ -192,6 +205,14 @@ struct ClosedLoop<'a> {
     measures: bool,
     /// The pairs that overlap in the start pose, with their distance then.
     start_overlaps: Vec<([GeomId; 2], f64)>,
+    /// What the planner found, the move before the path (if one is made), its length in
+    /// ticks and in time (s): the path's clock starts at `lead`.
+    plan: PlanReport,
+    approach: Option<approach::JointMove>,
+    approach_ticks: usize,
+    lead: f64,
+    /// The move's velocity and acceleration this tick.
+    approach_motion: (DVector<f64>, DVector<f64>),
 }
 
 impl<'a> ClosedLoop<'a> {
@@ -261,7 +282,40 @@ impl<'a> ClosedLoop<'a> {
         let mut clearance = Clearance::new(world, &kin, &drives);
         data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
         let start_overlaps = clearance.ignore_overlaps(&data, target.as_slice());
+        let plan = match params.approach {
+            ApproachMode::Direct => approach::Plan {
+                approach: None,
+                report: PlanReport::direct(),
+            },
+            ApproachMode::Plan => approach::Planning {
+                kin: &kin,
+                clearance: &mut clearance,
+                state: &data,
+                traj,
+                duration: simulated_duration(params.duration, dt),
+                rotation_weight: params.rotation_weight,
+                rates: &rates,
+                start: target.as_slice(),
+                joint_names: drives.iter().map(|d| d.joint.clone()).collect(),
+            }
+            .plan(),
+        };
+        // The move takes whole ticks: the path starts at the first tick after it.
+        let approach_ticks = plan
+            .approach
+            .as_ref()
+            .map_or(0, |m| (m.duration() / dt).ceil() as usize);
+        let lead = approach_ticks as f64 * dt;
+        let mut report = plan.report;
+        if plan.approach.is_some() {
+            report.duration_s = lead;
+        }
         Ok(ClosedLoop {
+            plan: report,
+            approach: plan.approach,
+            approach_ticks,
+            lead,
+            approach_motion: (DVector::zeros(n), DVector::zeros(n)),
             clearance,
             nearest_now: None,
             blocked_now: None,
@@ -286,6 +340,7 @@ impl<'a> ClosedLoop<'a> {
             force_now: vec![0.0; n],
             qpos_now: vec![0.0; nq],
             at_range_now: None,
+            last_held: None,
             at_force_now: None,
             summary: MetricsAccumulator::new(params.tol, params.rot_tol),
             drives,
@@ -298,7 +353,7 @@ impl<'a> ClosedLoop<'a> {
     /// Reads the state: moves the goal marker, computes positions, velocities and bias forces
     /// (`mj_step1`) and measures the end effector.
     fn sense(&mut self, t: f64) -> Sensed {
-        let goal = self.traj.target(t);
+        let goal = self.traj.target(self.path_time(t));
         if let Some(i) = self.mocap {
             self.data.set_mocap_pos(i, &goal.position);
         }
@@ -315,6 +370,59 @@ impl<'a> ClosedLoop<'a> {
         for (q, d) in self.q_now.iter_mut().zip(&self.drives) {
             *q = self.data.qpos()[d.qpos_adr];
         }
+        match self.approach.is_some() && t < self.lead {
+            true => self.approach_step(t),
+            false => self.track(t, goal)?,
+        }
+        if self.params.options.gravity_compensation {
+            self.compensate_gravity();
+        }
+        Ok(())
+    }
+
+    /// One tick of the move onto the path's branch: the targets follow it (clear of overlaps
+    /// by the plan) and the actuators follow the targets.
+    fn approach_step(&mut self, t: f64) {
+        let Some(approach) = &self.approach else {
+            return;
+        };
+        let (velocity, acceleration) = &mut self.approach_motion;
+        approach.sample(
+            t,
+            self.target.as_mut_slice(),
+            velocity.as_mut_slice(),
+            acceleration.as_mut_slice(),
+        );
+        clamp_to_ranges(&mut self.target, self.kin.limits());
+        self.nearest_now = match self.measures {
+            true => self
+                .clearance
+                .measure(&self.data, self.target.as_slice())
+                .first()
+                .map(|p| (p.geoms, p.distance)),
+            false => None,
+        };
+        self.blocked_now = None;
+        let update = TargetUpdate {
+            velocity,
+            acceleration,
+            bound: Bound::default(),
+            manipulability: f64::NAN,
+            blocked_by: None,
+        };
+        Self::actuate(
+            &self.joint_loop,
+            &self.drives,
+            &mut self.data,
+            self.target.as_slice(),
+            &update,
+            (&mut self.accel, &mut self.torque),
+        );
+    }
+
+    /// One tick of tracking: the IK update moves the targets toward `goal`, kept clear of
+    /// the pairs near the arm, and the actuators follow the targets.
+    fn track(&mut self, t: f64, goal: &Target) -> Result<(), Error> {
         let law = UpdateLaw {
             posture: self
                 .posture
@@ -322,6 +430,7 @@ impl<'a> ClosedLoop<'a> {
                 .map(|p| (p, self.params.posture_gain)),
             ..self.params.law(&self.rates, self.model.timestep())
         };
+        let motion = self.traj.motion(self.path_time(t));
         // With avoidance off the loop runs as if alone (no measuring); the end of the run
         // still looks for contacts.
         let near = match law.avoidance {
@@ -336,7 +445,7 @@ impl<'a> ClosedLoop<'a> {
                 &mut self.kin,
                 &self.q_now,
                 goal,
-                &self.traj.motion(t),
+                &motion,
                 near,
                 &mut self.target,
             )
@@ -350,28 +459,47 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         self.summary.add_update(&update);
-        let state = JointState {
-            qpos: self.data.qpos(),
-            qvel: self.data.qvel(),
-        };
-        let target = self.target.as_slice();
-        self.joint_loop
-            .acceleration(&self.drives, state, target, &update, &mut self.accel);
-        self.data.mul_mass(&self.accel, &mut self.torque);
-        let (qpos, qvel, ctrl) = self.data.state_and_ctrl_mut();
-        self.joint_loop.commands(
+        Self::actuate(
+            &self.joint_loop,
             &self.drives,
+            &mut self.data,
+            self.target.as_slice(),
+            &update,
+            (&mut self.accel, &mut self.torque),
+        );
+        Ok(())
+    }
+
+    /// Sets every chain actuator's input for the targets `target` moving as `update` says.
+    fn actuate(
+        joint_loop: &JointLoop,
+        drives: &[JointDrive],
+        data: &mut Data<'_>,
+        target: &[f64],
+        update: &TargetUpdate<'_>,
+        (accel, torque): (&mut [f64], &mut [f64]),
+    ) {
+        let state = JointState {
+            qpos: data.qpos(),
+            qvel: data.qvel(),
+        };
+        joint_loop.acceleration(drives, state, target, update, accel);
+        data.mul_mass(accel, torque);
+        let (qpos, qvel, ctrl) = data.state_and_ctrl_mut();
+        joint_loop.commands(
+            drives,
             JointState { qpos, qvel },
             target,
-            &update,
-            &self.accel,
-            &self.torque,
+            update,
+            accel,
+            torque,
             ctrl,
         );
-        if self.params.options.gravity_compensation {
-            self.compensate_gravity();
-        }
-        Ok(())
+    }
+
+    /// The path's clock at simulated time `t`: it starts when the approach ends.
+    fn path_time(&self, t: f64) -> f64 {
+        (t - self.lead).max(0.0)
     }
 
     /// Gravity, Coriolis and passive forces cancelled on the chain's degrees of freedom only:
@@ -434,6 +562,9 @@ impl<'a> ClosedLoop<'a> {
             .iter()
             .zip(self.q_now.iter().zip(self.target.iter()))
             .position(held);
+        if let Some(k) = self.at_range_now {
+            self.last_held = Some((k, t));
+        }
         Ok(())
     }
 
@@ -476,7 +607,7 @@ impl<'a> ClosedLoop<'a> {
             .blocked_now
             .or(touching)
             .map(|(g, d)| world.report(g, d, t));
-        let goal = self.traj.target(t);
+        let goal = self.traj.target(self.path_time(t));
         let defaults = crate::ik::SolveOptions::default();
         let opts = crate::ik::SolveOptions {
             tol: defaults
@@ -487,7 +618,13 @@ impl<'a> ClosedLoop<'a> {
         };
         let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
         let solution = crate::ik::solve(&mut self.kin, solver.as_ref(), &goal, &self.q_now, &opts)?;
-        let held_by = match (self.at_range_now, self.at_force_now) {
+        // A joint pinned at its range end while the goal moves on leaves it now and then: held
+        // within the last HELD_WINDOW counts.
+        let held_joint = self.at_range_now.or(self
+            .last_held
+            .filter(|h| t - h.1 <= HELD_WINDOW)
+            .map(|h| h.0));
+        let held_by = match (held_joint, self.at_force_now) {
             (Some(k), _) => Some(format!("joint {} at its range end", self.drives[k].joint)),
             (None, Some(k)) => Some(format!(
                 "actuator {} at its force limit",
@@ -528,7 +665,13 @@ impl<'a> ClosedLoop<'a> {
                 .measures
                 .then(|| self.nearest_now.map_or(f64::INFINITY, |n| n.1)),
         };
-        self.summary.add(&tick);
+        // The metrics are the path's: from the end of the approach, on the path's clock.
+        if t >= self.lead {
+            self.summary.add(&Tick {
+                t: t - self.lead,
+                ..tick
+            });
+        }
         observer.tick(&tick)
     }
 
@@ -551,6 +694,8 @@ struct FrameSampler {
     count: usize,
     done: usize,
     fps: f64,
+    /// When the path's clock starts (s).
+    lead: f64,
 }
 
 impl FrameSampler {
@@ -576,7 +721,7 @@ impl FrameSampler {
                 index: self.done,
                 t: t_frame,
                 qpos,
-                goal: traj.goal(t_frame),
+                goal: traj.goal((t_frame - self.lead).max(0.0)),
             })?;
             self.done += 1;
         }

@@ -77,8 +77,13 @@ impl From<&Tick<'_>> for TickRecord {
 
 /// What a run does with its ticks and frames as they happen: write them, plot them, keep them.
 /// The loop itself keeps nothing per tick, so a run's memory does not grow with its length.
-/// Both methods ignore what they are given unless an observer overrides them.
+/// Every method ignores what they are given unless an observer overrides them.
 pub trait Observer {
+    /// Once, before the first tick: where the path starts in joint space and how the arm gets
+    /// there ([`super::approach`]).
+    fn planned(&mut self, _plan: &super::PlanReport) -> Result<(), Error> {
+        Ok(())
+    }
     /// Every tick, in order, and once more for the final state at t = duration. An error stops
     /// the run.
     fn tick(&mut self, _tick: &Tick<'_>) -> Result<(), Error> {

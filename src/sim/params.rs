@@ -1,5 +1,6 @@
 //! The closed loop's parameters, their defaults and the per-joint limits they resolve to.
 
+use super::approach::ApproachMode;
 use super::control::{Avoidance, LoopOptions, Preset, RateLimits, UpdateLaw};
 use crate::drive::JointDrive;
 use crate::ik::SolverOptions;
@@ -49,6 +50,8 @@ pub struct LoopParams {
     /// `--collision-gain`); `None` (`--no-collision`) to let the arm press into it. Default:
     /// [`Avoidance::default`].
     pub avoidance: Option<Avoidance>,
+    /// How the run gets onto its path ([`ApproachMode`]). Default: plan.
+    pub approach: ApproachMode,
 }
 
 /// One value for every joint, or one per joint (chain order).
@@ -148,6 +151,7 @@ impl Default for LoopParams {
             fps: 60.0,
             bandwidth: 40.0,
             avoidance: Some(Avoidance::default()),
+            approach: ApproachMode::Plan,
         }
     }
 }

@@ -68,32 +68,23 @@ pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
         );
     }
     let t = Instant::now();
-    let simulated = simulate(&prepared, dir.path(), renderer.is_some(), stop)?;
+    let simulated = simulate(cfg, &prepared, dir.path(), renderer.is_some(), stop)?;
     times.simulate_s = t.elapsed().as_secs_f64();
     let rendered = match renderer {
-        Some(renderer) => {
-            match render(
-                cfg,
-                &prepared,
-                dir.path(),
-                renderer,
-                &simulated.frames,
-                stop,
-            ) {
-                Ok((rendered, render_times)) => {
-                    times.render_s = render_times.render_s;
-                    times.png_s = render_times.png_s;
-                    times.gif_s = render_times.gif_s;
-                    times.mp4_s = render_times.mp4_s;
-                    Some(rendered)
-                }
-                Err(e @ Error::Interrupted(_)) => {
-                    dir.keep();
-                    return Err(e);
-                }
-                Err(e) => return Err(e),
+        Some(renderer) => match render(cfg, &prepared, dir.path(), renderer, &simulated, stop) {
+            Ok((rendered, render_times)) => {
+                times.render_s = render_times.render_s;
+                times.png_s = render_times.png_s;
+                times.gif_s = render_times.gif_s;
+                times.mp4_s = render_times.mp4_s;
+                Some(rendered)
             }
-        }
+            Err(e @ Error::Interrupted(_)) => {
+                dir.keep();
+                return Err(e);
+            }
+            Err(e) => return Err(e),
+        },
         None => None,
     };
     let report = write(
@@ -189,6 +180,7 @@ struct Simulated {
 /// Runs the closed loop, streaming `metrics.csv` into `dir` and keeping the frames when
 /// `keep_frames`.
 fn simulate(
+    cfg: &RunConfig,
     prepared: &Prepared,
     dir: &std::path::Path,
     keep_frames: bool,
@@ -201,6 +193,8 @@ fn simulate(
         plot: PlotSeries::new(ticks),
         joints: JointSeries::new(ticks, prepared.joint_axes.len()),
         frames: keep_frames.then(Vec::new),
+        verbose: cfg.verbose,
+        quiet: cfg.quiet,
     };
     let setup = &prepared.setup;
     let metrics = sim::simulate_with(
@@ -235,9 +229,10 @@ fn render(
     prepared: &Prepared,
     dir: &std::path::Path,
     mut renderer: Renderer<'_>,
-    frames: &[FrameState],
+    simulated: &Simulated,
     stop: &Stop,
 ) -> Result<(Rendered, RenderTimes), Error> {
+    let frames = &simulated.frames;
     let gl_renderer = renderer.gl_renderer().to_string();
     let camera = match prepared.fixed_camera {
         Some(id) => Camera::Fixed(id),
@@ -254,7 +249,8 @@ fn render(
         gif: &gif,
         mp4: mp4.as_deref(),
         fps: params.fps,
-        duration: sim::simulated_duration(params.duration, prepared.model.timestep()),
+        duration: sim::simulated_duration(params.duration, prepared.model.timestep())
+            + simulated.metrics.approach.duration_s,
         overlay: cfg.overlay,
         progress: !cfg.quiet,
         stop,
@@ -374,9 +370,57 @@ struct RunObserver {
     plot: PlotSeries,
     joints: JointSeries,
     frames: Option<Vec<FrameState>>,
+    /// `-v` and `-q`, for what the plan found.
+    verbose: bool,
+    quiet: bool,
 }
 
+/// Branch breaks `-v` lists before it says how many more there were.
+const BREAKS_LISTED: usize = 8;
+
 impl Observer for RunObserver {
+    fn planned(&mut self, plan: &sim::PlanReport) -> Result<(), Error> {
+        if self.quiet || plan.mode == sim::ApproachMode::Direct {
+            return Ok(());
+        }
+        if !plan.branch_found {
+            eprintln!(
+                "simrun: warning: no branch of the path stays inside the joint ranges and free of overlaps ({} start solutions, {} followed); tracking from the start pose{}",
+                plan.solutions,
+                plan.followed,
+                if self.verbose { "" } else { " (-v says where each breaks)" }
+            );
+        }
+        if !self.verbose {
+            return Ok(());
+        }
+        if let Some(why) = &plan.local_break {
+            eprintln!("simrun: approach: the local step's branch breaks {why}");
+        }
+        for why in plan.breaks.iter().take(BREAKS_LISTED) {
+            eprintln!("simrun: approach: {why}");
+        }
+        if plan.breaks.len() > BREAKS_LISTED {
+            eprintln!(
+                "simrun: approach: … and {} more",
+                plan.breaks.len() - BREAKS_LISTED
+            );
+        }
+        match (&plan.branch_start, plan.branch_found) {
+            (Some(q), _) => eprintln!(
+                "simrun: approach: {:.3} s in joint space{} to ({}), then the path",
+                plan.duration_s,
+                if plan.via { " through a via configuration" } else { "" },
+                q.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", ")
+            ),
+            (None, true) => eprintln!(
+                "simrun: approach: the local step's branch stays in range and clear along the whole path; tracking from the start pose"
+            ),
+            (None, false) => {}
+        }
+        Ok(())
+    }
+
     fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
         self.plot.add(tick);
         self.joints.add(tick);

@@ -14,7 +14,7 @@ use crate::traj::GoalMotion;
 use crate::world::Proximity;
 
 /// The smallest singular value (m/rad) below which [`singularity_damping`] grows.
-pub const SINGULAR_BELOW: f64 = 0.05;
+pub const SINGULAR_BELOW: f64 = 0.01;
 /// The damping [`singularity_damping`] reaches at a singularity (m²).
 pub const SINGULAR_DAMPING: f64 = 0.05;
 
