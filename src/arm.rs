@@ -6,12 +6,23 @@ use std::sync::OnceLock;
 
 use nalgebra::Vector3;
 
+use crate::branch::Follower;
 use crate::drive::JointDrive;
 use crate::ik::Kinematics;
 use crate::kin::{ArmKinematics, EndEffector};
+use crate::mj::Data;
 use crate::mj::Model;
-use crate::traj::{Placement, Trajectory};
+use crate::traj::{GoalPath, Placement, Trajectory};
+use crate::world::{Clearance, Surroundings};
 use crate::Error;
+
+/// Configurations sampled inside the ranges for the arm's reachable workspace, where a built-in
+/// trajectory the placement rule put out of reach is moved to.
+const WORKSPACE_SAMPLES: usize = 512;
+/// Nearest workspace points tried, at each size.
+const FIT_CANDIDATES: usize = 40;
+/// Sizes tried: the placement's own, then half of it.
+const FIT_SIZES: [f64; 2] = [1.0, 0.5];
 
 /// Text of the built-in model.
 pub const BUILTIN_MODEL: &str = include_str!("../models/ur5e.xml");
@@ -105,6 +116,9 @@ pub struct Setup {
     pub start_from: StartFrom,
     /// How a built-in trajectory was carried over to this arm, when it was.
     pub placement: Option<Placement>,
+    /// Why and how far the placement was moved so that the arm can follow the whole path,
+    /// when the placement rule alone put it out of reach.
+    pub fitted: Option<String>,
 }
 
 impl Arm {
@@ -241,12 +255,14 @@ impl Arm {
         if traj.builtin && !self.builtin {
             let (start, start_from) = self.start_pose(None, "")?;
             let moves = !traj.given.path || (traj.orientation.is_some() && !traj.given.orientation);
-            let placement = match moves {
-                false => None,
+            let (placement, fitted) = match moves {
+                false => (None, None),
                 true => {
                     let (ur_base, ur_ee) = ur5e_reach()?;
                     let (base, ee) = self.reach(&start)?;
-                    Some(Placement::between(ur_base, ur_ee, base, ee))
+                    let (placement, fitted) =
+                        self.fit(traj, &start, Placement::between(ur_base, ur_ee, base, ee))?;
+                    (Some(placement), fitted)
                 }
             };
             return Ok(Setup {
@@ -261,6 +277,7 @@ impl Arm {
                 start,
                 start_from,
                 placement,
+                fitted,
             });
         }
         let (start, start_from) = self.start_pose(
@@ -272,7 +289,126 @@ impl Arm {
             start,
             start_from,
             placement: None,
+            fitted: None,
         })
+    }
+
+    /// `placement` of the built-in `traj`, moved into the arm's own reachable workspace when
+    /// the arm cannot follow the placed path the whole way from `start` ([`Follower`]: inside
+    /// the ranges, continuously, free of overlaps): to the nearest of [`WORKSPACE_SAMPLES`]
+    /// reachable points (end-effector positions of configurations inside the ranges and free of
+    /// overlaps) where it can, at its own size or at half of it. The placement as given, and
+    /// no note, when it fits, or when nothing does.
+    fn fit(
+        &self,
+        traj: &Trajectory,
+        start: &[f64],
+        placement: Placement,
+    ) -> Result<(Placement, Option<String>), Error> {
+        let chain = crate::drive::arm_chain(&self.model, self.ee.body(&self.model))?;
+        let world = Surroundings::new(&self.model, &chain, 0.0);
+        let kin = ArmKinematics::new(&self.model, self.ee)?;
+        let mut data = Data::new(&self.model);
+        data.qpos_mut().copy_from_slice(start);
+        data.kinematics();
+        let q0 = self.chain_q(start);
+        let mut clearance = Clearance::new(&world, &kin, &self.servos);
+        clearance.ignore_overlaps(&data, &q0);
+        let default = |(hinge, slide): (f64, f64)| -> Vec<f64> {
+            (self.servos.iter())
+                .map(|s| if s.hinge { hinge } else { slide })
+                .collect()
+        };
+        let rates = (
+            default(crate::limits::DEFAULT_MAX_JOINT_VEL),
+            default(crate::limits::DEFAULT_MAX_JOINT_ACC),
+        );
+        let names: Vec<String> = self.servos.iter().map(|s| s.joint.clone()).collect();
+        let follows = |placed: &Trajectory, clearance: &mut Clearance<'_>| {
+            Follower::new(
+                &kin,
+                clearance,
+                &data,
+                placed,
+                period(&placed.path),
+                crate::ik::SolveOptions::default().rotation_weight,
+                rates.clone(),
+                names.clone(),
+            )
+            .has_branch(&q0)
+        };
+        let placed = traj.placed(&placement);
+        let why = match follows(&placed, &mut clearance) {
+            Ok(()) => return Ok((placement, None)),
+            Err(why) => why.into_iter().next().unwrap_or_default(),
+        };
+        // The arm's own workspace: where its end effector gets inside the ranges, clear.
+        let mut sampler = kin.clone();
+        let limits = kin.limits().to_vec();
+        let mut reachable: Vec<Vector3<f64>> = Vec::new();
+        for k in 0..WORKSPACE_SAMPLES {
+            let q: Vec<f64> = (limits.iter().enumerate())
+                .map(|(j, &(lo, hi))| {
+                    let f = (0.5 + 0.618_033_988_75 * (k as f64 + 1.0) * (1.0 + 0.414 * j as f64))
+                        .fract();
+                    let (lo, hi) = match lo.is_finite() && hi.is_finite() {
+                        true => (lo, hi),
+                        false => (-std::f64::consts::PI, std::f64::consts::PI),
+                    };
+                    lo + (hi - lo) * f
+                })
+                .collect();
+            let clear = clearance
+                .measure(&data, &q)
+                .first()
+                .is_none_or(|p| p.distance >= 0.0);
+            if clear {
+                reachable.push(sampler.pose(&q).position);
+            }
+        }
+        let anchor = anchor(&placed.path);
+        reachable.sort_by(|a, b| (a - anchor).norm().total_cmp(&(b - anchor).norm()));
+        for size in FIT_SIZES {
+            for point in reachable.iter().take(FIT_CANDIDATES) {
+                let moved = Placement {
+                    to: point + (placement.to - anchor) * size,
+                    scale: placement.scale * size,
+                    ..placement
+                };
+                let fits = follows(&traj.placed(&moved), &mut clearance).is_ok();
+                if fits {
+                    let note = format!(
+                        "moved {:.1} cm{} to where the arm follows it the whole way (placed by the rule, {why})",
+                        (point - anchor).norm() * 100.0,
+                        if size < 1.0 { " and halved" } else { "" },
+                    );
+                    return Ok((moved, Some(note)));
+                }
+            }
+        }
+        Ok((placement, None))
+    }
+}
+
+/// The point a path is moved by: a fixed goal, a circle's centre, the waypoints' mean.
+fn anchor(path: &GoalPath) -> Vector3<f64> {
+    match path {
+        GoalPath::Fixed { position } => Vector3::from(*position),
+        GoalPath::Circle { center, .. } => Vector3::from(*center),
+        GoalPath::Waypoints { points, .. } => {
+            let sum: Vector3<f64> = points.iter().map(|p| Vector3::new(p[1], p[2], p[3])).sum();
+            sum / points.len().max(1) as f64
+        }
+    }
+}
+
+/// How much of a path shows all of it (s): a circle's period, the last waypoint's time, none
+/// for a fixed goal.
+fn period(path: &GoalPath) -> f64 {
+    match path {
+        GoalPath::Fixed { .. } => 0.0,
+        GoalPath::Circle { frequency, .. } => 1.0 / frequency,
+        GoalPath::Waypoints { points, .. } => points.last().map_or(0.0, |p| p[0]),
     }
 }
 

@@ -20,6 +20,8 @@
 //!   concern ([`sim::control`]: target update, feed-forward, rate limits, redundancy,
 //!   actuation) and the run's metrics ([`sim::metrics`]).
 //! - [`arm`]: the model, its end effector and its start pose: one copy of each rule.
+//! - [`branch`]: branches of solutions along a path (inside the ranges, continuous, clear):
+//!   what the approach chooses among and the placement of built-in trajectories asks for.
 //! - [`world`]: the arm among the world's geometry: the pairs near it each tick.
 //! - [`kin`]: the end effector's chain kinematics for the solvers.
 //! - [`drive`]: which actuator drives each chain joint, and how (servo or motor).
@@ -45,6 +47,7 @@
 
 pub mod app;
 pub mod arm;
+pub mod branch;
 pub mod cli;
 pub mod config;
 pub mod drive;

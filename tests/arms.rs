@@ -14,11 +14,17 @@ use common::{assert_success, repo, simrun, workdir};
 
 /// A built-in trajectory on the arm of `spec`, as `simrun --model … --traj NAME` runs it
 /// (with `--posture` when `posture`). Panics if a joint passes its range at any tick.
-fn run_arm_with(spec: &ArmSpec, traj: &str, posture: bool) -> (Metrics, simrun::sim::SimResult) {
+fn run_arm_with(
+    spec: &ArmSpec,
+    traj: &str,
+    posture: bool,
+    approach: simrun::sim::ApproachMode,
+) -> (Metrics, simrun::sim::SimResult) {
     let arm = Arm::load(spec).unwrap_or_else(|e| panic!("{e}"));
     let setup = arm.setup(&Trajectory::find(traj).unwrap()).unwrap();
     let params = LoopParams {
         posture: posture.then(|| arm.posture_target("--posture").unwrap()),
+        approach,
         ..LoopParams::default()
     };
     let r = simulate(&arm.model, &setup.trajectory, arm.ee, &setup.start, &params)
@@ -39,7 +45,7 @@ fn run_arm_with(spec: &ArmSpec, traj: &str, posture: bool) -> (Metrics, simrun::
 }
 
 fn run_arm(spec: &ArmSpec, traj: &str) -> (Metrics, simrun::sim::SimResult) {
-    run_arm_with(spec, traj, false)
+    run_arm_with(spec, traj, false, simrun::sim::ApproachMode::Plan)
 }
 
 fn test_model(name: &str, body: &str, site: Option<&str>) -> ArmSpec {
@@ -458,8 +464,11 @@ fn a_redundant_arm_keeps_tracking_when_the_posture_pull_meets_a_limit() {
         body: "world".into(),
         site: Some("attachment_site".into()),
     };
-    let (plain, _) = run_arm(&spec, "circle");
-    let (posture, _) = run_arm_with(&spec, "circle", true);
+    // The local step's way from home, where the elbow meets its limit (the plan moves to a
+    // branch that does not).
+    let direct = simrun::sim::ApproachMode::Direct;
+    let (plain, _) = run_arm_with(&spec, "circle", false, direct);
+    let (posture, _) = run_arm_with(&spec, "circle", true, direct);
     assert!(
         posture.rms_error_after_1s.unwrap() < 3e-3,
         "with --posture: RMS {:.2} mm (without: {:.2} mm)",
@@ -564,4 +573,51 @@ fn a_run_shorter_than_a_second_has_no_figures_after_one_second() {
         "{:?}",
         r.metrics.notes
     );
+}
+
+/// Issue 23 item 5: an arm without a `home` keyframe starts stretched (the iiwa at q = 0, as
+/// robosuite starts its arms), and the placement rule then puts the built-in goals beyond its
+/// reach. They are moved into the arm's own workspace, where it follows the whole path, and
+/// the runs reach them.
+#[test]
+#[ignore = "needs the public Menagerie arms in ../shared/reference (.ci/run runs it there)"]
+fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
+    let current = simrun::mj::HEADER_VERSION >= 300;
+    let file = if current {
+        "menagerie_arms/iiwa14.xml"
+    } else {
+        "menagerie_arms/iiwa14_mj22.xml"
+    };
+    let text = std::fs::read_to_string(common::shared_reference(file)).unwrap();
+    let start = text.find("<keyframe>").expect("the iiwa has a keyframe");
+    let end = text.find("</keyframe>").unwrap() + "</keyframe>".len();
+    let dir = workdir();
+    // Beside the original, so that its relative paths (none without meshes) still hold.
+    let path = dir.path().join("iiwa14_nohome.xml");
+    std::fs::write(&path, format!("{}{}", &text[..start], &text[end..])).unwrap();
+    let spec = ArmSpec {
+        model: ModelSource::File(path),
+        body: "world".into(),
+        site: Some("attachment_site".into()),
+    };
+    let arm = Arm::load(&spec).unwrap();
+    for (name, bar) in [("fixed", 1e-3), ("circle", 2e-3)] {
+        let traj = Trajectory::find(name).unwrap();
+        let setup = arm.setup(&traj).unwrap();
+        assert!(
+            setup.start.iter().all(|q| *q == 0.0),
+            "starts at qpos0: {:?}",
+            setup.start
+        );
+        let note = setup.fitted.as_deref().expect("moved to fit");
+        eprintln!("iiwa without home, {name}: {note}");
+        let (m, _) = run_arm(&spec, name);
+        let figure = match name {
+            "fixed" => m.final_error,
+            _ => m.rms_error_after_1s.unwrap(),
+        };
+        eprintln!("  {name}: {:.3} mm, {:?}", figure * 1e3, m.status);
+        assert!(figure <= bar, "{name}: {m:?}");
+        assert_eq!(m.status, simrun::sim::Status::Reached);
+    }
 }

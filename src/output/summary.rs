@@ -115,6 +115,9 @@ pub struct Placed {
     pub scale: f64,
     /// Turn about the vertical (rad).
     pub yaw_rad: f64,
+    /// When the placement rule put the path beyond what the arm can follow: how far it was
+    /// moved into the arm's workspace, and why (`to` then includes the move).
+    pub fitted: Option<String>,
 }
 
 impl From<&crate::traj::Placement> for Placed {
@@ -124,6 +127,7 @@ impl From<&crate::traj::Placement> for Placed {
             to: p.to.into(),
             scale: p.scale,
             yaw_rad: p.yaw,
+            fitted: None,
         }
     }
 }

@@ -7,6 +7,7 @@ use crate::mj::GlBackend;
 use crate::output::plot::JointAxis;
 use crate::output::report::{JointRow, ModelInfo, Parameter, Source};
 use crate::output::summary::Parameters;
+use crate::output::summary::Placed;
 use crate::sim;
 
 /// The run's parameters as the summary records them; `params` are the loop's, with the
@@ -24,7 +25,10 @@ pub(super) fn parameters(
     Parameters {
         trajectory: trajectory.name.clone(),
         path: trajectory.path.clone(),
-        placement: setup.placement.as_ref().map(Into::into),
+        placement: setup.placement.as_ref().map(|p| Placed {
+            fitted: setup.fitted.clone(),
+            ..p.into()
+        }),
         model: cfg.arm.model.describe(),
         body: cfg.arm.site.is_none().then(|| cfg.arm.body.clone()),
         site: cfg.arm.site.clone(),

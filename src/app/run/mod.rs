@@ -129,6 +129,12 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
                 setup.trajectory.path
             );
         }
+        if let Some(note) = &setup.fitted {
+            eprintln!(
+                "simrun: built-in trajectory {}: {note}",
+                cfg.trajectory.name
+            );
+        }
     }
     let mut params = cfg.params.clone();
     if cfg.provenance.given(crate::config::Flag::Bandwidth) {

@@ -256,6 +256,7 @@ fn metrics_table(s: &Summary) -> Markup {
         .collect();
     html! {
         div.scroll { table.kv {
+            tr { td { "approach" } td { (approach(&m.approach)) } }
             tr { td { "final error" } td { (mm(m.final_error)) } }
             tr { td { "RMS error after 1 s" } td { (after_1s(m.rms_error_after_1s)) } }
             tr { td { "max error after 1 s" } td { (after_1s(m.max_error_after_1s)) } }
@@ -290,6 +291,25 @@ fn metrics_table(s: &Summary) -> Markup {
             tr { td { "smallest manipulability" } td { (format!("{:.4}", m.min_manipulability)) } }
             tr { td { "ticks" } td { (m.ticks) } }
         } }
+    }
+}
+
+/// How the run got onto its path, in a sentence.
+fn approach(plan: &crate::sim::PlanReport) -> String {
+    use crate::sim::ApproachMode;
+    match (plan.mode, &plan.branch_start, plan.branch_found) {
+        (ApproachMode::Direct, _, _) => "none (--approach direct): tracked from the start pose".into(),
+        (_, Some(q), _) => format!(
+            "{:.3} s joint-space move{} to the branch from ({}), then the path; the figures below count from its end",
+            plan.duration_s,
+            if plan.via { " through a via configuration" } else { "" },
+            crate::branch::format_q(q)
+        ),
+        (_, None, true) => "none needed: the local step's branch stays inside the ranges and clear along the whole path".into(),
+        (_, None, false) => format!(
+            "no branch stays inside the ranges and clear along the whole path ({} start solutions); tracked from the start pose",
+            plan.solutions
+        ),
     }
 }
 

@@ -94,16 +94,7 @@ pub fn keep_clear(
     bounds: &StepBox,
     relaxed: &StepBox,
 ) -> Option<usize> {
-    let mut worst = None;
-    let mut worst_gap = 0.0;
-    for (i, p) in near.iter().enumerate() {
-        let gap = p.gradient.dot(step) - avoidance.floor(p, dt);
-        if gap < worst_gap {
-            worst_gap = gap;
-            worst = Some(i);
-        }
-    }
-    let worst = worst?;
+    let worst = most_violated(step, near, avoidance, dt)?;
     let metric = metric();
     let s = 1.0 / dt;
     let solved = [bounds, relaxed].into_iter().find_map(|b| {
@@ -115,6 +106,26 @@ pub fn keep_clear(
         None => step.fill(0.0),
     }
     Some(worst)
+}
+
+/// The pair whose row the step `step` violates most (it would close in faster than
+/// [`Avoidance::floor`] lets it), if any.
+pub fn most_violated(
+    step: &DVector<f64>,
+    near: &[Proximity],
+    avoidance: &Avoidance,
+    dt: f64,
+) -> Option<usize> {
+    let mut worst = None;
+    let mut worst_gap = 0.0;
+    for (i, p) in near.iter().enumerate() {
+        let gap = p.gradient.dot(step) - avoidance.floor(p, dt);
+        if gap < worst_gap {
+            worst_gap = gap;
+            worst = Some(i);
+        }
+    }
+    worst
 }
 
 /// The tick's QP in velocity units (Δ/dt), where the solvers' tolerances are well scaled:

@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::avoid::{keep_clear, StepBox};
+use super::avoid::{keep_clear, most_violated, StepBox};
 use super::feedforward::{FeedForward, JointMotion};
 use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
 use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
@@ -175,6 +175,8 @@ impl TargetUpdater {
         let dt = law.dt;
         self.step.copy_from(target);
         self.step -= &self.previous;
+        // Most ticks keep every pair clear: nothing to build then.
+        most_violated(&self.step, near, avoidance, dt)?;
         let n = self.step.len();
         let mut ranges = StepBox {
             lower: vec![0.0; n],
