@@ -621,3 +621,42 @@ fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
         assert_eq!(m.status, simrun::sim::Status::Reached);
     }
 }
+
+/// Issue 23's Fit bar on the arms in tests/models: the built-in fixed goal and circle, placed
+/// on each, have a branch along the whole path (inside the ranges, continuous, clear: the
+/// plan finds one), and the runs reach them: fixed ≤ 1 mm, circle ≤ 2 mm RMS after 1 s. On the
+/// scene with a post the placed circle runs through the post, so it is moved clear of it.
+#[test]
+fn built_in_paths_fit_every_test_arm() {
+    let arms: [(&str, &str, Option<&str>); 6] = [
+        ("arm7.xml", "link7", None),
+        ("arm7_motors.xml", "link7", None),
+        ("arm7_self.xml", "link7", None),
+        ("gripper_arm.xml", "hand", Some("grip")),
+        ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
+        ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
+    ];
+    let mut report = Vec::new();
+    for (file, body, site) in arms {
+        let spec = test_model(file, body, site);
+        let arm = Arm::load(&spec).unwrap();
+        for (name, bar) in [("fixed", 1e-3), ("circle", 2e-3)] {
+            let setup = arm.setup(&Trajectory::find(name).unwrap()).unwrap();
+            let (m, _) = run_arm(&spec, name);
+            let figure = match name {
+                "fixed" => m.final_error,
+                _ => m.rms_error_after_1s.unwrap(),
+            };
+            report.push(format!(
+                "{file} {name}: {:.3} mm, {:?}, approach {:.2} s{}",
+                figure * 1e3,
+                m.status,
+                m.approach.duration_s,
+                setup.fitted.map_or(String::new(), |f| format!(", {f}"))
+            ));
+            assert!(m.approach.branch_found, "{}", report.join("\n"));
+            assert!(figure <= bar, "{}", report.join("\n"));
+        }
+    }
+    eprintln!("{}", report.join("\n"));
+}
