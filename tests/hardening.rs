@@ -741,13 +741,19 @@ fn resident_samples(dir: &std::path::Path, args: &[&str]) -> Vec<u64> {
     }
 }
 
-/// Growth of resident memory over a run: the peak of its second half against the peak of its
-/// second quarter (after start-up and the first frames have settled the allocators).
+/// Growth of resident memory over a run: the median of its second half against the median of
+/// its second quarter (after start-up and the first frames have settled the allocators).
+/// Medians, not peaks: the encoders' queues hold up to 24 frames in flight (5 MB at 320×240),
+/// and how full they happen to be at one sample is not growth; a leak moves the median.
 fn growth_kib(samples: &[u64]) -> i64 {
     let n = samples.len();
     assert!(n >= 20, "only {n} samples");
-    let peak = |s: &[u64]| *s.iter().max().unwrap() as i64;
-    peak(&samples[n / 2..]) - peak(&samples[n / 4..n / 2])
+    let median = |s: &[u64]| {
+        let mut s = s.to_vec();
+        s.sort_unstable();
+        s[s.len() / 2] as i64
+    };
+    median(&samples[n / 2..]) - median(&samples[n / 4..n / 2])
 }
 
 #[test]
