@@ -575,7 +575,8 @@ fn turns(q: &[f64], limits: &[(f64, f64)], hinges: &[bool]) -> Vec<Vec<f64>> {
     out
 }
 
-fn finite_or(v: f64, fallback: f64) -> f64 {
+/// `v` when it is a positive finite limit, else `fallback`.
+pub(crate) fn finite_or(v: f64, fallback: f64) -> f64 {
     if v.is_finite() && v > 0.0 {
         v
     } else {

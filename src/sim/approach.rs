@@ -14,7 +14,7 @@
 //!    sampled via configuration. The path's clock starts when the move ends.
 
 use super::control::{RateLimits, SINGULAR_BELOW};
-use crate::branch::{format_q, Follower};
+use crate::branch::{finite_or, format_q, Follower};
 use crate::kin::ArmKinematics;
 use crate::mj::Data;
 use crate::traj::Trajectory;
@@ -159,14 +159,6 @@ impl Trapezoid {
     }
 }
 
-pub(crate) fn finite_or(v: f64, fallback: f64) -> f64 {
-    if v.is_finite() && v > 0.0 {
-        v
-    } else {
-        fallback
-    }
-}
-
 impl JointMove {
     /// The move through `points` (the first is where it starts).
     pub fn through(points: &[Vec<f64>], rates: &RateLimits) -> JointMove {
@@ -210,11 +202,6 @@ impl JointMove {
             }
             t -= seg.profile.duration;
         }
-    }
-
-    /// The end configuration.
-    pub fn end(&self) -> &[f64] {
-        &self.segments.last().expect("a move has a segment").to
     }
 }
 
