@@ -7,7 +7,9 @@ use clap::{Parser, ValueEnum};
 
 use crate::config::Flag;
 use crate::ik::{LmOptions, SolveOptions, SolverKind, SolverOptions};
-use crate::sim::{ApproachMode, LoopParams, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL};
+use crate::sim::{
+    ApproachMode, LoopParams, Posture, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL,
+};
 use crate::sweep::PARAMS;
 
 /// `--solver`: the names and help of [`SolverKind`], parsed by its `FromStr`.
@@ -419,7 +421,7 @@ pub struct RunArgs {
     pub posture: bool,
 
     /// Rate of the --posture pull, 1/s: its speed per radian from home (0 to 100).
-    #[arg(long, default_value_t = LoopParams::default().posture_gain, value_name = "K", requires = "posture")]
+    #[arg(long, default_value_t = Posture::DEFAULT_GAIN, value_name = "K", requires = "posture")]
     pub posture_gain: f64,
 
     /// Distance (m) the arm keeps from the world's geometry and from itself.

@@ -11,7 +11,7 @@
 //! - [`config`]: every check and default of a run, a sweep and `simrun solve`, once: flags
 //!   in, validated configurations out.
 //! - [`sweep`]: grids of runs ([`sweep::grid`], from one table of swept parameters), the
-//!   worker pool ([`sweep::runner`]), results files and merging ([`sweep::results`]), the
+//!   cells on the pool ([`sweep::runner`]), results files and merging ([`sweep::results`]), the
 //!   table, heatmaps and the contact sheet.
 //! - [`render`]: framing the camera and rendering a run's frames into the encoders.
 //! - [`output`]: writers of files that never leave partial files: PNG, GIF, MP4, plot,
@@ -27,6 +27,7 @@
 //! - [`drive`]: which actuator drives each chain joint, and how (servo or motor).
 //! - [`traj`]: goal trajectories, built in and from TOML files.
 //! - [`ik`]: IK solvers (LM, Gauss-Newton, gradient descent), pure math on nalgebra types.
+//! - [`pool`]: the one worker pool (rayon's), for a sweep's cells and `solve --targets`.
 //! - [`linalg`]: the damped least-squares solve and the singular-value figures `ik` and the
 //!   controller share.
 //! - [`limits`]: the range of every numeric option.
@@ -58,6 +59,7 @@ pub mod linalg;
 #[allow(unsafe_code)]
 pub mod mj;
 pub mod output;
+pub mod pool;
 pub mod render;
 pub mod sim;
 pub mod sweep;

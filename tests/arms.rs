@@ -23,7 +23,10 @@ fn run_arm_with(
     let arm = Arm::load(spec).unwrap_or_else(|e| panic!("{e}"));
     let setup = arm.setup(&Trajectory::find(traj).unwrap()).unwrap();
     let params = LoopParams {
-        posture: posture.then(|| arm.posture_target("--posture").unwrap()),
+        posture: posture.then(|| simrun::sim::Posture {
+            target: arm.posture_target("--posture").unwrap(),
+            gain: simrun::sim::Posture::DEFAULT_GAIN,
+        }),
         approach,
         ..LoopParams::default()
     };

@@ -291,8 +291,10 @@ fn the_posture_pull_holds() {
         ee,
         start,
         &LoopParams {
-            posture: Some(home.clone()),
-            posture_gain: 1.0,
+            posture: Some(simrun::sim::Posture {
+                target: home.clone(),
+                gain: 1.0,
+            }),
             ..LoopParams::default()
         },
     )

@@ -2,7 +2,6 @@
 
 use std::borrow::Cow;
 use std::io::Write;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use serde_json::json;
@@ -11,6 +10,7 @@ use crate::arm::Arm;
 use crate::config::solve::{read_targets, SolveConfig, Targets};
 use crate::ik::{self, ur, Solution, Target};
 use crate::kin::ArmKinematics;
+use crate::pool::Pool;
 use crate::{Error, Stop};
 
 /// A block of targets solved: their printed lines, how many, and whether all of them were
@@ -217,53 +217,49 @@ pub fn solve_all(
             String::from_utf8(text).expect("formatted as UTF-8")
         })
     };
-    // Blocks of targets are handed out in order; each comes back as its printed lines, and
-    // is written once every block before it has been.
-    let next_block = AtomicUsize::new(0);
+    // Blocks of targets start in order; each comes back as its printed lines, and is written
+    // once every block before it has been.
     let blocks = targets.len().div_ceil(BLOCK);
-    let (printed, failure) = std::thread::scope(|scope| -> (usize, Option<Error>) {
-        let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<Block, Error>)>();
-        for _ in 0..threads {
-            let tx = tx.clone();
-            let mut kin = kin.clone();
-            let (next_block, solve_one) = (&next_block, &solve_one);
-            scope.spawn(move || loop {
-                let block = next_block.fetch_add(1, Ordering::Relaxed);
-                if block >= blocks {
+    let (mut printed, mut failure) = (0, None);
+    Pool::new(threads)?.run_ordered(
+        blocks,
+        || kin.clone(),
+        |kin, block| -> Result<Block, Error> {
+            let range = block * BLOCK..((block + 1) * BLOCK).min(targets.len());
+            let mut done = Block {
+                lines: String::new(),
+                solved: 0,
+                whole: true,
+            };
+            for target in &targets[range] {
+                let lines = solve_one(kin, target);
+                // Ctrl-C or SIGTERM: the target being solved when it came is cut short and
+                // left out; every line printed is a finished solve.
+                if stop.requested() {
+                    done.whole = false;
                     break;
                 }
-                let range = block * BLOCK..((block + 1) * BLOCK).min(targets.len());
-                let mut done = Block {
-                    lines: String::new(),
-                    solved: 0,
-                    whole: true,
-                };
-                let mut result = Ok(());
-                for target in &targets[range] {
-                    match solve_one(&mut kin, target) {
-                        // Ctrl-C or SIGTERM: the target being solved when it came is cut short
-                        // and left out; every line printed is a finished solve.
-                        _ if stop.requested() => {
-                            done.whole = false;
-                            break;
-                        }
-                        Ok(lines) => done.lines.push_str(&lines),
-                        Err(e) => {
-                            result = Err(e);
-                            break;
-                        }
-                    }
-                    done.solved += 1;
+                done.lines.push_str(&lines?);
+                done.solved += 1;
+            }
+            Ok(done)
+        },
+        |_, result| {
+            let done = match result {
+                Ok(done) => done,
+                Err(e) => {
+                    failure = Some(e);
+                    return false;
                 }
-                let stop = result.is_err() || !done.whole;
-                if tx.send((block, result.map(|()| done))).is_err() || stop {
-                    break;
-                }
-            });
-        }
-        drop(tx);
-        write_in_order(rx, out)
-    });
+            };
+            if let Err(e) = out.write_all(done.lines.as_bytes()) {
+                failure = Some(write_err(e));
+                return false;
+            }
+            printed += done.solved;
+            done.whole // an interrupt cut it short
+        },
+    );
     out.flush().map_err(write_err)?;
     if let Some(e) = failure {
         return Err(e);
@@ -278,36 +274,6 @@ pub fn solve_all(
         solved: printed,
         threads,
     })
-}
-
-/// Writes each block of printed lines to `out` as soon as every block before it has been;
-/// returns how many targets were printed, and the first error (a solve's, or writing's).
-/// Stops at a block an interrupt cut short.
-fn write_in_order(
-    blocks: std::sync::mpsc::Receiver<(usize, Result<Block, Error>)>,
-    out: &mut impl Write,
-) -> (usize, Option<Error>) {
-    let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
-    let mut waiting = std::collections::BTreeMap::new();
-    let (mut written, mut printed) = (0, 0);
-    for (block, result) in blocks {
-        waiting.insert(block, result);
-        while let Some(result) = waiting.remove(&written) {
-            let done = match result {
-                Ok(done) => done,
-                Err(e) => return (printed, Some(e)),
-            };
-            if let Err(e) = out.write_all(done.lines.as_bytes()) {
-                return (printed, Some(write_err(e)));
-            }
-            printed += done.solved;
-            written += 1;
-            if !done.whole {
-                return (printed, None); // cut short by an interrupt
-            }
-        }
-    }
-    (printed, None)
 }
 
 /// `--all-solutions` output for one target: with `json`, one object holding the `solutions`

@@ -428,8 +428,7 @@ fn render_cells(
     for row in chosen {
         let c = &row.cell;
         let (traj, _, mut params) = prepared.setup(c)?;
-        let posture = params.posture.is_some();
-        params.posture = None;
+        let posture = params.posture.take().map(|p| p.gain);
         let run_cfg = RunConfig {
             trajectory: traj.clone(),
             arm: cfg.arm.clone(),

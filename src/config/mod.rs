@@ -25,8 +25,9 @@ pub struct RunConfig {
     pub trajectory: Trajectory,
     /// The arm and its end effector.
     pub arm: ArmSpec,
-    /// Pull toward the model's `home` keyframe in the nullspace.
-    pub posture: bool,
+    /// The pull toward the model's `home` keyframe in the nullspace that `--posture` asked
+    /// for: its gain (1/s). The run settles its target once the model is loaded.
+    pub posture: Option<f64>,
     /// Loop parameters.
     pub params: LoopParams,
     /// Frame size (pixels).
@@ -255,7 +256,7 @@ impl RunConfig {
         Ok(RunConfig {
             trajectory,
             arm: arm_spec(&cli.arm)?,
-            posture: cli.posture,
+            posture: cli.posture.then_some(posture_gain),
             params: LoopParams {
                 options: cli.controller.options(),
                 solver,
@@ -263,7 +264,6 @@ impl RunConfig {
                 max_joint_vel,
                 max_joint_acc,
                 posture: None,
-                posture_gain,
                 tol,
                 rot_tol,
                 updates_per_tick,

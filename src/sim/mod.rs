@@ -15,7 +15,7 @@ pub use control::{Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUp
 pub use metrics::{JointLimitTicks, Metrics, Status};
 pub use observe::{FrameState, Observer, SimResult, Tick, TickRecord};
 pub use params::{
-    frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint,
+    frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint, Posture,
     DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL, MAX_BANDWIDTH_TIMESTEP,
 };
 
@@ -172,7 +172,7 @@ struct ClosedLoop<'a> {
     joint_loop: JointLoop,
     rates: RateLimits,
     /// The posture pull in the chain's coordinates.
-    posture: Option<Vec<f64>>,
+    posture: Option<Posture>,
     mocap: Option<usize>,
     /// The joint targets (chain order).
     target: DVector<f64>,
@@ -237,13 +237,16 @@ impl<'a> ClosedLoop<'a> {
             )));
         }
         let posture = match &params.posture {
-            Some(p) if p.len() != nq => {
+            Some(p) if p.target.len() != nq => {
                 return Err(Error::Config(format!(
                     "posture has {} values, the model has {nq} joint positions",
-                    p.len()
+                    p.target.len()
                 )))
             }
-            Some(p) => Some(drives.iter().map(|d| p[d.qpos_adr]).collect()),
+            Some(p) => Some(Posture {
+                target: drives.iter().map(|d| p.target[d.qpos_adr]).collect(),
+                gain: p.gain,
+            }),
             None => None,
         };
         let dt = model.timestep();
@@ -424,10 +427,7 @@ impl<'a> ClosedLoop<'a> {
     /// the pairs near the arm, and the actuators follow the targets.
     fn track(&mut self, t: f64, goal: &Target) -> Result<(), Error> {
         let law = UpdateLaw {
-            posture: self
-                .posture
-                .as_deref()
-                .map(|p| (p, self.params.posture_gain)),
+            posture: self.posture.as_ref(),
             ..self.params.law(&self.rates, self.model.timestep())
         };
         let motion = self.traj.motion(self.path_time(t));

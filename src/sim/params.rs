@@ -27,12 +27,8 @@ pub struct LoopParams {
     /// Largest acceleration of each joint target (rad/s², m/s²); `None` for
     /// [`DEFAULT_MAX_JOINT_ACC`].
     pub max_joint_acc: Option<PerJoint>,
-    /// Posture (rad) the arm is drawn toward in the directions the target leaves free
-    /// (the nullspace of J); `None` for none.
-    pub posture: Option<Vec<f64>>,
-    /// Rate of that pull (1/s): the speed per radian (or metre) from home, before the cap at
-    /// half the speed limit; full-turn hinges aim at home's nearest equivalent angle. Default 1.
-    pub posture_gain: f64,
+    /// The pull toward a posture in the directions the target leaves free; `None` for none.
+    pub posture: Option<Posture>,
     /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: more
     /// track closer at a small cost each (the README's controller table has the figures).
     pub updates_per_tick: u32,
@@ -52,6 +48,22 @@ pub struct LoopParams {
     pub avoidance: Option<Avoidance>,
     /// How the run gets onto its path ([`ApproachMode`]). Default: plan.
     pub approach: ApproachMode,
+}
+
+/// A pull toward a posture in the directions the task leaves free (the nullspace of J).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Posture {
+    /// Where it pulls: every joint position of the model (`nq` values, rad or m) in
+    /// [`LoopParams`]; the chain joints' only inside the loop.
+    pub target: Vec<f64>,
+    /// Rate (1/s): the speed per radian (or metre) from the target, before the cap at half
+    /// the speed limit; full-turn hinges aim at the target's nearest equivalent angle.
+    pub gain: f64,
+}
+
+impl Posture {
+    /// The gain `--posture-gain` defaults to (1/s).
+    pub const DEFAULT_GAIN: f64 = 1.0;
 }
 
 /// One value for every joint, or one per joint (chain order).
@@ -123,7 +135,7 @@ impl LoopParams {
             updates_per_tick: self.updates_per_tick,
             dt,
             rates,
-            posture: self.posture.as_deref().map(|p| (p, self.posture_gain)),
+            posture: None,
             avoidance: self.avoidance,
         }
     }
@@ -138,7 +150,6 @@ impl Default for LoopParams {
             max_joint_vel: None,
             max_joint_acc: None,
             posture: None,
-            posture_gain: 1.0,
             tol: 0.01,
             rot_tol: 0.01,
             updates_per_tick: 2,

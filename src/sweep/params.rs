@@ -85,6 +85,9 @@ pub struct CellRun {
     pub traj: String,
     /// Run length (s); `None` for the trajectory's own.
     pub duration: Option<f64>,
+    /// The gain (1/s) of the pull toward the model's `home` keyframe; `None` (0 in the grid)
+    /// for none. The target is settled per model.
+    pub posture: Option<f64>,
     /// The loop's parameters (duration and posture are settled per trajectory and model).
     pub params: LoopParams,
 }
@@ -95,10 +98,8 @@ impl Default for CellRun {
         CellRun {
             traj: String::new(),
             duration: None,
-            params: LoopParams {
-                posture_gain: 0.0,
-                ..LoopParams::default()
-            },
+            posture: None,
+            params: LoopParams::default(),
         }
     }
 }
@@ -308,9 +309,9 @@ pub const PARAMS: [Param; 14] = [
         column: false,
         nest: 8,
         default_list: None,
-        get: |c| Value::Number(c.params.posture_gain),
+        get: |c| Value::Number(c.posture.unwrap_or(0.0)),
         set: |c, v| {
-            c.params.posture_gain = number_of(v);
+            c.posture = Some(number_of(v)).filter(|&gain| gain > 0.0);
             Ok(())
         },
     },

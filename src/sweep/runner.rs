@@ -1,16 +1,15 @@
-//! Running a sweep: every cell of this process's slice not yet in its results file, on a pool
-//! of worker threads that share one model (each cell has its own MuJoCo data).
+//! Running a sweep: every cell of this process's slice not yet in its results file, on the
+//! worker pool; the workers share one model (each cell has its own MuJoCo data).
 
 use std::collections::{BTreeMap, HashSet};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use super::grid::{Cell, Grid, Shard, MAX_CELLS};
 use super::params::{param, Value};
 use super::results::{check_inputs, read_rows, write_grid, Row, RowWriter};
 use crate::arm::{Arm, ArmSpec, Setup};
+use crate::pool::Pool;
 use crate::sim::{simulate_with, LoopParams, Observer};
 use crate::traj::Trajectory;
 use crate::{Error, Stop};
@@ -138,8 +137,9 @@ impl Prepared {
             .duration
             .or(traj.duration)
             .unwrap_or(LoopParams::default().duration);
-        if params.posture_gain > 0.0 {
-            params.posture = self.arm.home();
+        if let Some(gain) = run.posture {
+            let target = self.arm.posture_target("--posture-gain")?;
+            params.posture = Some(crate::sim::Posture { target, gain });
         }
         Ok((traj, start, params))
     }
@@ -216,38 +216,36 @@ pub fn run_sweep(cfg: &SweepConfig, stop: &Stop) -> Result<SweepReport, Error> {
         .filter(|c| !done.contains(&c.key()))
         .collect();
     let writer = RowWriter::open(&results)?;
-    let next = AtomicUsize::new(0);
-    let failure: Mutex<Option<Error>> = Mutex::new(None);
+    let mut failure: Option<Error> = None;
+    let mut ran = 0;
     let started = Instant::now();
-    let jobs = cfg.jobs.clamp(1, todo.len().max(1));
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| loop {
-                if stop.requested() || failure.lock().map_or(true, |f| f.is_some()) {
-                    return;
+    let pool = Pool::new(cfg.jobs.clamp(1, todo.len().max(1)))?;
+    pool.run(
+        todo.len(),
+        || (),
+        |(), i| {
+            if stop.requested() {
+                return Err(Error::Interrupted(String::new()));
+            }
+            prepared.run_cell(todo[i])
+        },
+        |_, result| {
+            match result.and_then(|row| writer.append(&row)) {
+                Ok(()) => ran += 1,
+                // Ctrl-C reached the cell's own loop: drop the cell, it reruns on resume.
+                Err(Error::Interrupted(_)) => return false,
+                Err(e) => {
+                    failure.get_or_insert(e);
+                    return false;
                 }
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(cell) = todo.get(i) else { return };
-                let result = prepared.run_cell(cell).and_then(|row| writer.append(&row));
-                match result {
-                    Ok(()) => {}
-                    // Ctrl-C reached the cell's own loop: drop the cell, it reruns on resume.
-                    Err(Error::Interrupted(_)) => return,
-                    Err(e) => {
-                        if let Ok(mut f) = failure.lock() {
-                            f.get_or_insert(e);
-                        }
-                        return;
-                    }
-                }
-            });
-        }
-    });
-    if let Some(e) = failure.into_inner().ok().flatten() {
+            }
+            true
+        },
+    );
+    if let Some(e) = failure {
         return Err(e);
     }
     let wall_s = started.elapsed().as_secs_f64();
-    let ran = next.load(Ordering::Relaxed).min(todo.len());
     // Rows of this slice in grid order; rows of cells no longer in the grid are kept in the
     // file but not reported.
     let keys: BTreeMap<String, usize> = mine.iter().map(|c| (c.key(), c.index)).collect();

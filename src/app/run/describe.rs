@@ -43,7 +43,7 @@ pub(super) fn parameters(
                 margin: a.margin,
                 gain: a.gain,
             }),
-        posture_gain: cfg.posture.then_some(params.posture_gain),
+        posture_gain: cfg.posture,
         controller: params.controller_name(),
         step_size: params.solver.step_size(),
         damping: params.solver.damping(),

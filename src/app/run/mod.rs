@@ -140,8 +140,9 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
     if cfg.provenance.given(crate::config::Flag::Bandwidth) {
         sim::LoopParams::check_bandwidth(params.bandwidth, arm.model.timestep())?;
     }
-    if cfg.posture {
-        params.posture = Some(arm.posture_target("--posture")?);
+    if let Some(gain) = cfg.posture {
+        let target = arm.posture_target("--posture")?;
+        params.posture = Some(sim::Posture { target, gain });
     }
     let fixed_camera = match &cfg.camera.name {
         Some(name) => Some(arm.model.camera(name).ok_or_else(|| Error::NotFound {

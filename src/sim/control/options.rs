@@ -148,8 +148,8 @@ pub struct UpdateLaw<'a> {
     pub dt: f64,
     /// Velocity and acceleration limits of the joint targets, one per chain joint.
     pub rates: &'a RateLimits,
-    /// Posture pulled toward in the nullspace (chain coordinates), with its gain per update.
-    pub posture: Option<(&'a [f64], f64)>,
+    /// Posture pulled toward in the nullspace (chain coordinates).
+    pub posture: Option<&'a crate::sim::Posture>,
     /// How the targets keep clear of the world; `None` for not at all.
     pub avoidance: Option<super::Avoidance>,
 }

@@ -22,12 +22,12 @@ pub fn add_nullspace_motion(
     joint_ranges: &[(f64, f64)],
     hinges: &[bool],
 ) {
-    if let Some((home, gain)) = law.posture {
+    if let Some(posture) = law.posture {
         // The gain is a rate (1/s): over one update the pull covers gain · (home − q) · the
         // update's share of the tick.
         let per_update = law.dt / f64::from(law.updates().max(1));
-        let toward = nearest_equivalent(home, q, joint_ranges, hinges);
-        *dq += nullspace_posture(jac, q, toward.as_slice(), gain * per_update, law);
+        let toward = nearest_equivalent(&posture.target, q, joint_ranges, hinges);
+        *dq += nullspace_posture(jac, q, toward.as_slice(), posture.gain * per_update, law);
     }
     if let Some(away) = away_from_ends(joint_ranges, q, jac.nrows()) {
         *dq += nullspace_posture(jac, q, away.as_slice(), 1.0, law);
