@@ -315,6 +315,15 @@ impl<'f, 'w> Follower<'f, 'w> {
             .map(|p| (p.geoms, p.distance))
     }
 
+    /// The first overlap at `q`, as a break at path time `t`.
+    fn overlap_at(&mut self, q: &[f64], t: f64) -> Option<Break> {
+        let (geoms, distance) = self.overlap(q)?;
+        Some(Break::Overlap {
+            t,
+            pair: self.clearance.world().report(geoms, distance, t),
+        })
+    }
+
     /// Static IK for `target` from `seed` inside `limits` without wrapping, at most
     /// `iterations`; the solution when it converges.
     fn solve(
@@ -420,11 +429,8 @@ impl<'f, 'w> Follower<'f, 'w> {
                 }
             }
             q = s.qpos;
-            if let Some((geoms, distance)) = self.overlap(&q) {
-                return Err(Break::Overlap {
-                    t,
-                    pair: self.clearance.world().report(geoms, distance, t),
-                });
+            if let Some(overlap) = self.overlap_at(&q, t) {
+                return Err(overlap);
             }
             self.kin.evaluate(&q, rows == 6, &mut jacobian);
             if rows == 6 {

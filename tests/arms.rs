@@ -578,50 +578,63 @@ fn a_run_shorter_than_a_second_has_no_figures_after_one_second() {
     );
 }
 
-/// Issue 23 item 5: an arm without a `home` keyframe starts stretched (the iiwa at q = 0, as
-/// robosuite starts its arms), and the placement rule then puts the built-in goals beyond its
-/// reach. They are moved into the arm's own workspace, where it follows the whole path, and
-/// the runs reach them.
+/// Issue 23 item 5: an arm without a `home` keyframe starts stretched (at q = 0, as robosuite
+/// starts its arms), and the placement rule then puts the built-in goals beyond its reach
+/// (the iiwa) or where the loop's own route from the stretched pose meets the path on a branch
+/// that the rate limits cannot keep up with (the UR10e: 34.9 mm RMS when the local branch was
+/// judged by one long static solve). The goals are moved into the arm's own workspace where
+/// it follows the whole path, or the run moves onto a branch it can follow; either way the
+/// runs reach them.
 #[test]
 #[ignore = "needs the public Menagerie arms in ../shared/reference (.ci/run runs it there)"]
 fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
     let current = simrun::mj::HEADER_VERSION >= 300;
-    let file = if current {
-        "menagerie_arms/iiwa14.xml"
-    } else {
-        "menagerie_arms/iiwa14_mj22.xml"
-    };
-    let text = std::fs::read_to_string(common::shared_reference(file)).unwrap();
-    let start = text.find("<keyframe>").expect("the iiwa has a keyframe");
-    let end = text.find("</keyframe>").unwrap() + "</keyframe>".len();
     let dir = workdir();
-    // Beside the original, so that its relative paths (none without meshes) still hold.
-    let path = dir.path().join("iiwa14_nohome.xml");
-    std::fs::write(&path, format!("{}{}", &text[..start], &text[end..])).unwrap();
-    let spec = ArmSpec {
-        model: ModelSource::File(path),
-        body: "world".into(),
-        site: Some("attachment_site".into()),
-    };
-    let arm = Arm::load(&spec).unwrap();
-    for (name, bar) in [("fixed", 1e-3), ("circle", 2e-3)] {
-        let traj = Trajectory::find(name).unwrap();
-        let setup = arm.setup(&traj).unwrap();
-        assert!(
-            setup.start.iter().all(|q| *q == 0.0),
-            "starts at qpos0: {:?}",
-            setup.start
-        );
-        let note = setup.fitted.as_deref().expect("moved to fit");
-        eprintln!("iiwa without home, {name}: {note}");
-        let (m, _) = run_arm(&spec, name);
-        let figure = match name {
-            "fixed" => m.final_error,
-            _ => m.rms_error_after_1s.unwrap(),
+    // (arm, whether the placement must move: the iiwa's goals are out of its reach)
+    for (arm_name, moved) in [("iiwa14", true), ("ur10e", false)] {
+        let file = if current {
+            format!("menagerie_arms/{arm_name}.xml")
+        } else {
+            format!("menagerie_arms/{arm_name}_mj22.xml")
         };
-        eprintln!("  {name}: {:.3} mm, {:?}", figure * 1e3, m.status);
-        assert!(figure <= bar, "{name}: {m:?}");
-        assert_eq!(m.status, simrun::sim::Status::Reached);
+        let text = std::fs::read_to_string(common::shared_reference(&file)).unwrap();
+        let start = text.find("<keyframe>").expect("the arm has a keyframe");
+        let end = text.find("</keyframe>").unwrap() + "</keyframe>".len();
+        // Without meshes, the file has no relative paths to keep.
+        let path = dir.path().join(format!("{arm_name}_nohome.xml"));
+        std::fs::write(&path, format!("{}{}", &text[..start], &text[end..])).unwrap();
+        let spec = ArmSpec {
+            model: ModelSource::File(path),
+            body: "world".into(),
+            site: Some("attachment_site".into()),
+        };
+        let arm = Arm::load(&spec).unwrap();
+        for (name, bar) in [("fixed", 1e-3), ("circle", 2e-3)] {
+            let traj = Trajectory::find(name).unwrap();
+            let setup = arm.setup(&traj).unwrap();
+            assert!(
+                setup.start.iter().all(|q| *q == 0.0),
+                "starts at qpos0: {:?}",
+                setup.start
+            );
+            if moved {
+                let note = setup.fitted.as_deref().expect("moved to fit");
+                eprintln!("{arm_name} without home, {name}: {note}");
+            }
+            let (m, _) = run_arm(&spec, name);
+            let figure = match name {
+                "fixed" => m.final_error,
+                _ => m.rms_error_after_1s.unwrap(),
+            };
+            let approach = m.approach.duration_s;
+            eprintln!(
+                "  {arm_name} {name}: {:.3} mm, {:?}, joint move {approach} s",
+                figure * 1e3,
+                m.status
+            );
+            assert!(figure <= bar, "{arm_name} {name}: {m:?}");
+            assert_eq!(m.status, simrun::sim::Status::Reached);
+        }
     }
 }
 

@@ -4,8 +4,10 @@
 //! run into a range end further along the path (the trap of the pose circle on a UR5e, whose
 //! wrist 1 heads for +2π). Before the run the planner:
 //! 1. follows the branch static IK reaches from the start pose (the local one) along the whole
-//!    path ([`crate::branch`]); when it is kept, the loop tracks directly, as with
-//!    `--approach direct`;
+//!    path ([`crate::branch`]), and rehearses the loop's own step from the start pose on the
+//!    kinematics alone ([`super::rehearsal`]); when the branch is kept and the step keeps to
+//!    the path once on it (the rate limits or a range end can hold it back on another branch
+//!    than static IK's), the loop tracks directly, as with `--approach direct`;
 //! 2. otherwise follows every branch from the path's start solutions and takes the kept one
 //!    nearest in travel time from the start pose, preferring those that stay clear of the
 //!    singularities where the loop's step damps (σ ≥ [`SINGULAR_BELOW`]);
@@ -14,6 +16,7 @@
 //!    sampled via configuration. The path's clock starts when the move ends.
 
 use super::control::{RateLimits, SINGULAR_BELOW};
+use super::rehearsal::Rehearsal;
 use crate::branch::{finite_or, format_q, Follower};
 use crate::kin::ArmKinematics;
 use crate::mj::Data;
@@ -279,6 +282,8 @@ pub struct Planning<'a, 'w> {
     pub start: &'a [f64],
     /// The chain joints' names, for the reports.
     pub joint_names: Vec<String>,
+    /// The loop's own step, to rehearse from the start pose.
+    pub rehearsal: Rehearsal<'a>,
 }
 
 impl Planning<'_, '_> {
@@ -299,9 +304,17 @@ impl Planning<'_, '_> {
             rates,
             self.joint_names,
         );
-        // The local branch needs nothing else: taking it is what `direct` does.
+        // The local branch needs nothing else when the local step keeps to it: taking it is
+        // what `direct` does.
         report.followed = 1;
-        match follower.local(self.start) {
+        let local = follower.local(self.start).and_then(|()| {
+            (self.rehearsal)
+                .run(self.kin, self.traj, self.start)
+                .map_err(|why| {
+                    format!("where the loop's own step, rehearsed on the kinematics, {why}")
+                })
+        });
+        match local {
             Ok(()) => {
                 report.branch_found = true;
                 return Plan {

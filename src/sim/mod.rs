@@ -7,6 +7,8 @@ pub mod control;
 pub mod metrics;
 mod observe;
 mod params;
+mod prepare;
+pub mod rehearsal;
 
 use nalgebra::DVector;
 
@@ -19,7 +21,7 @@ pub use params::{
     DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL, MAX_BANDWIDTH_TIMESTEP,
 };
 
-use crate::drive::{arm_drives, JointDrive};
+use crate::drive::JointDrive;
 use crate::ik::{rotation_error, Kinematics, Pose, Target};
 use crate::kin::{ArmKinematics, EndEffector};
 use crate::mj::GeomId;
@@ -27,7 +29,6 @@ use crate::mj::{Data, Model};
 use crate::traj::Trajectory;
 use crate::world::{Clearance, Surroundings};
 use crate::{Error, Stop};
-use control::actuation::servo_command;
 use control::{clamp_to_ranges, JointLoop, JointState};
 use metrics::{Ending, MetricsAccumulator};
 use observe::Recorder;
@@ -111,33 +112,6 @@ pub fn simulate_with(
     Ok(metrics)
 }
 
-/// The dimension of the task `kin`'s arm can do (`rows` task rows, rotation rows weighted by
-/// `rotation_weight`): the rank of its Jacobian at a generic configuration inside the joint
-/// ranges (a start pose may be singular). 3 (or 6) for a spatial arm; 2 for a planar chain or
-/// an arm of two joints.
-fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) -> usize {
-    let q: Vec<f64> = kin
-        .limits()
-        .iter()
-        .enumerate()
-        .map(|(k, &(lo, hi))| {
-            // Fractions that no two joints share, so that no axes line up by design.
-            let f = (0.29 + 0.618 * k as f64).fract();
-            if lo.is_finite() && hi.is_finite() {
-                lo + (hi - lo) * f
-            } else {
-                0.4 + 1.3 * f
-            }
-        })
-        .collect();
-    let mut jac = nalgebra::DMatrix::zeros(rows, q.len());
-    kin.evaluate(&q, rows == 6, &mut jac);
-    if rows == 6 {
-        jac.rows_mut(3, 3).scale_mut(rotation_weight);
-    }
-    crate::linalg::task_dimension(&jac)
-}
-
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
@@ -216,143 +190,6 @@ struct ClosedLoop<'a> {
 }
 
 impl<'a> ClosedLoop<'a> {
-    /// Checks the inputs, places the arm at `start` and initialises the targets and the
-    /// actuators: off-chain actuators (a gripper) hold the home keyframe's controls, the
-    /// chain servos the start pose.
-    fn prepare(
-        model: &'a Model,
-        traj: &'a Trajectory,
-        ee: EndEffector,
-        start: &[f64],
-        params: &'a LoopParams,
-        world: &'a Surroundings<'a>,
-    ) -> Result<ClosedLoop<'a>, Error> {
-        let drives = arm_drives(model, ee.body(model))?;
-        let n = drives.len();
-        let nq = model.nq();
-        if start.len() != nq {
-            return Err(Error::Config(format!(
-                "start pose has {} values, the model has {nq} joint positions",
-                start.len()
-            )));
-        }
-        let posture = match &params.posture {
-            Some(p) if p.target.len() != nq => {
-                return Err(Error::Config(format!(
-                    "posture has {} values, the model has {nq} joint positions",
-                    p.target.len()
-                )))
-            }
-            Some(p) => Some(Posture {
-                target: drives.iter().map(|d| p.target[d.qpos_adr]).collect(),
-                gain: p.gain,
-            }),
-            None => None,
-        };
-        let dt = model.timestep();
-        if tick_count(params.duration, dt) == 0 {
-            return Err(Error::Config(format!(
-                "duration {} s is shorter than one timestep ({dt} s)",
-                params.duration
-            )));
-        }
-        let rows = if traj.orientation.is_some() { 6 } else { 3 };
-        let mut data = Data::new(model);
-        data.qpos_mut().copy_from_slice(start);
-        let mut kin = ArmKinematics::new(model, ee)?;
-        if let Some(home) = model.key("home") {
-            data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
-        }
-        let mut target = DVector::from_iterator(n, drives.iter().map(|d| start[d.qpos_adr]));
-        clamp_to_ranges(&mut target, kin.limits());
-        for (k, d) in drives.iter().enumerate() {
-            if d.motor_gain.is_none() {
-                data.ctrl_mut()[d.actuator.0] = servo_command(d, target[k], 0.0);
-            }
-        }
-        let rates = rate_limits(&drives, params)?;
-        let joint_loop = JointLoop::new(
-            params.options,
-            params.effective_bandwidth(dt),
-            dt,
-            &drives,
-            model.integrator(),
-        )
-        .limiting(&rates);
-        let warnings_at_start = data.warning_counts();
-        let mut updater = TargetUpdater::new(&params.solver, rows, n);
-        updater.set_task_dimension(task_dimension(&mut kin, rows, params.rotation_weight));
-        let mut clearance = Clearance::new(world, &kin, &drives);
-        data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
-        let start_overlaps = clearance.ignore_overlaps(&data, target.as_slice());
-        let plan = match params.approach {
-            ApproachMode::Direct => approach::Plan {
-                approach: None,
-                report: PlanReport::direct(),
-            },
-            ApproachMode::Plan => approach::Planning {
-                kin: &kin,
-                clearance: &mut clearance,
-                state: &data,
-                traj,
-                duration: simulated_duration(params.duration, dt),
-                rotation_weight: params.rotation_weight,
-                rates: &rates,
-                start: target.as_slice(),
-                joint_names: drives.iter().map(|d| d.joint.clone()).collect(),
-            }
-            .plan(),
-        };
-        // The move takes whole ticks: the path starts at the first tick after it.
-        let approach_ticks = plan
-            .approach
-            .as_ref()
-            .map_or(0, |m| (m.duration() / dt).ceil() as usize);
-        let lead = approach_ticks as f64 * dt;
-        let mut report = plan.report;
-        if plan.approach.is_some() {
-            report.duration_s = lead;
-        }
-        Ok(ClosedLoop {
-            plan: report,
-            approach: plan.approach,
-            approach_ticks,
-            lead,
-            approach_motion: (DVector::zeros(n), DVector::zeros(n)),
-            clearance,
-            nearest_now: None,
-            blocked_now: None,
-            closest: Vec::new(),
-            start_overlaps,
-            measures: params.avoidance.is_some() && !world.pairs().is_empty(),
-            model,
-            traj,
-            ee,
-            params,
-            updater,
-            joint_loop,
-            rates,
-            posture,
-            mocap: model.body("goal").and_then(|b| model.mocap_index(b)),
-            target,
-            accel: vec![0.0; model.nv()],
-            torque: vec![0.0; model.nv()],
-            bias: vec![0.0; model.nv()],
-            q_now: vec![0.0; n],
-            ctrl_now: vec![0.0; n],
-            force_now: vec![0.0; n],
-            qpos_now: vec![0.0; nq],
-            at_range_now: None,
-            last_held: None,
-            at_force_now: None,
-            summary: MetricsAccumulator::new(params.tol, params.rot_tol),
-            drives,
-            kin,
-            data,
-            warnings_at_start,
-        })
-    }
-
     /// Reads the state: moves the goal marker, computes positions, velocities and bias forces
     /// (`mj_step1`) and measures the end effector.
     fn sense(&mut self, t: f64) -> Sensed {

@@ -90,6 +90,11 @@ impl TargetUpdater {
         }
     }
 
+    /// The task's own dimension.
+    pub fn task_dimension(&self) -> usize {
+        self.task_dim
+    }
+
     /// Sets the task's own dimension, when the arm spans fewer directions than the rows.
     pub fn set_task_dimension(&mut self, dim: usize) {
         self.task_dim = dim;

@@ -1,0 +1,98 @@
+//! The local step rehearsed: the loop's own IK update run over the whole path on the
+//! kinematics alone, each tick's targets taken as reached. Whether the local step follows the
+//! path is what decides if the run needs a move onto another branch first; a static solve
+//! from the start pose cannot say it, since it takes long steps and can land on another
+//! branch than the loop's short, rate-limited ones (the UR10e stretched out at q = 0 met its
+//! circle on a branch whose wrist the limits could not keep up with: 34.9 mm RMS).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::control::{TargetUpdater, UpdateLaw};
+use crate::ik::{rotation_error, Kinematics};
+use crate::kin::ArmKinematics;
+use crate::traj::Trajectory;
+
+/// Position error (m) within which the rehearsed step counts as on the path.
+pub const ON_PATH: f64 = 1e-3;
+/// Rotation error (rad) within which it counts as on the path, for a pose path.
+pub const ON_PATH_ROTATION: f64 = 0.01;
+/// Time (s) the step has after a corner of a waypoint path before it must be on the path.
+const CORNER_SETTLE: f64 = 0.3;
+
+/// What the rehearsal runs: the loop's update law and a fresh updater built as the loop's.
+pub struct Rehearsal<'a> {
+    /// The loop's update law, with its posture.
+    pub law: UpdateLaw<'a>,
+    /// An updater made as the loop's is.
+    pub updater: TargetUpdater,
+    /// Ticks of the run.
+    pub ticks: usize,
+}
+
+impl Rehearsal<'_> {
+    /// Runs the local step from `start` along `traj`; `Err` says where it leaves the path
+    /// after reaching it (the rate limits or a range end hold it back). Overlaps are not
+    /// judged: the loop keeps clear of them by its own rows, which the rehearsal leaves out.
+    /// A step that never gets onto the path within the run is no evidence either way
+    /// (a slow controller, a goal out of reach): that is `Ok`, for the static follow to judge.
+    pub fn run(
+        mut self,
+        kin: &ArmKinematics,
+        traj: &Trajectory,
+        start: &[f64],
+    ) -> Result<(), String> {
+        // A law that holds its targets while within tol (the blog's) lags by design: there is
+        // no keeping to the path to judge.
+        if self.law.options.hold_below_tol {
+            return Ok(());
+        }
+        let mut kin = kin.clone();
+        let pose_path = traj.orientation.is_some();
+        let mut jacobian = DMatrix::zeros(if pose_path { 6 } else { 3 }, start.len());
+        let mut target = DVector::from_column_slice(start);
+        let mut measured = target.clone();
+        let (mut on_path, mut settled_at) = (false, 0.0);
+        let dt = self.law.dt;
+        let mut before = traj.motion(0.0);
+        for tick in 0..self.ticks {
+            let t = tick as f64 * dt;
+            let goal = traj.target(t);
+            let motion = traj.motion(t);
+            // A corner of a waypoint path is a step in the goal's velocity, which the rate
+            // limits smooth: the step has CORNER_SETTLE to get back onto the path after it.
+            let explained = (motion.acceleration.norm() + before.acceleration.norm()) * dt;
+            if (motion.velocity - before.velocity).norm() > 2.0 * explained + 1e-9 {
+                on_path = false;
+                settled_at = t + CORNER_SETTLE;
+            }
+            before = motion;
+            measured.copy_from(&target);
+            self.updater
+                .update(
+                    &self.law,
+                    &mut kin,
+                    measured.as_slice(),
+                    &goal,
+                    &before,
+                    &[],
+                    &mut target,
+                )
+                .map_err(|e| format!("fails at t = {t:.2} s: {e}"))?;
+            let pose = kin.evaluate(target.as_slice(), pose_path, &mut jacobian);
+            let error = (goal.position - pose.position).norm();
+            let turn = goal
+                .orientation
+                .map_or(0.0, |o| rotation_error(&o, &pose.orientation).norm());
+            if error <= ON_PATH && turn <= ON_PATH_ROTATION {
+                on_path = t >= settled_at;
+            } else if on_path {
+                return Err(format!(
+                    "falls {:.2} mm and {:.1} mrad behind the path at t = {t:.2} s (held back by the rate limits or a range end)",
+                    error * 1e3,
+                    turn * 1e3
+                ));
+            }
+        }
+        Ok(())
+    }
+}
