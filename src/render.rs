@@ -4,7 +4,7 @@
 use std::collections::VecDeque;
 use std::io::IsTerminal;
 use std::path::Path;
-use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -190,7 +190,7 @@ pub fn render_frames(
     let palette_started = Instant::now();
     let training = palette_training(&mut renderer, ee, frames, mocap, job.overlay, fps)?;
     let palette_s = palette_started.elapsed().as_secs_f64();
-    let mut gif_writer = GifWriter::new(job.gif, width, height)?.with_palette_training(training);
+    let gif_writer = GifWriter::new(job.gif, width, height)?.with_palette_training(training);
     let (mut mp4_writer, mp4_feed) = match job.mp4 {
         Some(p) => {
             let (writer, feed) = Mp4Writer::new(p, width, height, fps)?;
@@ -208,37 +208,12 @@ pub fn render_frames(
         let (png_tx, png_rx) = sync_channel::<(usize, Frame)>(8);
         let (gif_tx, gif_rx) = sync_channel::<(Frame, u16)>(8);
         let (mp4_tx, mp4_rx) = sync_channel::<Frame>(8);
-        let png_thread = scope.spawn(move || -> Result<Duration, Error> {
-            let mut busy = Duration::ZERO;
-            for (k, rgb) in png_rx {
-                let t = Instant::now();
-                output::write_png(&frames_dir.join(format!("{k:05}.png")), &rgb, width, height)?;
-                busy += t.elapsed();
-            }
-            Ok(busy)
-        });
+        let png_thread = scope.spawn(move || write_pngs(png_rx, &frames_dir, width, height));
         // The GIF and MP4 threads hand their writers back unfinished: they are completed (moved
         // under their names) only once every frame made it, so a failed run never leaves a
         // short animation that looks whole.
-        let gif_thread = scope.spawn(move || -> Result<(GifWriter, Duration), Error> {
-            let mut busy = Duration::ZERO;
-            for (rgb, delay) in gif_rx {
-                let t = Instant::now();
-                gif_writer.add_frame(&rgb, delay)?;
-                busy += t.elapsed();
-            }
-            Ok((gif_writer, busy))
-        });
-        let mp4_thread = scope.spawn(move || -> Result<(Option<Mp4Feed>, Duration), Error> {
-            let Some(mut feed) = mp4_feed else {
-                return Ok((None, Duration::ZERO));
-            };
-            let t = Instant::now();
-            for rgb in mp4_rx {
-                feed.add_frame(&rgb)?;
-            }
-            Ok((Some(feed), t.elapsed()))
-        });
+        let gif_thread = scope.spawn(move || encode_gif(gif_rx, gif_writer));
+        let mp4_thread = scope.spawn(move || feed_mp4(mp4_rx, mp4_feed));
 
         let queues = Queues {
             png: png_tx,
@@ -297,6 +272,51 @@ pub fn render_frames(
         times.mp4_s = (mp4_busy + t.elapsed()).as_secs_f64();
         Ok(renderer.backend())
     })
+}
+
+/// The PNG encoder's thread: each frame as `frames/NNNNN.png`; the time it was busy.
+fn write_pngs(
+    frames: Receiver<(usize, Frame)>,
+    dir: &Path,
+    width: u32,
+    height: u32,
+) -> Result<Duration, Error> {
+    let mut busy = Duration::ZERO;
+    for (k, rgb) in frames {
+        let t = Instant::now();
+        output::write_png(&dir.join(format!("{k:05}.png")), &rgb, width, height)?;
+        busy += t.elapsed();
+    }
+    Ok(busy)
+}
+
+/// The GIF encoder's thread: hands its writer back unfinished, with the time it was busy.
+fn encode_gif(
+    frames: Receiver<(Frame, u16)>,
+    mut writer: GifWriter,
+) -> Result<(GifWriter, Duration), Error> {
+    let mut busy = Duration::ZERO;
+    for (rgb, delay) in frames {
+        let t = Instant::now();
+        writer.add_frame(&rgb, delay)?;
+        busy += t.elapsed();
+    }
+    Ok((writer, busy))
+}
+
+/// The MP4 feed's thread (when there is one): hands the feed back, with the time it took.
+fn feed_mp4(
+    frames: Receiver<Frame>,
+    feed: Option<Mp4Feed>,
+) -> Result<(Option<Mp4Feed>, Duration), Error> {
+    let Some(mut feed) = feed else {
+        return Ok((None, Duration::ZERO));
+    };
+    let t = Instant::now();
+    for rgb in frames {
+        feed.add_frame(&rgb)?;
+    }
+    Ok((Some(feed), t.elapsed()))
 }
 
 /// Each frame's GIF delay (cs), for the frames the GIF keeps.
