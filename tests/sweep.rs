@@ -172,7 +172,7 @@ fn parallel_and_serial_sweeps_agree_and_write_every_output() {
     let csv = std::fs::read_to_string(dir.path().join("parallel/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 17, "header + 16 rows");
     assert!(csv.lines().next().unwrap().starts_with(
-        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,finite,"
+        "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,approach,finite,"
     ));
     for name in [
         "rms_error_after_1s",
@@ -587,4 +587,45 @@ fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
             );
         }
     }
+}
+
+/// Issue 23: `--approach` is swept like any other parameter. On the pose circle from the
+/// blog's start (the trap: a local step drives wrist 1 to its range end), the plan cell moves
+/// onto a branch first and tracks; the direct cell stays held off the path.
+#[test]
+fn the_approach_is_a_swept_parameter() {
+    let dir = workdir();
+    std::fs::write(
+        dir.path().join("pose_circle.toml"),
+        "start = [4.712389, -1.570796, 1.570796, 4.712389, 4.712389, 0.0]\n\
+         duration = 3.0\n\
+         [path]\nkind = \"circle\"\ncenter = [0.5, 0.0, 0.5]\nradius = 0.1\nfrequency = 0.5\n\
+         orientation = [0, 1, 0, 0]\n",
+    )
+    .unwrap();
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--out",
+            "approach",
+            "--traj",
+            "pose_circle.toml",
+            "--approach",
+            "plan,direct",
+            "--no-report",
+        ],
+    );
+    assert_success(&out, "approach sweep");
+    let rows = rows(&dir.path().join("approach"));
+    assert_eq!(rows.len(), 2);
+    let by = |name: &str| {
+        rows.iter()
+            .find(|r| r["approach"] == name)
+            .unwrap_or_else(|| panic!("no {name} row in {rows:?}"))
+    };
+    let (plan, direct) = (by("plan"), by("direct"));
+    let rms = |r: &serde_json::Value| r["rms_error_after_1s"].as_f64().unwrap();
+    assert!(rms(plan) <= 1e-4, "plan: {plan}");
+    assert!(rms(direct) > 1e-3, "direct: {direct}");
 }

@@ -324,7 +324,7 @@ mod tests {
         assert_eq!(keys.len(), 40);
         assert_eq!(
             cells[0].key(),
-            "fixed,default,lm,2,0.01,,0.01,0.1,0.3,,0,40,0.005,20",
+            "fixed,default,lm,2,0.01,,0.01,0.1,0.3,,0,40,0.005,20,plan",
             "the results file's key"
         );
     }

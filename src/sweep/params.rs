@@ -10,7 +10,7 @@ use std::fmt;
 
 use crate::ik::SolverKind;
 use crate::limits::{self, Bounds};
-use crate::sim::{LoopParams, PerJoint, Preset};
+use crate::sim::{ApproachMode, LoopParams, PerJoint, Preset};
 use crate::Error;
 
 /// One value of a swept parameter.
@@ -70,6 +70,8 @@ pub enum Kind {
     Solver,
     /// Controller names (`default`, `blog`).
     Controller,
+    /// Approach names (`plan`, `direct`).
+    Approach,
     /// Whole numbers within bounds.
     Count(Bounds),
     /// Numbers within bounds; lists may hold ranges (`START:STOP:N`, `START:STOP:logN`).
@@ -142,7 +144,7 @@ pub(super) fn name(v: &Value) -> &str {
 
 /// Every swept parameter, in the order of the results file's columns. Parameters are written
 /// into a cell in this order, so the solver comes before its step size and damping.
-pub const PARAMS: [Param; 14] = [
+pub const PARAMS: [Param; 15] = [
     Param {
         name: "traj",
         help: "Trajectories (names or .toml files)",
@@ -360,10 +362,30 @@ pub const PARAMS: [Param; 14] = [
             Ok(())
         },
     },
+    Param {
+        name: "approach",
+        help: "Approaches: plan, direct",
+        kind: Kind::Approach,
+        short: "",
+        absent: "-",
+        column: false,
+        nest: 14,
+        default_list: None,
+        get: |c| Value::Name(c.params.approach.name().to_string()),
+        set: |c, v| {
+            c.params.approach = name(v).parse()?;
+            Ok(())
+        },
+    },
 ];
 
-/// How many of [`PARAMS`] the results files of earlier versions have: those before the
-/// collision parameters. Their rows read with the later parameters at their defaults.
+/// The results files' formats, newest first: how many of [`PARAMS`] their rows have, and
+/// whether they have the `error` column. Rows of an earlier format read with the later
+/// parameters at their defaults: before `approach` (14), and before the collision
+/// parameters (12), written with and without the error column.
+pub const FORMATS: [(usize, bool); 4] = [(15, true), (14, true), (12, true), (12, false)];
+
+/// How many of [`PARAMS`] the results files before the collision parameters have.
 pub const EARLIER_PARAMS: usize = 12;
 
 impl Param {
@@ -444,6 +466,12 @@ impl Param {
                     .parse()
                     .map_err(|e| Error::Config(format!("{flag}: {e}")))?;
                 vec![Value::Name(c.name().to_string())]
+            }
+            Kind::Approach => {
+                let a: ApproachMode = item
+                    .parse()
+                    .map_err(|e| Error::Config(format!("{flag}: {e}")))?;
+                vec![Value::Name(a.name().to_string())]
             }
             Kind::Count(bounds) => parse_values(flag, item)?
                 .into_iter()
@@ -533,6 +561,11 @@ fn parse_unrounded(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_newest_results_format_has_every_parameter() {
+        assert_eq!(FORMATS[0], (PARAMS.len(), true));
+    }
 
     #[test]
     fn grid_values_are_rounded_to_twelve_significant_digits() {

@@ -133,11 +133,11 @@ impl Row {
     pub fn from_csv(line: &str) -> Option<Row> {
         let fields = csv_fields(line)?;
         let f: Vec<&str> = fields.iter().map(String::as_str).collect();
-        // Rows of the current format, or of the format before the collision parameters (which
-        // then take their defaults); each with or without the error column.
-        let params = [PARAMS.len(), super::params::EARLIER_PARAMS]
+        // Rows of the current format, or of an earlier one (their missing parameters take
+        // their defaults).
+        let (params, _) = super::params::FORMATS
             .into_iter()
-            .find(|n| [1 + n + OUTCOME.len(), n + OUTCOME.len()].contains(&f.len()))?;
+            .find(|&(n, error)| 1 + n + OUTCOME.len() - usize::from(!error) == f.len())?;
         let defaults = super::params::CellRun::default();
         let values = PARAMS
             .iter()
@@ -525,8 +525,15 @@ mod tests {
             Some("unstable at t = 0.1, \"NaN\" in qacc"),
             "the message keeps its commas and quotes: {line}"
         );
-        // A line of the format before the error column still reads.
-        let old = line[..line.rfind(",\"").unwrap()].to_string();
+        // A line of the format before the error column (and the collision parameters) still
+        // reads.
+        let without_error: Vec<&str> = line[..line.rfind(",\"").unwrap()].split(',').collect();
+        let old = [
+            &without_error[..1 + super::super::params::EARLIER_PARAMS],
+            &without_error[1 + PARAMS.len()..],
+        ]
+        .concat()
+        .join(",");
         assert!(Row::from_csv(&old).is_some_and(|r| r.error.is_none()));
         // And one of the format that wrote commas in errors as semicolons.
         let semicolons = format!("{old},unstable at t = 0.1; NaN in qacc");
@@ -544,13 +551,19 @@ mod tests {
         .join(",");
         let read = Row::from_csv(&earlier).expect("an earlier line reads");
         assert_eq!(read.cell, row.cell, "{earlier}");
+        // And one of the format before the approach parameter.
+        let before_approach = [&fields[..PARAMS.len()], &fields[1 + PARAMS.len()..]]
+            .concat()
+            .join(",");
+        let read = Row::from_csv(&before_approach).expect("a line before approach reads");
+        assert_eq!(read.cell, row.cell, "{before_approach}");
         // A finished cell's line is what it was before the csv crate wrote it.
         let fine = Row::new(back.cell.clone(), Err("x"), 0.5);
         assert!(!fine.to_csv().contains('"'));
         assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
         assert_eq!(
             header(),
-            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error"
+            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,approach,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error"
         );
     }
 }
