@@ -73,8 +73,11 @@ pub struct Surroundings<'m> {
     geoms: Vec<Geom>,
     /// Arm geom first.
     pairs: Vec<[GeomId; 2]>,
-    /// The geoms off the chain that some pair has: placed from the simulation each tick.
-    others: Vec<GeomId>,
+    /// The geoms off the chain that some pair has and that move (objects, mocap bodies):
+    /// placed from the simulation each tick.
+    moving: Vec<GeomId>,
+    /// Those welded to the world: placed from the simulation once.
+    fixed: Vec<GeomId>,
     margin: f64,
 }
 
@@ -130,11 +133,15 @@ impl<'m> Surroundings<'m> {
         let mut others: Vec<GeomId> = pairs.iter().map(|p| p[1]).filter(|g| !arm[g.0]).collect();
         others.sort();
         others.dedup();
+        let (fixed, moving) = others
+            .into_iter()
+            .partition(|&g| model.body_weld(model.geom_body(g)) == BodyId(0));
         Surroundings {
             model,
             geoms,
             pairs,
-            others,
+            moving,
+            fixed,
             margin,
         }
     }
@@ -232,6 +239,8 @@ pub struct Clearance<'w> {
     near: Vec<Proximity>,
     /// Pairs that overlap in the start pose, left alone.
     ignored: Vec<[GeomId; 2]>,
+    /// Whether the geoms welded to the world have their poses.
+    fixed_placed: bool,
 }
 
 impl<'w> Clearance<'w> {
@@ -248,6 +257,7 @@ impl<'w> Clearance<'w> {
             poses: vec![Isometry3::identity(); world.geoms.len()],
             near: Vec::new(),
             ignored: Vec::new(),
+            fixed_placed: false,
         }
     }
 
@@ -274,7 +284,7 @@ impl<'w> Clearance<'w> {
 
     /// The pairs within the margin plus [`DETECTION`] with the world as `state` has it (the
     /// geoms off the chain: objects, mocap bodies, the static scene, as its last kinematics
-    /// left them) and the chain's joints at `q` (chain order), closest first.
+    /// left them; the static scene's from the first call, since it does not move) and the chain's joints at `q` (chain order), closest first.
     pub fn measure(&mut self, state: &Data<'_>, q: &[f64]) -> &[Proximity] {
         let world = self.world;
         self.near.clear();
@@ -291,7 +301,14 @@ impl<'w> Clearance<'w> {
                     Isometry3::from_parts(Translation3::from(f.position), f.orientation) * local;
             }
         }
-        for &g in &world.others {
+        if !self.fixed_placed {
+            for &g in &world.fixed {
+                let (p, r) = state.geom_pose(g);
+                self.poses[g.0] = isometry(&p, &r);
+            }
+            self.fixed_placed = true;
+        }
+        for &g in &world.moving {
             let (p, r) = state.geom_pose(g);
             self.poses[g.0] = isometry(&p, &r);
         }

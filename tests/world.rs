@@ -32,6 +32,17 @@ fn run_builtin(model: &Model, traj: &Trajectory, params: &LoopParams) -> SimResu
     simulate(model, traj, ur5e_end(model), &start, params).expect("the run completes")
 }
 
+/// tests/models/arm7_self.xml with its fixed goal beside the head on the shoulder, and its
+/// start pose.
+fn head_case() -> (Model, EndEffector, Trajectory, Vec<f64>) {
+    let model = model("arm7_self.xml");
+    let ee = EndEffector::find(&model, "link7", None).unwrap();
+    let mut traj = Trajectory::find("fixed").unwrap();
+    traj.set_fixed_goal([0.05, 0.15, 0.45]).unwrap();
+    let start = model.key_qpos(model.key("home").unwrap());
+    (model, ee, traj, start)
+}
+
 fn no_collision() -> LoopParams {
     LoopParams {
         avoidance: None,
@@ -188,11 +199,7 @@ fn a_path_that_dips_into_a_table_stops_above_it_and_follows_again() {
 fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
     // tests/models/arm7_self.xml: a head on the shoulder, a goal just beside it that the
     // wrist cannot reach without passing through it.
-    let model = model("arm7_self.xml");
-    let ee = EndEffector::find(&model, "link7", None).unwrap();
-    let mut traj = Trajectory::find("fixed").unwrap();
-    traj.set_fixed_goal([0.05, 0.15, 0.45]).unwrap();
-    let start = model.key_qpos(model.key("home").unwrap());
+    let (model, ee, traj, start) = head_case();
     // The local step's way, into the head (the plan goes round it: the next test).
     let go = |params: &LoopParams| {
         let direct = LoopParams {
@@ -229,11 +236,7 @@ fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
 /// goal without touching (the Sawyer case: collision-free solutions exist).
 #[test]
 fn a_redundant_arm_goes_round_its_own_head_to_a_solution_clear_of_it() {
-    let model = model("arm7_self.xml");
-    let ee = EndEffector::find(&model, "link7", None).unwrap();
-    let mut traj = Trajectory::find("fixed").unwrap();
-    traj.set_fixed_goal([0.05, 0.15, 0.45]).unwrap();
-    let start = model.key_qpos(model.key("home").unwrap());
+    let (model, ee, traj, start) = head_case();
     for params in [LoopParams::default(), no_collision()] {
         let run = simulate(&model, &traj, ee, &start, &params).unwrap();
         let m = &run.metrics;

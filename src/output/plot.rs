@@ -363,19 +363,7 @@ where
                 });
         }
     }
-    chart
-        .draw_series(LineSeries::new(
-            [(0.0, margin * 1e3), (t_end, margin * 1e3)],
-            BLACK.mix(0.5),
-        ))?
-        .label("collision margin")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
-    chart
-        .configure_series_labels()
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    Ok(())
+    reference_and_legend(&mut chart, t_end, margin * 1e3, "collision margin")
 }
 
 /// The paths from above as SVG.
@@ -426,19 +414,31 @@ where
         ))?
         .label("‖goal − end effector‖")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    reference_and_legend(&mut chart, t_end, tol * 1e3, "tol")
+}
+
+/// A chart's grey reference line at `y` across `0..t_end`, labelled `label`, then the legend.
+fn reference_and_legend<'a, DB: 'a, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    t_end: f64,
+    y: f64,
+    label: &str,
+) -> Drawn
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
     chart
-        .draw_series(LineSeries::new(
-            [(0.0, tol * 1e3), (t_end, tol * 1e3)],
-            BLACK.mix(0.5),
-        ))?
-        .label("tol")
+        .draw_series(LineSeries::new([(0.0, y), (t_end, y)], BLACK.mix(0.5)))?
+        .label(label)
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
     chart
         .configure_series_labels()
         .border_style(BLACK.mix(0.3))
         .label_font(("sans-serif", 14))
         .draw()?;
-
     Ok(())
 }
 
