@@ -418,14 +418,14 @@ where
 }
 
 /// A chart's grey reference line at `y` across `0..t_end`, labelled `label`, then the legend.
-fn reference_and_legend<'a, DB: 'a, X, Y>(
+fn reference_and_legend<'a, DB, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     t_end: f64,
     y: f64,
     label: &str,
 ) -> Drawn
 where
-    DB: DrawingBackend,
+    DB: DrawingBackend + 'a,
     DB::ErrorType: 'static,
     X: Ranged<ValueType = f64>,
     Y: Ranged<ValueType = f64>,
