@@ -176,5 +176,49 @@ fn main() -> Result<(), simrun::Error> {
             run(&circle)?.rms_error_after_1s.unwrap_or(f64::NAN) * 1e3
         );
     }
+    friction_rows()
+}
+
+/// The same two figures on the test arm with dry friction (1 N·m on every joint), driven by
+/// servos and by torque motors, with the friction feed-forward and without.
+fn friction_rows() -> Result<(), simrun::Error> {
+    println!();
+    println!(
+        "{:<56} {:>17} {:>21}",
+        "arm with dry friction", "fixed final (mm)", "circle RMS >1 s (mm)"
+    );
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models");
+    for (file, drive) in [
+        ("arm7_friction.xml", "servos"),
+        ("arm7_motors_friction.xml", "motors"),
+    ] {
+        let arm = simrun::arm::Arm::load(&simrun::arm::ArmSpec {
+            model: simrun::arm::ModelSource::File(models.join(file)),
+            body: "link7".into(),
+            site: None,
+        })?;
+        for (label, friction_feedforward) in
+            [("default", true), ("without friction feed-forward", false)]
+        {
+            let params = LoopParams {
+                options: LoopOptions {
+                    friction_feedforward,
+                    ..Preset::Default.options()
+                },
+                ..LoopParams::default()
+            };
+            let run = |name: &str| -> Result<simrun::sim::Metrics, simrun::Error> {
+                let setup = arm.setup(&Trajectory::find(name)?)?;
+                simulate(&arm.model, &setup.trajectory, arm.ee, &setup.start, &params)
+                    .map(|r| r.metrics)
+            };
+            println!(
+                "{:<56} {:>17.3} {:>21.3}",
+                format!("arm7, {drive}, frictionloss 1: {label}"),
+                run("fixed")?.final_error * 1e3,
+                run("circle")?.rms_error_after_1s.unwrap_or(f64::NAN) * 1e3
+            );
+        }
+    }
     Ok(())
 }

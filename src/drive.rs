@@ -39,6 +39,9 @@ pub struct JointDrive {
     pub hinge: bool,
     /// The joint's own damping (`dof_damping`, N·m·s/rad).
     pub damping: f64,
+    /// Its dof's dry friction (`frictionloss`, N·m or N): the force MuJoCo's friction
+    /// constraint takes from the joint while it slides.
+    pub frictionloss: f64,
 }
 
 impl JointDrive {
@@ -123,6 +126,7 @@ pub fn chain_drives(model: &Model, chain: &[ChainBody]) -> Result<Vec<JointDrive
             ctrl_range: a.ctrl_range,
             hinge: cj.kind == JointKind::Hinge,
             damping: model.dof_damping(cj.dof),
+            frictionloss: model.dof_frictionloss(cj.dof),
         });
     }
     Ok(drives)

@@ -676,3 +676,44 @@ fn built_in_paths_fit_every_test_arm() {
     }
     eprintln!("{}", report.join("\n"));
 }
+
+/// Issue 25: dry friction (`frictionloss`) fed forward in the direction the targets move. On
+/// the test arm with 1 N·m of friction on every joint, servos and torque motors alike, the
+/// circle tracks within 0.1 mm RMS after 1 s and the fixed goal is held within 0.1 mm; without
+/// the feed-forward the circle lags by several times that (the joint sticks until the servo's
+/// error breaks it loose).
+#[test]
+fn dry_friction_is_fed_forward_on_servos_and_motors() {
+    for file in ["arm7_friction.xml", "arm7_motors_friction.xml"] {
+        let spec = test_model(file, "link7", None);
+        let arm = Arm::load(&spec).unwrap();
+        let run = |name: &str, friction_feedforward: bool| {
+            let setup = arm.setup(&Trajectory::find(name).unwrap()).unwrap();
+            let params = LoopParams {
+                options: simrun::sim::LoopOptions {
+                    friction_feedforward,
+                    ..LoopParams::default().options
+                },
+                ..LoopParams::default()
+            };
+            simulate(&arm.model, &setup.trajectory, arm.ee, &setup.start, &params)
+                .unwrap_or_else(|e| panic!("{file} {name}: {e}"))
+                .metrics
+        };
+        let (circle, fixed) = (run("circle", true), run("fixed", true));
+        let without = run("circle", false);
+        let rms = |m: &Metrics| m.rms_error_after_1s.unwrap();
+        eprintln!(
+            "{file}: circle {:.3} mm RMS (without the feed-forward {:.3} mm), fixed {:.4} mm",
+            rms(&circle) * 1e3,
+            rms(&without) * 1e3,
+            fixed.final_error * 1e3
+        );
+        assert!(rms(&circle) <= 1e-4, "{file} circle: {circle:?}");
+        assert!(fixed.final_error <= 1e-4, "{file} fixed: {fixed:?}");
+        assert!(
+            rms(&without) > 3.0 * rms(&circle),
+            "{file}: the switch acts"
+        );
+    }
+}

@@ -29,6 +29,7 @@ use crate::mj::{Data, Model};
 use crate::traj::Trajectory;
 use crate::world::{Clearance, Surroundings};
 use crate::{Error, Stop};
+use control::actuation::friction_feedforward;
 use control::{clamp_to_ranges, JointLoop, JointState};
 use metrics::{Ending, MetricsAccumulator};
 use observe::Recorder;
@@ -154,6 +155,8 @@ struct ClosedLoop<'a> {
     accel: Vec<f64>,
     torque: Vec<f64>,
     bias: Vec<f64>,
+    /// Per chain joint: the targets' velocity this tick (for the friction feed-forward).
+    target_velocity: Vec<f64>,
     /// Per chain joint: positions, servo inputs and actuator forces read back after control.
     q_now: Vec<f64>,
     ctrl_now: Vec<f64>,
@@ -214,8 +217,9 @@ impl<'a> ClosedLoop<'a> {
             true => self.approach_step(t),
             false => self.track(t, goal)?,
         }
-        if self.params.options.gravity_compensation {
-            self.compensate_gravity();
+        let options = self.params.options;
+        if options.gravity_compensation || options.friction_feedforward {
+            self.apply_forces();
         }
         Ok(())
     }
@@ -250,6 +254,8 @@ impl<'a> ClosedLoop<'a> {
             manipulability: f64::NAN,
             blocked_by: None,
         };
+        self.target_velocity
+            .copy_from_slice(update.velocity.as_slice());
         Self::actuate(
             &self.joint_loop,
             &self.drives,
@@ -296,6 +302,8 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         self.summary.add_update(&update);
+        self.target_velocity
+            .copy_from_slice(update.velocity.as_slice());
         Self::actuate(
             &self.joint_loop,
             &self.drives,
@@ -339,15 +347,27 @@ impl<'a> ClosedLoop<'a> {
         (t - self.lead).max(0.0)
     }
 
-    /// Gravity, Coriolis and passive forces cancelled on the chain's degrees of freedom only:
-    /// what is left is the actuators' torque.
-    fn compensate_gravity(&mut self) {
-        self.bias.copy_from_slice(self.data.qfrc_bias());
-        for (b, p) in self.bias.iter_mut().zip(self.data.qfrc_passive()) {
-            *b -= p;
+    /// The forces applied to the chain's degrees of freedom only: gravity, Coriolis and
+    /// passive forces cancelled (with gravity compensation), and the dry friction's fed
+    /// forward (with friction feed-forward); what is left is the actuators' torque.
+    fn apply_forces(&mut self) {
+        let options = self.params.options;
+        if options.gravity_compensation {
+            self.bias.copy_from_slice(self.data.qfrc_bias());
+            for (b, p) in self.bias.iter_mut().zip(self.data.qfrc_passive()) {
+                *b -= p;
+            }
         }
-        for d in &self.drives {
-            self.data.qfrc_applied_mut()[d.dof_adr] = self.bias[d.dof_adr];
+        for (k, d) in self.drives.iter().enumerate() {
+            let gravity = match options.gravity_compensation {
+                true => self.bias[d.dof_adr],
+                false => 0.0,
+            };
+            let friction = match options.friction_feedforward {
+                true => friction_feedforward(d, self.target_velocity[k]),
+                false => 0.0,
+            };
+            self.data.qfrc_applied_mut()[d.dof_adr] = gravity + friction;
         }
     }
 

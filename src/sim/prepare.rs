@@ -123,6 +123,7 @@ impl<'a> ClosedLoop<'a> {
             accel: vec![0.0; model.nv()],
             torque: vec![0.0; model.nv()],
             bias: vec![0.0; model.nv()],
+            target_velocity: vec![0.0; n],
             q_now: vec![0.0; n],
             ctrl_now: vec![0.0; n],
             force_now: vec![0.0; n],

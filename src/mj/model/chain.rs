@@ -250,4 +250,12 @@ impl Model {
         // SAFETY: dof_damping has nv entries; dof < nv.
         unsafe { *m.dof_damping.add(dof) }
     }
+
+    /// A degree of freedom's dry friction (`dof_frictionloss`, N·m or N).
+    pub fn dof_frictionloss(&self, dof: usize) -> f64 {
+        let m = self.raw();
+        assert!(dof < m.nv as usize, "dof from another model");
+        // SAFETY: dof_frictionloss has nv entries; dof < nv.
+        unsafe { *m.dof_frictionloss.add(dof) }
+    }
 }

@@ -8,6 +8,17 @@ use super::{LoopOptions, TargetUpdate};
 use crate::drive::JointDrive;
 use crate::mj::Integrator;
 
+/// Width (rad/s, or m/s for a slide) of the smooth sign in [`friction_feedforward`]: at this
+/// speed of the targets the feed-forward is 76% of the friction, at three times it 99.5%.
+pub const FRICTION_WIDTH: f64 = 0.01;
+
+/// The force (N·m or N) that `drive`'s dry friction takes while its joint moves at `velocity`
+/// (the targets' speed): `frictionloss · tanh(velocity / FRICTION_WIDTH)`, a smooth sign so
+/// that a joint at rest or turning round is not kicked.
+pub fn friction_feedforward(drive: &JointDrive, velocity: f64) -> f64 {
+    drive.frictionloss * (velocity / FRICTION_WIDTH).tanh()
+}
+
 /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s) fed
 /// forward through the servo's damping: `ctrl = g·(q* + kv/kp·q̇*)`.
 pub fn servo_command(drive: &JointDrive, target: f64, velocity: f64) -> f64 {

@@ -52,6 +52,7 @@ impl Preset {
                 implicit_inertia: true,
                 singularity_damping: true,
                 hold_below_tol: false,
+                friction_feedforward: true,
             },
             Preset::Blog => LoopOptions {
                 jacobian_at_goal: true,
@@ -63,6 +64,7 @@ impl Preset {
                 implicit_inertia: false,
                 singularity_damping: false,
                 hold_below_tol: true,
+                friction_feedforward: false,
             },
         }
     }
@@ -118,6 +120,9 @@ pub struct LoopOptions {
     pub singularity_damping: bool,
     /// Leave the targets alone while ‖error‖ < tol (the blog's choice).
     pub hold_below_tol: bool,
+    /// Feed forward the torque the joints' dry friction (`frictionloss`) takes, in the
+    /// direction the targets move ([`super::actuation::friction_feedforward`]).
+    pub friction_feedforward: bool,
 }
 
 impl LoopOptions {

@@ -1,0 +1,55 @@
+<!-- tests/models/arm7_motors.xml with dry friction on every joint (frictionloss 1 N·m, as the xArm7's
+     public model has), driven by torque motors: the friction feed-forward's test arm. -->
+<mujoco model="arm7_motors_friction">
+  <compiler angle="radian"/>
+  <option timestep="0.002" integrator="implicit"/>
+  <default>
+    <joint armature="0.1" damping="0.5" frictionloss="1" limited="true"/>
+    <geom type="capsule" size="0.04" density="800" contype="2" conaffinity="1"/>
+  </default>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1"/>
+    <geom name="floor" type="plane" size="2 2 0.1" contype="1" conaffinity="2" rgba="0.8 0.8 0.8 1"/>
+    <body name="link1" pos="0 0 0.15">
+      <joint name="j1" axis="0 0 1" range="-2.9 2.9"/>
+      <geom fromto="0 0 -0.15 0 0 0.2"/>
+      <body name="link2" pos="0 0 0.2">
+        <joint name="j2" axis="0 1 0" range="-2.0 2.0"/>
+        <geom fromto="0 0 0 0 0 0.2"/>
+        <body name="link3" pos="0 0 0.2">
+          <joint name="j3" axis="0 0 1" range="-2.9 2.9"/>
+          <geom fromto="0 0 0 0 0 0.2"/>
+          <body name="link4" pos="0 0 0.2">
+            <joint name="j4" axis="0 1 0" range="-2.0 2.0"/>
+            <geom fromto="0 0 0 0 0 0.2" size="0.035"/>
+            <body name="link5" pos="0 0 0.2">
+              <joint name="j5" axis="0 0 1" range="-2.9 2.9"/>
+              <geom fromto="0 0 0 0 0 0.2" size="0.035"/>
+              <body name="link6" pos="0 0 0.2">
+                <joint name="j6" axis="0 1 0" range="-2.0 2.0"/>
+                <geom fromto="0 0 0 0 0 0.06" size="0.03"/>
+                <body name="link7" pos="0 0 0.06">
+                  <joint name="j7" axis="0 0 1" range="-3.0 3.0"/>
+                  <geom fromto="0 0 0 0 0 0.06" size="0.03"/>
+                  <site name="flange" pos="0 0 0.06"/>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="m1" joint="j1" ctrlrange="-150 150" ctrllimited="true"/>
+    <motor name="m2" joint="j2" ctrlrange="-150 150" ctrllimited="true"/>
+    <motor name="m3" joint="j3" ctrlrange="-150 150" ctrllimited="true"/>
+    <motor name="m4" joint="j4" ctrlrange="-150 150" ctrllimited="true"/>
+    <motor name="m5" joint="j5" ctrlrange="-28 28" ctrllimited="true"/>
+    <motor name="m6" joint="j6" ctrlrange="-28 28" ctrllimited="true"/>
+    <motor name="m7" joint="j7" ctrlrange="-28 28" ctrllimited="true"/>
+  </actuator>
+  <keyframe>
+    <key name="home" qpos="0 0.6 0 -1.4 0 0.9 0" ctrl="0 0 0 0 0 0 0"/>
+  </keyframe>
+</mujoco>
