@@ -370,9 +370,9 @@ fn a_start_pose_outside_the_joint_ranges_is_an_error_naming_the_joint() {
 }
 
 /// The public Menagerie arms edited for MuJoCo 2.2 (../shared/reference/menagerie_arms), each
-/// with its end effector: the built-in fixed goal is reached within 1 mm, the circle tracked
-/// within 0.5 mm RMS after 1 s (2 mm on the xArm7, whose joints have dry friction), and no
-/// joint passes its range.
+/// with its end effector: the built-in fixed goal is reached within 0.1 mm, the circle tracked
+/// within 0.1 mm RMS after 1 s (the xArm7's and the SO-ARM100's joints have dry friction, fed
+/// forward), and no joint passes its range.
 #[test]
 #[ignore = "needs the public Menagerie arms in ../shared/reference (.ci/run runs it there)"]
 fn menagerie_arms_run_the_built_in_trajectories() {
@@ -424,10 +424,9 @@ fn menagerie_arms_run_the_built_in_trajectories() {
             circle.rms_error_after_1s.unwrap() * 1e3,
             fixed.hit_joint_limit || circle.hit_joint_limit
         ));
-        // The control bar (issue 15): 0.5 mm on the circle. The xArm7's joints have dry
-        // friction (frictionloss 1 N·m) that nothing compensates: about 1 mm is left there.
-        let circle_tol = if name == "xarm7" { 2e-3 } else { 0.5e-3 };
-        let ok = fixed.final_error < 1e-3 && circle.rms_error_after_1s.unwrap() < circle_tol;
+        // The control bar (issue 25): 0.1 mm on the circle and the fixed goal, the friction
+        // arms too (the xArm7's frictionloss 1 N·m left 1.06 mm before its feed-forward).
+        let ok = fixed.final_error <= 1e-4 && circle.rms_error_after_1s.unwrap() <= 1e-4;
         assert!(ok, "{}", report.join("\n"));
         // A sweep and simrun solve on the same arm, through the binary.
         let dir = workdir();
