@@ -42,6 +42,9 @@ pub struct JointDrive {
     /// Its dof's dry friction (`frictionloss`, N·m or N): the force MuJoCo's friction
     /// constraint takes from the joint while it slides.
     pub frictionloss: f64,
+    /// The speed (rad/s or m/s) at which MuJoCo's soft friction constraint takes all of
+    /// `frictionloss` ([`friction_saturation`]).
+    pub friction_saturation: f64,
 }
 
 impl JointDrive {
@@ -127,6 +130,7 @@ pub fn chain_drives(model: &Model, chain: &[ChainBody]) -> Result<Vec<JointDrive
             hinge: cj.kind == JointKind::Hinge,
             damping: model.dof_damping(cj.dof),
             frictionloss: model.dof_frictionloss(cj.dof),
+            friction_saturation: friction_saturation(model, cj.dof),
         });
     }
     Ok(drives)
@@ -167,4 +171,19 @@ pub fn arm_chain(model: &Model, body: BodyId) -> Result<Vec<ChainBody>, Error> {
 /// The drives of the chain from the world to `body`: [`arm_chain`] then [`chain_drives`].
 pub fn arm_drives(model: &Model, body: BodyId) -> Result<Vec<JointDrive>, Error> {
     chain_drives(model, &arm_chain(model, body)?)
+}
+
+/// The speed (rad/s or m/s) above which MuJoCo's friction-loss constraint on `dof` takes its
+/// whole `frictionloss`. The constraint is soft: below it, it acts as a viscous damper of
+/// coefficient b/R, with b = 2/(dmax·timeconst) from its `solref` and `solimp` and the
+/// regulariser R = (1 − d0)/d0 · `dof_invweight0`, so its force is
+/// frictionloss · clamp(v / v_sat, −1, 1) with v_sat = frictionloss · R / b. (The time
+/// constant is taken as at least two timesteps, as MuJoCo does.)
+pub fn friction_saturation(model: &Model, dof: usize) -> f64 {
+    let ([timeconst, _], [d0, dmax, ..], invweight) = model.dof_friction_softness(dof);
+    let timeconst = timeconst.max(2.0 * model.timestep());
+    let b = 2.0 / (dmax.clamp(1e-4, 0.9999) * timeconst);
+    let d0 = d0.clamp(1e-4, 0.9999);
+    let r = (1.0 - d0) / d0 * invweight;
+    model.dof_frictionloss(dof) * r / b
 }

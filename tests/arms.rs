@@ -716,3 +716,32 @@ fn dry_friction_is_fed_forward_on_servos_and_motors() {
         );
     }
 }
+
+/// The friction feed-forward's saturation speed comes from the model the way MuJoCo softens
+/// friction loss: frictionloss · R / b. On the test arm (MuJoCo's default solref 0.02 s and
+/// solimp d0 0.9, dmax 0.95) it is a few mrad/s, and none without friction.
+#[test]
+fn the_friction_saturation_speed_is_the_models() {
+    for (file, some) in [("arm7_friction.xml", true), ("arm7.xml", false)] {
+        let model = Model::from_xml_path(&repo().join("tests/models").join(file)).unwrap();
+        let ee = EndEffector::find(&model, "link7", None).unwrap();
+        for d in simrun::drive::arm_drives(&model, ee.body(&model)).unwrap() {
+            let (_, _, invweight) = model.dof_friction_softness(d.dof_adr);
+            let expected = d.frictionloss * (0.1 / 0.9 * invweight) * (0.95 * 0.02 / 2.0);
+            eprintln!(
+                "{file} {}: v_sat {:.5} rad/s",
+                d.joint, d.friction_saturation
+            );
+            assert!(
+                (d.friction_saturation - expected).abs() <= 1e-12,
+                "{file} {}",
+                d.joint
+            );
+            if some {
+                assert!(d.friction_saturation > 1e-4 && d.friction_saturation < 0.05);
+            } else {
+                assert_eq!(d.friction_saturation, 0.0);
+            }
+        }
+    }
+}

@@ -258,4 +258,23 @@ impl Model {
         // SAFETY: dof_frictionloss has nv entries; dof < nv.
         unsafe { *m.dof_frictionloss.add(dof) }
     }
+
+    /// How MuJoCo softens a degree of freedom's friction-loss constraint: its `solref`
+    /// (time constant, damping ratio), its `solimp` (d0, dmax, width, midpoint, power) and
+    /// its inverse inertia at `qpos0` (`dof_invweight0`, the constraint's diagonal).
+    pub fn dof_friction_softness(&self, dof: usize) -> ([f64; 2], [f64; 5], f64) {
+        let m = self.raw();
+        assert!(dof < m.nv as usize, "dof from another model");
+        // SAFETY: dof_solref holds 2 and dof_solimp 5 values per dof, dof_invweight0 one;
+        // dof < nv.
+        unsafe {
+            let r = std::slice::from_raw_parts(m.dof_solref.add(2 * dof), 2);
+            let i = std::slice::from_raw_parts(m.dof_solimp.add(5 * dof), 5);
+            (
+                [r[0], r[1]],
+                [i[0], i[1], i[2], i[3], i[4]],
+                *m.dof_invweight0.add(dof),
+            )
+        }
+    }
 }

@@ -8,15 +8,15 @@ use super::{LoopOptions, TargetUpdate};
 use crate::drive::JointDrive;
 use crate::mj::Integrator;
 
-/// Width (rad/s, or m/s for a slide) of the smooth sign in [`friction_feedforward`]: at this
-/// speed of the targets the feed-forward is 76% of the friction, at three times it 99.5%.
-pub const FRICTION_WIDTH: f64 = 0.01;
-
 /// The force (N·m or N) that `drive`'s dry friction takes while its joint moves at `velocity`
-/// (the targets' speed): `frictionloss · tanh(velocity / FRICTION_WIDTH)`, a smooth sign so
-/// that a joint at rest or turning round is not kicked.
+/// (the targets' speed), as MuJoCo's soft friction constraint takes it: `frictionloss ·
+/// clamp(velocity / v_sat, −1, 1)`, with v_sat [`crate::drive::friction_saturation`] (from the
+/// model's `solref`, `solimp` and inertia). A joint at rest or turning round is not kicked.
 pub fn friction_feedforward(drive: &JointDrive, velocity: f64) -> f64 {
-    drive.frictionloss * (velocity / FRICTION_WIDTH).tanh()
+    if drive.frictionloss == 0.0 {
+        return 0.0;
+    }
+    drive.frictionloss * (velocity / drive.friction_saturation.max(1e-9)).clamp(-1.0, 1.0)
 }
 
 /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s) fed
