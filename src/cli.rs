@@ -524,6 +524,16 @@ pub struct RunArgs {
     #[arg(long, value_enum, value_name = "BACKEND")]
     pub gl: Option<GlArg>,
 
+    /// GL contexts drawing frames at once, each on its own thread; the output is the same for
+    /// any number [default: what measures fastest for this machine's cores].
+    #[arg(long, value_name = "N")]
+    pub render_threads: Option<u32>,
+
+    /// Refuse to run unless EGL offers a hardware device (a GPU); without one simrun renders
+    /// on Mesa's llvmpipe, in software, and says so.
+    #[arg(long, conflicts_with = "no_render")]
+    pub require_gpu: bool,
+
     /// Run folder [default: out/<trajectory>, or out/<trajectory>-2, … if taken].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

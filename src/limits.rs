@@ -137,6 +137,8 @@ pub const BUDGET_MS: Bounds = Bounds::new("--budget-ms", 0.0, true, 3.6e6);
 pub const BANDWIDTH: Bounds = Bounds::new("--bandwidth", 0.0, true, 500.0);
 /// IK updates per physics tick: whole numbers.
 pub const UPDATES_PER_TICK: Bounds = Bounds::new("--updates-per-tick", 1.0, false, 1000.0);
+/// GL contexts drawing frames at once: whole numbers.
+pub const RENDER_THREADS: Bounds = Bounds::new("--render-threads", 1.0, false, 64.0);
 /// `simrun solve`'s iterations per attempt: whole numbers.
 pub const MAX_ITERS: Bounds = Bounds::new("--max-iters", 1.0, false, 1e6);
 /// `simrun solve`'s restarts: whole numbers.

@@ -138,6 +138,129 @@ fn circle_run_writes_frames_gif_metrics_and_summary() {
     assert_eq!(std::fs::read(run.join("metrics.csv")).unwrap(), before);
 }
 
+/// Every output file of a run folder (frames, GIF, MP4), by name, with its bytes.
+fn rendered_files(run: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = files_under(run)
+        .into_iter()
+        .filter(|p| {
+            matches!(
+                p.extension().and_then(|e| e.to_str()),
+                Some("png" | "gif" | "mp4")
+            )
+        })
+        .filter(|p| p.file_name().is_some_and(|n| n != "plot.png"))
+        .map(|p| {
+            let name = p.strip_prefix(run).unwrap().display().to_string();
+            (name, std::fs::read(&p).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn one_two_and_three_gl_contexts_write_the_same_frames_gif_and_mp4() {
+    let dir = workdir();
+    let mut runs = Vec::new();
+    for threads in ["1", "2", "3"] {
+        let out = dir.path().join(format!("n{threads}"));
+        let args = [
+            "--traj",
+            "circle",
+            "--duration",
+            "1",
+            "--overlay",
+            "--mp4",
+            "-q",
+            "--render-threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        assert_success(&simrun(dir.path(), &args), &format!("{threads} contexts"));
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(
+            summary["parameters"]["render_threads"],
+            threads.parse::<u64>().unwrap()
+        );
+        runs.push(rendered_files(&out));
+    }
+    let names = |files: &[(String, Vec<u8>)]| files.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(
+        runs[0].len(),
+        60 + 2,
+        "60 frames, the GIF and the MP4: {:?}",
+        names(&runs[0])
+    );
+    for (k, run) in runs.iter().enumerate().skip(1) {
+        assert_eq!(names(run), names(&runs[0]));
+        for ((name, a), (_, b)) in runs[0].iter().zip(run) {
+            assert!(a == b, "{name} differs between 1 and {} contexts", k + 1);
+        }
+    }
+}
+
+/// This machine has no GPU: the run says it drew on llvmpipe in software, and
+/// `--require-gpu` refuses in one line before making the run folder. (On a machine with one,
+/// the run must say it drew on hardware instead.)
+#[test]
+fn without_a_gpu_the_run_says_software_and_require_gpu_refuses() {
+    let dir = workdir();
+    let out = dir.path().join("plain");
+    let args = [
+        "--traj",
+        "fixed",
+        "--duration",
+        "0.1",
+        "-q",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert_success(&simrun(dir.path(), &args), "plain run");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let renderer = summary["parameters"]["gl_renderer"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let gpu = summary["parameters"]["gpu"].as_bool().unwrap();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let refused = dir.path().join("refused");
+    let strict = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "fixed",
+            "--duration",
+            "0.1",
+            "--require-gpu",
+            "--out",
+            refused.to_str().unwrap(),
+        ],
+    );
+    if gpu {
+        assert!(!renderer.contains("llvmpipe"), "a GPU run on {renderer}");
+        assert!(html.contains("(hardware;"), "the report names the hardware");
+        assert_success(&strict, "--require-gpu with a GPU");
+        return;
+    }
+    assert!(
+        renderer.contains("llvmpipe"),
+        "software rendering on {renderer}"
+    );
+    assert!(html.contains("(software;"), "the report says software");
+    assert!(!strict.status.success(), "--require-gpu ran without a GPU");
+    let stderr = String::from_utf8_lossy(&strict.stderr);
+    assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
+    assert!(
+        stderr.contains("--require-gpu") && stderr.contains("llvmpipe"),
+        "{stderr}"
+    );
+    assert!(!refused.exists(), "the refused run made its folder");
+}
+
 #[test]
 fn osmesa_renders_the_same_scene() {
     let dir = workdir();

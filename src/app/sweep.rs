@@ -343,7 +343,6 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf
         cells.push((row.cell.label(&cfg.grid), frames));
     }
     let fps = LoopParams::default().fps;
-    let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
     let path = cfg.dir.join("contact-sheet.gif");
     let gl = crate::config::gl_request(None, ctx.mujoco_gl.as_deref())?;
     contact_sheet::write_contact_sheet(
@@ -352,7 +351,8 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf
         gl,
         &cells,
         fps,
-        frames as f64 / fps,
+        crate::render::default_threads(),
+        &ctx.stop,
     )?;
     let keys = sheet_keys(rows);
     crate::output::write_atomic(&cfg.dir.join("contact-sheet.keys"), |w| {
@@ -440,6 +440,8 @@ fn render_cells(
             overlay: true,
             camera: CameraSpec::default(),
             gl,
+            render_threads: crate::render::default_threads(),
+            require_gpu: false,
             out: Some(cfg.dir.join("render").join(c.render_dir_name())),
             overwrite: true,
             render: true,

@@ -42,6 +42,10 @@ pub struct RunConfig {
     pub camera: CameraSpec,
     /// GL backend request.
     pub gl: GlRequest,
+    /// GL contexts drawing frames at once.
+    pub render_threads: usize,
+    /// Fail unless GL draws on a hardware device.
+    pub require_gpu: bool,
     /// Explicit run folder.
     pub out: Option<PathBuf>,
     /// Replace files in a non-empty `out`.
@@ -253,6 +257,10 @@ impl RunConfig {
             None => trajectory.duration.unwrap_or(defaults.duration),
         };
         let gl = gl_request(cli.gl, mujoco_gl)?;
+        let render_threads = match cli.render_threads {
+            Some(n) => limits::RENDER_THREADS.check_whole(n as f64)? as usize,
+            None => crate::render::default_threads(),
+        };
         Ok(RunConfig {
             trajectory,
             arm: arm_spec(&cli.arm)?,
@@ -286,6 +294,8 @@ impl RunConfig {
             overlay: cli.overlay,
             camera,
             gl,
+            render_threads,
+            require_gpu: cli.require_gpu,
             out: cli.out.clone(),
             overwrite: cli.overwrite,
             render: !cli.no_render,

@@ -90,6 +90,10 @@ impl<'m> Renderer<'m> {
                 "camera id from another model"
             );
         }
+        // Contexts are made one at a time, also from several threads: MuJoCo 2.2 loads GL's
+        // entry points into process-wide globals in mjr_makeContext.
+        static MAKING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _making = MAKING.lock().unwrap_or_else(|p| p.into_inner());
         let gl = GlContext::new(gl, width, height)?;
         // SAFETY: the structs are plain data, initialised by MuJoCo's default functions before
         // use; the GL context is current on this thread for mjr_makeContext; the model outlives
@@ -123,6 +127,13 @@ impl<'m> Renderer<'m> {
             }
         };
         renderer.set_camera(camera);
+        // A new context's first frame differs from every later one (measured: 23,494 pixels
+        // of 640×480 by up to 30 levels, llvmpipe), so it is drawn here and thrown away: every
+        // frame a renderer returns then depends on its state alone, whichever context drew it.
+        let mut data = Data::new(model);
+        data.kinematics_for_render();
+        let mut scratch = Vec::new();
+        renderer.render(&mut data, &mut scratch)?;
         Ok(renderer)
     }
 
@@ -160,6 +171,11 @@ impl<'m> Renderer<'m> {
     /// The GL implementation in use.
     pub fn backend(&self) -> GlBackend {
         self.gl.backend()
+    }
+
+    /// Whether it draws on a hardware device (a GPU).
+    pub fn hardware(&self) -> bool {
+        self.gl.hardware()
     }
 
     /// What GL renders with (`GL_RENDERER`, `GL_VERSION`).

@@ -98,6 +98,12 @@ pub struct Parameters {
     pub height: u32,
     /// GL backend used, when rendering.
     pub gl: Option<String>,
+    /// What GL rendered with (`GL_RENDERER`, `GL_VERSION`), when rendering.
+    pub gl_renderer: Option<String>,
+    /// Whether it rendered on a hardware device (a GPU), when rendering.
+    pub gpu: Option<bool>,
+    /// GL contexts that drew the frames, when rendering.
+    pub render_threads: Option<usize>,
     /// Model camera rendered from, if any.
     pub camera: Option<String>,
     /// Whether frames carry the time and error overlay.

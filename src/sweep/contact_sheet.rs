@@ -7,8 +7,9 @@ use plotters::prelude::*;
 
 use crate::mj::{Data, GlRequest, Model, Renderer};
 use crate::output::gif::{schedule, GifWriter};
+use crate::render::Contexts;
 use crate::sim::FrameState;
-use crate::Error;
+use crate::{Error, Stop};
 
 /// Most cells a sheet holds.
 pub const MAX_CELLS: usize = 64;
@@ -17,13 +18,14 @@ pub const TILE: (u32, u32) = (240, 180);
 
 /// Renders every `(label, run)` as a tile and writes the animated sheet to `path`. All runs
 /// must have the same frame rate and length (a sweep's cells differ only in parameters).
-pub fn write_contact_sheet(
+pub fn write_contact_sheet<'m>(
     path: &Path,
-    model: &Model,
+    model: &'m Model,
     gl: GlRequest,
     cells: &[(String, Vec<FrameState>)],
     fps: f64,
-    duration: f64,
+    threads: usize,
+    stop: &Stop,
 ) -> Result<(), Error> {
     if cells.is_empty() || cells.len() > MAX_CELLS {
         return Err(Error::Config(format!(
@@ -39,12 +41,14 @@ pub fn write_contact_sheet(
     let frames = cells.iter().map(|(_, f)| f.len()).min().unwrap_or(0);
     let camera = crate::render::frame_the_motion(model, &cells[0].1, &Default::default());
     let mut renderer = Renderer::new(model, gl, tw, th, &camera)?;
-    let mut data = Data::new(model);
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
     let mut gif = GifWriter::new(path, w, h)?;
-    let mut tile = Vec::new();
-    let mut sheet = vec![0u8; 3 * (w * h) as usize];
-    for (k, delay) in schedule(frames, fps, duration) {
+    let frames = schedule(frames, fps, frames as f64 / fps);
+    // Each sheet frame is one job, drawn whole (every tile, every label) on one context.
+    let draw = |renderer: &mut Renderer<'m>, data: &mut Data<'m>, job: usize| {
+        let k = frames[job].0;
+        let mut tile = Vec::new();
+        let mut sheet = vec![0u8; 3 * (w * h) as usize];
         for (i, (label, run)) in cells.iter().enumerate() {
             let f = &run[k];
             data.qpos_mut().copy_from_slice(&f.qpos);
@@ -53,7 +57,7 @@ pub fn write_contact_sheet(
             }
             data.kinematics_for_render();
             renderer.render_decorated(
-                &mut data,
+                data,
                 &crate::mj::Decorations {
                     goal_marker: mocap.is_none().then_some(f.goal),
                     ..Default::default()
@@ -69,7 +73,25 @@ pub fn write_contact_sheet(
             label_tile(&mut sheet, (w, h), (x0, y0), label)
                 .map_err(|e| Error::Output(format!("cannot label {}: {e}", path.display())))?;
         }
-        gif.add_frame(&sheet, delay)?;
+        Ok(sheet)
+    };
+    let mut written = Ok(());
+    let sink = |job: usize, sheet: Vec<u8>| {
+        written = gif.add_frame(&sheet, frames[job].1);
+        written.is_ok()
+    };
+    let contexts = Contexts {
+        first: &mut renderer,
+        camera: &camera,
+        threads,
+    };
+    let drawing = contexts.draw_in_order(frames.len(), stop, draw, sink)?;
+    written?;
+    if drawing.interrupted {
+        // The unfinished GIF is dropped, which deletes its temporary file.
+        return Err(Error::Interrupted(
+            "interrupted while drawing the contact sheet".into(),
+        ));
     }
     gif.finish()
 }

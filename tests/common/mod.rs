@@ -134,17 +134,15 @@ pub fn two_renderers_on_one_thread(gl: simrun::mj::GlRequest) {
         (ur5e_alone, draw(&mut b, &mut arm7_data))
     };
     assert_ne!(ur5e_alone.len(), arm7_alone.len());
-    // A renderer's first picture differs from its later ones in about 0.25% of the bytes (on
-    // llvmpipe); a picture from the wrong context differs in most of them.
+    // Every context's first picture is drawn and thrown away when it is made (the first
+    // differs from later ones on llvmpipe), so a renderer's pictures depend on the state
+    // alone: the same bytes whichever context drew them. A picture from the wrong context
+    // differs in most of them.
     let same = |what: &str, got: &[u8], want: &[u8]| {
         assert_eq!(got.len(), want.len(), "{what}: frame size");
-        let differing = got
-            .iter()
-            .zip(want)
-            .filter(|(g, w)| g.abs_diff(**w) > 2)
-            .count();
+        let differing = got.iter().zip(want).filter(|(g, w)| g != w).count();
         assert!(
-            differing * 100 <= want.len(),
+            differing == 0,
             "{what}: {differing} of {} bytes differ from the renderer drawing alone",
             want.len()
         );

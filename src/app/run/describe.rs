@@ -3,7 +3,6 @@
 
 use crate::arm::Arm;
 use crate::config::{Flag, RunConfig};
-use crate::mj::GlBackend;
 use crate::output::plot::JointAxis;
 use crate::output::report::{JointRow, ModelInfo, Parameter, Source};
 use crate::output::summary::Parameters;
@@ -19,7 +18,7 @@ pub(super) fn parameters(
     setup: &crate::arm::Setup,
     params: &sim::LoopParams,
     timestep_s: f64,
-    backend: Option<GlBackend>,
+    rendered: Option<&super::Rendered>,
 ) -> Parameters {
     let trajectory = &setup.trajectory;
     Parameters {
@@ -57,7 +56,10 @@ pub(super) fn parameters(
         fps: params.fps,
         width: cfg.width,
         height: cfg.height,
-        gl: backend.map(|b| b.to_string()),
+        gl: rendered.map(|r| r.backend.to_string()),
+        gl_renderer: rendered.map(|r| r.gl_renderer.clone()),
+        gpu: rendered.map(|r| r.hardware),
+        render_threads: rendered.map(|r| r.threads),
         camera: cfg.camera.name.clone(),
         overlay: cfg.overlay,
     }

@@ -55,6 +55,15 @@ pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
         )?),
         false => None,
     };
+    if let Some(renderer) = renderer
+        .as_ref()
+        .filter(|r| cfg.require_gpu && !r.hardware())
+    {
+        return Err(Error::Gl(format!(
+            "--require-gpu: no hardware GPU found; only the software renderer {} is available",
+            renderer.gl_renderer()
+        )));
+    }
     let mut times = StageTimes {
         load_s: started.elapsed().as_secs_f64(),
         ..StageTimes::default()
@@ -228,6 +237,10 @@ struct Rendered {
     mp4: Option<PathBuf>,
     backend: GlBackend,
     gl_renderer: String,
+    /// Drawn on a hardware device.
+    hardware: bool,
+    /// GL contexts that drew the frames.
+    threads: usize,
 }
 
 /// Frames the camera and renders `frames` into PNGs, the GIF and (with `--mp4`) the MP4.
@@ -235,17 +248,16 @@ fn render(
     cfg: &RunConfig,
     prepared: &Prepared,
     dir: &std::path::Path,
-    mut renderer: Renderer<'_>,
+    renderer: Renderer<'_>,
     simulated: &Simulated,
     stop: &Stop,
 ) -> Result<(Rendered, RenderTimes), Error> {
     let frames = &simulated.frames;
-    let gl_renderer = renderer.gl_renderer().to_string();
+    let (gl_renderer, hardware) = (renderer.gl_renderer().to_string(), renderer.hardware());
     let camera = match prepared.fixed_camera {
         Some(id) => Camera::Fixed(id),
         None => frame_the_motion(&prepared.model, frames, &cfg.camera),
     };
-    renderer.set_camera(&camera);
     let gif = dir.join(format!("{}.gif", cfg.trajectory.name));
     let mp4 = cfg
         .mp4
@@ -261,6 +273,8 @@ fn render(
         overlay: cfg.overlay,
         progress: !cfg.quiet,
         stop,
+        camera: &camera,
+        threads: cfg.render_threads,
     };
     let mut times = RenderTimes::default();
     let backend = render_frames(&job, renderer, prepared.ee, frames, &mut times)?;
@@ -270,6 +284,8 @@ fn render(
             mp4,
             backend,
             gl_renderer,
+            hardware,
+            threads: cfg.render_threads.clamp(1, frames.len().max(1)),
         },
         times,
     ))
@@ -314,7 +330,7 @@ fn write(
             &prepared.setup,
             params,
             prepared.model.timestep(),
-            backend,
+            rendered.as_ref(),
         ),
         metrics: metrics.clone(),
         frames: frames.len(),
@@ -339,7 +355,10 @@ fn write(
             },
             parameters: parameter_rows(cfg, &summary.parameters, &prepared.setup.trajectory),
             model: prepared.model_info.clone(),
-            gl_renderer: rendered.as_ref().map(|r| r.gl_renderer.clone()),
+            gl_renderer: rendered.as_ref().map(|r| {
+                let kind = if r.hardware { "hardware" } else { "software" };
+                format!("{} ({kind}; {} contexts)", r.gl_renderer, r.threads)
+            }),
             command_line: cfg.provenance.command_line.clone(),
         };
         page::write(&dir.join("report.html"), &page::run_page(&page))?;

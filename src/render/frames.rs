@@ -1,7 +1,6 @@
-//! Rendering a run's frames: a camera that frames the whole motion, and the render loop that
-//! feeds the PNG, GIF and MP4 encoders on their own threads.
+//! The render loop: frames drawn on one or more GL contexts, handed in order to the PNG, GIF
+//! and MP4 encoders on their own threads.
 
-use std::collections::VecDeque;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
@@ -10,164 +9,19 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 
+use super::contexts::{Contexts, Drawing};
+use super::{overlay_text, pose, RenderJob, RenderTimes};
 use crate::kin::EndEffector;
-use crate::mj::{Camera, Data, Decorations, GlBackend, Model, Renderer};
+use crate::mj::{Data, Decorations, GlBackend, Renderer};
 use crate::output::{self, gif::GifWriter, gif::PaletteTraining, mp4::Mp4Feed, mp4::Mp4Writer};
 use crate::sim::FrameState;
 use crate::Error;
 
-/// How the free camera is placed; `None` fields are chosen to frame the whole motion.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct CameraSpec {
-    /// A camera of the model, by name.
-    pub name: Option<String>,
-    /// Free camera azimuth (deg).
-    pub azimuth: Option<f64>,
-    /// Free camera elevation (deg).
-    pub elevation: Option<f64>,
-    /// Free camera distance (m).
-    pub distance: Option<f64>,
-    /// Free camera target (m).
-    pub lookat: Option<[f64; 3]>,
-}
-
-/// What the render loop draws and where its encoders write.
-#[derive(Debug, Clone)]
-pub struct RenderJob<'a> {
-    /// The run folder; frames go to `frames/` inside it.
-    pub dir: &'a Path,
-    /// The GIF's final path.
-    pub gif: &'a Path,
-    /// The MP4's final path, when one is wanted.
-    pub mp4: Option<&'a Path>,
-    /// Frame rate of the frames (Hz of simulated time).
-    pub fps: f64,
-    /// Run length (s), for the GIF's delays.
-    pub duration: f64,
-    /// Draw time and error on the frames.
-    pub overlay: bool,
-    /// Draw the progress bar (on a terminal, when not quiet).
-    pub progress: bool,
-    /// Ends the render early, keeping the finished frames.
-    pub stop: &'a crate::Stop,
-}
-
-/// Wall time of the render loop's stages (s): rendering on this thread, each encoder on its own.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct RenderTimes {
-    /// Rendering and read-back.
-    pub render_s: f64,
-    /// PNG encoding and writing.
-    pub png_s: f64,
-    /// GIF encoding and writing.
-    pub gif_s: f64,
-    /// MP4 encoding through ffmpeg; 0 without one.
-    pub mp4_s: f64,
-}
-
-/// A free camera that keeps every body and the goal in view for the whole run, at the model's
-/// azimuth and elevation; flags replace any part of it.
-pub fn frame_the_motion(model: &Model, frames: &[FrameState], spec: &CameraSpec) -> Camera {
-    let mut data = Data::new(model);
-    let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
-    let mut include = |p: Vector3<f64>| {
-        lo = lo.inf(&p);
-        hi = hi.sup(&p);
-    };
-    // Every 6th frame is plenty to bound the motion.
-    for frame in frames.iter().step_by(6) {
-        data.qpos_mut().copy_from_slice(&frame.qpos);
-        data.kinematics();
-        for body in model.bodies().skip(1) {
-            include(data.body_pos(body));
-        }
-        include(frame.goal);
-    }
-    include(Vector3::zeros());
-    let centre = (lo + hi) / 2.0;
-    let radius = ((hi - lo).norm() / 2.0).max(0.1);
-    let (fovy, azimuth, elevation) = model.free_camera_angles();
-    let distance = 1.1 * radius / (fovy.to_radians() / 2.0).sin();
-    Camera::Free {
-        lookat: spec.lookat.map_or(centre, Vector3::from),
-        distance: spec.distance.unwrap_or(distance),
-        azimuth: spec.azimuth.unwrap_or(azimuth),
-        elevation: spec.elevation.unwrap_or(elevation),
-    }
-}
-
-/// Side of one panel of [`pose_figure`] (pixels).
-const PANEL: (u32, u32) = (640, 480);
-
-/// Draws `poses` (full configurations, each with its caption) as panels, `columns` to a row,
-/// into the PNG `path`, seen by one camera that frames them all, with the goal marked in each
-/// panel. Returns what GL rendered with (`GL_RENDERER`, `GL_VERSION`).
-pub fn pose_figure(
-    model: &mut Model,
-    ee: EndEffector,
-    gl: crate::mj::GlRequest,
-    poses: &[(&[f64], &str)],
-    goal: &Vector3<f64>,
-    columns: usize,
-    path: &Path,
-) -> Result<String, Error> {
-    model.ensure_offscreen_size(PANEL.0, PANEL.1);
-    let model = &*model;
-    let states: Vec<FrameState> = poses
-        .iter()
-        .enumerate()
-        .map(|(index, (qpos, _))| FrameState {
-            index,
-            t: 0.0,
-            qpos: qpos.to_vec(),
-            goal: *goal,
-        })
-        .collect();
-    let camera = frame_the_motion(model, &states, &CameraSpec::default());
-    let mut renderer = Renderer::new(model, gl, PANEL.0, PANEL.1, &camera)?;
-    let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
-    let mut data = Data::new(model);
-    let columns = columns.clamp(1, poses.len().max(1));
-    let rows = poses.len().div_ceil(columns);
-    let (width, height) = (PANEL.0 as usize * columns, PANEL.1 as usize * rows);
-    let mut figure = vec![0u8; 3 * width * height];
-    let mut panel = Vec::new();
-    for (k, (state, (_, caption))) in states.iter().zip(poses).enumerate() {
-        pose(&mut data, ee, state, mocap);
-        let decor = Decorations {
-            goal_marker: mocap.is_none().then_some(*goal),
-            trail: &[],
-            overlay: Some(caption),
-        };
-        renderer.render_decorated(&mut data, &decor, &mut panel)?;
-        let row = 3 * PANEL.0 as usize;
-        let (x0, y0) = (
-            (k % columns) * PANEL.0 as usize,
-            (k / columns) * PANEL.1 as usize,
-        );
-        for (y, src) in panel.chunks_exact(row).enumerate() {
-            let at = 3 * ((y0 + y) * width + x0);
-            figure[at..at + row].copy_from_slice(src);
-        }
-    }
-    // Panels left over in the last row stay white.
-    for k in poses.len()..rows * columns {
-        let (x0, y0) = (
-            (k % columns) * PANEL.0 as usize,
-            (k / columns) * PANEL.1 as usize,
-        );
-        for y in y0..y0 + PANEL.1 as usize {
-            figure[3 * (y * width + x0)..3 * (y * width + x0 + PANEL.0 as usize)].fill(255);
-        }
-    }
-    output::write_png(path, &figure, width as u32, height as u32)?;
-    Ok(renderer.gl_renderer().to_string())
-}
-
 /// One rendered frame on its way to the encoders.
 type Frame = Arc<Vec<u8>>;
 
-/// Renders every frame on this thread while PNG, GIF and MP4 encoding run on their own threads.
+/// Renders every frame on the job's GL contexts (this thread's and `job.threads − 1` more)
+/// while PNG, GIF and MP4 encoding run on their own threads.
 ///
 /// Interrupted, it keeps the finished frames and drops the unfinished GIF and MP4.
 pub fn render_frames(
@@ -230,8 +84,10 @@ pub fn render_frames(
             &queues,
             &mut progress,
         );
-        let (render_busy, mut interrupted, failed, rendered) =
-            (drawn.busy, drawn.interrupted, drawn.failed, drawn.rendered);
+        let (render_busy, mut interrupted, rendered) = match &drawn {
+            Ok(d) => (d.busy, d.interrupted, d.delivered),
+            Err(_) => (Duration::ZERO, false, 0),
+        };
         progress.finish();
         // An encoder that failed because of the same interrupt (a signal sent to the whole
         // process group) must not turn the interrupt into an output error.
@@ -248,9 +104,7 @@ pub fn render_frames(
         let gif = gif_thread.join().expect("GIF thread panicked");
         let mp4 = mp4_thread.join().expect("MP4 thread panicked");
         times.render_s = render_busy.as_secs_f64();
-        if let Some(e) = failed {
-            return Err(e);
-        }
+        drawn?;
         times.png_s = png?.as_secs_f64();
         if interrupted {
             // The unfinished GIF and MP4 are dropped here, which deletes their temporary files.
@@ -336,82 +190,57 @@ struct Queues {
     mp4: Option<SyncSender<Frame>>,
 }
 
-/// How the render loop ended.
-struct Drawn {
-    /// Time spent rendering and reading back.
-    busy: Duration,
-    /// A stop was requested.
-    interrupted: bool,
-    /// Rendering failed.
-    failed: Option<Error>,
-    /// Frames rendered and handed to every encoder.
-    rendered: usize,
-}
-
-/// Draws `frames` in order and hands each to the encoders; stops at a stop request, a render
-/// failure or an encoder that ended.
 #[allow(clippy::too_many_arguments)]
-fn draw_frames(
+/// Draws `frames` on the job's contexts and hands each, in order, to the encoders; stops at a
+/// stop request, a render failure or an encoder that ended.
+fn draw_frames<'m>(
     job: &RenderJob<'_>,
-    renderer: &mut Renderer<'_>,
+    renderer: &mut Renderer<'m>,
     ee: EndEffector,
     frames: &[FrameState],
     mocap: Option<usize>,
     gif_delays: &[Option<u16>],
     queues: &Queues,
     progress: &mut Progress,
-) -> Drawn {
-    let fps = job.fps;
-    let mut drawn = Drawn {
-        busy: Duration::ZERO,
-        interrupted: false,
-        failed: None,
-        rendered: 0,
-    };
+) -> Result<Drawing, Error> {
+    // The trail of every frame, so that any context can draw any frame.
     let mut data = Data::new(renderer.model());
-    let mut trail: VecDeque<Vector3<f64>> = VecDeque::with_capacity(trail_frames(fps) + 1);
-    let mut rgb = Vec::new();
-    for frame in frames {
-        if job.stop.requested() {
-            drawn.interrupted = true;
-            break;
-        }
-        let ee_pos = pose(&mut data, ee, frame, mocap);
-        trail.push_back(ee_pos);
-        if trail.len() > trail_frames(fps) {
-            trail.pop_front();
-        }
+    let path: Vec<Vector3<f64>> = frames
+        .iter()
+        .map(|f| pose(&mut data, ee, f, mocap))
+        .collect();
+    let trail = trail_frames(job.fps);
+    let contexts = Contexts {
+        first: renderer,
+        camera: job.camera,
+        threads: job.threads,
+    };
+    let draw = |renderer: &mut Renderer<'m>, data: &mut Data<'m>, k: usize| {
+        let frame = &frames[k];
+        let ee_pos = pose(data, ee, frame, mocap);
         let overlay = job.overlay.then(|| overlay_text(frame, &ee_pos));
         let decor = Decorations {
             goal_marker: mocap.is_none().then_some(frame.goal),
-            trail: trail.make_contiguous(),
+            trail: &path[(k + 1).saturating_sub(trail)..=k],
             overlay: overlay.as_deref(),
         };
-        let t = Instant::now();
-        if let Err(e) = renderer.render_decorated(&mut data, &decor, &mut rgb) {
-            drawn.failed = Some(e);
-            break;
-        }
-        drawn.busy += t.elapsed();
+        let mut rgb = Vec::new();
+        renderer.render_decorated(data, &decor, &mut rgb)?;
+        Ok(Arc::new(rgb))
+    };
+    // A closed queue means that encoder failed; its error is reported by the caller.
+    let sink = |k: usize, rgb: Frame| {
         progress.tick();
-        let shared = Arc::new(std::mem::take(&mut rgb));
-        // A closed channel means that encoder failed; its error is reported by the caller.
-        if !deliver(&queues.png, (frame.index, shared.clone()), job.stop) {
-            break;
-        }
-        if let Some(delay) = gif_delays[frame.index] {
-            if !deliver(&queues.gif, (shared.clone(), delay), job.stop) {
-                break;
-            }
-        }
-        if let Some(mp4) = &queues.mp4 {
-            if !deliver(mp4, shared, job.stop) {
-                break;
-            }
-        }
-        drawn.rendered += 1;
-    }
-    drawn
+        let index = frames[k].index;
+        deliver(&queues.png, (index, rgb.clone()), job.stop)
+            && gif_delays[index]
+                .is_none_or(|delay| deliver(&queues.gif, (rgb.clone(), delay), job.stop))
+            && queues
+                .mp4
+                .as_ref()
+                .is_none_or(|mp4| deliver(mp4, rgb, job.stop))
+    };
+    contexts.draw_in_order(frames.len(), job.stop, draw, sink)
 }
 
 /// Hands `item` to an encoder's queue, waiting while it is full, unless a stop is requested
@@ -431,30 +260,6 @@ fn deliver<T>(queue: &SyncSender<T>, mut item: T, stop: &crate::Stop) -> bool {
             }
         }
     }
-}
-
-/// Puts `data` in `frame`'s state (the goal body too, when the model has one) and returns
-/// the end effector's position.
-fn pose(
-    data: &mut Data<'_>,
-    ee: EndEffector,
-    frame: &FrameState,
-    mocap: Option<usize>,
-) -> Vector3<f64> {
-    data.qpos_mut().copy_from_slice(&frame.qpos);
-    if let Some(i) = mocap {
-        data.set_mocap_pos(i, &frame.goal);
-    }
-    data.kinematics_for_render();
-    ee.pose(data).position
-}
-
-fn overlay_text(frame: &FrameState, ee_pos: &Vector3<f64>) -> String {
-    format!(
-        "t = {:.2} s\nerror = {:.1} mm",
-        frame.t,
-        (frame.goal - ee_pos).norm() * 1e3
-    )
 }
 
 /// The GIF palette's training set: frames a third, two thirds and all the way through the run,
