@@ -529,6 +529,11 @@ pub struct RunArgs {
     #[arg(long, value_name = "N")]
     pub render_threads: Option<u32>,
 
+    /// Anti-aliasing of the frames: multisampling with 2, 4 or 8 samples, or none. On llvmpipe
+    /// 2, 4 and 8 draw the same picture; see the README's AA table.
+    #[arg(long, value_enum, default_value_t = AntiAlias::Msaa2, value_name = "MODE")]
+    pub aa: AntiAlias,
+
     /// Refuse to run unless EGL offers a hardware device (a GPU); without one simrun renders
     /// on Mesa's llvmpipe, in software, and says so.
     #[arg(long, conflicts_with = "no_render")]
@@ -562,6 +567,31 @@ pub struct RunArgs {
     /// values; filled by [`Cli::from_matches`].
     #[arg(skip)]
     pub given: Vec<Flag>,
+}
+
+/// `--aa`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AntiAlias {
+    /// No anti-aliasing.
+    None,
+    /// 2× multisampling (the default).
+    Msaa2,
+    /// 4× multisampling.
+    Msaa4,
+    /// 8× multisampling.
+    Msaa8,
+}
+
+impl AntiAlias {
+    /// Multisamples of the offscreen buffer.
+    pub fn samples(self) -> u32 {
+        match self {
+            AntiAlias::None => 0,
+            AntiAlias::Msaa2 => 2,
+            AntiAlias::Msaa4 => 4,
+            AntiAlias::Msaa8 => 8,
+        }
+    }
 }
 
 /// `--gl`.

@@ -202,6 +202,47 @@ fn one_two_and_three_gl_contexts_write_the_same_frames_gif_and_mp4() {
     }
 }
 
+/// `--aa none` draws without multisampling: other frames than the default 2×, and the summary
+/// says 0 samples; an unknown mode is one line of error.
+#[test]
+fn aa_none_draws_without_multisampling() {
+    let dir = workdir();
+    let mut frames = Vec::new();
+    for aa in ["msaa2", "none"] {
+        let out = dir.path().join(aa);
+        let args = [
+            "--traj",
+            "fixed",
+            "--duration",
+            "0.05",
+            "-q",
+            "--aa",
+            aa,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        assert_success(&simrun(dir.path(), &args), aa);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let samples = if aa == "none" { 0 } else { 2 };
+        assert_eq!(summary["parameters"]["multisamples"], samples, "{aa}");
+        frames.push(decode_png(&out.join("frames/00000.png")));
+    }
+    let differing = frames[0]
+        .pixels()
+        .zip(frames[1].pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        differing > 1000,
+        "only {differing} pixels differ without anti-aliasing"
+    );
+    let bad = simrun(dir.path(), &["--traj", "fixed", "--aa", "fxaa9"]);
+    assert!(!bad.status.success());
+    assert_eq!(String::from_utf8_lossy(&bad.stderr).lines().count(), 1);
+}
+
 /// This machine has no GPU: the run says it drew on llvmpipe in software, and
 /// `--require-gpu` refuses in one line before making the run folder. (On a machine with one,
 /// the run must say it drew on hardware instead.)

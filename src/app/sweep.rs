@@ -442,6 +442,7 @@ fn render_cells(
             gl,
             render_threads: crate::render::default_threads(),
             require_gpu: false,
+            offsamples: crate::cli::AntiAlias::Msaa2.samples(),
             out: Some(cfg.dir.join("render").join(c.render_dir_name())),
             overwrite: true,
             render: true,

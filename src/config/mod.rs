@@ -46,6 +46,8 @@ pub struct RunConfig {
     pub render_threads: usize,
     /// Fail unless GL draws on a hardware device.
     pub require_gpu: bool,
+    /// Multisamples of the frames (0: no anti-aliasing).
+    pub offsamples: u32,
     /// Explicit run folder.
     pub out: Option<PathBuf>,
     /// Replace files in a non-empty `out`.
@@ -296,6 +298,7 @@ impl RunConfig {
             gl,
             render_threads,
             require_gpu: cli.require_gpu,
+            offsamples: cli.aa.samples(),
             out: cli.out.clone(),
             overwrite: cli.overwrite,
             render: !cli.no_render,

@@ -200,6 +200,18 @@ impl Model {
         g.offheight = g.offheight.max(height as i32);
     }
 
+    /// Multisamples of the offscreen buffer (`visual/quality offsamples`; 0 is none), for
+    /// renderers made after this.
+    pub fn set_offsamples(&mut self, samples: u32) {
+        // SAFETY: as in ensure_offscreen_size.
+        unsafe { self.ptr.as_mut().vis.quality.offsamples = samples as i32 };
+    }
+
+    /// Multisamples of the offscreen buffer.
+    pub fn offsamples(&self) -> u32 {
+        self.raw().vis.quality.offsamples.max(0) as u32
+    }
+
     fn name2id(&self, kind: u32, name: &str) -> Option<usize> {
         let c_name = CString::new(name).ok()?;
         // SAFETY: model pointer valid; name NUL-terminated. mj_name2id returns -1 when absent.

@@ -104,6 +104,8 @@ pub struct Parameters {
     pub gpu: Option<bool>,
     /// GL contexts that drew the frames, when rendering.
     pub render_threads: Option<usize>,
+    /// Multisamples per pixel (`--aa`; 0 is none), when rendering.
+    pub multisamples: Option<u32>,
     /// Model camera rendered from, if any.
     pub camera: Option<String>,
     /// Whether frames carry the time and error overlay.

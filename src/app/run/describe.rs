@@ -60,6 +60,7 @@ pub(super) fn parameters(
         gl_renderer: rendered.map(|r| r.gl_renderer.clone()),
         gpu: rendered.map(|r| r.hardware),
         render_threads: rendered.map(|r| r.threads),
+        multisamples: rendered.map(|_| cfg.offsamples),
         camera: cfg.camera.name.clone(),
         overlay: cfg.overlay,
     }

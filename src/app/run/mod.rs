@@ -164,6 +164,7 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
     output::plot::ensure_font()?;
     if cfg.render {
         arm.model.ensure_offscreen_size(cfg.width, cfg.height);
+        arm.model.set_offsamples(cfg.offsamples);
     }
     let motors = arm.servos.iter().any(|s| s.motor_gain.is_some());
     let rates = sim::rate_limits(&arm.servos, &cfg.params)?;
@@ -509,6 +510,9 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
             "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, report {:.3} s, total {:.3} s",
             t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.report_s, t.total_s
         );
+        if let Some(mb) = peak_memory_mb() {
+            eprintln!("simrun: peak memory {mb:.1} MB");
+        }
     }
     let gif = report
         .gif
@@ -541,4 +545,12 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
             )))
             .map_or(String::new(), |by| format!(" by {by}"))
     );
+}
+
+/// The process's peak resident memory (MB), from Linux's `/proc/self/status` (`VmHWM`).
+fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
