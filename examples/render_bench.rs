@@ -84,27 +84,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let floor_ms = {
                 let mut m = cfg.arm.model.load()?;
                 m.ensure_offscreen_size(w, h);
-                let traj = Trajectory::find("circle")?;
-                let ee = EndEffector::find(&m, "wrist_3_link", None)?;
-                let sim = simulate(
-                    &m,
-                    &traj,
-                    ee,
-                    traj.start.as_deref().unwrap(),
-                    &LoopParams::default(),
-                )?;
-                let camera = simrun::render::frame_the_motion(&m, &sim.frames, &Default::default());
+                let (frames, camera) = circle_frames(&m)?;
                 let mut renderer = Renderer::new(&m, GlRequest::Auto, w, h, &camera)?;
                 // The floor is one context's.
                 let mut data = Data::new(&m);
                 let mut rgb = Vec::new();
                 let t = Instant::now();
-                for f in &sim.frames {
+                for f in &frames {
                     data.qpos_mut().copy_from_slice(&f.qpos);
                     data.kinematics_for_render();
                     renderer.render(&mut data, &mut rgb).unwrap();
                 }
-                t.elapsed().as_secs_f64() * 1e3 / sim.frames.len() as f64
+                t.elapsed().as_secs_f64() * 1e3 / frames.len() as f64
             };
 
             let _ = std::fs::remove_dir_all(&out);
@@ -283,16 +274,7 @@ fn aa_table() -> Result<(), Box<dyn std::error::Error>> {
     let (w, h) = (640, 480);
     let mut m = simrun::arm::ModelSource::Builtin.load()?;
     m.ensure_offscreen_size(w, h);
-    let traj = Trajectory::find("circle")?;
-    let ee = EndEffector::find(&m, "wrist_3_link", None)?;
-    let sim = simulate(
-        &m,
-        &traj,
-        ee,
-        traj.start.as_deref().unwrap(),
-        &LoopParams::default(),
-    )?;
-    let camera = simrun::render::frame_the_motion(&m, &sim.frames, &Default::default());
+    let (frames, camera) = circle_frames(&m)?;
     let settings = [("none", 0), ("msaa2", 2), ("msaa4", 4), ("msaa8", 8)];
     let mut drawn = Vec::new();
     for &(_, samples) in &settings {
@@ -301,7 +283,7 @@ fn aa_table() -> Result<(), Box<dyn std::error::Error>> {
         let mut data = Data::new(&m);
         let (mut kept, mut rgb) = (Vec::new(), Vec::new());
         let t = Instant::now();
-        for (k, f) in sim.frames.iter().enumerate() {
+        for (k, f) in frames.iter().enumerate() {
             data.qpos_mut().copy_from_slice(&f.qpos);
             data.kinematics_for_render();
             renderer.render(&mut data, &mut rgb)?;
@@ -309,10 +291,7 @@ fn aa_table() -> Result<(), Box<dyn std::error::Error>> {
                 kept.push(rgb.clone());
             }
         }
-        drawn.push((
-            t.elapsed().as_secs_f64() * 1e3 / sim.frames.len() as f64,
-            kept,
-        ));
+        drawn.push((t.elapsed().as_secs_f64() * 1e3 / frames.len() as f64, kept));
     }
     let reference = &drawn[settings.len() - 1].1;
     println!(
@@ -375,4 +354,22 @@ fn edge_error(a: &[u8], reference: &[u8], width: usize) -> f64 {
         }
     }
     sum / count.max(1) as f64
+}
+
+/// The built-in circle's frames on `m` (the built-in UR5e or a model of the same names), and
+/// the camera that frames them.
+fn circle_frames(
+    m: &simrun::mj::Model,
+) -> Result<(Vec<simrun::sim::FrameState>, simrun::mj::Camera), Box<dyn std::error::Error>> {
+    let traj = Trajectory::find("circle")?;
+    let ee = EndEffector::find(m, "wrist_3_link", None)?;
+    let sim = simulate(
+        m,
+        &traj,
+        ee,
+        traj.start.as_deref().unwrap(),
+        &LoopParams::default(),
+    )?;
+    let camera = simrun::render::frame_the_motion(m, &sim.frames, &Default::default());
+    Ok((sim.frames, camera))
 }

@@ -13,7 +13,8 @@
 //! - [`sweep`]: grids of runs ([`sweep::grid`], from one table of swept parameters), the
 //!   cells on the pool ([`sweep::runner`]), results files and merging ([`sweep::results`]), the
 //!   table, heatmaps and the contact sheet.
-//! - [`render`]: framing the camera and rendering a run's frames into the encoders.
+//! - [`render`]: framing the camera and drawing a run's frames on one or more GL contexts into
+//!   the encoders, in order.
 //! - [`output`]: writers of files that never leave partial files: PNG, GIF, MP4, plot,
 //!   `metrics.csv`, the typed `summary.json`, the report pages.
 //! - [`sim`]: the closed loop as named steps ([`sim::simulate_with`]), the controller by
