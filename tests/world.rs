@@ -565,3 +565,82 @@ fn a_path_with_no_clear_branch_is_reported_and_tracked_directly() {
     assert_eq!(planned.ticks.len(), direct.ticks.len());
     assert_eq!(planned.metrics.final_error, direct.metrics.final_error);
 }
+
+/// models/two_ur5e.xml, two arms side by side whose links can touch: either arm tracks the
+/// circle with the other simulated beside it (held by its servos at home), and the left hand
+/// sent to where the right hand is stops at the margin, the status naming the right arm's
+/// link, without touching it: MuJoCo's own collision on every frame's whole qpos (both arms)
+/// finds no overlap between the arms.
+#[test]
+fn in_the_two_arm_scene_each_arm_tracks_and_the_other_arm_blocks() {
+    let model = Model::from_xml_path(&common::repo().join("models/two_ur5e.xml"))
+        .expect("the two-arm scene loads");
+    let start = model.key_qpos(model.key("home").expect("a home keyframe"));
+    let end = |side: &str| {
+        EndEffector::find(
+            &model,
+            &format!("{side}/wrist_3_link"),
+            Some(&format!("{side}/attachment_site")),
+        )
+        .expect("each arm's site")
+    };
+    let params = LoopParams::default();
+    for side in ["left", "right"] {
+        let circle = simulate(
+            &model,
+            &Trajectory::find("circle").unwrap(),
+            end(side),
+            &start,
+            &params,
+        )
+        .expect("the run completes");
+        let rms = circle.metrics.rms_error_after_1s.unwrap();
+        assert!(rms <= 1e-4, "{side} arm: circle RMS {:.4} mm", rms * 1e3);
+        assert!(
+            circle.metrics.collision_pairs > 0,
+            "the other arm's pairs are watched"
+        );
+    }
+
+    // The right arm's end effector at home, as the left arm's goal.
+    let mut data = Data::new(&model);
+    data.qpos_mut().copy_from_slice(&start);
+    data.kinematics();
+    let right_hand = end("right").pose(&data).position;
+    let mut meet = Trajectory::find("fixed").unwrap();
+    meet.set_fixed_goal(right_hand.into()).unwrap();
+    let result = simulate(&model, &meet, end("left"), &start, &params).expect("the run completes");
+    assert_eq!(
+        result.metrics.status,
+        Status::Blocked,
+        "{:?}",
+        result.metrics.status
+    );
+    let pair = result
+        .metrics
+        .blocked_by
+        .as_ref()
+        .expect("the blocking pair");
+    assert!(
+        pair.bodies[0].starts_with("left/") && pair.bodies[1].starts_with("right/"),
+        "blocked by {:?}",
+        pair.bodies
+    );
+    let floor = (0..model.ngeom())
+        .map(GeomId)
+        .find(|g| model.geom_name(*g) == "floor")
+        .unwrap();
+    let mut deepest = 0.0f64;
+    for frame in &result.frames {
+        data.qpos_mut().copy_from_slice(&frame.qpos);
+        data.collide();
+        for c in data.contacts().filter(|c| !c.geoms.contains(&floor)) {
+            deepest = deepest.max(-c.distance);
+        }
+    }
+    assert!(
+        deepest <= 0.0,
+        "the arms overlap by {:.2} mm",
+        deepest * 1e3
+    );
+}
