@@ -283,7 +283,7 @@ fn without_a_gpu_the_run_says_software_and_require_gpu_refuses() {
     );
     if gpu {
         assert!(!renderer.contains("llvmpipe"), "a GPU run on {renderer}");
-        assert!(html.contains("(hardware;"), "the report names the hardware");
+        assert!(html.contains("hardware: "), "the report names the hardware");
         assert_success(&strict, "--require-gpu with a GPU");
         return;
     }
@@ -291,7 +291,10 @@ fn without_a_gpu_the_run_says_software_and_require_gpu_refuses() {
         renderer.contains("llvmpipe"),
         "software rendering on {renderer}"
     );
-    assert!(html.contains("(software;"), "the report says software");
+    assert!(
+        html.contains("software: llvmpipe"),
+        "the report says software"
+    );
     assert!(!strict.status.success(), "--require-gpu ran without a GPU");
     let stderr = String::from_utf8_lossy(&strict.stderr);
     assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");

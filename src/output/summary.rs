@@ -16,7 +16,7 @@ pub struct StageTimes {
     pub load_s: f64,
     /// The closed loop.
     pub simulate_s: f64,
-    /// Rendering and read-back, on the render thread.
+    /// Rendering and read-back: the busiest GL context's time drawing.
     pub render_s: f64,
     /// PNG encoding and writing, on its own thread.
     pub png_s: f64,

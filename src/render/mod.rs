@@ -67,7 +67,7 @@ pub struct RenderJob<'a> {
 /// Wall time of the render loop's stages (s): rendering on this thread, each encoder on its own.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RenderTimes {
-    /// Rendering and read-back.
+    /// Rendering and read-back: the busiest GL context's time drawing.
     pub render_s: f64,
     /// PNG encoding and writing.
     pub png_s: f64,

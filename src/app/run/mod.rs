@@ -31,6 +31,8 @@ pub struct RunReport {
     pub times: StageTimes,
     /// GL backend used, when rendering.
     pub backend: Option<GlBackend>,
+    /// What drew the frames, when rendering: contexts, hardware or software, `GL_RENDERER`.
+    pub drawn_by: Option<String>,
     /// The GIF, when rendering.
     pub gif: Option<PathBuf>,
 }
@@ -244,6 +246,21 @@ struct Rendered {
     threads: usize,
 }
 
+impl Rendered {
+    /// What drew the frames: "2 GL context(s), software: llvmpipe (…), OpenGL 4.5 (…)".
+    fn drawn_by(&self) -> String {
+        let kind = if self.hardware {
+            "hardware"
+        } else {
+            "software"
+        };
+        format!(
+            "{} GL context(s), {kind}: {}",
+            self.threads, self.gl_renderer
+        )
+    }
+}
+
 /// Frames the camera and renders `frames` into PNGs, the GIF and (with `--mp4`) the MP4.
 fn render(
     cfg: &RunConfig,
@@ -356,10 +373,7 @@ fn write(
             },
             parameters: parameter_rows(cfg, &summary.parameters, &prepared.setup.trajectory),
             model: prepared.model_info.clone(),
-            gl_renderer: rendered.as_ref().map(|r| {
-                let kind = if r.hardware { "hardware" } else { "software" };
-                format!("{} ({kind}; {} contexts)", r.gl_renderer, r.threads)
-            }),
+            gl_renderer: rendered.as_ref().map(Rendered::drawn_by),
             command_line: cfg.provenance.command_line.clone(),
         };
         page::write(&dir.join("report.html"), &page::run_page(&page))?;
@@ -374,6 +388,7 @@ fn write(
         frames: frames.len(),
         times,
         backend,
+        drawn_by: rendered.as_ref().map(Rendered::drawn_by),
         gif: rendered.map(|r| r.gif),
     })
 }
@@ -470,8 +485,8 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
     let m = &report.metrics;
     let t = &report.times;
     if cfg.verbose {
-        if let Some(b) = report.backend {
-            eprintln!("simrun: rendered with {b}");
+        if let (Some(b), Some(by)) = (report.backend, &report.drawn_by) {
+            eprintln!("simrun: rendered with {b} on {by}");
         }
         match (&cfg.params.avoidance, m.collision_pairs) {
             (None, _) => eprintln!("simrun: collision avoidance off (--no-collision)"),
