@@ -196,11 +196,7 @@ impl Arm {
 
     /// The end effector as reports name it: `body B`, or `site S on body B`.
     pub fn describe_end_effector(&self) -> String {
-        let body = self.model.body_name(self.ee.body(&self.model));
-        match self.ee {
-            EndEffector::Body(_) => format!("body {body}"),
-            EndEffector::Site(s) => format!("site {} on body {body}", self.model.site_name(s)),
-        }
+        self.ee.describe(&self.model)
     }
 
     /// Checks that `q` has one value per chain joint.

@@ -140,7 +140,14 @@ pub fn chain_drives(model: &Model, chain: &[ChainBody]) -> Result<Vec<JointDrive
 /// mocap body on the way, only hinge and slide joints, and at least one of them. An error
 /// names the body or joint otherwise.
 pub fn arm_chain(model: &Model, body: BodyId) -> Result<Vec<ChainBody>, Error> {
-    let chain = model.joint_chain(body);
+    arm_tree(model, &[body])
+}
+
+/// The union of the chains from the world to each of `bodies` ([`Model::joint_tree`]), when
+/// simrun can drive every one ([`arm_chain`]'s rules): the joints several end effectors move,
+/// shared joints once.
+pub fn arm_tree(model: &Model, bodies: &[BodyId]) -> Result<Vec<ChainBody>, Error> {
+    let chain = model.joint_tree(bodies);
     for b in &chain {
         if b.mocap {
             return Err(Error::Model(format!(

@@ -2,7 +2,7 @@
 
 use nalgebra::{DMatrix, Unit, UnitQuaternion, Vector3};
 
-use crate::ik::{Kinematics, Pose};
+use crate::ik::{Kinematics, Pose, TaskRows};
 use crate::mj::{BodyId, ChainBody, Data, JointKind, Model, SiteId};
 use crate::Error;
 
@@ -38,6 +38,15 @@ impl EndEffector {
         }
     }
 
+    /// As reports name it: `body B`, or `site S on body B`.
+    pub fn describe(self, model: &Model) -> String {
+        let body = model.body_name(self.body(model));
+        match self {
+            EndEffector::Body(_) => format!("body {body}"),
+            EndEffector::Site(s) => format!("site {} on body {body}", model.site_name(s)),
+        }
+    }
+
     /// The body the end effector moves with.
     pub fn body(self, model: &Model) -> BodyId {
         match self {
@@ -62,7 +71,8 @@ impl EndEffector {
 }
 
 /// [`Kinematics`] of the end effector's chain: the hinge and slide joints from the world to
-/// it, whatever else the model holds.
+/// it, whatever else the model holds. With several end effectors ([`ArmKinematics::tasks`]),
+/// of the union of their chains, shared joints once.
 ///
 /// The IK updates evaluate the end effector several times a tick at configurations that are
 /// not the simulated state, so this computes the forward kinematics of the end effector's
@@ -74,18 +84,31 @@ impl EndEffector {
 /// (`sweep_bench` prints both; the README's Benchmarks section has the figures).
 #[derive(Debug, Clone)]
 pub struct ArmKinematics {
+    /// The chain's bodies, or the tree of several chains, each after its parent.
     chain: Vec<ChainBody>,
-    /// The end effector's frame in the frame of the last body of the chain.
-    tip: (Vector3<f64>, UnitQuaternion<f64>),
+    /// The end effectors, the first one the [`Kinematics`] pose.
+    tips: Vec<Tip>,
     /// World anchor and axis of each joint at the last evaluation, with its column (its index
     /// in the chain) and kind.
     axes: Vec<(usize, bool, Vector3<f64>, Vector3<f64>)>,
     limits: Vec<(f64, f64)>,
     /// Per joint: a hinge, whose kinematics repeat every 2π turn.
     hinges: Vec<bool>,
-    /// Each chain body's world frame at the last evaluation, with the number of chain joints
-    /// from the root through it (the Jacobian columns that move it).
+    /// Per chain body: the joints (columns) that move it, root first.
+    moved_by: Vec<Vec<usize>>,
+    /// Each chain body's world frame at the last evaluation.
     frames: Vec<BodyFrame>,
+    /// A scratch Jacobian of one end effector, for [`Kinematics::evaluate_tasks`].
+    scratch: DMatrix<f64>,
+}
+
+/// One end effector of an [`ArmKinematics`].
+#[derive(Debug, Clone)]
+struct Tip {
+    /// Its body's index in the chain.
+    body: usize,
+    /// Its frame in that body's frame.
+    frame: (Vector3<f64>, UnitQuaternion<f64>),
 }
 
 /// A chain body's world frame at the last evaluated configuration.
@@ -95,8 +118,6 @@ pub struct BodyFrame {
     pub position: Vector3<f64>,
     /// Orientation.
     pub orientation: UnitQuaternion<f64>,
-    /// The chain joints that move it: the first this many, root first.
-    pub joints: usize,
 }
 
 impl ArmKinematics {
@@ -105,28 +126,74 @@ impl ArmKinematics {
     /// lists). Joint limits are the joint ranges, narrowed to what each servo's control range
     /// can command.
     pub fn new(model: &Model, end_effector: EndEffector) -> Result<ArmKinematics, Error> {
-        let chain = crate::drive::arm_chain(model, end_effector.body(model))?;
+        Self::tasks(model, &[end_effector])
+    }
+
+    /// Kinematics of several end effectors on the union of their chains
+    /// ([`crate::drive::arm_tree`]), in its coordinates: one value per joint of the tree, in
+    /// its order. [`Kinematics::evaluate`] is the first end effector's;
+    /// [`Kinematics::evaluate_tasks`] stacks them all.
+    pub fn tasks(model: &Model, end_effectors: &[EndEffector]) -> Result<ArmKinematics, Error> {
+        let bodies: Vec<_> = end_effectors.iter().map(|e| e.body(model)).collect();
+        let chain = crate::drive::arm_tree(model, &bodies)?;
         let servos = crate::drive::chain_drives(model, &chain)?;
         let limits = servos.iter().map(|s| s.target_range()).collect();
         let hinges = servos.iter().map(|s| s.hinge).collect();
-        let tip = match end_effector {
-            EndEffector::Body(_) => (Vector3::zeros(), UnitQuaternion::identity()),
-            EndEffector::Site(s) => model.site_frame(s),
-        };
-        let joints = servos.len();
+        let tips = end_effectors
+            .iter()
+            .zip(&bodies)
+            .map(|(e, b)| Tip {
+                body: chain.iter().position(|c| c.id == *b).expect("a tip is in its chain"),
+                frame: match e {
+                    EndEffector::Body(_) => (Vector3::zeros(), UnitQuaternion::identity()),
+                    EndEffector::Site(s) => model.site_frame(*s),
+                },
+            })
+            .collect();
+        let mut moved_by: Vec<Vec<usize>> = Vec::with_capacity(chain.len());
+        let mut k = 0;
+        for body in &chain {
+            let mut joints = body.parent.map_or_else(Vec::new, |p| moved_by[p].clone());
+            joints.extend(k..k + body.joints.len());
+            k += body.joints.len();
+            moved_by.push(joints);
+        }
         Ok(ArmKinematics {
             chain,
-            tip,
-            axes: Vec::with_capacity(joints),
+            tips,
+            axes: Vec::with_capacity(k),
             limits,
             hinges,
+            moved_by,
             frames: Vec::new(),
+            scratch: DMatrix::zeros(0, 0),
         })
     }
 
     /// Each chain body's world frame at the last evaluated configuration, root first.
     pub fn frames(&self) -> &[BodyFrame] {
         &self.frames
+    }
+
+    /// The joints (columns, root first) that move chain body `body`: all before it on a
+    /// chain; its ancestors' in a tree.
+    pub fn moved_by(&self, body: usize) -> &[usize] {
+        &self.moved_by[body]
+    }
+
+    /// The number of end effectors.
+    pub fn end_effectors(&self) -> usize {
+        self.tips.len()
+    }
+
+    /// End effector `i`'s pose at the last evaluated configuration.
+    pub fn tip_pose(&self, i: usize) -> Pose {
+        let tip = &self.tips[i];
+        let f = self.frames[tip.body];
+        Pose {
+            position: f.position + f.orientation * tip.frame.0,
+            orientation: f.orientation * tip.frame.1,
+        }
     }
 
     /// The linear velocity Jacobian column of chain joint `k` at the world point `point`
@@ -161,8 +228,16 @@ impl ArmKinematics {
         let pose = self.pose(q);
         let point = point.unwrap_or(&pose.position);
         jacobian.fill(0.0);
+        self.tip_jacobian(0, point, jacobian);
+        pose
+    }
+
+    /// End effector `i`'s Jacobian (3 or 6 rows) at `point`, from the last evaluation, into
+    /// the columns of the joints that move it (the others are left alone).
+    fn tip_jacobian(&self, i: usize, point: &Vector3<f64>, jacobian: &mut DMatrix<f64>) {
         let rotation = jacobian.nrows() == 6;
-        for &(dof, hinge, anchor, axis) in &self.axes {
+        for &k in &self.moved_by[self.tips[i].body] {
+            let (dof, hinge, anchor, axis) = self.axes[k];
             let linear = if hinge {
                 axis.cross(&(point - anchor))
             } else {
@@ -173,17 +248,18 @@ impl ArmKinematics {
                 jacobian.fixed_view_mut::<3, 1>(3, dof).copy_from(&axis);
             }
         }
-        pose
     }
 
     /// The end-effector pose at `q`, without a Jacobian.
     pub fn pose(&mut self, q: &[f64]) -> Pose {
-        let mut pos = Vector3::zeros();
-        let mut quat = UnitQuaternion::identity();
         self.axes.clear();
         self.frames.clear();
         let mut k = 0;
         for body in &self.chain {
+            let (mut pos, mut quat) = match body.parent {
+                Some(p) => (self.frames[p].position, self.frames[p].orientation),
+                None => (Vector3::zeros(), UnitQuaternion::identity()),
+            };
             pos += quat * body.pos;
             quat *= body.quat;
             for j in &body.joints {
@@ -205,13 +281,9 @@ impl ArmKinematics {
             self.frames.push(BodyFrame {
                 position: pos,
                 orientation: quat,
-                joints: k,
             });
         }
-        Pose {
-            position: pos + quat * self.tip.0,
-            orientation: quat * self.tip.1,
-        }
+        self.tip_pose(0)
     }
 }
 
@@ -227,6 +299,35 @@ impl Kinematics for ArmKinematics {
     fn evaluate(&mut self, q: &[f64], rotation: bool, jacobian: &mut DMatrix<f64>) -> Pose {
         debug_assert_eq!(jacobian.nrows(), if rotation { 6 } else { 3 });
         self.jacobian_at(q, None, jacobian)
+    }
+
+    fn evaluate_tasks(
+        &mut self,
+        q: &[f64],
+        tasks: &[TaskRows],
+        jacobian: &mut DMatrix<f64>,
+        poses: &mut [Pose],
+    ) {
+        if let [task] = tasks {
+            poses[0] = self.evaluate(q, task.rotation, jacobian);
+            return;
+        }
+        debug_assert_eq!(tasks.len(), self.tips.len());
+        self.pose(q);
+        jacobian.fill(0.0);
+        let mut row = 0;
+        for (i, task) in tasks.iter().enumerate() {
+            let pose = self.tip_pose(i);
+            let rows = task.rows();
+            let mut scratch = std::mem::replace(&mut self.scratch, DMatrix::zeros(0, 0));
+            scratch.resize_mut(rows, q.len(), 0.0);
+            scratch.fill(0.0);
+            self.tip_jacobian(i, &pose.position, &mut scratch);
+            jacobian.rows_mut(row, rows).copy_from(&scratch);
+            self.scratch = scratch;
+            poses[i] = pose;
+            row += rows;
+        }
     }
 
     fn pose(&mut self, q: &[f64]) -> Pose {

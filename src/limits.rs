@@ -128,6 +128,8 @@ pub const WAYPOINT_TIME: Bounds = Bounds::new("a waypoint's time", 0.0, false, D
 pub const JOINT_POSITION: Bounds = Bounds::new("a joint position", -1e3, false, 1e3);
 /// A circle's radius in a trajectory file (m).
 pub const RADIUS: Bounds = Bounds::new("radius", 0.0, true, 1e3);
+/// A task's weight in a trajectory file of several tasks (exclusive of 0).
+pub const TASK_WEIGHT: Bounds = Bounds::new("weight", 0.0, true, 1e6);
 /// A circle's revolutions per second in a trajectory file (Hz); negative turns clockwise.
 pub const FREQUENCY: Bounds = Bounds::new("frequency", -100.0, false, 100.0);
 /// `simrun solve`'s time budget per target (ms).

@@ -97,6 +97,51 @@ pub struct Trajectory {
     /// The parts the user gave on the command line (`--goal`, `--quat`): in world
     /// coordinates on every model, so placement leaves them as given.
     pub given: Given,
+    /// The tasks of a trajectory that steers several end effectors at once (`[[task]]` in a
+    /// file), in order; `path` and `orientation` are then the first task's. Empty for a
+    /// trajectory of one end effector (`[path]`), the one the run's `--site` or `--body`
+    /// names.
+    pub tasks: Vec<Task>,
+}
+
+/// One end effector's part of a trajectory that steers several: which frame, its own path
+/// and held orientation, and its weight in the one cost all tasks share.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// The frame it steers.
+    pub frame: Frame,
+    /// Its goal path (m, s).
+    pub path: GoalPath,
+    /// The orientation it holds, for a pose task.
+    pub orientation: Option<UnitQuaternion<f64>>,
+    /// Its weight wᵢ in the cost Σ wᵢ‖eᵢ‖² (1 by default).
+    pub weight: f64,
+}
+
+/// A frame of the model a task names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Frame {
+    /// A site, by name.
+    Site(String),
+    /// A body, by name.
+    Body(String),
+}
+
+impl Frame {
+    /// As reports name it: `site NAME` or `body NAME`.
+    pub fn describe(&self) -> String {
+        match self {
+            Frame::Site(s) => format!("site {s}"),
+            Frame::Body(b) => format!("body {b}"),
+        }
+    }
+
+    /// Its name.
+    pub fn name(&self) -> &str {
+        match self {
+            Frame::Site(s) | Frame::Body(s) => s,
+        }
+    }
 }
 
 /// Which parts of a trajectory the command line replaced.
@@ -267,7 +312,40 @@ impl Trajectory {
     /// path moves at constant velocity along each segment (its corners are velocity steps,
     /// which the controller's limits smooth).
     pub fn motion(&self, t: f64) -> GoalMotion {
-        match &self.path {
+        self.path.motion(t)
+    }
+
+    /// How many end effectors it steers: its tasks, or one.
+    pub fn task_count(&self) -> usize {
+        self.tasks.len().max(1)
+    }
+
+    /// Task `i`'s IK target at time `t` (s); task 0 of a trajectory of one is
+    /// [`Trajectory::target`].
+    pub fn task_target(&self, i: usize, t: f64) -> Target {
+        match self.tasks.get(i) {
+            Some(task) => Target {
+                position: task.path.motion(t).position,
+                orientation: task.orientation,
+            },
+            None => self.target(t),
+        }
+    }
+
+    /// Task `i`'s goal motion at time `t` (s), as [`Trajectory::motion`].
+    pub fn task_motion(&self, i: usize, t: f64) -> GoalMotion {
+        match self.tasks.get(i) {
+            Some(task) => task.path.motion(t),
+            None => self.motion(t),
+        }
+    }
+}
+
+impl GoalPath {
+    /// The goal's position, velocity and acceleration at time `t` (s) on this path (see
+    /// [`Trajectory::motion`]).
+    pub fn motion(&self, t: f64) -> GoalMotion {
+        match self {
             GoalPath::Fixed { position } => GoalMotion::at_rest(Vector3::from(*position)),
             GoalPath::Circle {
                 center,

@@ -352,11 +352,10 @@ impl<'w> Clearance<'w> {
         witness: &[Vector3<f64>; 2],
         n: &Vector3<f64>,
     ) -> DVector<f64> {
-        let frames = self.kin.frames();
         let mut g = DVector::zeros(self.joints.len());
         for (side, sign) in [(0, -1.0), (1, 1.0)] {
             if let Mount::Chain(i, _) = self.world.geoms[pair[side].0].mount {
-                for k in 0..frames[i].joints {
+                for &k in self.kin.moved_by(i) {
                     g[k] += sign * n.dot(&self.kin.point_column(k, &witness[side]));
                 }
             }

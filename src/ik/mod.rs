@@ -317,6 +317,100 @@ pub fn linearize(
     }
 }
 
+/// One task's rows in a stacked solve of several end effectors: 3 position rows, then 3
+/// rotation rows for a pose goal; weighted by `weight` in the cost (its rows by √weight).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskRows {
+    /// Whether the task holds an orientation (6 rows) or a position only (3).
+    pub rotation: bool,
+    /// The task's weight in the cost Σ wᵢ‖eᵢ‖²: 1 unless the trajectory gives one.
+    pub weight: f64,
+}
+
+impl TaskRows {
+    /// One task of weight 1.
+    pub fn one(rotation: bool) -> TaskRows {
+        TaskRows {
+            rotation,
+            weight: 1.0,
+        }
+    }
+
+    /// Its rows: 3 or 6.
+    pub fn rows(&self) -> usize {
+        if self.rotation {
+            6
+        } else {
+            3
+        }
+    }
+
+    /// The rows of all `tasks`.
+    pub fn total(tasks: &[TaskRows]) -> usize {
+        tasks.iter().map(TaskRows::rows).sum()
+    }
+}
+
+/// [`linearize`] for several tasks stacked: each task's residual (its goal `targets[i]` less
+/// its end effector's `poses[i]`) into its own rows of `out`, its rotation rows of `jacobian`
+/// and `out` weighted by `rotation_weight`, and all its rows by `√weight`. One task of weight
+/// 1 is exactly [`linearize`].
+pub fn linearize_tasks(
+    targets: &[Target],
+    poses: &[Pose],
+    tasks: &[TaskRows],
+    rotation_weight: f64,
+    jacobian: &mut DMatrix<f64>,
+    out: &mut DVector<f64>,
+) {
+    if let ([target], [pose], [task]) = (targets, poses, tasks) {
+        if task.weight == 1.0 {
+            return linearize(
+                target,
+                &pose.position,
+                &pose.orientation,
+                rotation_weight,
+                jacobian,
+                out,
+            );
+        }
+    }
+    out.resize_vertically_mut(TaskRows::total(tasks), 0.0);
+    let mut row = 0;
+    for ((target, pose), task) in targets.iter().zip(poses).zip(tasks) {
+        out.fixed_rows_mut::<3>(row)
+            .copy_from(&(target.position - pose.position));
+        if let (true, Some(goal)) = (task.rotation, &target.orientation) {
+            out.fixed_rows_mut::<3>(row + 3)
+                .copy_from(&(rotation_error(goal, &pose.orientation) * rotation_weight));
+        }
+        row += task.rows();
+    }
+    weight_task_rows(jacobian, tasks, rotation_weight);
+    row = 0;
+    for task in tasks {
+        if task.weight != 1.0 {
+            out.rows_mut(row, task.rows()).scale_mut(task.weight.sqrt());
+        }
+        row += task.rows();
+    }
+}
+
+/// Weights the stacked Jacobian's rows as [`linearize_tasks`] does: rotation rows by
+/// `rotation_weight`, each task's rows by √weight.
+pub fn weight_task_rows(jacobian: &mut DMatrix<f64>, tasks: &[TaskRows], rotation_weight: f64) {
+    let mut row = 0;
+    for task in tasks {
+        if task.rotation {
+            jacobian.rows_mut(row + 3, 3).scale_mut(rotation_weight);
+        }
+        if task.weight != 1.0 {
+            jacobian.rows_mut(row, task.rows()).scale_mut(task.weight.sqrt());
+        }
+        row += task.rows();
+    }
+}
+
 fn check_finite(jacobian: &DMatrix<f64>, error: &DVector<f64>) -> Result<(), IkError> {
     if !jacobian.iter().all(|v| v.is_finite()) {
         return Err(IkError::NonFinite("Jacobian"));

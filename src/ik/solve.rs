@@ -5,11 +5,11 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
-use super::{linearize, rotation_error, IkError, Solver, Target};
+use super::{linearize, rotation_error, IkError, Solver, Target, TaskRows};
 use crate::Stop;
 
 /// An end-effector pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pose {
     /// Position (m).
     pub position: Vector3<f64>,
@@ -31,6 +31,21 @@ pub trait Kinematics {
     /// the range's end. The default: no joint is periodic.
     fn periodic(&self) -> &[bool] {
         &[]
+    }
+
+    /// Several end effectors at once (the tasks of one solve): each one's pose at `q` into
+    /// `poses`, and their Jacobians stacked into `jacobian`, task `i`'s rows (3, or 6 with
+    /// its rotation: [`TaskRows`]) after those of the tasks before it, unweighted. The
+    /// default has one end effector: [`Kinematics::evaluate`].
+    fn evaluate_tasks(
+        &mut self,
+        q: &[f64],
+        tasks: &[TaskRows],
+        jacobian: &mut DMatrix<f64>,
+        poses: &mut [Pose],
+    ) {
+        debug_assert_eq!(tasks.len(), 1, "one end effector");
+        poses[0] = self.evaluate(q, tasks[0].rotation, jacobian);
     }
 
     /// The end-effector pose at `q` alone. The default evaluates the Jacobian too.

@@ -513,6 +513,7 @@ mod tests {
             force: &[],
             ee: Vector3::zeros(),
             goal: Vector3::zeros(),
+            tasks: &[],
             error,
             rot_error: None,
             clearance: None,

@@ -133,6 +133,7 @@ pub fn pose_figure(
             t: 0.0,
             qpos: qpos.to_vec(),
             goal: *goal,
+            goals: Vec::new(),
         })
         .collect();
     let camera = frame_the_motion(model, &states, &CameraSpec::default());

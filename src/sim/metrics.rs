@@ -75,6 +75,22 @@ pub struct Metrics {
     /// Why a figure is missing, one sentence each: `the run is shorter than 1 s, so it has no
     /// figures after 1 s`.
     pub notes: Vec<String>,
+    /// Each task's own figures, for a trajectory of several tasks (then the figures above are
+    /// those of the worst task at each tick); empty for one. summary.json gives them beside
+    /// `metrics`, as `tasks`.
+    #[serde(skip)]
+    pub tasks: Vec<TaskMetrics>,
+}
+
+/// One task's figures in a run of several.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TaskMetrics {
+    /// The task's name: the frame it steers, as the trajectory names it.
+    pub name: String,
+    /// Its end effector as reports name it: `site S on body B` or `body B`.
+    pub end_effector: String,
+    /// Its figures, judged as a run's are, at its own goal.
+    pub metrics: Metrics,
 }
 
 /// How a run ended, judged at its final goal.
@@ -114,6 +130,7 @@ impl Status {
 
 /// What the end of a run needs to be judged: the final goal's static solution and what held
 /// the arm at the last tick.
+#[derive(Clone)]
 pub(crate) struct Ending {
     /// Static IK's closest position error (m) and rotation error (rad) at the final goal.
     pub closest: (f64, Option<f64>),
@@ -333,6 +350,7 @@ impl MetricsAccumulator {
             ticks: self.all.2.saturating_sub(1),
             approach: super::PlanReport::direct(),
             notes,
+            tasks: Vec::new(),
         }
     }
 }

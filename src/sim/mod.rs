@@ -14,8 +14,8 @@ use nalgebra::DVector;
 
 pub use approach::{ApproachMode, PlanReport};
 pub use control::{Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, UpdateLaw};
-pub use metrics::{JointLimitTicks, Metrics, Status};
-pub use observe::{FrameState, Observer, SimResult, Tick, TickRecord};
+pub use metrics::{JointLimitTicks, Metrics, Status, TaskMetrics};
+pub use observe::{FrameState, Observer, SimResult, TaskSample, Tick, TickRecord};
 pub use params::{
     frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint, Posture,
     DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL, MAX_BANDWIDTH_TIMESTEP,
@@ -23,6 +23,7 @@ pub use params::{
 
 use crate::drive::JointDrive;
 use crate::ik::{rotation_error, Kinematics, Pose, Target};
+use crate::traj::GoalMotion;
 use crate::kin::{ArmKinematics, EndEffector};
 use crate::mj::GeomId;
 use crate::mj::{Data, Model};
@@ -35,7 +36,8 @@ use metrics::{Ending, MetricsAccumulator};
 use observe::Recorder;
 
 /// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj` and keeps
-/// every tick and frame. Long runs should use [`simulate_with`] and stream instead.
+/// every tick and frame. Long runs should use [`simulate_with`] and stream instead. `ee` is
+/// the end effector of a trajectory of one; one of several tasks names each one's frame.
 pub fn simulate(
     model: &Model,
     traj: &Trajectory,
@@ -72,10 +74,12 @@ pub fn simulate_with(
     observer: &mut dyn Observer,
     stop: &Stop,
 ) -> Result<Metrics, Error> {
-    let chain = crate::drive::arm_chain(model, ee.body(model))?;
+    let ees = end_effectors(model, traj, ee)?;
+    let bodies: Vec<_> = ees.iter().map(|e| e.body(model)).collect();
+    let chain = crate::drive::arm_tree(model, &bodies)?;
     let margin = params.avoidance.map_or(0.0, |a| a.margin);
     let world = Surroundings::new(model, &chain, margin);
-    let mut run = ClosedLoop::prepare(model, traj, ee, start, params, &world)?;
+    let mut run = ClosedLoop::prepare(model, traj, ees, start, params, &world)?;
     observer.planned(&run.plan)?;
     let dt = model.timestep();
     // The approach's ticks, then the path's.
@@ -95,22 +99,53 @@ pub fn simulate_with(
                 "interrupted at t = {t:.3} s of simulated time"
             )));
         }
-        let sensed = run.sense(t);
+        run.sense(t);
         if tick < n_ticks {
-            run.control(t, &sensed.goal)?;
+            run.control(t)?;
         }
         run.read_back(t)?;
-        run.record(t, &sensed, observer)?;
+        run.record(t, observer)?;
         if tick == n_ticks {
             break;
         }
         run.advance();
         frames.emit(t, dt, &run.qpos_now, run.data.qpos(), traj, observer)?;
     }
-    let ending = run.ending(n_ticks as f64 * dt)?;
+    let t_end = n_ticks as f64 * dt;
+    let ending = run.ending(t_end)?;
+    let tasks = run.task_metrics(t_end, &ending)?;
     let mut metrics = run.summary.finish(&run.drives, ending);
     metrics.approach = run.plan;
+    metrics.tasks = tasks;
     Ok(metrics)
+}
+
+/// The end effectors a run steers: each task's frame, found in `model`, for a trajectory of
+/// several tasks; `ee` for one of one.
+pub fn end_effectors(
+    model: &Model,
+    traj: &Trajectory,
+    ee: EndEffector,
+) -> Result<Vec<EndEffector>, Error> {
+    if traj.tasks.is_empty() {
+        return Ok(vec![ee]);
+    }
+    let mut found = Vec::new();
+    for task in &traj.tasks {
+        let e = match &task.frame {
+            crate::traj::Frame::Site(s) => EndEffector::find(model, "", Some(s))?,
+            crate::traj::Frame::Body(b) => EndEffector::find(model, b, None)?,
+        };
+        if found.contains(&e) {
+            return Err(Error::Trajectory(format!(
+                "trajectory {} has two tasks for {}: give each end effector one task",
+                traj.name,
+                task.frame.describe()
+            )));
+        }
+        found.push(e);
+    }
+    Ok(found)
 }
 
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
@@ -127,18 +162,21 @@ const CLOSEST_PAIRS: usize = 5;
 /// The distance (m) at or below which the arm's nearest pair counts as in contact.
 const TOUCHING: f64 = 1e-4;
 
-/// The goal and the measured end effector of one tick.
-struct Sensed {
-    goal: Target,
-    measured: Pose,
-}
-
 /// The loop's state between ticks: the simulation, the controller and the buffers every tick
 /// reuses, so that a tick allocates nothing.
 struct ClosedLoop<'a> {
     model: &'a Model,
     traj: &'a Trajectory,
-    ee: EndEffector,
+    /// The end effectors, one per task.
+    ees: Vec<EndEffector>,
+    /// Per task, this tick: the goal, its motion, the measured end effector and what is
+    /// logged of it.
+    goals: Vec<Target>,
+    motions: Vec<GoalMotion>,
+    measured: Vec<Pose>,
+    samples: Vec<TaskSample>,
+    /// Per task, with several: its own summary figures.
+    task_summaries: Vec<MetricsAccumulator>,
     params: &'a LoopParams,
     data: Data<'a>,
     drives: Vec<JointDrive>,
@@ -193,29 +231,31 @@ struct ClosedLoop<'a> {
 }
 
 impl<'a> ClosedLoop<'a> {
-    /// Reads the state: moves the goal marker, computes positions, velocities and bias forces
-    /// (`mj_step1`) and measures the end effector.
-    fn sense(&mut self, t: f64) -> Sensed {
-        let goal = self.traj.target(self.path_time(t));
+    /// Reads the state: each task's goal, the goal marker moved to the first, positions,
+    /// velocities and bias forces (`mj_step1`) and each end effector measured.
+    fn sense(&mut self, t: f64) {
+        let t_path = self.path_time(t);
+        for (i, goal) in self.goals.iter_mut().enumerate() {
+            *goal = self.traj.task_target(i, t_path);
+        }
         if let Some(i) = self.mocap {
-            self.data.set_mocap_pos(i, &goal.position);
+            self.data.set_mocap_pos(i, &self.goals[0].position);
         }
         self.data.step1();
-        Sensed {
-            measured: self.ee.pose(&self.data),
-            goal,
+        for (m, ee) in self.measured.iter_mut().zip(&self.ees) {
+            *m = ee.pose(&self.data);
         }
     }
 
-    /// Updates the targets toward `goal`, sets every chain actuator's input and cancels
+    /// Updates the targets toward the goals, sets every chain actuator's input and cancels
     /// gravity and Coriolis forces where the options ask for it.
-    fn control(&mut self, t: f64, goal: &Target) -> Result<(), Error> {
+    fn control(&mut self, t: f64) -> Result<(), Error> {
         for (q, d) in self.q_now.iter_mut().zip(&self.drives) {
             *q = self.data.qpos()[d.qpos_adr];
         }
         match self.approach.is_some() && t < self.lead {
             true => self.approach_step(t),
-            false => self.track(t, goal)?,
+            false => self.track(t)?,
         }
         let options = self.params.options;
         if options.gravity_compensation || options.friction_feedforward {
@@ -266,14 +306,17 @@ impl<'a> ClosedLoop<'a> {
         );
     }
 
-    /// One tick of tracking: the IK update moves the targets toward `goal`, kept clear of
+    /// One tick of tracking: the IK update moves the targets toward the goals, kept clear of
     /// the pairs near the arm, and the actuators follow the targets.
-    fn track(&mut self, t: f64, goal: &Target) -> Result<(), Error> {
+    fn track(&mut self, t: f64) -> Result<(), Error> {
         let law = UpdateLaw {
             posture: self.posture.as_ref(),
             ..self.params.law(&self.rates, self.model.timestep())
         };
-        let motion = self.traj.motion(self.path_time(t));
+        let t_path = self.path_time(t);
+        for (i, motion) in self.motions.iter_mut().enumerate() {
+            *motion = self.traj.task_motion(i, t_path);
+        }
         // With avoidance off the loop runs as if alone (no measuring); the end of the run
         // still looks for contacts.
         let near = match law.avoidance {
@@ -287,8 +330,8 @@ impl<'a> ClosedLoop<'a> {
                 &law,
                 &mut self.kin,
                 &self.q_now,
-                goal,
-                &motion,
+                &self.goals,
+                &self.motions,
                 near,
                 &mut self.target,
             )
@@ -302,6 +345,9 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         self.summary.add_update(&update);
+        for summary in &mut self.task_summaries {
+            summary.add_update(&update);
+        }
         self.target_velocity
             .copy_from_slice(update.velocity.as_slice());
         Self::actuate(
@@ -464,17 +510,15 @@ impl<'a> ClosedLoop<'a> {
             .blocked_now
             .or(touching)
             .map(|(g, d)| world.report(g, d, t));
-        let goal = self.traj.target(self.path_time(t));
-        let defaults = crate::ik::SolveOptions::default();
-        let opts = crate::ik::SolveOptions {
-            tol: defaults
-                .tol
-                .min(self.params.tol.min(self.params.rot_tol) * 0.1),
-            rotation_weight: self.params.rotation_weight,
-            ..defaults
-        };
-        let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
-        let solution = crate::ik::solve(&mut self.kin, solver.as_ref(), &goal, &self.q_now, &opts)?;
+        let mut closest = self.closest(0, t)?;
+        for i in 1..self.ees.len() {
+            let (e, r) = self.closest(i, t)?;
+            closest.0 = closest.0.max(e);
+            closest.1 = match (closest.1, r) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
+        }
         // A joint pinned at its range end while the goal moves on leaves it now and then: held
         // within the last HELD_WINDOW counts.
         let held_joint = self.at_range_now.or(self
@@ -490,7 +534,7 @@ impl<'a> ClosedLoop<'a> {
             (None, None) => None,
         };
         Ok(Ending {
-            closest: (solution.position_error, solution.rotation_error),
+            closest,
             held_by,
             blocked_by,
             closest_pairs,
@@ -498,36 +542,108 @@ impl<'a> ClosedLoop<'a> {
         })
     }
 
-    /// Adds this tick to the summary and hands it to `observer`.
-    fn record(
-        &mut self,
-        t: f64,
-        sensed: &Sensed,
-        observer: &mut dyn Observer,
-    ) -> Result<(), Error> {
-        let (goal, measured) = (&sensed.goal, &sensed.measured);
+    /// The closest static IK gets task `i`'s end effector to its goal at `t` inside the
+    /// joint ranges (LM with restarts, from where the arm ended), on that end effector's own
+    /// chain: (position error m, rotation error rad).
+    fn closest(&self, i: usize, t: f64) -> Result<(f64, Option<f64>), Error> {
+        let ee = self.ees[i];
+        let goal = self.traj.task_target(i, self.path_time(t));
+        let mut kin = ArmKinematics::new(self.model, ee)?;
+        let q: Vec<f64> = crate::drive::arm_drives(self.model, ee.body(self.model))?
+            .iter()
+            .map(|d| self.qpos_now[d.qpos_adr])
+            .collect();
+        let defaults = crate::ik::SolveOptions::default();
+        let opts = crate::ik::SolveOptions {
+            tol: defaults
+                .tol
+                .min(self.params.tol.min(self.params.rot_tol) * 0.1),
+            rotation_weight: self.params.rotation_weight,
+            ..defaults
+        };
+        let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
+        let solution = crate::ik::solve(&mut kin, solver.as_ref(), &goal, &q, &opts)?;
+        Ok((solution.position_error, solution.rotation_error))
+    }
+
+    /// Each task's own figures, for a trajectory of several: judged as a run is, at its own
+    /// final goal, with what held the arm (`ending`) shared by all.
+    fn task_metrics(&mut self, t: f64, ending: &Ending) -> Result<Vec<TaskMetrics>, Error> {
+        let summaries = std::mem::take(&mut self.task_summaries);
+        let mut tasks = Vec::with_capacity(summaries.len());
+        for (i, summary) in summaries.into_iter().enumerate() {
+            let closest = match summary.reached() {
+                Some(c) => c,
+                None => self.closest(i, t)?,
+            };
+            let own = Ending {
+                closest,
+                held_by: ending.held_by.clone(),
+                blocked_by: ending.blocked_by.clone(),
+                closest_pairs: ending.closest_pairs.clone(),
+                pairs: ending.pairs.clone(),
+            };
+            let frame = &self.traj.tasks[i].frame;
+            tasks.push(TaskMetrics {
+                name: frame.name().to_string(),
+                end_effector: self.ees[i].describe(self.model),
+                metrics: summary.finish(&self.drives, own),
+            });
+        }
+        Ok(tasks)
+    }
+
+    /// Adds this tick to the summary and hands it to `observer`. With several tasks the
+    /// tick's end effector, goal and errors are the worst task's.
+    fn record(&mut self, t: f64, observer: &mut dyn Observer) -> Result<(), Error> {
+        for ((sample, goal), measured) in self.samples.iter_mut().zip(&self.goals).zip(&self.measured) {
+            *sample = TaskSample {
+                ee: measured.position,
+                goal: goal.position,
+                rot_error: goal
+                    .orientation
+                    .map(|g| rotation_error(&g, &measured.orientation).norm()),
+                error: (goal.position - measured.position).norm(),
+            };
+        }
+        let worst = (self.samples.iter())
+            .max_by(|a, b| a.error.total_cmp(&b.error))
+            .copied()
+            .expect("a run has a task");
+        let several = self.samples.len() > 1;
         let tick = Tick {
             t,
             q: &self.q_now,
             ctrl: &self.ctrl_now,
             target: self.target.as_slice(),
             force: &self.force_now,
-            ee: measured.position,
-            goal: goal.position,
-            rot_error: goal
-                .orientation
-                .map(|g| rotation_error(&g, &measured.orientation).norm()),
-            error: (goal.position - measured.position).norm(),
+            ee: worst.ee,
+            goal: worst.goal,
+            rot_error: (self.samples.iter())
+                .filter_map(|s| s.rot_error)
+                .reduce(f64::max),
+            error: worst.error,
             clearance: self
                 .measures
                 .then(|| self.nearest_now.map_or(f64::INFINITY, |n| n.1)),
+            tasks: if several { &self.samples } else { &[] },
         };
         // The metrics are the path's: from the end of the approach, on the path's clock.
         if t >= self.lead {
-            self.summary.add(&Tick {
+            let path_tick = Tick {
                 t: t - self.lead,
                 ..tick
-            });
+            };
+            self.summary.add(&path_tick);
+            for (summary, sample) in self.task_summaries.iter_mut().zip(&self.samples) {
+                summary.add(&Tick {
+                    ee: sample.ee,
+                    goal: sample.goal,
+                    error: sample.error,
+                    rot_error: sample.rot_error,
+                    ..path_tick
+                });
+            }
         }
         observer.tick(&tick)
     }
@@ -579,6 +695,9 @@ impl FrameSampler {
                 t: t_frame,
                 qpos,
                 goal: traj.goal((t_frame - self.lead).max(0.0)),
+                goals: (0..traj.tasks.len())
+                    .map(|i| traj.task_target(i, (t_frame - self.lead).max(0.0)).position)
+                    .collect(),
             })?;
             self.done += 1;
         }

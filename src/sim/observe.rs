@@ -34,6 +34,22 @@ pub struct Tick<'a> {
     /// plus [`crate::world::DETECTION`]; `None` when the run measures none (avoidance off, or
     /// the arm has no collidable pairs).
     pub clearance: Option<f64>,
+    /// Each task's end effector and goal, for a trajectory of several tasks (then `ee`,
+    /// `goal`, `error` and `rot_error` are the worst task's this tick); empty for one.
+    pub tasks: &'a [TaskSample],
+}
+
+/// One task's end effector and goal at a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskSample {
+    /// End-effector position (m).
+    pub ee: Vector3<f64>,
+    /// Goal position (m).
+    pub goal: Vector3<f64>,
+    /// ‖goal − ee‖ (m).
+    pub error: f64,
+    /// Angle between goal and end-effector orientation (rad), for pose targets.
+    pub rot_error: Option<f64>,
 }
 
 /// An owned copy of a [`Tick`], as [`simulate`] keeps them.
@@ -57,6 +73,8 @@ pub struct TickRecord {
     pub rot_error: Option<f64>,
     /// The nearest pair's distance (m), as [`Tick::clearance`].
     pub clearance: Option<f64>,
+    /// Each task's end effector and goal, as [`Tick::tasks`].
+    pub tasks: Vec<TaskSample>,
 }
 
 impl From<&Tick<'_>> for TickRecord {
@@ -71,6 +89,7 @@ impl From<&Tick<'_>> for TickRecord {
             error: t.error,
             rot_error: t.rot_error,
             clearance: t.clearance,
+            tasks: t.tasks.to_vec(),
         }
     }
 }
@@ -133,8 +152,10 @@ pub struct FrameState {
     pub t: f64,
     /// Joint positions at `t`, interpolated between the two ticks around it (rad).
     pub qpos: Vec<f64>,
-    /// Goal at `t` (m).
+    /// Goal at `t` (m): the first task's.
     pub goal: Vector3<f64>,
+    /// Every task's goal at `t` (m), for a trajectory of several tasks; empty for one.
+    pub goals: Vec<Vector3<f64>>,
 }
 
 /// Result of [`simulate`]: everything the run produced, kept in memory.

@@ -10,8 +10,8 @@ use super::metrics::MetricsAccumulator;
 use super::params::{rate_limits, simulated_duration, tick_count, LoopParams, Posture};
 use super::rehearsal::Rehearsal;
 use super::{ClosedLoop, RateLimits};
-use crate::drive::{arm_drives, JointDrive};
-use crate::ik::Kinematics;
+use crate::drive::{arm_tree, chain_drives, JointDrive};
+use crate::ik::{Kinematics, TaskRows};
 use crate::kin::{ArmKinematics, EndEffector};
 use crate::mj::{Data, Model};
 use crate::traj::Trajectory;
@@ -25,12 +25,13 @@ impl<'a> ClosedLoop<'a> {
     pub(super) fn prepare(
         model: &'a Model,
         traj: &'a Trajectory,
-        ee: EndEffector,
+        ees: Vec<EndEffector>,
         start: &[f64],
         params: &'a LoopParams,
         world: &'a Surroundings<'a>,
     ) -> Result<ClosedLoop<'a>, Error> {
-        let drives = arm_drives(model, ee.body(model))?;
+        let bodies: Vec<_> = ees.iter().map(|e| e.body(model)).collect();
+        let drives = chain_drives(model, &arm_tree(model, &bodies)?)?;
         let n = drives.len();
         let nq = model.nq();
         if start.len() != nq {
@@ -47,10 +48,11 @@ impl<'a> ClosedLoop<'a> {
                 params.duration
             )));
         }
-        let rows = kin_rows(traj);
+        let tasks = task_rows(traj);
+        let several = tasks.len() > 1;
         let mut data = Data::new(model);
         data.qpos_mut().copy_from_slice(start);
-        let mut kin = ArmKinematics::new(model, ee)?;
+        let mut kin = ArmKinematics::tasks(model, &ees)?;
         if let Some(home) = model.key("home") {
             data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
         }
@@ -71,12 +73,19 @@ impl<'a> ClosedLoop<'a> {
         )
         .limiting(&rates);
         let warnings_at_start = data.warning_counts();
-        let mut updater = TargetUpdater::new(&params.solver, rows, n);
-        updater.set_task_dimension(task_dimension(&mut kin, rows, params.rotation_weight));
+        let task_dim = task_dimension(&mut kin, &tasks, params.rotation_weight);
+        let mut updater = TargetUpdater::for_tasks(&params.solver, tasks.clone(), n);
+        updater.set_task_dimension(task_dim);
         let mut clearance = Clearance::new(world, &kin, &drives);
         data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
         let start_overlaps = clearance.ignore_overlaps(&data, target.as_slice());
-        let plan = plan_approach(
+        // The approach plans the path of one end effector; several start where they are.
+        let plan = match several {
+            true => approach::Plan {
+                approach: None,
+                report: PlanReport::direct(),
+            },
+            false => plan_approach(
             params,
             &kin,
             &mut clearance,
@@ -87,7 +96,8 @@ impl<'a> ClosedLoop<'a> {
             &drives,
             posture.as_ref(),
             updater.task_dimension(),
-        );
+        ),
+        };
         // The move takes whole ticks: the path starts at the first tick after it.
         let approach_ticks = plan
             .approach
@@ -112,7 +122,25 @@ impl<'a> ClosedLoop<'a> {
             measures: params.avoidance.is_some() && !world.pairs().is_empty(),
             model,
             traj,
-            ee,
+            goals: vec![crate::ik::Target::position(nalgebra::Vector3::zeros()); ees.len()],
+            motions: vec![crate::traj::GoalMotion::at_rest(nalgebra::Vector3::zeros()); ees.len()],
+            measured: vec![crate::ik::Pose::default(); ees.len()],
+            samples: vec![
+                super::TaskSample {
+                    ee: nalgebra::Vector3::zeros(),
+                    goal: nalgebra::Vector3::zeros(),
+                    error: 0.0,
+                    rot_error: None,
+                };
+                ees.len()
+            ],
+            task_summaries: match several {
+                true => (0..ees.len())
+                    .map(|_| MetricsAccumulator::new(params.tol, params.rot_tol))
+                    .collect(),
+                false => Vec::new(),
+            },
+            ees,
             params,
             updater,
             joint_loop,
@@ -206,6 +234,21 @@ fn chain_posture(
     })
 }
 
+/// The rows of each of `traj`'s tasks: one task of weight 1 for a trajectory of one, else
+/// each task's own, with its weight.
+fn task_rows(traj: &Trajectory) -> Vec<TaskRows> {
+    match traj.tasks.as_slice() {
+        [] => vec![TaskRows::one(traj.orientation.is_some())],
+        tasks => tasks
+            .iter()
+            .map(|t| TaskRows {
+                rotation: t.orientation.is_some(),
+                weight: t.weight,
+            })
+            .collect(),
+    }
+}
+
 /// Task rows of `traj`: 6 for a pose path, 3 for a position path.
 fn kin_rows(traj: &Trajectory) -> usize {
     if traj.orientation.is_some() {
@@ -215,11 +258,11 @@ fn kin_rows(traj: &Trajectory) -> usize {
     }
 }
 
-/// The dimension of the task `kin`'s arm can do (`rows` task rows, rotation rows weighted by
-/// `rotation_weight`): the rank of its Jacobian at a generic configuration inside the joint
+/// The dimension of the tasks `kin`'s arm can do (their rows stacked, rotation rows weighted
+/// by `rotation_weight`): the rank of its Jacobian at a generic configuration inside the joint
 /// ranges (a start pose may be singular). 3 (or 6) for a spatial arm; 2 for a planar chain or
 /// an arm of two joints.
-fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) -> usize {
+fn task_dimension(kin: &mut ArmKinematics, tasks: &[TaskRows], rotation_weight: f64) -> usize {
     let q: Vec<f64> = kin
         .limits()
         .iter()
@@ -234,10 +277,9 @@ fn task_dimension(kin: &mut ArmKinematics, rows: usize, rotation_weight: f64) ->
             }
         })
         .collect();
-    let mut jac = nalgebra::DMatrix::zeros(rows, q.len());
-    kin.evaluate(&q, rows == 6, &mut jac);
-    if rows == 6 {
-        jac.rows_mut(3, 3).scale_mut(rotation_weight);
-    }
+    let mut jac = nalgebra::DMatrix::zeros(TaskRows::total(tasks), q.len());
+    let mut poses = vec![crate::ik::Pose::default(); tasks.len()];
+    kin.evaluate_tasks(&q, tasks, &mut jac, &mut poses);
+    crate::ik::weight_task_rows(&mut jac, tasks, rotation_weight);
     crate::linalg::task_dimension(&jac)
 }

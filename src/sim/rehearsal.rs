@@ -72,8 +72,8 @@ impl Rehearsal<'_> {
                     &self.law,
                     &mut kin,
                     measured.as_slice(),
-                    &goal,
-                    &before,
+                    std::slice::from_ref(&goal),
+                    std::slice::from_ref(&before),
                     &[],
                     &mut target,
                 )

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::{Given, GoalPath, Interpolation, Trajectory, BUILTIN};
+use super::{Frame, Given, GoalPath, Interpolation, Task, Trajectory, BUILTIN};
 use crate::limits::{self, Bounds};
 use crate::Error;
 
@@ -38,7 +38,20 @@ struct TrajectoryFile {
     start: Option<Spanned<Vec<f64>>>,
     #[serde(default)]
     duration: Option<Spanned<f64>>,
-    path: PathTable,
+    path: Option<Spanned<PathTable>>,
+    /// `[[task]]`: several end effectors, each with its own path.
+    #[serde(default)]
+    task: Option<Spanned<Vec<TaskTable>>>,
+}
+
+/// A `[[task]]` table as written: the frame it steers, its weight and its `[task.path]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TaskTable {
+    site: Option<Spanned<String>>,
+    body: Option<Spanned<String>>,
+    weight: Option<Spanned<f64>>,
+    path: Spanned<PathTable>,
 }
 
 /// An error at a byte range of the source text.
@@ -118,16 +131,37 @@ impl Trajectory {
                 None => Error::Trajectory(format!("{origin}: {what}")),
             }
         })?;
-        let orientation = match &file.path.orientation {
-            None => None,
-            Some(q) => Some(crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
-                located(
-                    q.span(),
-                    &format!("orientation must be a quaternion w, x, y, z: {e}"),
-                )
-            })?),
+        let (path, orientation, tasks) = match (file.path, file.task) {
+            (Some(path), None) => {
+                let (path, orientation) =
+                    path_and_orientation(path).map_err(|At(span, what)| located(span, &what))?;
+                (path, orientation, Vec::new())
+            }
+            (None, Some(tasks)) => {
+                let span = tasks.span();
+                let tasks = tasks
+                    .into_inner()
+                    .into_iter()
+                    .map(task_from_table)
+                    .collect::<Result<Vec<_>, At>>()
+                    .map_err(|At(span, what)| located(span, &what))?;
+                let Some(first) = tasks.first() else {
+                    return Err(located(span, "[[task]] needs at least one task"));
+                };
+                (first.path.clone(), first.orientation, tasks)
+            }
+            (Some(path), Some(_)) => {
+                return Err(located(
+                    path.span(),
+                    "a trajectory has either one [path] or a list of [[task]], not both",
+                ))
+            }
+            (None, None) => {
+                return Err(Error::Trajectory(format!(
+                    "{origin}: missing [path] (one end effector) or [[task]] (several)"
+                )))
+            }
         };
-        let path = path_from_table(file.path).map_err(|At(span, what)| located(span, &what))?;
         if let Some(start) = &file.start {
             for &v in start.get_ref() {
                 checked(limits::JOINT_POSITION.named("start"), v, start.span())
@@ -147,8 +181,58 @@ impl Trajectory {
             duration: file.duration.map(Spanned::into_inner),
             builtin: false,
             given: Given::default(),
+            tasks,
         })
     }
+}
+
+/// A `[path]` table's path and held orientation.
+fn path_and_orientation(
+    table: Spanned<PathTable>,
+) -> Result<(GoalPath, Option<nalgebra::UnitQuaternion<f64>>), At> {
+    let table = table.into_inner();
+    let orientation = match &table.orientation {
+        None => None,
+        Some(q) => Some(crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
+            At(
+                q.span(),
+                format!("orientation must be a quaternion w, x, y, z: {e}"),
+            )
+        })?),
+    };
+    Ok((path_from_table(table)?, orientation))
+}
+
+/// A `[[task]]` table: exactly one of `site` and `body`, a weight inside its range.
+fn task_from_table(t: TaskTable) -> Result<Task, At> {
+    let path_span = t.path.span();
+    let frame = match (t.site, t.body) {
+        (Some(site), None) => Frame::Site(site.into_inner()),
+        (None, Some(body)) => Frame::Body(body.into_inner()),
+        (Some(site), Some(_)) => {
+            return Err(At(
+                site.span(),
+                "a task names a site or a body, not both".into(),
+            ))
+        }
+        (None, None) => {
+            return Err(At(
+                path_span,
+                "a task needs the frame it steers: site = \"…\" or body = \"…\"".into(),
+            ))
+        }
+    };
+    let weight = match t.weight {
+        Some(w) => checked(limits::TASK_WEIGHT, *w.get_ref(), w.span())?,
+        None => 1.0,
+    };
+    let (path, orientation) = path_and_orientation(t.path)?;
+    Ok(Task {
+        frame,
+        path,
+        orientation,
+        weight,
+    })
 }
 
 fn path_from_table(t: PathTable) -> Result<GoalPath, At> {

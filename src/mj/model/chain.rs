@@ -87,6 +87,10 @@ pub struct ChainJoint {
 pub struct ChainBody {
     /// The body's id.
     pub id: BodyId,
+    /// Its parent's index in the list it is part of (`None`: the world). A chain's bodies
+    /// each follow their parent; a tree of several chains ([`Model::joint_tree`]) lists a
+    /// parent before its children.
+    pub parent: Option<usize>,
     /// Whether it is a mocap body (moved by `mocap_pos`, not by joints).
     pub mocap: bool,
     /// Position in the parent's frame (m).
@@ -152,6 +156,7 @@ impl Model {
             let q = &body_quat[4 * b..4 * b + 4];
             chain.push(ChainBody {
                 id: BodyId(b),
+                parent: None,
                 mocap: mocap[b] >= 0,
                 pos: v3(body_pos, b),
                 quat: UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])),
@@ -160,7 +165,32 @@ impl Model {
             b = parent[b] as usize;
         }
         chain.reverse();
+        for (i, body) in chain.iter_mut().enumerate() {
+            body.parent = i.checked_sub(1);
+        }
         chain
+    }
+
+    /// The union of the chains from the world to each of `bodies` ([`Model::joint_chain`]):
+    /// the first body's chain, then the bodies of each next chain that no earlier one has,
+    /// each after its parent. A body shared by several chains (a torso, a common base) is
+    /// listed once. For one body this is its chain.
+    pub fn joint_tree(&self, bodies: &[BodyId]) -> Vec<ChainBody> {
+        let mut tree: Vec<ChainBody> = Vec::new();
+        for &body in bodies {
+            let mut parent = None;
+            for mut b in self.joint_chain(body) {
+                match tree.iter().position(|t| t.id == b.id) {
+                    Some(i) => parent = Some(i),
+                    None => {
+                        b.parent = parent;
+                        tree.push(b);
+                        parent = Some(tree.len() - 1);
+                    }
+                }
+            }
+        }
+        tree
     }
 
     /// Every actuator as the model describes it, in id order.

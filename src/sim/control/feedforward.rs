@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::rates::scale_into;
 use super::UpdateLaw;
-use crate::ik::Kinematics;
+use crate::ik::{Kinematics, Pose, TaskRows};
 use crate::traj::GoalMotion;
 
 /// The buffers of [`FeedForward::goal_motion`], reused every tick.
@@ -13,6 +13,7 @@ pub struct FeedForward {
     task: DVector<f64>,
     ahead: DVector<f64>,
     jac_ahead: DMatrix<f64>,
+    poses: Vec<Pose>,
 }
 
 /// The targets' motion: velocity (rad/s) and acceleration (rad/s²), one per chain joint.
@@ -30,10 +31,12 @@ impl FeedForward {
             task: DVector::zeros(rows),
             ahead: DVector::zeros(nv),
             jac_ahead: DMatrix::zeros(rows, nv),
+            poses: Vec::new(),
         }
     }
 
-    /// Sets `out` from the goal's `motion`, through `jacobian`, the Jacobian at `target`
+    /// Sets `out` from the goals' `motions` (one per task of `tasks`), through `jacobian`, the
+    /// stacked Jacobian at `target`
     /// (unscaled in, rotation rows weighted out), each scaled into the rate limits as a whole.
     /// A joint at an end of this tick's `ranges` that its velocity would take it past is held,
     /// and the others take over. The velocity is taken half a tick back, as the integrator
@@ -43,7 +46,8 @@ impl FeedForward {
         &mut self,
         law: &UpdateLaw<'_>,
         kin: &mut dyn Kinematics,
-        motion: &GoalMotion,
+        tasks: &[TaskRows],
+        motions: &[GoalMotion],
         target: &DVector<f64>,
         ranges: &[(f64, f64)],
         jacobian: &mut DMatrix<f64>,
@@ -54,11 +58,9 @@ impl FeedForward {
             velocity,
             acceleration,
         } = out;
-        let rotation = jacobian.nrows() == 6;
-        scale_rotation_rows(jacobian, law.rotation_weight);
+        crate::ik::weight_task_rows(jacobian, tasks, law.rotation_weight);
         let floor = 1e-6 + extra_damping;
-        self.task.fill(0.0);
-        self.task.fixed_rows_mut::<3>(0).copy_from(&motion.velocity);
+        self.fill_task(tasks, motions, |m| &m.velocity);
         dls_or_zero(jacobian, &self.task, floor, velocity);
         // A joint held at the end of this tick's range cannot follow: the others take over.
         for _ in 0..target.len() {
@@ -75,10 +77,7 @@ impl FeedForward {
             }
             dls_or_zero(jacobian, &self.task, floor, velocity);
         }
-        self.task.fill(0.0);
-        self.task
-            .fixed_rows_mut::<3>(0)
-            .copy_from(&motion.acceleration);
+        self.fill_task(tasks, motions, |m| &m.acceleration);
         let speed = velocity.amax();
         if speed > 0.0 {
             // A step of 10⁻⁶ rad along q̇: the difference's own error (h·J̈q̇²) is far below
@@ -86,8 +85,14 @@ impl FeedForward {
             let h = 1e-6 / speed;
             self.ahead.copy_from(target);
             self.ahead.axpy(h, velocity, 1.0);
-            kin.evaluate(self.ahead.as_slice(), rotation, &mut self.jac_ahead);
-            scale_rotation_rows(&mut self.jac_ahead, law.rotation_weight);
+            self.poses.resize(tasks.len(), Pose::default());
+            kin.evaluate_tasks(
+                self.ahead.as_slice(),
+                tasks,
+                &mut self.jac_ahead,
+                &mut self.poses,
+            );
+            crate::ik::weight_task_rows(&mut self.jac_ahead, tasks, law.rotation_weight);
             self.jac_ahead -= &*jacobian;
             self.task.gemv(-1.0 / h, &self.jac_ahead, velocity, 1.0);
         }
@@ -100,17 +105,31 @@ impl FeedForward {
     }
 }
 
+impl FeedForward {
+    /// The task vector: each task's goal velocity (or acceleration, as `of` picks) in its
+    /// position rows, weighted as its rows are; nothing asked of its rotation rows.
+    fn fill_task(
+        &mut self,
+        tasks: &[TaskRows],
+        motions: &[GoalMotion],
+        of: impl Fn(&GoalMotion) -> &nalgebra::Vector3<f64>,
+    ) {
+        self.task.fill(0.0);
+        let mut row = 0;
+        for (task, motion) in tasks.iter().zip(motions) {
+            let mut rows = self.task.fixed_rows_mut::<3>(row);
+            rows.copy_from(of(motion));
+            if task.weight != 1.0 {
+                rows.scale_mut(task.weight.sqrt());
+            }
+            row += task.rows();
+        }
+    }
+}
+
 /// [`crate::linalg::dls_solve`], with no motion where `JJᵀ + μI` cannot be factored.
 fn dls_or_zero(jac: &DMatrix<f64>, x: &DVector<f64>, mu: f64, out: &mut DVector<f64>) {
     if !crate::linalg::dls_solve(jac, x, mu, out) {
         out.fill(0.0);
-    }
-}
-
-/// Multiplies the rotation rows of a 6-row Jacobian by `weight` (as [`crate::ik::linearize`]
-/// does).
-fn scale_rotation_rows(jac: &mut DMatrix<f64>, weight: f64) {
-    if jac.nrows() == 6 {
-        jac.rows_mut(3, 3).scale_mut(weight);
     }
 }

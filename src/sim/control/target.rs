@@ -8,7 +8,7 @@ use super::feedforward::{FeedForward, JointMotion};
 use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
 use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
 use super::UpdateLaw;
-use crate::ik::{self, IkError, Kinematics, Solver, SolverOptions, Target};
+use crate::ik::{self, IkError, Kinematics, Pose, Solver, SolverOptions, Target, TaskRows};
 use crate::linalg::{manipulability_in, smallest_singular_value};
 use crate::traj::GoalMotion;
 use crate::world::Proximity;
@@ -69,12 +69,26 @@ pub struct TargetUpdater {
     task_dim: usize,
     /// The damping of the metric the step is kept clear in (LM's own λ).
     metric_damping: f64,
+    /// The tasks' rows, stacked in the Jacobian and the residual: one task (3 or 6 rows), or
+    /// one per end effector.
+    tasks: Vec<TaskRows>,
+    /// Each task's end-effector pose at the last evaluation.
+    poses: Vec<Pose>,
 }
 
 impl TargetUpdater {
     /// An updater for `nv` joints and `rows` task rows (3 for position goals, 6 for poses).
     pub fn new(solver: &SolverOptions, rows: usize, nv: usize) -> TargetUpdater {
+        Self::for_tasks(solver, vec![TaskRows::one(rows == 6)], nv)
+    }
+
+    /// An updater for `nv` joints and several end effectors' tasks, their rows stacked in one
+    /// cost ([`ik::linearize_tasks`]).
+    pub fn for_tasks(solver: &SolverOptions, tasks: Vec<TaskRows>, nv: usize) -> TargetUpdater {
+        let rows = TaskRows::total(&tasks);
         TargetUpdater {
+            poses: vec![Pose::default(); tasks.len()],
+            tasks,
             solver: solver.build(),
             jacobian: DMatrix::zeros(rows, nv),
             residual: DVector::zeros(rows),
@@ -100,8 +114,8 @@ impl TargetUpdater {
         self.task_dim = dim;
     }
 
-    /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward `goal`,
-    /// moving as `motion` says, with the arm measured at `measured` (rad). Targets stay within
+    /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward `goals`
+    /// (one per task), moving as `motions` say, with the arm measured at `measured` (rad). Targets stay within
     /// `kin`'s joint ranges and `law.rates`, and with `law.avoidance` clear of the pairs
     /// `near` (measured at the targets `target` holds on entry); the returned
     /// [`TargetUpdate`] gives their motion, for feed-forward.
@@ -111,26 +125,31 @@ impl TargetUpdater {
         law: &UpdateLaw<'_>,
         kin: &mut dyn Kinematics,
         measured: &[f64],
-        goal: &Target,
-        motion: &GoalMotion,
+        goals: &[Target],
+        motions: &[GoalMotion],
         near: &[Proximity],
         target: &mut DVector<f64>,
     ) -> Result<TargetUpdate<'_>, IkError> {
+        debug_assert_eq!(goals.len(), self.tasks.len());
         self.previous.copy_from(target);
         reachable_ranges(kin.limits(), target, law.rates, law.dt, &mut self.ranges);
-        let extra_damping = self.solve(law, kin, measured, goal, target)?;
-        let rotation = self.jacobian.nrows() == 6;
+        let extra_damping = self.solve(law, kin, measured, goals, target)?;
         // Where the targets would go, and how they would move there: the goal's own velocity
         // and acceleration mapped through the Jacobian at the new targets when they follow the
         // goal (kinematic targets).
-        kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
-        let mut manipulability =
-            manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
+        kin.evaluate_tasks(
+            target.as_slice(),
+            &self.tasks,
+            &mut self.jacobian,
+            &mut self.poses,
+        );
+        let mut manipulability = self.manipulability(law);
         if law.options.kinematic_targets {
             self.feedforward.goal_motion(
                 law,
                 kin,
-                motion,
+                &self.tasks,
+                motions,
                 target,
                 &self.ranges,
                 &mut self.jacobian,
@@ -150,8 +169,13 @@ impl TargetUpdater {
             _ => None,
         };
         if bound != Bound::default() || blocked_by.is_some() {
-            kin.evaluate(target.as_slice(), rotation, &mut self.jacobian);
-            manipulability = manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
+            kin.evaluate_tasks(
+                target.as_slice(),
+                &self.tasks,
+                &mut self.jacobian,
+                &mut self.poses,
+            );
+            manipulability = self.manipulability(law);
         }
         // Kept for the next tick: the limits compare with what the targets did.
         self.last_velocity.copy_from(target);
@@ -164,6 +188,18 @@ impl TargetUpdater {
             manipulability,
             blocked_by,
         })
+    }
+
+    /// The manipulability of the Jacobian this updater holds (unweighted), in the task's own
+    /// dimension: the rotation rows weighted as the IK weighs them, and with several tasks
+    /// each task's rows by √weight.
+    fn manipulability(&self, law: &UpdateLaw<'_>) -> f64 {
+        if let [_] = self.tasks.as_slice() {
+            return manipulability_in(&self.jacobian, law.rotation_weight, self.task_dim);
+        }
+        let mut weighted = self.jacobian.clone();
+        ik::weight_task_rows(&mut weighted, &self.tasks, law.rotation_weight);
+        manipulability_in(&weighted, 1.0, self.task_dim)
     }
 
     /// Keeps this tick's step clear of the pairs `near` ([`keep_clear`]); where a pair held it
@@ -205,14 +241,11 @@ impl TargetUpdater {
                 (ranges.lower[k], ranges.upper[k])
             };
         }
-        let rotation = self.jacobian.nrows() == 6;
         let (jacobian, damping) = (&mut self.jacobian, self.metric_damping);
+        let (tasks, poses) = (&self.tasks, &mut self.poses);
         let metric = || {
-            kin.evaluate(target.as_slice(), rotation, jacobian);
-            if rotation {
-                let mut rows = jacobian.rows_mut(3, 3);
-                rows *= law.rotation_weight;
-            }
+            kin.evaluate_tasks(target.as_slice(), tasks, jacobian, poses);
+            ik::weight_task_rows(jacobian, tasks, law.rotation_weight);
             jacobian.tr_mul(jacobian) + DMatrix::identity(n, n) * damping
         };
         let blocked = keep_clear(&mut self.step, metric, near, avoidance, dt, &rates, &ranges);
@@ -235,7 +268,7 @@ impl TargetUpdater {
         law: &UpdateLaw<'_>,
         kin: &mut dyn Kinematics,
         measured: &[f64],
-        goal: &Target,
+        goals: &[Target],
         target: &mut DVector<f64>,
     ) -> Result<f64, IkError> {
         let opts = &law.options;
@@ -248,19 +281,26 @@ impl TargetUpdater {
         } else {
             target.copy_from_slice(measured);
         }
-        let rotation = self.jacobian.nrows() == 6;
         let mut moved = false;
         let mut extra_damping = 0.0;
         for update in 0..law.updates() {
-            let pose = if opts.jacobian_at_goal {
-                kin.evaluate_at(target.as_slice(), &goal.position, &mut self.jacobian)
-            } else {
-                kin.evaluate(target.as_slice(), rotation, &mut self.jacobian)
-            };
-            ik::linearize(
-                goal,
-                &pose.position,
-                &pose.orientation,
+            match (opts.jacobian_at_goal, goals) {
+                // The blog's Jacobian at the goal (one task).
+                (true, [goal]) => {
+                    self.poses[0] =
+                        kin.evaluate_at(target.as_slice(), &goal.position, &mut self.jacobian)
+                }
+                _ => kin.evaluate_tasks(
+                    target.as_slice(),
+                    &self.tasks,
+                    &mut self.jacobian,
+                    &mut self.poses,
+                ),
+            }
+            ik::linearize_tasks(
+                goals,
+                &self.poses,
+                &self.tasks,
                 law.rotation_weight,
                 &mut self.jacobian,
                 &mut self.residual,
@@ -268,7 +308,8 @@ impl TargetUpdater {
             if update == 0 && opts.singularity_damping {
                 extra_damping = singularity_damping(smallest_singular_value(&self.jacobian));
             }
-            if opts.hold_below_tol && (goal.position - pose.position).norm() < law.tol {
+            let within = |(g, p): (&Target, &Pose)| (g.position - p.position).norm() < law.tol;
+            if opts.hold_below_tol && goals.iter().zip(&self.poses).all(within) {
                 break;
             }
             let mut dq = self
