@@ -76,9 +76,13 @@ pub struct ArmSpec {
 pub struct Arm {
     /// The model.
     pub model: Model,
-    /// The point the IK steers.
+    /// The point the IK steers: the first task's, when a trajectory steers several.
     pub ee: EndEffector,
+    /// Every end effector a trajectory steers ([`Arm::load_for`]): `ee` alone for a
+    /// trajectory of one.
+    pub ees: Vec<EndEffector>,
     /// The servo of each joint of the end effector's chain, root first: the arm's joints.
+    /// With several end effectors, the union of their chains ([`crate::drive::arm_tree`]).
     pub servos: Vec<JointDrive>,
     /// Whether this is the built-in UR5e, for which the built-in trajectories were written.
     pub builtin: bool,
@@ -131,7 +135,25 @@ impl Arm {
             return Err(Error::Model("the model has no joints to drive".into()));
         }
         let ee = EndEffector::find(&model, &spec.body, spec.site.as_deref())?;
-        let chain = crate::drive::arm_chain(&model, ee.body(&model))?;
+        Self::steering(model, vec![ee], spec.model == ModelSource::Builtin)
+    }
+
+    /// [`Arm::load`] for `traj`: a trajectory of several tasks names its end effectors
+    /// itself (then `spec`'s body and site are not used), and the arm is the union of their
+    /// chains.
+    pub fn load_for(spec: &ArmSpec, traj: &Trajectory) -> Result<Arm, Error> {
+        if traj.tasks.is_empty() {
+            return Self::load(spec);
+        }
+        let model = spec.model.load()?;
+        let ees = EndEffector::of_tasks(&model, traj)?;
+        Self::steering(model, ees, spec.model == ModelSource::Builtin)
+    }
+
+    /// The arm of `model` that moves the end effectors `ees`.
+    fn steering(model: Model, ees: Vec<EndEffector>, builtin: bool) -> Result<Arm, Error> {
+        let bodies: Vec<_> = ees.iter().map(|e| e.body(&model)).collect();
+        let chain = crate::drive::arm_tree(&model, &bodies)?;
         if model.nu() == 0 {
             return Err(Error::Model(
                 "the model has no actuators: simrun drives the arm's joints through position servos"
@@ -141,9 +163,10 @@ impl Arm {
         let servos = crate::drive::chain_drives(&model, &chain)?;
         Ok(Arm {
             model,
-            ee,
+            ee: ees[0],
+            ees,
             servos,
-            builtin: spec.model == ModelSource::Builtin,
+            builtin,
         })
     }
 
@@ -196,7 +219,8 @@ impl Arm {
 
     /// The end effector as reports name it: `body B`, or `site S on body B`.
     pub fn describe_end_effector(&self) -> String {
-        self.ee.describe(&self.model)
+        let all: Vec<String> = self.ees.iter().map(|e| e.describe(&self.model)).collect();
+        all.join("; ")
     }
 
     /// Checks that `q` has one value per chain joint.

@@ -4,6 +4,7 @@ use nalgebra::{DMatrix, Unit, UnitQuaternion, Vector3};
 
 use crate::ik::{Kinematics, Pose, TaskRows};
 use crate::mj::{BodyId, ChainBody, Data, JointKind, Model, SiteId};
+use crate::traj::{Frame, Trajectory};
 use crate::Error;
 
 /// The point the IK steers: a body's frame or a site.
@@ -36,6 +37,27 @@ impl EndEffector {
                     available: model.body_names(),
                 }),
         }
+    }
+
+    /// The frames `traj`'s tasks name, found in `model`: one end effector per task, each
+    /// named once.
+    pub fn of_tasks(model: &Model, traj: &Trajectory) -> Result<Vec<EndEffector>, Error> {
+        let mut found = Vec::new();
+        for task in &traj.tasks {
+            let e = match &task.frame {
+                Frame::Site(s) => EndEffector::find(model, "", Some(s))?,
+                Frame::Body(b) => EndEffector::find(model, b, None)?,
+            };
+            if found.contains(&e) {
+                return Err(Error::Trajectory(format!(
+                    "trajectory {} has two tasks for {}: give each end effector one task",
+                    traj.name,
+                    task.frame.describe()
+                )));
+            }
+            found.push(e);
+        }
+        Ok(found)
     }
 
     /// As reports name it: `body B`, or `site S on body B`.
@@ -143,7 +165,10 @@ impl ArmKinematics {
             .iter()
             .zip(&bodies)
             .map(|(e, b)| Tip {
-                body: chain.iter().position(|c| c.id == *b).expect("a tip is in its chain"),
+                body: chain
+                    .iter()
+                    .position(|c| c.id == *b)
+                    .expect("a tip is in its chain"),
                 frame: match e {
                     EndEffector::Body(_) => (Vector3::zeros(), UnitQuaternion::identity()),
                     EndEffector::Site(s) => model.site_frame(*s),

@@ -169,7 +169,6 @@ fn figure(
         .collect();
     crate::render::pose_figure(
         &mut arm.model,
-        arm.ee,
         c.gl,
         &panels,
         &target.position,

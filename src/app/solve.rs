@@ -134,7 +134,6 @@ fn solve_with_figure(
     // printed anything.
     crate::render::pose_figure(
         &mut arm.model,
-        arm.ee,
         gl,
         &[
             (&start_qpos, start_label.as_str()),

@@ -405,7 +405,9 @@ pub fn weight_task_rows(jacobian: &mut DMatrix<f64>, tasks: &[TaskRows], rotatio
             jacobian.rows_mut(row + 3, 3).scale_mut(rotation_weight);
         }
         if task.weight != 1.0 {
-            jacobian.rows_mut(row, task.rows()).scale_mut(task.weight.sqrt());
+            jacobian
+                .rows_mut(row, task.rows())
+                .scale_mut(task.weight.sqrt());
         }
         row += task.rows();
     }

@@ -35,10 +35,10 @@ const MAX_GEOM: i32 = 2000;
 /// What is drawn on top of the model's own geoms in one frame.
 #[derive(Debug, Clone, Default)]
 pub struct Decorations<'a> {
-    /// A translucent sphere at the goal, for models without their own `goal` mocap body (m).
-    pub goal_marker: Option<Vector3<f64>>,
-    /// The end effector's recent path, oldest first (m); drawn as a line that fades with age.
-    pub trail: &'a [Vector3<f64>],
+    /// A translucent sphere at each goal the model's own `goal` mocap body does not show (m).
+    pub goal_markers: &'a [Vector3<f64>],
+    /// Each end effector's recent path, oldest first (m); drawn as a line that fades with age.
+    pub trails: &'a [&'a [Vector3<f64>]],
     /// Text drawn in the top-left corner with MuJoCo's own font; lines separated by `\n`.
     pub overlay: Option<&'a str>,
 }
@@ -263,7 +263,7 @@ impl Renderer<'_> {
     /// Appends decoration geoms to the scene, never beyond its capacity.
     fn add_decorations(&mut self, decor: &Decorations) {
         let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-        if let Some(goal) = decor.goal_marker {
+        for goal in decor.goal_markers {
             let size = [0.045, 0.0, 0.0];
             self.push_geom(|g| {
                 // SAFETY: g points to a scene geom slot; the arrays hold 3, 3, 9 and 4 values.
@@ -279,8 +279,16 @@ impl Renderer<'_> {
                 }
             });
         }
-        let n = decor.trail.len();
-        for (i, pair) in decor.trail.windows(2).enumerate() {
+        for trail in decor.trails {
+            self.add_trail(trail);
+        }
+    }
+
+    /// One end effector's trail: a line from its oldest point to its newest, fading with age.
+    fn add_trail(&mut self, trail: &[Vector3<f64>]) {
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let n = trail.len();
+        for (i, pair) in trail.windows(2).enumerate() {
             // Newest segments opaque, the oldest nearly invisible.
             let age = 1.0 - (i + 1) as f32 / n as f32;
             let rgba = [

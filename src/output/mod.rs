@@ -282,6 +282,18 @@ impl MetricsCsv {
                 if with.1 {
                     header.push("clearance".into());
                 }
+                // Several tasks: one group of columns each, after the worst task's above.
+                for (i, task) in r.tasks.iter().enumerate() {
+                    header.extend(
+                        [
+                            "ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z", "error",
+                        ]
+                        .map(|c| format!("task{i}_{c}")),
+                    );
+                    if task.rot_error.is_some() {
+                        header.push(format!("task{i}_rot_error"));
+                    }
+                }
                 writeln!(w, "{}", header.join(","))?;
                 *self.with_rotation.insert(with)
             }
@@ -303,6 +315,15 @@ impl MetricsCsv {
         }
         if with_clearance {
             write!(w, ",{}", r.clearance.unwrap_or(f64::INFINITY))?;
+        }
+        for task in r.tasks {
+            for v in task.ee.iter().chain(task.goal.iter()) {
+                write!(w, ",{v}")?;
+            }
+            write!(w, ",{}", task.error)?;
+            if let Some(rot) = task.rot_error {
+                write!(w, ",{rot}")?;
+            }
         }
         writeln!(w)
     }

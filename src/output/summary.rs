@@ -149,8 +149,11 @@ pub struct Summary {
     pub mujoco_version: String,
     /// The run's parameters.
     pub parameters: Parameters,
-    /// Its summary figures.
+    /// Its summary figures: with several tasks, the worst task's at each tick.
     pub metrics: Metrics,
+    /// Each task's figures, for a trajectory of several tasks (absent for one).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<crate::sim::TaskMetrics>,
     /// Frames rendered.
     pub frames: usize,
     /// The GIF's file name, when rendered.

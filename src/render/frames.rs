@@ -27,7 +27,7 @@ type Frame = Arc<Vec<u8>>;
 pub fn render_frames(
     job: &RenderJob<'_>,
     mut renderer: Renderer<'_>,
-    ee: EndEffector,
+    ees: &[EndEffector],
     frames: &[FrameState],
     times: &mut RenderTimes,
 ) -> Result<GlBackend, Error> {
@@ -42,7 +42,7 @@ pub fn render_frames(
     let model = renderer.model();
     let mocap = model.body("goal").and_then(|b| model.mocap_index(b));
     let palette_started = Instant::now();
-    let training = palette_training(&mut renderer, ee, frames, mocap, job.overlay, fps)?;
+    let training = palette_training(&mut renderer, ees, frames, mocap, job.overlay, fps)?;
     let palette_s = palette_started.elapsed().as_secs_f64();
     let gif_writer = GifWriter::new(job.gif, width, height)?.with_palette_training(training);
     let (mut mp4_writer, mp4_feed) = match job.mp4 {
@@ -77,7 +77,7 @@ pub fn render_frames(
         let drawn = draw_frames(
             job,
             &mut renderer,
-            ee,
+            ees,
             frames,
             mocap,
             &gif_delays,
@@ -196,19 +196,24 @@ struct Queues {
 fn draw_frames<'m>(
     job: &RenderJob<'_>,
     renderer: &mut Renderer<'m>,
-    ee: EndEffector,
+    ees: &[EndEffector],
     frames: &[FrameState],
     mocap: Option<usize>,
     gif_delays: &[Option<u16>],
     queues: &Queues,
     progress: &mut Progress,
 ) -> Result<Drawing, Error> {
-    // The trail of every frame, so that any context can draw any frame.
+    // The trails of every frame, so that any context can draw any frame: each end
+    // effector's path.
     let mut data = Data::new(renderer.model());
-    let path: Vec<Vector3<f64>> = frames
-        .iter()
-        .map(|f| pose(&mut data, ee, f, mocap))
-        .collect();
+    let mut paths: Vec<Vec<Vector3<f64>>> = vec![Vec::with_capacity(frames.len()); ees.len()];
+    let mut at = Vec::new();
+    for f in frames {
+        pose(&mut data, ees, f, mocap, &mut at);
+        for (path, p) in paths.iter_mut().zip(&at) {
+            path.push(*p);
+        }
+    }
     let trail = trail_frames(job.fps);
     let contexts = Contexts {
         first: renderer,
@@ -217,11 +222,15 @@ fn draw_frames<'m>(
     };
     let draw = |renderer: &mut Renderer<'m>, data: &mut Data<'m>, k: usize| {
         let frame = &frames[k];
-        let ee_pos = pose(data, ee, frame, mocap);
+        let mut ee_pos = Vec::with_capacity(ees.len());
+        pose(data, ees, frame, mocap, &mut ee_pos);
         let overlay = job.overlay.then(|| overlay_text(frame, &ee_pos));
+        let trails: Vec<&[Vector3<f64>]> = (paths.iter())
+            .map(|p| &p[(k + 1).saturating_sub(trail)..=k])
+            .collect();
         let decor = Decorations {
-            goal_marker: mocap.is_none().then_some(frame.goal),
-            trail: &path[(k + 1).saturating_sub(trail)..=k],
+            goal_markers: frame.goal_markers(mocap.is_some()),
+            trails: &trails,
             overlay: overlay.as_deref(),
         };
         let mut rgb = Vec::new();
@@ -268,7 +277,7 @@ fn deliver<T>(queue: &SyncSender<T>, mut item: T, stop: &crate::Stop) -> bool {
 /// writer), whose marker is lit from where the goal starts, unlike any later one.
 fn palette_training(
     renderer: &mut Renderer<'_>,
-    ee: EndEffector,
+    ees: &[EndEffector],
     frames: &[FrameState],
     mocap: Option<usize>,
     overlay: bool,
@@ -281,17 +290,22 @@ fn palette_training(
     picks.dedup();
     let mut data = Data::new(renderer.model());
     let (mut decorated, mut plain) = (Vec::new(), Vec::new());
+    let mut at = Vec::new();
     for k in picks {
         let first = (k + 1).saturating_sub(trail_frames(fps));
-        let trail: Vec<Vector3<f64>> = frames[first..=k]
-            .iter()
-            .map(|f| pose(&mut data, ee, f, mocap))
-            .collect();
+        let mut paths: Vec<Vec<Vector3<f64>>> = vec![Vec::new(); ees.len()];
+        for f in &frames[first..=k] {
+            pose(&mut data, ees, f, mocap, &mut at);
+            for (path, p) in paths.iter_mut().zip(&at) {
+                path.push(*p);
+            }
+        }
         let frame = &frames[k];
-        let text = overlay.then(|| overlay_text(frame, &trail[trail.len() - 1]));
+        let text = overlay.then(|| overlay_text(frame, &at));
+        let trails: Vec<&[Vector3<f64>]> = paths.iter().map(Vec::as_slice).collect();
         let decor = Decorations {
-            goal_marker: mocap.is_none().then_some(frame.goal),
-            trail: &trail,
+            goal_markers: frame.goal_markers(mocap.is_some()),
+            trails: &trails,
             overlay: text.as_deref(),
         };
         renderer.render_decorated(&mut data, &decor, &mut decorated)?;

@@ -94,6 +94,7 @@ pub fn frame_the_motion(model: &Model, frames: &[FrameState], spec: &CameraSpec)
             include(data.body_pos(body));
         }
         include(frame.goal);
+        frame.goals.iter().copied().for_each(&mut include);
     }
     include(Vector3::zeros());
     let centre = (lo + hi) / 2.0;
@@ -116,7 +117,6 @@ const PANEL: (u32, u32) = (640, 480);
 /// panel. Returns what GL rendered with (`GL_RENDERER`, `GL_VERSION`).
 pub fn pose_figure(
     model: &mut Model,
-    ee: EndEffector,
     gl: crate::mj::GlRequest,
     poses: &[(&[f64], &str)],
     goal: &Vector3<f64>,
@@ -146,10 +146,10 @@ pub fn pose_figure(
     let mut figure = vec![0u8; 3 * width * height];
     let mut panel = Vec::new();
     for (k, (state, (_, caption))) in states.iter().zip(poses).enumerate() {
-        pose(&mut data, ee, state, mocap);
+        place(&mut data, state, mocap);
         let decor = Decorations {
-            goal_marker: mocap.is_none().then_some(*goal),
-            trail: &[],
+            goal_markers: state.goal_markers(mocap.is_some()),
+            trails: &[],
             overlay: Some(caption),
         };
         renderer.render_decorated(&mut data, &decor, &mut panel)?;
@@ -177,26 +177,35 @@ pub fn pose_figure(
     Ok(renderer.gl_renderer().to_string())
 }
 
-/// Puts `data` in `frame`'s state (the goal body too, when the model has one) and returns
-/// the end effector's position.
-fn pose(
-    data: &mut Data<'_>,
-    ee: EndEffector,
-    frame: &FrameState,
-    mocap: Option<usize>,
-) -> Vector3<f64> {
+/// Puts `data` in `frame`'s state (the goal body too, when the model has one).
+fn place(data: &mut Data<'_>, frame: &FrameState, mocap: Option<usize>) {
     data.qpos_mut().copy_from_slice(&frame.qpos);
     if let Some(i) = mocap {
         data.set_mocap_pos(i, &frame.goal);
     }
     data.kinematics_for_render();
-    ee.pose(data).position
 }
 
-fn overlay_text(frame: &FrameState, ee_pos: &Vector3<f64>) -> String {
-    format!(
-        "t = {:.2} s\nerror = {:.1} mm",
-        frame.t,
-        (frame.goal - ee_pos).norm() * 1e3
-    )
+/// Puts `data` in `frame`'s state and writes each end effector's position into `out`.
+fn pose(
+    data: &mut Data<'_>,
+    ees: &[EndEffector],
+    frame: &FrameState,
+    mocap: Option<usize>,
+    out: &mut Vec<Vector3<f64>>,
+) {
+    place(data, frame, mocap);
+    out.clear();
+    out.extend(ees.iter().map(|ee| ee.pose(data).position));
+}
+
+/// The overlay: the time and the error (the worst task's, with several).
+fn overlay_text(frame: &FrameState, ee_pos: &[Vector3<f64>]) -> String {
+    let error = frame
+        .goal_markers(false)
+        .iter()
+        .zip(ee_pos)
+        .map(|(g, e)| (g - e).norm())
+        .fold(0.0, f64::max);
+    format!("t = {:.2} s\nerror = {:.1} mm", frame.t, error * 1e3)
 }

@@ -23,10 +23,10 @@ pub use params::{
 
 use crate::drive::JointDrive;
 use crate::ik::{rotation_error, Kinematics, Pose, Target};
-use crate::traj::GoalMotion;
 use crate::kin::{ArmKinematics, EndEffector};
 use crate::mj::GeomId;
 use crate::mj::{Data, Model};
+use crate::traj::GoalMotion;
 use crate::traj::Trajectory;
 use crate::world::{Clearance, Surroundings};
 use crate::{Error, Stop};
@@ -127,25 +127,10 @@ pub fn end_effectors(
     traj: &Trajectory,
     ee: EndEffector,
 ) -> Result<Vec<EndEffector>, Error> {
-    if traj.tasks.is_empty() {
-        return Ok(vec![ee]);
+    match traj.tasks.is_empty() {
+        true => Ok(vec![ee]),
+        false => EndEffector::of_tasks(model, traj),
     }
-    let mut found = Vec::new();
-    for task in &traj.tasks {
-        let e = match &task.frame {
-            crate::traj::Frame::Site(s) => EndEffector::find(model, "", Some(s))?,
-            crate::traj::Frame::Body(b) => EndEffector::find(model, b, None)?,
-        };
-        if found.contains(&e) {
-            return Err(Error::Trajectory(format!(
-                "trajectory {} has two tasks for {}: give each end effector one task",
-                traj.name,
-                task.frame.describe()
-            )));
-        }
-        found.push(e);
-    }
-    Ok(found)
 }
 
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
@@ -596,7 +581,9 @@ impl<'a> ClosedLoop<'a> {
     /// Adds this tick to the summary and hands it to `observer`. With several tasks the
     /// tick's end effector, goal and errors are the worst task's.
     fn record(&mut self, t: f64, observer: &mut dyn Observer) -> Result<(), Error> {
-        for ((sample, goal), measured) in self.samples.iter_mut().zip(&self.goals).zip(&self.measured) {
+        for ((sample, goal), measured) in
+            self.samples.iter_mut().zip(&self.goals).zip(&self.measured)
+        {
             *sample = TaskSample {
                 ee: measured.position,
                 goal: goal.position,

@@ -158,6 +158,21 @@ pub struct FrameState {
     pub goals: Vec<Vector3<f64>>,
 }
 
+impl FrameState {
+    /// The goals drawn as markers: every task's, less the first where the model's own `goal`
+    /// mocap body shows it (`mocap`).
+    pub fn goal_markers(&self, mocap: bool) -> &[Vector3<f64>] {
+        let all = match self.goals.is_empty() {
+            true => std::slice::from_ref(&self.goal),
+            false => &self.goals,
+        };
+        match mocap {
+            true => &all[1..],
+            false => all,
+        }
+    }
+}
+
 /// Result of [`simulate`]: everything the run produced, kept in memory.
 #[derive(Debug, Clone)]
 pub struct SimResult {

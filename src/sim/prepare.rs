@@ -86,17 +86,17 @@ impl<'a> ClosedLoop<'a> {
                 report: PlanReport::direct(),
             },
             false => plan_approach(
-            params,
-            &kin,
-            &mut clearance,
-            &data,
-            traj,
-            &rates,
-            target.as_slice(),
-            &drives,
-            posture.as_ref(),
-            updater.task_dimension(),
-        ),
+                params,
+                &kin,
+                &mut clearance,
+                &data,
+                traj,
+                &rates,
+                target.as_slice(),
+                &drives,
+                posture.as_ref(),
+                updater.task_dimension(),
+            ),
         };
         // The move takes whole ticks: the path starts at the first tick after it.
         let approach_ticks = plan

@@ -59,7 +59,7 @@ pub fn write_contact_sheet<'m>(
             renderer.render_decorated(
                 data,
                 &crate::mj::Decorations {
-                    goal_marker: mocap.is_none().then_some(f.goal),
+                    goal_markers: f.goal_markers(mocap.is_some()),
                     ..Default::default()
                 },
                 &mut tile,

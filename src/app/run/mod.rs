@@ -115,6 +115,8 @@ pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
 struct Prepared {
     model: crate::mj::Model,
     ee: crate::kin::EndEffector,
+    /// Every end effector the trajectory steers (`ee` first).
+    ees: Vec<crate::kin::EndEffector>,
     setup: crate::arm::Setup,
     params: sim::LoopParams,
     fixed_camera: Option<crate::mj::CameraId>,
@@ -127,7 +129,7 @@ struct Prepared {
 /// Loads the arm and settles the trajectory, start pose, posture, camera, plot font and the
 /// model's offscreen size.
 fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
-    let mut arm = Arm::load(&cfg.arm)?;
+    let mut arm = Arm::load_for(&cfg.arm, &cfg.trajectory)?;
     let setup = arm.setup(&cfg.trajectory)?;
     if cfg.verbose {
         eprintln!("simrun: starting from {}", setup.start_from);
@@ -172,10 +174,11 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
     let rates = sim::rate_limits(&arm.servos, &cfg.params)?;
     let joint_axes = joint_axes(&arm.servos);
     let model_info = model_info(cfg, &arm, &setup);
-    let Arm { model, ee, .. } = arm;
+    let Arm { model, ee, ees, .. } = arm;
     Ok(Prepared {
         model,
         ee,
+        ees,
         setup,
         params,
         fixed_camera,
@@ -295,7 +298,7 @@ fn render(
         threads: cfg.render_threads,
     };
     let mut times = RenderTimes::default();
-    let backend = render_frames(&job, renderer, prepared.ee, frames, &mut times)?;
+    let backend = render_frames(&job, renderer, &prepared.ees, frames, &mut times)?;
     Ok((
         Rendered {
             gif,
@@ -351,6 +354,7 @@ fn write(
             rendered.as_ref(),
         ),
         metrics: metrics.clone(),
+        tasks: metrics.tasks.clone(),
         frames: frames.len(),
         gif: file_name(rendered.as_ref().map(|r| &r.gif)),
         mp4: file_name(rendered.as_ref().and_then(|r| r.mp4.as_ref())),
