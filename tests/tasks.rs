@@ -1,0 +1,339 @@
+//! Several end effectors at once (issue 24): the tasks of a trajectory file are terms of one
+//! cost over the union of their chains, and the pairs between the chains are kept apart like
+//! any other. Scenes of our own: `models/two_ur5e.xml` and `tests/models/torso_two_arms.xml`.
+
+mod common;
+
+use nalgebra::DMatrix;
+use simrun::ik::{Kinematics, Pose, TaskRows};
+use simrun::kin::{ArmKinematics, EndEffector};
+use simrun::mj::{Data, GeomId, Model};
+use simrun::sim::{simulate, LoopParams, SimResult, Status};
+use simrun::traj::Trajectory;
+
+fn two_ur5e() -> Model {
+    Model::from_xml_path(&common::repo().join("models/two_ur5e.xml")).expect("the scene loads")
+}
+
+fn torso() -> Model {
+    Model::from_xml_path(&common::repo().join("tests/models/torso_two_arms.xml"))
+        .expect("the torso model loads")
+}
+
+fn trajectory(name: &str) -> Trajectory {
+    Trajectory::from_file(&common::repo().join("trajectories").join(name)).expect("it parses")
+}
+
+/// A run of `traj`'s tasks from the model's home keyframe.
+fn run(model: &Model, traj: &Trajectory) -> SimResult {
+    let start = model.key_qpos(model.key("home").expect("a home keyframe"));
+    let first = EndEffector::of_tasks(model, traj).expect("the tasks' frames")[0];
+    simulate(model, traj, first, &start, &LoopParams::default()).expect("the run completes")
+}
+
+/// The deepest overlap (m, ≥ 0) between geoms other than the floor, by MuJoCo's own collision
+/// detection, over every logged tick's joint positions.
+fn deepest_overlap(model: &Model, result: &SimResult, joints: &[usize]) -> f64 {
+    let floor = (0..model.ngeom())
+        .map(GeomId)
+        .find(|g| model.geom_name(*g) == "floor");
+    let mut data = Data::new(model);
+    data.qpos_mut()
+        .copy_from_slice(&model.key_qpos(model.key("home").unwrap()));
+    let mut deepest = 0.0f64;
+    for tick in &result.ticks {
+        for (&adr, &q) in joints.iter().zip(&tick.q) {
+            data.qpos_mut()[adr] = q;
+        }
+        data.collide();
+        for c in data
+            .contacts()
+            .filter(|c| floor.is_none_or(|f| !c.geoms.contains(&f)))
+        {
+            deepest = deepest.max(-c.distance);
+        }
+    }
+    deepest
+}
+
+#[test]
+fn two_arms_each_track_their_own_circle_in_one_solve() {
+    let model = two_ur5e();
+    let traj = trajectory("two_circles.toml");
+    assert_eq!(traj.tasks.len(), 2);
+    let result = run(&model, &traj);
+    let m = &result.metrics;
+    assert_eq!(m.tasks.len(), 2, "one figure set per task");
+    for task in &m.tasks {
+        let rms = task.metrics.rms_error_after_1s.unwrap();
+        eprintln!(
+            "two circles: {} RMS after 1 s {:.4} mm",
+            task.name,
+            rms * 1e3
+        );
+        assert!(rms <= 1e-4, "{}: RMS {:.4} mm", task.name, rms * 1e3);
+        assert_eq!(task.metrics.status, Status::Reached, "{}", task.name);
+    }
+    assert_eq!(m.tasks[0].name, "left/attachment_site");
+    assert!(m.tasks[1].end_effector.contains("right/wrist_3_link"));
+    // The top-level figures are the worst task's at each tick: never better than any task's.
+    let worst = m
+        .tasks
+        .iter()
+        .map(|t| t.metrics.max_error_after_1s.unwrap());
+    assert_eq!(m.max_error_after_1s.unwrap(), worst.fold(0.0, f64::max));
+    // Both arms moved: twelve joints, each arm's own by about its circle.
+    let (first, last) = (&result.ticks[0], result.ticks.last().unwrap());
+    assert_eq!(first.q.len(), 12);
+    assert_eq!(first.tasks.len(), 2);
+    for (arm, joints) in [("left", 0..6), ("right", 6..12)] {
+        let moved: f64 = joints
+            .clone()
+            .map(|k| (result.ticks[500].q[k] - first.q[k]).abs())
+            .sum();
+        assert!(moved > 0.05, "the {arm} arm moved {moved} rad");
+    }
+    for task in &last.tasks {
+        assert!(task.error <= 1e-4, "final error {}", task.error);
+    }
+}
+
+#[test]
+fn two_hands_sent_to_one_point_stop_at_the_margin_and_the_status_names_the_pair() {
+    let model = two_ur5e();
+    let traj = trajectory("hands_meet.toml");
+    let result = run(&model, &traj);
+    let m = &result.metrics;
+    assert_eq!(m.status, Status::Blocked, "{:?}", m.status);
+    let pair = m.blocked_by.as_ref().expect("the blocking pair");
+    let sides: Vec<&str> = pair
+        .bodies
+        .iter()
+        .map(|b| &b[..b.find('/').unwrap()])
+        .collect();
+    assert!(
+        sides.contains(&"left") && sides.contains(&"right"),
+        "a pair between the arms blocked them: {:?}",
+        pair.bodies
+    );
+    let margin = LoopParams::default().avoidance.unwrap().margin;
+    assert!(
+        (pair.distance - margin).abs() < 1e-3,
+        "held at the margin: {}",
+        pair.distance
+    );
+    for task in &m.tasks {
+        assert_eq!(task.metrics.status, Status::Blocked, "{}", task.name);
+        assert!(
+            task.metrics.final_error > 0.01,
+            "{} cannot be there",
+            task.name
+        );
+    }
+    let bodies: Vec<_> = EndEffector::of_tasks(&model, &traj)
+        .unwrap()
+        .iter()
+        .map(|e| e.body(&model))
+        .collect();
+    let joints: Vec<usize> = simrun::drive::arm_tree(&model, &bodies)
+        .unwrap()
+        .iter()
+        .flat_map(|b| b.joints.iter().map(|j| j.qpos_adr))
+        .collect();
+    let deepest = deepest_overlap(&model, &result, &joints);
+    eprintln!(
+        "hands sent to one point: blocked by {:?} at {:.2} mm, deepest overlap {:.3} mm",
+        pair.bodies,
+        pair.distance * 1e3,
+        deepest * 1e3
+    );
+    assert!(
+        deepest <= 1e-3,
+        "the hands overlap by {:.2} mm",
+        deepest * 1e3
+    );
+}
+
+/// The torso's waist moves both hands: the tree lists it once, both tasks' Jacobians have its
+/// column, and the stacked kinematics agree with MuJoCo's and with finite differences.
+#[test]
+fn a_shared_waist_is_one_joint_of_both_tasks_and_the_stacked_kinematics_are_exact() {
+    let model = torso();
+    let ees = [
+        EndEffector::find(&model, "", Some("l_tip")).unwrap(),
+        EndEffector::find(&model, "", Some("r_tip")).unwrap(),
+    ];
+    let mut kin = ArmKinematics::tasks(&model, &ees).unwrap();
+    assert_eq!(kin.joints(), 9, "the waist once, four joints per arm");
+    let q = [0.3, 0.5, 0.1, 0.8, 0.2, 0.2, -0.4, 1.1, -0.3];
+    let tasks = [TaskRows::one(true), TaskRows::one(false)];
+    let mut jac = DMatrix::zeros(9, 9);
+    let mut poses = [Pose::default(); 2];
+    kin.evaluate_tasks(&q, &tasks, &mut jac, &mut poses);
+    // Against MuJoCo's forward kinematics (the model's joints are the tree's, in order).
+    let mut data = Data::new(&model);
+    data.qpos_mut().copy_from_slice(&q);
+    data.kinematics();
+    for (e, pose) in ees.iter().zip(&poses) {
+        let mj = e.pose(&data);
+        assert!((mj.position - pose.position).norm() < 1e-12);
+        assert!(mj.orientation.angle_to(&pose.orientation) < 1e-9);
+    }
+    // Against central differences of the poses; a joint of one arm moves only its hand.
+    let h = 1e-6;
+    for k in 0..9 {
+        let (mut a, mut b) = (q, q);
+        a[k] += h;
+        b[k] -= h;
+        let mut pa = [Pose::default(); 2];
+        let mut pb = [Pose::default(); 2];
+        let mut scratch = DMatrix::zeros(9, 9);
+        kin.evaluate_tasks(&a, &tasks, &mut scratch, &mut pa);
+        kin.evaluate_tasks(&b, &tasks, &mut scratch, &mut pb);
+        let left = (pa[0].position - pb[0].position) / (2.0 * h);
+        let right = (pa[1].position - pb[1].position) / (2.0 * h);
+        let spin = (pb[0].orientation.inverse() * pa[0].orientation).scaled_axis() / (2.0 * h);
+        let spin = pb[0].orientation * spin;
+        for r in 0..3 {
+            assert!((jac[(r, k)] - left[r]).abs() < 1e-6, "left row {r} col {k}");
+            assert!(
+                (jac[(3 + r, k)] - spin[r]).abs() < 1e-6,
+                "left rot {r} col {k}"
+            );
+            assert!(
+                (jac[(6 + r, k)] - right[r]).abs() < 1e-6,
+                "right row {r} col {k}"
+            );
+        }
+        let own = match k {
+            0 => "both",
+            1..=4 => "left",
+            _ => "right",
+        };
+        let moves = |rows: std::ops::Range<usize>| rows.into_iter().any(|r| jac[(r, k)] != 0.0);
+        assert_eq!(moves(0..3), own != "right", "joint {k} and the left hand");
+        assert_eq!(moves(6..9), own != "left", "joint {k} and the right hand");
+    }
+}
+
+/// A circle for the left hand and a fixed goal for the right: the waist that turns the
+/// circle's hand must not carry the other away, so both tasks hold in one solve.
+#[test]
+fn on_a_torso_one_hand_circles_while_the_other_holds_still() {
+    let model = torso();
+    let text = r#"
+duration = 3.0
+[[task]]
+site = "l_tip"
+[task.path]
+kind = "circle"
+center = [0.22252482, 0.36226445, 0.38614079]
+radius = 0.04
+frequency = 0.5
+[[task]]
+site = "r_tip"
+weight = 2.0
+[task.path]
+kind = "fixed"
+position = [0.32926264, -0.30288765, 0.38614079]
+"#;
+    let traj = Trajectory::parse(text, "torso", "test").unwrap();
+    assert_eq!(traj.tasks[1].weight, 2.0);
+    let result = run(&model, &traj);
+    for task in &result.metrics.tasks {
+        let rms = task.metrics.rms_error_after_1s.unwrap();
+        eprintln!("torso: {} RMS after 1 s {:.4} mm", task.name, rms * 1e3);
+        assert!(rms <= 1e-4, "{}: RMS {:.4} mm", task.name, rms * 1e3);
+    }
+    let waist: Vec<f64> = result.ticks.iter().map(|t| t.q[0]).collect();
+    let swing = waist.iter().cloned().fold(f64::MIN, f64::max)
+        - waist.iter().cloned().fold(f64::MAX, f64::min);
+    eprintln!("torso: the waist swings {swing:.4} rad");
+    assert!(swing > 1e-3, "the shared waist takes part: {swing} rad");
+}
+
+#[test]
+fn task_files_that_are_wrong_are_one_line_errors_at_their_line() {
+    let cases = [
+        (
+            "[path]\nkind = \"fixed\"\nposition = [0.1, 0, 0.3]\n[[task]]\nsite = \"a\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n",
+            "not both",
+        ),
+        (
+            "[[task]]\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n",
+            "site = \"…\" or body = \"…\"",
+        ),
+        (
+            "[[task]]\nsite = \"a\"\nbody = \"b\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n",
+            "not both",
+        ),
+        (
+            "[[task]]\nsite = \"a\"\nweight = 0\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n",
+            "weight",
+        ),
+        ("duration = 2.0\n", "missing [path]"),
+    ];
+    for (text, expected) in cases {
+        let e = Trajectory::parse(text, "t", "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(expected), "{text:?}: {e}");
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
+    // The frames are checked against the model: unknown, and named twice.
+    let model = torso();
+    let unknown =
+        "[[task]]\nsite = \"nowhere\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n";
+    let e = EndEffector::of_tasks(&model, &Trajectory::parse(unknown, "t", "t").unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nowhere") && e.contains("l_tip"), "{e}");
+    let twice = "[[task]]\nsite = \"l_tip\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n[[task]]\nsite = \"l_tip\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n";
+    let e = EndEffector::of_tasks(&model, &Trajectory::parse(twice, "t", "t").unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("two tasks for site l_tip"), "{e}");
+}
+
+/// The command line: summary.json's `tasks`, metrics.csv's column groups, every goal drawn.
+#[test]
+fn the_two_arm_run_writes_each_tasks_figures_and_columns() {
+    let dir = common::workdir();
+    let model = common::repo().join("models/two_ur5e.xml");
+    let traj = common::repo().join("trajectories/two_circles.toml");
+    let out = common::simrun(
+        dir.path(),
+        &[
+            "--model",
+            model.to_str().unwrap(),
+            "--traj",
+            traj.to_str().unwrap(),
+            "--duration",
+            "1.5",
+            "--size",
+            "160x120",
+            "--out",
+            "two",
+        ],
+    );
+    common::assert_success(&out, "two-arm run");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("two/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let tasks = summary["tasks"].as_array().expect("tasks in summary.json");
+    assert_eq!(tasks.len(), 2);
+    assert_eq!(tasks[1]["name"], "right/attachment_site");
+    assert_eq!(tasks[0]["metrics"]["status"], "reached");
+    let csv = std::fs::read_to_string(dir.path().join("two/metrics.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for column in ["task0_ee_x", "task0_error", "task1_goal_z", "task1_error"] {
+        assert!(header.contains(&column), "{column} in {header:?}");
+    }
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("two/frames"))
+            .unwrap()
+            .count(),
+        90
+    );
+}
