@@ -133,6 +133,67 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     qp_table();
+    two_arm_table(repeats)?;
+    Ok(())
+}
+
+/// Issue 24's cost bar: a tick of the two-arm scene with both hands as tasks (12 joints, two
+/// tasks, the pairs between the arms as collision rows) against single-arm ticks.
+fn two_arm_table(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let two = Model::from_xml_path(&here.join("models/two_ur5e.xml"))?;
+    let builtin = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
+    let home = two.key_qpos(two.key("home").expect("a home keyframe"));
+    let left = EndEffector::find(&two, "", Some("left/attachment_site"))?;
+    let circle = Trajectory::find("circle")?;
+    let builtin_start = circle.start.clone().expect("the circle has a start pose");
+    let builtin_ee = EndEffector::find(&builtin, "wrist_3_link", Some("attachment_site"))?;
+    let file = |name: &str| Trajectory::from_file(&here.join("trajectories").join(name));
+    let (circles, meet) = (file("two_circles.toml")?, file("hands_meet.toml")?);
+    let params = LoopParams::default();
+    let per_tick = |model: &Model, traj: &Trajectory, ee: EndEffector, start: &[f64]| {
+        let mut runs = Vec::new();
+        for _ in 0..repeats {
+            let t = Instant::now();
+            let m = simulate_with(
+                model,
+                traj,
+                ee,
+                start,
+                &params,
+                &mut Discard,
+                &simrun::Stop::never(),
+            )?;
+            runs.push(t.elapsed().as_secs_f64() / m.ticks as f64 * 1e6);
+        }
+        Ok::<f64, simrun::Error>(median(runs))
+    };
+    let two_circles = per_tick(&two, &circles, left, &home)?;
+    let hands_meet = per_tick(&two, &meet, left, &home)?;
+    let one_in_scene = per_tick(&two, &circle, left, &home)?;
+    let one_alone = per_tick(&builtin, &circle, builtin_ee, &builtin_start)?;
+    // One arm blocked by the other, as hands_meet blocks both: the left hand sent to the
+    // right one (tests/world.rs).
+    let mut to_right = Trajectory::find("fixed")?;
+    to_right.set_fixed_goal([0.492, -0.216, 0.588])?;
+    let one_blocked = per_tick(&two, &to_right, left, &home)?;
+    println!();
+    println!("two arms (models/two_ur5e.xml), median of {repeats}; µs per tick");
+    println!("| run | µs per tick | / two single-arm ticks in the scene | / two built-in UR5e ticks |");
+    println!("|---|---|---|---|");
+    println!(
+        "| two_circles (12 joints, 2 tasks) | {two_circles:.1} | {:.2} (circle) | {:.2} |",
+        two_circles / (2.0 * one_in_scene),
+        two_circles / (2.0 * one_alone)
+    );
+    println!(
+        "| hands_meet (both blocked, QP rows) | {hands_meet:.1} | {:.2} (blocked) | {:.2} |",
+        hands_meet / (2.0 * one_blocked),
+        hands_meet / (2.0 * one_alone)
+    );
+    println!("| one arm driven in the scene (circle) | {one_in_scene:.1} | | |");
+    println!("| one arm blocked by the other | {one_blocked:.1} | | |");
+    println!("| built-in UR5e alone (circle) | {one_alone:.1} | | |");
     Ok(())
 }
 
