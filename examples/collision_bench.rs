@@ -179,7 +179,9 @@ fn two_arm_table(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
     let one_blocked = per_tick(&two, &to_right, left, &home)?;
     println!();
     println!("two arms (models/two_ur5e.xml), median of {repeats}; µs per tick");
-    println!("| run | µs per tick | / two single-arm ticks in the scene | / two built-in UR5e ticks |");
+    println!(
+        "| run | µs per tick | / two single-arm ticks in the scene | / two built-in UR5e ticks |"
+    );
     println!("|---|---|---|---|");
     println!(
         "| two_circles (12 joints, 2 tasks) | {two_circles:.1} | {:.2} (circle) | {:.2} |",

@@ -135,7 +135,8 @@ impl Arm {
             return Err(Error::Model("the model has no joints to drive".into()));
         }
         let ee = EndEffector::find(&model, &spec.body, spec.site.as_deref())?;
-        Self::steering(model, vec![ee], spec.model == ModelSource::Builtin)
+        let body = ee.body(&model);
+        Self::steering(model, vec![ee], &[body], spec.model == ModelSource::Builtin)
     }
 
     /// [`Arm::load`] for `traj`: a trajectory of several tasks names its end effectors
@@ -147,13 +148,21 @@ impl Arm {
         }
         let model = spec.model.load()?;
         let ees = EndEffector::of_tasks(&model, traj)?;
-        Self::steering(model, ees, spec.model == ModelSource::Builtin)
+        let bases = EndEffector::bases_of_tasks(&model, traj)?;
+        let mut bodies: Vec<_> = ees.iter().map(|e| e.body(&model)).collect();
+        bodies.extend(bases.iter().flatten().map(|e| e.body(&model)));
+        Self::steering(model, ees, &bodies, spec.model == ModelSource::Builtin)
     }
 
-    /// The arm of `model` that moves the end effectors `ees`.
-    fn steering(model: Model, ees: Vec<EndEffector>, builtin: bool) -> Result<Arm, Error> {
-        let bodies: Vec<_> = ees.iter().map(|e| e.body(&model)).collect();
-        let chain = crate::drive::arm_tree(&model, &bodies)?;
+    /// The arm of `model` that moves the end effectors `ees`: the joints from the world to
+    /// each of `bodies` (theirs, and the frames relative tasks refer to).
+    fn steering(
+        model: Model,
+        ees: Vec<EndEffector>,
+        bodies: &[crate::mj::BodyId],
+        builtin: bool,
+    ) -> Result<Arm, Error> {
+        let chain = crate::drive::arm_tree(&model, bodies)?;
         if model.nu() == 0 {
             return Err(Error::Model(
                 "the model has no actuators: simrun drives the arm's joints through position servos"

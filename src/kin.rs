@@ -39,16 +39,15 @@ impl EndEffector {
         }
     }
 
-    /// The frames `traj`'s tasks name, found in `model`: one end effector per task, each
-    /// named once.
+    /// The frames `traj`'s tasks steer, found in `model`: one end effector per task, none
+    /// steered by two tasks of its own (a relative task may share its frame with one).
     pub fn of_tasks(model: &Model, traj: &Trajectory) -> Result<Vec<EndEffector>, Error> {
         let mut found = Vec::new();
         for task in &traj.tasks {
-            let e = match &task.frame {
-                Frame::Site(s) => EndEffector::find(model, "", Some(s))?,
-                Frame::Body(b) => EndEffector::find(model, b, None)?,
-            };
-            if found.contains(&e) {
+            let e = EndEffector::of_frame(model, &task.frame)?;
+            let twice = task.relative_to.is_none()
+                && (found.iter().zip(&traj.tasks)).any(|(f, t)| *f == e && t.relative_to.is_none());
+            if twice {
                 return Err(Error::Trajectory(format!(
                     "trajectory {} has two tasks for {}: give each end effector one task",
                     traj.name,
@@ -58,6 +57,49 @@ impl EndEffector {
             found.push(e);
         }
         Ok(found)
+    }
+
+    /// Per task of `traj`: the frame a relative task holds its own relative to, found in
+    /// `model`; `None` for the others.
+    pub fn bases_of_tasks(
+        model: &Model,
+        traj: &Trajectory,
+    ) -> Result<Vec<Option<EndEffector>>, Error> {
+        let ees = EndEffector::of_tasks(model, traj)?;
+        (traj.tasks.iter().zip(ees))
+            .map(|(task, own)| match &task.relative_to {
+                None => Ok(None),
+                Some(frame) => {
+                    let base = EndEffector::of_frame(model, frame)?;
+                    if base == own {
+                        return Err(Error::Trajectory(format!(
+                            "trajectory {}: a relative task holds {} relative to itself",
+                            traj.name,
+                            frame.describe()
+                        )));
+                    }
+                    Ok(Some(base))
+                }
+            })
+            .collect()
+    }
+
+    /// The site or body `frame` names.
+    fn of_frame(model: &Model, frame: &Frame) -> Result<EndEffector, Error> {
+        match frame {
+            Frame::Site(s) => EndEffector::find(model, "", Some(s)),
+            Frame::Body(b) => EndEffector::find(model, b, None),
+            Frame::Any(name) => match model.site(name) {
+                Some(s) => Ok(EndEffector::Site(s)),
+                None => EndEffector::find(model, name, None).map_err(|_| {
+                    Error::Model(format!(
+                        "no site or body named {name:?} in the model (sites: {}; bodies: {})",
+                        model.site_names().join(", "),
+                        model.body_names().join(", ")
+                    ))
+                }),
+            },
+        }
     }
 
     /// As reports name it: `body B`, or `site S on body B`.
@@ -108,8 +150,11 @@ impl EndEffector {
 pub struct ArmKinematics {
     /// The chain's bodies, or the tree of several chains, each after its parent.
     chain: Vec<ChainBody>,
-    /// The end effectors, the first one the [`Kinematics`] pose.
+    /// The end effectors, the first one the [`Kinematics`] pose, then the frames relative
+    /// tasks refer to.
     tips: Vec<Tip>,
+    /// Per task: its end effector's tip, and for a relative task the other frame's.
+    task_tips: Vec<(usize, Option<usize>)>,
     /// World anchor and axis of each joint at the last evaluation, with its column (its index
     /// in the chain) and kind.
     axes: Vec<(usize, bool, Vector3<f64>, Vector3<f64>)>,
@@ -156,6 +201,30 @@ impl ArmKinematics {
     /// its order. [`Kinematics::evaluate`] is the first end effector's;
     /// [`Kinematics::evaluate_tasks`] stacks them all.
     pub fn tasks(model: &Model, end_effectors: &[EndEffector]) -> Result<ArmKinematics, Error> {
+        Self::relative(model, end_effectors, &vec![None; end_effectors.len()])
+    }
+
+    /// [`ArmKinematics::tasks`] where task `i` with `bases[i]` is relative: its pose is the
+    /// offset of its end effector from that frame, `p − p_base` (world axes), and its
+    /// Jacobian `J − J_base` (3 rows). The tree holds both frames' chains.
+    pub fn relative(
+        model: &Model,
+        end_effectors: &[EndEffector],
+        bases: &[Option<EndEffector>],
+    ) -> Result<ArmKinematics, Error> {
+        let mut frames: Vec<EndEffector> = end_effectors.to_vec();
+        let mut task_tips = Vec::with_capacity(end_effectors.len());
+        for (i, base) in bases.iter().enumerate() {
+            let other = base.map(|b| match frames.iter().position(|f| *f == b) {
+                Some(k) => k,
+                None => {
+                    frames.push(b);
+                    frames.len() - 1
+                }
+            });
+            task_tips.push((i, other));
+        }
+        let end_effectors = frames.as_slice();
         let bodies: Vec<_> = end_effectors.iter().map(|e| e.body(model)).collect();
         let chain = crate::drive::arm_tree(model, &bodies)?;
         let servos = crate::drive::chain_drives(model, &chain)?;
@@ -186,6 +255,7 @@ impl ArmKinematics {
         Ok(ArmKinematics {
             chain,
             tips,
+            task_tips,
             axes: Vec::with_capacity(k),
             limits,
             hinges,
@@ -333,26 +403,35 @@ impl Kinematics for ArmKinematics {
         jacobian: &mut DMatrix<f64>,
         poses: &mut [Pose],
     ) {
-        if let [task] = tasks {
+        if let ([task], [(0, None)]) = (tasks, self.task_tips.as_slice()) {
             poses[0] = self.evaluate(q, task.rotation, jacobian);
             return;
         }
-        debug_assert_eq!(tasks.len(), self.tips.len());
+        debug_assert_eq!(tasks.len(), self.task_tips.len());
         self.pose(q);
         jacobian.fill(0.0);
         let mut row = 0;
+        let mut scratch = std::mem::replace(&mut self.scratch, DMatrix::zeros(0, 0));
         for (i, task) in tasks.iter().enumerate() {
-            let pose = self.tip_pose(i);
+            let (tip, base) = self.task_tips[i];
+            let mut pose = self.tip_pose(tip);
             let rows = task.rows();
-            let mut scratch = std::mem::replace(&mut self.scratch, DMatrix::zeros(0, 0));
             scratch.resize_mut(rows, q.len(), 0.0);
             scratch.fill(0.0);
-            self.tip_jacobian(i, &pose.position, &mut scratch);
+            self.tip_jacobian(tip, &pose.position, &mut scratch);
             jacobian.rows_mut(row, rows).copy_from(&scratch);
-            self.scratch = scratch;
+            if let Some(b) = base {
+                let other = self.tip_pose(b);
+                scratch.fill(0.0);
+                self.tip_jacobian(b, &other.position, &mut scratch);
+                let mut block = jacobian.rows_mut(row, rows);
+                block -= &scratch;
+                pose.position -= other.position;
+            }
             poses[i] = pose;
             row += rows;
         }
+        self.scratch = scratch;
     }
 
     fn pose(&mut self, q: &[f64]) -> Pose {

@@ -116,6 +116,10 @@ pub struct Task {
     pub orientation: Option<UnitQuaternion<f64>>,
     /// Its weight wᵢ in the cost Σ wᵢ‖eᵢ‖² (1 by default).
     pub weight: f64,
+    /// For a relative task (`kind = "relative"`): the frame its own is held relative to.
+    /// Then `path` is fixed at the offset (m, world axes): the goal is the offset of `frame`
+    /// from this one, `p_frame − p_other`, wherever both are.
+    pub relative_to: Option<Frame>,
 }
 
 /// A frame of the model a task names.
@@ -125,6 +129,8 @@ pub enum Frame {
     Site(String),
     /// A body, by name.
     Body(String),
+    /// A site of this name, else a body (a relative task's `frame`).
+    Any(String),
 }
 
 impl Frame {
@@ -133,13 +139,14 @@ impl Frame {
         match self {
             Frame::Site(s) => format!("site {s}"),
             Frame::Body(b) => format!("body {b}"),
+            Frame::Any(f) => format!("frame {f}"),
         }
     }
 
     /// Its name.
     pub fn name(&self) -> &str {
         match self {
-            Frame::Site(s) | Frame::Body(s) => s,
+            Frame::Site(s) | Frame::Body(s) | Frame::Any(s) => s,
         }
     }
 }

@@ -166,7 +166,7 @@ fn trajectory_files_that_are_empty_truncated_or_huge_are_clear_errors() {
     let huge = std::fs::File::create(d.join("huge.toml")).unwrap();
     huge.set_len(20 << 20).unwrap();
     for (file, expected) in [
-        ("empty.toml", "missing field `path`"),
+        ("empty.toml", "missing [path]"),
         ("cut.toml", "cut.toml:3:"),
         ("keys.toml", "keys.toml:4:"),
         ("inf.toml", "finite"),

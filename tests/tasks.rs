@@ -252,6 +252,38 @@ position = [0.32926264, -0.30288765, 0.38614079]
     assert!(swing > 1e-3, "the shared waist takes part: {swing} rad");
 }
 
+/// A relative task: the right hand held at its offset from the left while the left circles,
+/// so both move and the offset stays.
+#[test]
+fn a_relative_task_holds_the_offset_while_both_hands_move() {
+    let model = two_ur5e();
+    let traj = trajectory("hands_in_step.toml");
+    assert!(traj.tasks[1].relative_to.is_some());
+    let result = run(&model, &traj);
+    let held = &result.metrics.tasks[1];
+    assert!(held
+        .end_effector
+        .contains("relative to site left/attachment_site"));
+    // The offset over the whole run, from the logged end effectors.
+    let offset = nalgebra::Vector3::new(0.0, -0.7, 0.0);
+    let worst = (result.ticks.iter())
+        .map(|t| (t.tasks[1].ee - t.tasks[0].ee - offset).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "relative task: offset held to {:.4} mm at worst, {:.4} mm RMS after 1 s",
+        worst * 1e3,
+        held.metrics.rms_error_after_1s.unwrap() * 1e3
+    );
+    assert!(worst <= 5e-4, "offset off by {:.3} mm", worst * 1e3);
+    assert_eq!(held.metrics.status, Status::Reached);
+    // Both hands moved: the right one along the left one's circle (0.16 m across).
+    let span = |k: usize| {
+        let ys = result.ticks.iter().map(|t| t.tasks[k].ee.y);
+        ys.clone().fold(f64::MIN, f64::max) - ys.fold(f64::MAX, f64::min)
+    };
+    assert!(span(0) > 0.15 && span(1) > 0.15, "{} {}", span(0), span(1));
+}
+
 #[test]
 fn task_files_that_are_wrong_are_one_line_errors_at_their_line() {
     let cases = [
@@ -272,6 +304,22 @@ fn task_files_that_are_wrong_are_one_line_errors_at_their_line() {
             "weight",
         ),
         ("duration = 2.0\n", "missing [path]"),
+        (
+            "[path]\nkind = \"relative\"\nframe = \"a\"\noffset = [0, 0, 0]\n",
+            "belongs to a [[task]]",
+        ),
+        (
+            "[[task]]\nsite = \"a\"\n[task.path]\nkind = \"relative\"\nframe = \"b\"\n",
+            "needs `frame`",
+        ),
+        (
+            "[[task]]\nsite = \"a\"\n[task.path]\nkind = \"relative\"\nframe = \"b\"\noffset = [0, 0, 0]\nradius = 1\n",
+            "radius does not apply",
+        ),
+        (
+            "[[task]]\nsite = \"a\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\noffset = [0, 0, 0]\n",
+            "offset does not apply",
+        ),
     ];
     for (text, expected) in cases {
         let e = Trajectory::parse(text, "t", "t.toml")

@@ -75,11 +75,17 @@ pub fn simulate_with(
     stop: &Stop,
 ) -> Result<Metrics, Error> {
     let ees = end_effectors(model, traj, ee)?;
-    let bodies: Vec<_> = ees.iter().map(|e| e.body(model)).collect();
+    let bases = match traj.tasks.is_empty() {
+        true => vec![None],
+        false => EndEffector::bases_of_tasks(model, traj)?,
+    };
+    let bodies: Vec<_> = (ees.iter().chain(bases.iter().flatten()))
+        .map(|e| e.body(model))
+        .collect();
     let chain = crate::drive::arm_tree(model, &bodies)?;
     let margin = params.avoidance.map_or(0.0, |a| a.margin);
     let world = Surroundings::new(model, &chain, margin);
-    let mut run = ClosedLoop::prepare(model, traj, ees, start, params, &world)?;
+    let mut run = ClosedLoop::prepare(model, traj, (ees, bases), start, params, &world)?;
     observer.planned(&run.plan)?;
     let dt = model.timestep();
     // The approach's ticks, then the path's.
@@ -109,7 +115,15 @@ pub fn simulate_with(
             break;
         }
         run.advance();
-        frames.emit(t, dt, &run.qpos_now, run.data.qpos(), traj, observer)?;
+        frames.emit(
+            t,
+            dt,
+            &run.qpos_now,
+            run.data.qpos(),
+            traj,
+            &run.samples,
+            observer,
+        )?;
     }
     let t_end = n_ticks as f64 * dt;
     let ending = run.ending(t_end)?;
@@ -154,6 +168,9 @@ struct ClosedLoop<'a> {
     traj: &'a Trajectory,
     /// The end effectors, one per task.
     ees: Vec<EndEffector>,
+    /// Per task, the frame a relative task is held relative to, and where it is this tick.
+    bases: Vec<Option<EndEffector>>,
+    base_measured: Vec<Option<Pose>>,
     /// Per task, this tick: the goal, its motion, the measured end effector and what is
     /// logged of it.
     goals: Vec<Target>,
@@ -229,6 +246,9 @@ impl<'a> ClosedLoop<'a> {
         self.data.step1();
         for (m, ee) in self.measured.iter_mut().zip(&self.ees) {
             *m = ee.pose(&self.data);
+        }
+        for (m, base) in self.base_measured.iter_mut().zip(&self.bases) {
+            *m = base.map(|b| b.pose(&self.data));
         }
     }
 
@@ -530,7 +550,11 @@ impl<'a> ClosedLoop<'a> {
     /// The closest static IK gets task `i`'s end effector to its goal at `t` inside the
     /// joint ranges (LM with restarts, from where the arm ended), on that end effector's own
     /// chain: (position error m, rotation error rad).
+    /// A relative task's offset is not judged by static IK: it counts as within reach.
     fn closest(&self, i: usize, t: f64) -> Result<(f64, Option<f64>), Error> {
+        if self.bases[i].is_some() {
+            return Ok((0.0, None));
+        }
         let ee = self.ees[i];
         let goal = self.traj.task_target(i, self.path_time(t));
         let mut kin = ArmKinematics::new(self.model, ee)?;
@@ -571,7 +595,14 @@ impl<'a> ClosedLoop<'a> {
             let frame = &self.traj.tasks[i].frame;
             tasks.push(TaskMetrics {
                 name: frame.name().to_string(),
-                end_effector: self.ees[i].describe(self.model),
+                end_effector: match self.bases[i] {
+                    Some(base) => format!(
+                        "{} relative to {}",
+                        self.ees[i].describe(self.model),
+                        base.describe(self.model)
+                    ),
+                    None => self.ees[i].describe(self.model),
+                },
                 metrics: summary.finish(&self.drives, own),
             });
         }
@@ -581,16 +612,17 @@ impl<'a> ClosedLoop<'a> {
     /// Adds this tick to the summary and hands it to `observer`. With several tasks the
     /// tick's end effector, goal and errors are the worst task's.
     fn record(&mut self, t: f64, observer: &mut dyn Observer) -> Result<(), Error> {
-        for ((sample, goal), measured) in
-            self.samples.iter_mut().zip(&self.goals).zip(&self.measured)
-        {
+        for (i, sample) in self.samples.iter_mut().enumerate() {
+            let (goal, measured) = (&self.goals[i], &self.measured[i]);
+            // A relative task's goal in the world: the offset from where its frame is.
+            let at = self.base_measured[i].map_or(goal.position, |b| b.position + goal.position);
             *sample = TaskSample {
                 ee: measured.position,
-                goal: goal.position,
+                goal: at,
                 rot_error: goal
                     .orientation
                     .map(|g| rotation_error(&g, &measured.orientation).norm()),
-                error: (goal.position - measured.position).norm(),
+                error: (at - measured.position).norm(),
             };
         }
         let worst = (self.samples.iter())
@@ -668,6 +700,7 @@ impl FrameSampler {
         now: &[f64],
         next: &[f64],
         traj: &Trajectory,
+        samples: &[TaskSample],
         observer: &mut dyn Observer,
     ) -> Result<(), Error> {
         while self.done < self.count {
@@ -682,8 +715,12 @@ impl FrameSampler {
                 t: t_frame,
                 qpos,
                 goal: traj.goal((t_frame - self.lead).max(0.0)),
-                goals: (0..traj.tasks.len())
-                    .map(|i| traj.task_target(i, (t_frame - self.lead).max(0.0)).position)
+                // A relative task's goal moves with its other frame: this tick's.
+                goals: (traj.tasks.iter().enumerate())
+                    .map(|(i, task)| match task.relative_to {
+                        Some(_) => samples[i].goal,
+                        None => task.path.motion((t_frame - self.lead).max(0.0)).position,
+                    })
                     .collect(),
             })?;
             self.done += 1;

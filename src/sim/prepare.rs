@@ -25,12 +25,14 @@ impl<'a> ClosedLoop<'a> {
     pub(super) fn prepare(
         model: &'a Model,
         traj: &'a Trajectory,
-        ees: Vec<EndEffector>,
+        (ees, bases): (Vec<EndEffector>, Vec<Option<EndEffector>>),
         start: &[f64],
         params: &'a LoopParams,
         world: &'a Surroundings<'a>,
     ) -> Result<ClosedLoop<'a>, Error> {
-        let bodies: Vec<_> = ees.iter().map(|e| e.body(model)).collect();
+        let bodies: Vec<_> = (ees.iter().chain(bases.iter().flatten()))
+            .map(|e| e.body(model))
+            .collect();
         let drives = chain_drives(model, &arm_tree(model, &bodies)?)?;
         let n = drives.len();
         let nq = model.nq();
@@ -52,7 +54,7 @@ impl<'a> ClosedLoop<'a> {
         let several = tasks.len() > 1;
         let mut data = Data::new(model);
         data.qpos_mut().copy_from_slice(start);
-        let mut kin = ArmKinematics::tasks(model, &ees)?;
+        let mut kin = ArmKinematics::relative(model, &ees, &bases)?;
         if let Some(home) = model.key("home") {
             data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
         }
@@ -141,6 +143,8 @@ impl<'a> ClosedLoop<'a> {
                 false => Vec::new(),
             },
             ees,
+            base_measured: vec![None; bases.len()],
+            bases,
             params,
             updater,
             joint_loop,

@@ -27,6 +27,9 @@ struct PathTable {
     points: Option<Spanned<Vec<[f64; 4]>>>,
     interpolation: Option<Spanned<Interpolation>>,
     orientation: Option<Spanned<[f64; 4]>>,
+    /// A relative task's other frame and offset.
+    frame: Option<Spanned<String>>,
+    offset: Option<Spanned<[f64; 3]>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -226,13 +229,60 @@ fn task_from_table(t: TaskTable) -> Result<Task, At> {
         Some(w) => checked(limits::TASK_WEIGHT, *w.get_ref(), w.span())?,
         None => 1.0,
     };
+    if t.path.get_ref().kind.get_ref() == "relative" {
+        let (path, relative_to) = relative_path(t.path.into_inner())?;
+        return Ok(Task {
+            frame,
+            path,
+            orientation: None,
+            weight,
+            relative_to: Some(relative_to),
+        });
+    }
     let (path, orientation) = path_and_orientation(t.path)?;
     Ok(Task {
         frame,
         path,
         orientation,
         weight,
+        relative_to: None,
     })
+}
+
+/// A task's `kind = "relative"` path: `frame` (a site, else a body, of the model) and
+/// `offset` (m), nothing else; the offset is held as a fixed goal.
+fn relative_path(t: PathTable) -> Result<(GoalPath, Frame), At> {
+    let kind_span = t.kind.span();
+    let extra = [
+        ("position", t.position.map(|v| v.span())),
+        ("center", t.center.map(|v| v.span())),
+        ("radius", t.radius.map(|v| v.span())),
+        ("frequency", t.frequency.map(|v| v.span())),
+        ("points", t.points.map(|v| v.span())),
+        ("interpolation", t.interpolation.map(|v| v.span())),
+        ("orientation", t.orientation.map(|v| v.span())),
+    ];
+    if let Some((key, Some(span))) = extra.into_iter().find(|(_, s)| s.is_some()) {
+        return Err(At(
+            span,
+            format!("{key} does not apply to a relative path (its keys: frame, offset)"),
+        ));
+    }
+    let (Some(frame), Some(offset)) = (t.frame, t.offset) else {
+        return Err(At(
+            kind_span,
+            "a relative path needs `frame` (the other site or body) and `offset` (m)".into(),
+        ));
+    };
+    for &x in offset.get_ref() {
+        checked(limits::COORDINATE.named("offset"), x, offset.span())?;
+    }
+    Ok((
+        GoalPath::Fixed {
+            position: offset.into_inner(),
+        },
+        Frame::Any(frame.into_inner()),
+    ))
 }
 
 fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
@@ -245,6 +295,8 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
         ("frequency", t.frequency.as_ref().map(|v| v.span())),
         ("points", t.points.as_ref().map(|v| v.span())),
         ("interpolation", t.interpolation.as_ref().map(|v| v.span())),
+        ("frame", t.frame.as_ref().map(|v| v.span())),
+        ("offset", t.offset.as_ref().map(|v| v.span())),
     ]
     .into_iter()
     .filter_map(|(k, s)| s.map(|s| (k, s)))
@@ -253,11 +305,18 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
         "fixed" => &["position"],
         "circle" => &["center", "radius", "frequency"],
         "waypoints" => &["points", "interpolation"],
+        "relative" => {
+            return Err(At(
+                kind_span,
+                "a relative path belongs to a [[task]]: it holds that task's frame relative to another"
+                    .into(),
+            ))
+        }
         other => {
             return Err(At(
                 kind_span,
                 format!(
-                    "unknown path kind {other:?}, expected \"fixed\", \"circle\" or \"waypoints\""
+                    "unknown path kind {other:?}, expected \"fixed\", \"circle\", \"waypoints\" or, in a task, \"relative\""
                 ),
             ))
         }
