@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use nalgebra::Vector3;
 
-use crate::sim::Tick;
+use crate::sim::{TaskSample, Tick};
 use crate::Error;
 
 mod joints;
@@ -102,7 +102,7 @@ pub fn draw_text<DB: DrawingBackend>(
 }
 
 /// One tick as the plot draws it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PlotPoint {
     /// Simulated time (s).
     pub t: f64,
@@ -114,6 +114,8 @@ pub struct PlotPoint {
     pub goal: Vector3<f64>,
     /// The nearest pair's distance (m), where the run measures it ([`Tick::clearance`]).
     pub clearance: Option<f64>,
+    /// Each task's end effector, goal and error, in a run of several ([`Tick::tasks`]).
+    pub tasks: Vec<TaskSample>,
 }
 
 impl From<&Tick<'_>> for PlotPoint {
@@ -124,6 +126,7 @@ impl From<&Tick<'_>> for PlotPoint {
             ee: t.ee,
             goal: t.goal,
             clearance: t.clearance,
+            tasks: t.tasks.to_vec(),
         }
     }
 }
@@ -143,6 +146,8 @@ pub struct PlotData {
     pub path: Vec<PlotPoint>,
     /// Whether the run had ticks beyond `path`.
     pub path_cut: bool,
+    /// The tasks' names, in a run of several: each gets its own lines.
+    pub task_names: Vec<String>,
 }
 
 /// The points `plot.png` draws, collected as the run goes and thinned so that their number does
@@ -165,12 +170,13 @@ impl PlotSeries {
         PlotSeries {
             bucket_len,
             in_bucket: 0,
-            bucket: [None; 4],
+            bucket: Default::default(),
             seen: 0,
             data: PlotData {
                 error: Vec::with_capacity(4 * ticks.div_ceil(bucket_len)),
                 path: Vec::with_capacity(ticks.min(PATH_TICKS)),
                 path_cut: false,
+                task_names: Vec::new(),
             },
         }
     }
@@ -180,17 +186,19 @@ impl PlotSeries {
         let p = (self.seen, PlotPoint::from(tick));
         self.seen += 1;
         if self.data.path.len() < PATH_TICKS {
-            self.data.path.push(p.1);
+            self.data.path.push(p.1.clone());
         } else {
             self.data.path_cut = true;
         }
         let [first, low, high, last] = &mut self.bucket;
-        first.get_or_insert(p);
-        if low.is_none_or(|(_, l)| p.1.error < l.error) {
-            *low = Some(p);
+        if first.is_none() {
+            *first = Some(p.clone());
         }
-        if high.is_none_or(|(_, h)| p.1.error > h.error) {
-            *high = Some(p);
+        if low.as_ref().is_none_or(|(_, l)| p.1.error < l.error) {
+            *low = Some(p.clone());
+        }
+        if high.as_ref().is_none_or(|(_, h)| p.1.error > h.error) {
+            *high = Some(p.clone());
         }
         *last = Some(p);
         self.in_bucket += 1;
@@ -407,14 +415,41 @@ where
         .y_desc("error (mm, log scale)")
         .label_style(("sans-serif", 14))
         .draw()?;
-    chart
-        .draw_series(LineSeries::new(
-            ticks.iter().map(|r| (r.t, (r.error * 1e3).max(floor_mm))),
-            RED.stroke_width(2),
-        ))?
-        .label("‖goal − end effector‖")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    if plot.task_names.is_empty() {
+        chart
+            .draw_series(LineSeries::new(
+                ticks.iter().map(|r| (r.t, (r.error * 1e3).max(floor_mm))),
+                RED.stroke_width(2),
+            ))?
+            .label("‖goal − end effector‖")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    }
+    // Several tasks: one line each, in its own colour.
+    for (k, name) in plot.task_names.iter().enumerate() {
+        let colour = task_colour(k);
+        chart
+            .draw_series(LineSeries::new(
+                (ticks.iter())
+                    .filter_map(|r| r.tasks.get(k).map(|s| (r.t, (s.error * 1e3).max(floor_mm)))),
+                colour.stroke_width(2),
+            ))?
+            .label(name.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+    }
     reference_and_legend(&mut chart, t_end, tol * 1e3, "tol")
+}
+
+/// Task `k`'s colour in the charts of a run of several.
+fn task_colour(k: usize) -> RGBColor {
+    const COLOURS: [RGBColor; 4] = [
+        RGBColor(214, 39, 40),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+    ];
+    COLOURS[k % COLOURS.len()]
 }
 
 /// A chart's grey reference line at `y` across `0..t_end`, labelled `label`, then the legend.
@@ -455,9 +490,15 @@ where
         (true, Some(last)) => format!("paths from above, t ≤ {:.1} s", last.t),
         _ => "paths from above".to_string(),
     };
-    let points = ticks
-        .iter()
-        .flat_map(|r| [(r.goal.x, r.goal.y), (r.ee.x, r.ee.y)]);
+    let points = ticks.iter().flat_map(|r| {
+        let tasks = r
+            .tasks
+            .iter()
+            .flat_map(|s| [(s.goal.x, s.goal.y), (s.ee.x, s.ee.y)]);
+        [(r.goal.x, r.goal.y), (r.ee.x, r.ee.y)]
+            .into_iter()
+            .chain(tasks)
+    });
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for (x, y) in points {
         x0 = x0.min(x);
@@ -478,20 +519,44 @@ where
         .y_desc("y (m)")
         .label_style(("sans-serif", 14))
         .draw()?;
-    top.draw_series(LineSeries::new(
-        ticks.iter().map(|r| (r.goal.x, r.goal.y)),
-        BLUE.stroke_width(2),
-    ))?
-    .label("goal")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-    top.draw_series(LineSeries::new(
-        ticks.iter().map(|r| (r.ee.x, r.ee.y)),
-        RED.stroke_width(1),
-    ))?
-    .label("end effector")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(1)));
-    if let Some(first) = ticks.first() {
-        top.draw_series([Circle::new((first.ee.x, first.ee.y), 4, RED.filled())])?;
+    if plot.task_names.is_empty() {
+        top.draw_series(LineSeries::new(
+            ticks.iter().map(|r| (r.goal.x, r.goal.y)),
+            BLUE.stroke_width(2),
+        ))?
+        .label("goal")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        top.draw_series(LineSeries::new(
+            ticks.iter().map(|r| (r.ee.x, r.ee.y)),
+            RED.stroke_width(1),
+        ))?
+        .label("end effector")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(1)));
+        if let Some(first) = ticks.first() {
+            top.draw_series([Circle::new((first.ee.x, first.ee.y), 4, RED.filled())])?;
+        }
+    }
+    // Several tasks: each one's goal (light) and end effector (dark), in its colour.
+    for (k, name) in plot.task_names.iter().enumerate() {
+        let colour = task_colour(k);
+        let of = |r: &PlotPoint| r.tasks.get(k).copied();
+        top.draw_series(LineSeries::new(
+            ticks.iter().filter_map(of).map(|s| (s.goal.x, s.goal.y)),
+            colour.mix(0.35).stroke_width(4),
+        ))?
+        .label(format!("{name}: goal"))
+        .legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], colour.mix(0.35).stroke_width(4))
+        });
+        top.draw_series(LineSeries::new(
+            ticks.iter().filter_map(of).map(|s| (s.ee.x, s.ee.y)),
+            colour.stroke_width(1),
+        ))?
+        .label(format!("{name}: end effector"))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(1)));
+        if let Some(first) = ticks.first().and_then(of) {
+            top.draw_series([Circle::new((first.ee.x, first.ee.y), 4, colour.filled())])?;
+        }
     }
     top.configure_series_labels()
         .border_style(BLACK.mix(0.3))

@@ -337,7 +337,8 @@ fn write(
         params.controller_name(),
         params.solver.kind()
     );
-    let plot = plot.finish();
+    let mut plot = plot.finish();
+    plot.task_names = (metrics.tasks.iter()).map(|t| t.name.clone()).collect();
     output::plot::write_plot(&dir.join("plot.png"), &plot, params.tol, &title)?;
     times.total_s = started.elapsed().as_secs_f64();
     let backend = rendered.as_ref().map(|r| r.backend);
