@@ -384,4 +384,54 @@ fn the_two_arm_run_writes_each_tasks_figures_and_columns() {
             .count(),
         90
     );
+    let report = std::fs::read_to_string(dir.path().join("two/report.html")).unwrap();
+    assert!(report.contains("<h3>Tasks</h3>"), "the report's task table");
+    assert!(report.contains("right/attachment_site"));
+}
+
+/// A sweep of a task file ranks its cells by the worst task, and refuses to mix trajectories
+/// that steer other end effectors.
+#[test]
+fn a_sweep_of_a_task_file_runs_and_mixing_end_effectors_is_refused() {
+    let dir = common::workdir();
+    let model = common::repo().join("models/two_ur5e.xml");
+    let traj = common::repo().join("trajectories/two_circles.toml");
+    let (model, traj) = (model.to_str().unwrap(), traj.to_str().unwrap());
+    let out = common::simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--model",
+            model,
+            "--traj",
+            traj,
+            "--damping",
+            "0.05,0.5",
+            "--duration",
+            "1.5",
+            "--no-report",
+            "--out",
+            "sw",
+        ],
+    );
+    common::assert_success(&out, "sweep of a task file");
+    let rows = common::sweep_results(&dir.path().join("sw"));
+    assert_eq!(rows.len(), 2);
+    for row in &rows {
+        let rms = row["rms_error_after_1s"].as_f64().expect("an RMS per cell");
+        assert!(rms < 1e-4, "{row}");
+    }
+    let mixed = format!("{traj},circle");
+    let out = common::simrun(
+        dir.path(),
+        &[
+            "sweep", "--model", model, "--traj", &mixed, "--out", "mixed",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("steers other end effectors") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
 }

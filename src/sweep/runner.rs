@@ -99,15 +99,31 @@ impl Prepared {
             )));
         }
         let cells = cfg.grid.cells()?;
-        let arm = Arm::load(&cfg.arm)?;
-        let mut trajectories = BTreeMap::new();
+        let mut found: Vec<(String, Trajectory)> = Vec::new();
         for cell in &cells {
             let name = cell.traj();
-            if trajectories.contains_key(name) {
-                continue;
+            if !found.iter().any(|(n, _)| n == name) {
+                found.push((name.to_string(), Trajectory::find(name)?));
             }
-            let t = Trajectory::find(name)?;
-            trajectories.insert(name.to_string(), arm.setup(&t)?);
+        }
+        // A task file's arm is the union of its tasks' chains: every trajectory of the sweep
+        // must steer the same frames.
+        let first = &found.first().expect("a grid has a cell").1;
+        let frames = |t: &Trajectory| -> Vec<_> {
+            (t.tasks.iter())
+                .map(|k| (k.frame.clone(), k.relative_to.clone()))
+                .collect()
+        };
+        if let Some((name, _)) = found.iter().find(|(_, t)| frames(t) != frames(first)) {
+            return Err(Error::Config(format!(
+                "trajectory {name} steers other end effectors than {}: a sweep's trajectories steer the same ones",
+                first.name
+            )));
+        }
+        let arm = Arm::load_for(&cfg.arm, first)?;
+        let mut trajectories = BTreeMap::new();
+        for (name, t) in &found {
+            trajectories.insert(name.clone(), arm.setup(t)?);
         }
         let swept = &cfg.grid.lists[param("bandwidth").expect("bandwidth is a sweep parameter")];
         for b in swept.iter().filter_map(Value::number) {

@@ -159,7 +159,9 @@ pub fn run_page(p: &RunPage<'_>) -> Markup {
         }
 
         h2 { "Metrics" }
+        @if !s.tasks.is_empty() { p { "Of the worst task at each tick; each task's own are below." } }
         (metrics_table(s))
+        @if !s.tasks.is_empty() { (tasks_table(&s.tasks)) }
 
         h2 { "Tracking" }
         div.grid {
@@ -236,6 +238,26 @@ fn pairs_table(m: &crate::sim::Metrics) -> Markup {
             @for p in &m.closest_pairs { (row("near", p)) }
             @if let Some(p) = &m.blocked_by { (row("blocked by", p)) }
             @for p in &m.start_overlaps { (row("overlap at start (left alone)", p)) }
+        } }
+    }
+}
+
+/// Each task's own figures, in a run of several.
+fn tasks_table(tasks: &[crate::sim::TaskMetrics]) -> Markup {
+    html! {
+        h3 { "Tasks" }
+        div.scroll { table {
+            tr { th { "task" } th { "end effector" } th { "status" } th { "final error" } th { "RMS after 1 s" } th { "max after 1 s" } }
+            @for t in tasks {
+                tr {
+                    td { (t.name) }
+                    td { (t.end_effector) }
+                    td { (t.metrics.status.name()) }
+                    td.num { (mm(t.metrics.final_error)) }
+                    td.num { (after_1s(t.metrics.rms_error_after_1s)) }
+                    td.num { (after_1s(t.metrics.max_error_after_1s)) }
+                }
+            }
         } }
     }
 }
