@@ -116,10 +116,8 @@ pub fn simulate_with(
         }
         run.advance();
         frames.emit(
-            t,
-            dt,
-            &run.qpos_now,
-            run.data.qpos(),
+            (t, dt),
+            (&run.qpos_now, run.data.qpos()),
             traj,
             &run.samples,
             observer,
@@ -692,13 +690,12 @@ struct FrameSampler {
 
 impl FrameSampler {
     /// Hands `observer` the frames whose time falls in `[t, t + dt)`, each interpolated
-    /// between this tick's state `now` and the next one's, `next`.
+    /// between this tick's state `now` and the next one's, `next`; a relative task's goal is
+    /// this tick's (`samples`).
     fn emit(
         &mut self,
-        t: f64,
-        dt: f64,
-        now: &[f64],
-        next: &[f64],
+        (t, dt): (f64, f64),
+        (now, next): (&[f64], &[f64]),
         traj: &Trajectory,
         samples: &[TaskSample],
         observer: &mut dyn Observer,
