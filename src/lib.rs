@@ -24,7 +24,8 @@
 //! - [`branch`]: branches of solutions along a path (inside the ranges, continuous, clear):
 //!   what the approach chooses among and the placement of built-in trajectories asks for.
 //! - [`world`]: the arm among the world's geometry: the pairs near it each tick.
-//! - [`kin`]: the end effector's chain kinematics for the solvers.
+//! - [`kin`]: the end effector's chain kinematics for the solvers; with several end
+//!   effectors (a trajectory's tasks), the tree of their chains, the tasks' rows stacked.
 //! - [`drive`]: which actuator drives each chain joint, and how (servo or motor).
 //! - [`traj`]: goal trajectories, built in and from TOML files.
 //! - [`ik`]: IK solvers (LM, Gauss-Newton, gradient descent), pure math on nalgebra types.
