@@ -217,10 +217,34 @@ fn a_shared_waist_is_one_joint_of_both_tasks_and_the_stacked_kinematics_are_exac
 }
 
 /// A circle for the left hand and a fixed goal for the right: the waist that turns the
-/// circle's hand must not carry the other away, so both tasks hold in one solve.
+/// circle's hand must not carry the other away, so both tasks hold in one solve; the same
+/// with torque motors on every joint instead of position servos.
 #[test]
 fn on_a_torso_one_hand_circles_while_the_other_holds_still() {
-    let model = torso();
+    let servos =
+        std::fs::read_to_string(common::repo().join("tests/models/torso_two_arms.xml")).unwrap();
+    let motors = servos
+        .replace(
+            "<general name=",
+            "<motor ctrllimited=\"true\" ctrlrange=\"-150 150\" name=",
+        )
+        .replace("ctrl=\"0.1  0.4 0.2 0.9 0  0.4 -0.2 0.9 0\"", "");
+    assert!(motors.contains("<motor"), "the motor variant");
+    for (actuators, xml) in [("servos", servos), ("motors", motors)] {
+        let model = Model::from_xml_string(&xml, "torso.xml").expect("it loads");
+        let hand = model.site("l_tip").map(|s| model.site_body(s)).unwrap();
+        let drives = simrun::drive::arm_drives(&model, hand).unwrap();
+        assert!(
+            drives
+                .iter()
+                .all(|d| d.motor_gain.is_some() == (actuators == "motors")),
+            "{actuators}"
+        );
+        one_hand_circles_while_the_other_holds_still(&model, actuators);
+    }
+}
+
+fn one_hand_circles_while_the_other_holds_still(model: &Model, actuators: &str) {
     let text = r#"
 duration = 3.0
 [[task]]
@@ -239,16 +263,25 @@ position = [0.32926264, -0.30288765, 0.38614079]
 "#;
     let traj = Trajectory::parse(text, "torso", "test").unwrap();
     assert_eq!(traj.tasks[1].weight, 2.0);
-    let result = run(&model, &traj);
+    let result = run(model, &traj);
     for task in &result.metrics.tasks {
         let rms = task.metrics.rms_error_after_1s.unwrap();
-        eprintln!("torso: {} RMS after 1 s {:.4} mm", task.name, rms * 1e3);
-        assert!(rms <= 1e-4, "{}: RMS {:.4} mm", task.name, rms * 1e3);
+        eprintln!(
+            "torso ({actuators}): {} RMS after 1 s {:.4} mm",
+            task.name,
+            rms * 1e3
+        );
+        assert!(
+            rms <= 1e-4,
+            "{actuators}, {}: RMS {:.4} mm",
+            task.name,
+            rms * 1e3
+        );
     }
     let waist: Vec<f64> = result.ticks.iter().map(|t| t.q[0]).collect();
     let swing = waist.iter().cloned().fold(f64::MIN, f64::max)
         - waist.iter().cloned().fold(f64::MAX, f64::min);
-    eprintln!("torso: the waist swings {swing:.4} rad");
+    eprintln!("torso ({actuators}): the waist swings {swing:.4} rad");
     assert!(swing > 1e-3, "the shared waist takes part: {swing} rad");
 }
 
