@@ -420,6 +420,30 @@ fn the_two_arm_run_writes_each_tasks_figures_and_columns() {
     let report = std::fs::read_to_string(dir.path().join("two/report.html")).unwrap();
     assert!(report.contains("<h3>Tasks</h3>"), "the report's task table");
     assert!(report.contains("right/attachment_site"));
+    // The flags that steer one end effector do not apply to a task file.
+    for flag in [["--site", "x"], ["--goal", "0.4,0,0.4"]] {
+        let model = common::repo().join("models/two_ur5e.xml");
+        let out = common::simrun(
+            dir.path(),
+            &[
+                "--model",
+                model.to_str().unwrap(),
+                "--traj",
+                traj.to_str().unwrap(),
+                flag[0],
+                flag[1],
+                "--out",
+                "refused",
+            ],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(flag[0]) && stderr.lines().count() == 1,
+            "{stderr}"
+        );
+        assert!(!dir.path().join("refused").exists());
+    }
 }
 
 /// A sweep of a task file ranks its cells by the worst task, and refuses to mix trajectories

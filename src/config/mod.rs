@@ -231,6 +231,20 @@ impl RunConfig {
             })?;
         }
         let mut trajectory = Trajectory::find(&cli.traj)?;
+        if !trajectory.tasks.is_empty() {
+            let steering = [
+                (Flag::Site, "--site"),
+                (Flag::Body, "--body"),
+                (Flag::Goal, "--goal"),
+                (Flag::Quat, "--quat"),
+            ];
+            if let Some((_, flag)) = steering.iter().find(|(f, _)| cli.given.contains(f)) {
+                return Err(Error::Config(format!(
+                    "{flag} is for a trajectory of one end effector; {} names each task's frame and path in its [[task]] tables",
+                    trajectory.name
+                )));
+            }
+        }
         if let Some(goal) = &cli.goal {
             trajectory.set_fixed_goal(parse_point("--goal", goal)?)?;
         }
