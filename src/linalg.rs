@@ -62,6 +62,24 @@ pub fn smallest_singular_value(jac: &DMatrix<f64>) -> f64 {
     smallest.max(0.0).sqrt()
 }
 
+/// The `dim`-th largest singular value of `jac` (1-based; the smallest when `dim` is its
+/// rows): how near a singularity a task of dimension `dim` is, when its rows hold
+/// directions no joint moves (several tasks stacked, one of them on fewer joints than rows).
+pub fn singular_value_at(jac: &DMatrix<f64>, dim: usize) -> f64 {
+    let mut eigen: Vec<f64> = (jac * jac.transpose())
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
+    eigen.sort_by(|a, b| b.total_cmp(a));
+    eigen
+        .get(dim.saturating_sub(1))
+        .copied()
+        .unwrap_or(0.0)
+        .max(0.0)
+        .sqrt()
+}
+
 /// The smallest eigenvalue of a symmetric 3×3 matrix, in closed form (the trigonometric
 /// solution of its characteristic cubic).
 pub fn smallest_eigenvalue3(a: &Matrix3<f64>) -> f64 {
@@ -118,6 +136,22 @@ pub fn manipulability_in(jac: &DMatrix<f64>, rotation_weight: f64, dim: usize) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_singular_value_at_a_tasks_dimension_skips_rows_no_joint_moves() {
+        // Rows 0..3 a full 3×3 block; row 3 all zeros (a direction no joint moves).
+        let mut j = DMatrix::zeros(4, 3);
+        j.view_mut((0, 0), (3, 3))
+            .copy_from(&DMatrix::from_row_slice(
+                3,
+                3,
+                &[2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.5],
+            ));
+        assert_eq!(smallest_singular_value(&j), 0.0);
+        assert!((singular_value_at(&j, 3) - 0.5).abs() < 1e-12);
+        assert!((singular_value_at(&j, 1) - 2.0).abs() < 1e-12);
+        assert_eq!(singular_value_at(&j, 9), 0.0);
+    }
 
     #[test]
     fn the_damped_solve_matches_the_normal_equations_on_every_row_count() {

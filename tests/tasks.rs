@@ -492,3 +492,44 @@ fn a_sweep_of_a_task_file_runs_and_mixing_end_effectors_is_refused() {
         "{stderr}"
     );
 }
+
+/// Two tasks on one chain, one tip an ancestor of the other (the flange and the elbow of the
+/// 7-DoF test arm): the tree is the chain once, and the stacked Jacobian matches central
+/// differences.
+#[test]
+fn nested_tasks_on_one_chain_share_it_and_their_jacobians_are_exact() {
+    let model =
+        Model::from_xml_path(&common::repo().join("tests/models/arm7.xml")).expect("it loads");
+    let ees = [
+        EndEffector::find(&model, "", Some("flange")).unwrap(),
+        EndEffector::find(&model, "link4", None).unwrap(),
+    ];
+    let mut kin = ArmKinematics::tasks(&model, &ees).unwrap();
+    assert_eq!(kin.joints(), 7);
+    let q = [0.2, 0.5, -0.3, -1.2, 0.4, 0.8, 0.1];
+    let tasks = [TaskRows::one(false), TaskRows::one(false)];
+    let mut jac = DMatrix::zeros(6, 7);
+    let mut poses = [Pose::default(); 2];
+    kin.evaluate_tasks(&q, &tasks, &mut jac, &mut poses);
+    let h = 1e-6;
+    for k in 0..7 {
+        let (mut a, mut b) = (q, q);
+        a[k] += h;
+        b[k] -= h;
+        let (mut pa, mut pb) = ([Pose::default(); 2], [Pose::default(); 2]);
+        let mut scratch = DMatrix::zeros(6, 7);
+        kin.evaluate_tasks(&a, &tasks, &mut scratch, &mut pa);
+        kin.evaluate_tasks(&b, &tasks, &mut scratch, &mut pb);
+        for task in 0..2 {
+            let d = (pa[task].position - pb[task].position) / (2.0 * h);
+            for r in 0..3 {
+                let j = jac[(3 * task + r, k)];
+                assert!(
+                    (j - d[r]).abs() < 1e-6,
+                    "task {task} row {r} col {k}: {j} vs {}",
+                    d[r]
+                );
+            }
+        }
+    }
+}

@@ -9,7 +9,7 @@ use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
 use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
 use super::UpdateLaw;
 use crate::ik::{self, IkError, Kinematics, Pose, Solver, SolverOptions, Target, TaskRows};
-use crate::linalg::{manipulability_in, smallest_singular_value};
+use crate::linalg::{manipulability_in, singular_value_at, smallest_singular_value};
 use crate::traj::GoalMotion;
 use crate::world::Proximity;
 
@@ -306,7 +306,13 @@ impl TargetUpdater {
                 &mut self.residual,
             );
             if update == 0 && opts.singularity_damping {
-                extra_damping = singularity_damping(smallest_singular_value(&self.jacobian));
+                // Several tasks: a row no joint moves (a task on fewer joints than its rows)
+                // is no singularity; the rule looks at the stack's own dimension.
+                let sigma = match self.tasks.len() {
+                    1 => smallest_singular_value(&self.jacobian),
+                    _ => singular_value_at(&self.jacobian, self.task_dim),
+                };
+                extra_damping = singularity_damping(sigma);
             }
             let within = |(g, p): (&Target, &Pose)| (g.position - p.position).norm() < law.tol;
             if opts.hold_below_tol && goals.iter().zip(&self.poses).all(within) {
