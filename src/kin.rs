@@ -205,8 +205,10 @@ impl ArmKinematics {
     }
 
     /// [`ArmKinematics::tasks`] where task `i` with `bases[i]` is relative: its pose is the
-    /// offset of its end effector from that frame, `p − p_base` (world axes), and its
-    /// Jacobian `J − J_base` (3 rows). The tree holds both frames' chains.
+    /// offset of its end effector from that frame, `p − p_base` (world axes), with the
+    /// orientation `R_base⁻¹R` (in the base's frame) for a task of 6 rows, and its Jacobian
+    /// `J − J_base`, the rotation rows `R_baseᵀ(ω − ω_base)`. The tree holds both frames'
+    /// chains.
     pub fn relative(
         model: &Model,
         end_effectors: &[EndEffector],
@@ -421,11 +423,21 @@ impl Kinematics for ArmKinematics {
             self.tip_jacobian(tip, &pose.position, &mut scratch);
             jacobian.rows_mut(row, rows).copy_from(&scratch);
             if let Some(b) = base {
+                // Relative: p − p_b (world axes) and R_b⁻¹R (in b's frame), so the rotation
+                // rows are R_bᵀ(ω − ω_b).
                 let other = self.tip_pose(b);
                 scratch.fill(0.0);
                 self.tip_jacobian(b, &other.position, &mut scratch);
                 let mut block = jacobian.rows_mut(row, rows);
                 block -= &scratch;
+                if rows == 6 {
+                    let to_b = other.orientation.inverse().to_rotation_matrix();
+                    for c in 0..q.len() {
+                        let w: nalgebra::Vector3<f64> = block.fixed_view::<3, 1>(3, c).into_owned();
+                        block.fixed_view_mut::<3, 1>(3, c).copy_from(&(to_b * w));
+                    }
+                    pose.orientation = other.orientation.inverse() * pose.orientation;
+                }
                 pose.position -= other.position;
             }
             poses[i] = pose;

@@ -112,7 +112,8 @@ pub struct Task {
     pub frame: Frame,
     /// Its goal path (m, s).
     pub path: GoalPath,
-    /// The orientation it holds, for a pose task.
+    /// The orientation it holds, for a pose task (world axes; a relative task's, in its
+    /// `relative_to` frame's axes).
     pub orientation: Option<UnitQuaternion<f64>>,
     /// Its weight wᵢ in the cost Σ wᵢ‖eᵢ‖² (1 by default).
     pub weight: f64,

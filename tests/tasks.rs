@@ -315,6 +315,36 @@ fn a_relative_task_holds_the_offset_while_both_hands_move() {
         ys.clone().fold(f64::MIN, f64::max) - ys.fold(f64::MAX, f64::min)
     };
     assert!(span(0) > 0.15 && span(1) > 0.15, "{} {}", span(0), span(1));
+
+    // With the orientation too: the right hand keeps the turn it has from the left at home,
+    // while the left hand's own orientation is free.
+    let start = model.key_qpos(model.key("home").unwrap());
+    let mut data = Data::new(&model);
+    data.qpos_mut().copy_from_slice(&start);
+    data.kinematics();
+    let [left, right] = [0, 1].map(|i| EndEffector::of_tasks(&model, &traj).unwrap()[i]);
+    let turn = left.pose(&data).orientation.inverse() * right.pose(&data).orientation;
+    let text = std::fs::read_to_string(common::repo().join("trajectories/hands_in_step.toml"))
+        .unwrap()
+        .replace(
+            "offset = [0.0, -0.7, 0.0]",
+            &format!(
+                "offset = [0.0, -0.7, 0.0]\norientation = [{}, {}, {}, {}]",
+                turn.w, turn.i, turn.j, turn.k
+            ),
+        );
+    let posed = Trajectory::parse(&text, "posed", "test").unwrap();
+    assert!(posed.tasks[1].orientation.is_some());
+    let result = run(&model, &posed);
+    let held = &result.metrics.tasks[1].metrics;
+    let rot = held.rms_rot_error_after_1s.unwrap();
+    eprintln!(
+        "relative pose task: {:.4} mm, {:.4} mrad RMS after 1 s",
+        held.rms_error_after_1s.unwrap() * 1e3,
+        rot * 1e3
+    );
+    assert!(held.rms_error_after_1s.unwrap() <= 5e-4 && rot <= 1e-3);
+    assert_eq!(held.status, Status::Reached);
 }
 
 #[test]
@@ -530,6 +560,48 @@ fn nested_tasks_on_one_chain_share_it_and_their_jacobians_are_exact() {
                     d[r]
                 );
             }
+        }
+    }
+}
+
+/// A relative task with an orientation: its pose is `p − p_b` and `R_b⁻¹R`, and its rows,
+/// `J − J_b` and `R_bᵀ(ω − ω_b)`, match central differences of that pose.
+#[test]
+fn a_relative_pose_tasks_rows_are_exact() {
+    let model = torso();
+    let ee = EndEffector::find(&model, "", Some("l_tip")).unwrap();
+    let base = EndEffector::find(&model, "", Some("r_tip")).unwrap();
+    let mut kin = ArmKinematics::relative(&model, &[ee], &[Some(base)]).unwrap();
+    assert_eq!(kin.joints(), 9, "both hands' chains");
+    let q = [0.3, 0.5, 0.1, 0.8, 0.2, 0.2, -0.4, 1.1, -0.3];
+    let tasks = [TaskRows::one(true)];
+    let mut jac = DMatrix::zeros(6, 9);
+    let mut pose = [Pose::default()];
+    kin.evaluate_tasks(&q, &tasks, &mut jac, &mut pose);
+    let mut data = Data::new(&model);
+    data.qpos_mut().copy_from_slice(&q);
+    data.kinematics();
+    let (a, b) = (ee.pose(&data), base.pose(&data));
+    assert!((pose[0].position - (a.position - b.position)).norm() < 1e-12);
+    let relative = b.orientation.inverse() * a.orientation;
+    assert!(pose[0].orientation.angle_to(&relative) < 1e-9);
+    let h = 1e-6;
+    for k in 0..9 {
+        let (mut qa, mut qb) = (q, q);
+        qa[k] += h;
+        qb[k] -= h;
+        let (mut pa, mut pb) = ([Pose::default()], [Pose::default()]);
+        let mut scratch = DMatrix::zeros(6, 9);
+        kin.evaluate_tasks(&qa, &tasks, &mut scratch, &mut pa);
+        kin.evaluate_tasks(&qb, &tasks, &mut scratch, &mut pb);
+        let linear = (pa[0].position - pb[0].position) / (2.0 * h);
+        let spin = (pa[0].orientation * pb[0].orientation.inverse()).scaled_axis() / (2.0 * h);
+        for r in 0..3 {
+            assert!((jac[(r, k)] - linear[r]).abs() < 1e-6, "row {r} col {k}");
+            assert!(
+                (jac[(3 + r, k)] - spin[r]).abs() < 1e-6,
+                "rot row {r} col {k}"
+            );
         }
     }
 }

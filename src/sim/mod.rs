@@ -613,13 +613,16 @@ impl<'a> ClosedLoop<'a> {
         for (i, sample) in self.samples.iter_mut().enumerate() {
             let (goal, measured) = (&self.goals[i], &self.measured[i]);
             // A relative task's goal in the world: the offset from where its frame is.
-            let at = self.base_measured[i].map_or(goal.position, |b| b.position + goal.position);
+            let base = self.base_measured[i];
+            let at = base.map_or(goal.position, |b| b.position + goal.position);
+            // Its orientation in its frame's axes.
+            let turned = base.map_or(measured.orientation, |b| {
+                b.orientation.inverse() * measured.orientation
+            });
             *sample = TaskSample {
                 ee: measured.position,
                 goal: at,
-                rot_error: goal
-                    .orientation
-                    .map(|g| rotation_error(&g, &measured.orientation).norm()),
+                rot_error: goal.orientation.map(|g| rotation_error(&g, &turned).norm()),
                 error: (at - measured.position).norm(),
             };
         }

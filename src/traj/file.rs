@@ -230,11 +230,11 @@ fn task_from_table(t: TaskTable) -> Result<Task, At> {
         None => 1.0,
     };
     if t.path.get_ref().kind.get_ref() == "relative" {
-        let (path, relative_to) = relative_path(t.path.into_inner())?;
+        let (path, relative_to, orientation) = relative_path(t.path.into_inner())?;
         return Ok(Task {
             frame,
             path,
-            orientation: None,
+            orientation,
             weight,
             relative_to: Some(relative_to),
         });
@@ -249,9 +249,21 @@ fn task_from_table(t: TaskTable) -> Result<Task, At> {
     })
 }
 
-/// A task's `kind = "relative"` path: `frame` (a site, else a body, of the model) and
-/// `offset` (m), nothing else; the offset is held as a fixed goal.
-fn relative_path(t: PathTable) -> Result<(GoalPath, Frame), At> {
+/// A task's `kind = "relative"` path: `frame` (a site, else a body, of the model), `offset`
+/// (m) and, optionally, `orientation` (in the frame's axes); the offset is held as a fixed
+/// goal.
+fn relative_path(
+    t: PathTable,
+) -> Result<(GoalPath, Frame, Option<nalgebra::UnitQuaternion<f64>>), At> {
+    let orientation = match &t.orientation {
+        None => None,
+        Some(q) => Some(crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
+            At(
+                q.span(),
+                format!("orientation must be a quaternion w, x, y, z: {e}"),
+            )
+        })?),
+    };
     let kind_span = t.kind.span();
     let extra = [
         ("position", t.position.map(|v| v.span())),
@@ -260,12 +272,13 @@ fn relative_path(t: PathTable) -> Result<(GoalPath, Frame), At> {
         ("frequency", t.frequency.map(|v| v.span())),
         ("points", t.points.map(|v| v.span())),
         ("interpolation", t.interpolation.map(|v| v.span())),
-        ("orientation", t.orientation.map(|v| v.span())),
     ];
     if let Some((key, Some(span))) = extra.into_iter().find(|(_, s)| s.is_some()) {
         return Err(At(
             span,
-            format!("{key} does not apply to a relative path (its keys: frame, offset)"),
+            format!(
+                "{key} does not apply to a relative path (its keys: frame, offset, orientation)"
+            ),
         ));
     }
     let (Some(frame), Some(offset)) = (t.frame, t.offset) else {
@@ -282,6 +295,7 @@ fn relative_path(t: PathTable) -> Result<(GoalPath, Frame), At> {
             position: offset.into_inner(),
         },
         Frame::Any(frame.into_inner()),
+        orientation,
     ))
 }
 
