@@ -278,12 +278,8 @@ impl ArmKinematics {
         &self.moved_by[body]
     }
 
-    /// The number of end effectors.
-    pub fn end_effectors(&self) -> usize {
-        self.tips.len()
-    }
-
-    /// End effector `i`'s pose at the last evaluated configuration.
+    /// Frame `i`'s pose at the last evaluated configuration: the tasks' end effectors in
+    /// order, then the frames relative tasks refer to (those no task steers).
     pub fn tip_pose(&self, i: usize) -> Pose {
         let tip = &self.tips[i];
         let f = self.frames[tip.body];
