@@ -452,7 +452,6 @@ fn the_two_arm_run_writes_each_tasks_figures_and_columns() {
     assert!(report.contains("right/attachment_site"));
     // The flags that steer one end effector do not apply to a task file.
     for flag in [["--site", "x"], ["--goal", "0.4,0,0.4"]] {
-        let model = common::repo().join("models/two_ur5e.xml");
         let out = common::simrun(
             dir.path(),
             &[

@@ -194,16 +194,24 @@ fn path_and_orientation(
     table: Spanned<PathTable>,
 ) -> Result<(GoalPath, Option<nalgebra::UnitQuaternion<f64>>), At> {
     let table = table.into_inner();
-    let orientation = match &table.orientation {
-        None => None,
-        Some(q) => Some(crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
-            At(
-                q.span(),
-                format!("orientation must be a quaternion w, x, y, z: {e}"),
-            )
-        })?),
-    };
+    let orientation = orientation_of(&table)?;
     Ok((path_from_table(table)?, orientation))
+}
+
+/// A path table's `orientation`, when it has one, as a unit quaternion.
+fn orientation_of(table: &PathTable) -> Result<Option<nalgebra::UnitQuaternion<f64>>, At> {
+    table
+        .orientation
+        .as_ref()
+        .map(|q| {
+            crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
+                At(
+                    q.span(),
+                    format!("orientation must be a quaternion w, x, y, z: {e}"),
+                )
+            })
+        })
+        .transpose()
 }
 
 /// A `[[task]]` table: exactly one of `site` and `body`, a weight inside its range.
@@ -255,15 +263,7 @@ fn task_from_table(t: TaskTable) -> Result<Task, At> {
 fn relative_path(
     t: PathTable,
 ) -> Result<(GoalPath, Frame, Option<nalgebra::UnitQuaternion<f64>>), At> {
-    let orientation = match &t.orientation {
-        None => None,
-        Some(q) => Some(crate::ik::quaternion_wxyz(*q.get_ref()).map_err(|e| {
-            At(
-                q.span(),
-                format!("orientation must be a quaternion w, x, y, z: {e}"),
-            )
-        })?),
-    };
+    let orientation = orientation_of(&t)?;
     let kind_span = t.kind.span();
     let extra = [
         ("position", t.position.map(|v| v.span())),
