@@ -179,23 +179,30 @@ fn main() -> Result<(), simrun::Error> {
     friction_rows()
 }
 
-/// The same two figures on the test arm with dry friction (1 N·m on every joint), driven by
-/// servos and by torque motors, with the friction feed-forward and without.
+/// The same two figures on the test arms with dry friction (1 N·m on every joint): the 7-DoF
+/// arm driven by servos and by torque motors, and the light 6-DoF arm with stiff servos; with
+/// the friction feed-forward and without.
 fn friction_rows() -> Result<(), simrun::Error> {
     println!();
     println!(
-        "{:<56} {:>17} {:>21}",
+        "{:<66} {:>17} {:>21}",
         "arm with dry friction", "fixed final (mm)", "circle RMS >1 s (mm)"
     );
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models");
-    for (file, drive) in [
-        ("arm7_friction.xml", "servos"),
-        ("arm7_motors_friction.xml", "motors"),
+    for (file, name, body, site) in [
+        ("arm7_friction.xml", "arm7, servos", "link7", None),
+        ("arm7_motors_friction.xml", "arm7, motors", "link7", None),
+        (
+            "arm6_light_friction.xml",
+            "light arm6, servos",
+            "flange",
+            Some("tool"),
+        ),
     ] {
         let arm = simrun::arm::Arm::load(&simrun::arm::ArmSpec {
             model: simrun::arm::ModelSource::File(models.join(file)),
-            body: "link7".into(),
-            site: None,
+            body: body.into(),
+            site: site.map(String::from),
         })?;
         for (label, friction_feedforward) in
             [("default", true), ("without friction feed-forward", false)]
@@ -213,8 +220,8 @@ fn friction_rows() -> Result<(), simrun::Error> {
                     .map(|r| r.metrics)
             };
             println!(
-                "{:<56} {:>17.3} {:>21.3}",
-                format!("arm7, {drive}, frictionloss 1: {label}"),
+                "{:<66} {:>17.3} {:>21.3}",
+                format!("{name}, frictionloss 1: {label}"),
                 run("fixed")?.final_error * 1e3,
                 run("circle")?.rms_error_after_1s.unwrap_or(f64::NAN) * 1e3
             );

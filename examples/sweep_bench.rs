@@ -154,5 +154,45 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         mj_fk * 1e6,
         mj_fk / fk
     );
+    friction_cost(repeats.max(15))
+}
+
+/// A tick's cost on the test arm with dry friction on every joint (issue 25), with the
+/// friction feed-forward and without (the fastest of `repeats` runs of the circle each): the
+/// feed-forward asks MuJoCo for the acceleration before the step (`mj_fwdActuation`,
+/// `mj_fwdAcceleration`).
+fn friction_cost(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let arm = simrun::arm::Arm::load(&ArmSpec {
+        model: ModelSource::File(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models/arm7_friction.xml"),
+        ),
+        body: "link7".into(),
+        site: None,
+    })?;
+    let setup = arm.setup(&Trajectory::find("circle")?)?;
+    let tick = |friction_feedforward: bool| -> Result<f64, Box<dyn std::error::Error>> {
+        let mut params = LoopParams::default();
+        params.options.friction_feedforward = friction_feedforward;
+        let mut best = f64::INFINITY;
+        for _ in 0..repeats {
+            let t = Instant::now();
+            let metrics = simulate_with(
+                &arm.model,
+                &setup.trajectory,
+                arm.ee,
+                &setup.start,
+                &params,
+                &mut (),
+                &simrun::Stop::never(),
+            )?;
+            best = best.min(t.elapsed().as_secs_f64() / metrics.ticks as f64);
+        }
+        Ok(best * 1e6)
+    };
+    let (with, without) = (tick(true)?, tick(false)?);
+    println!(
+        "  arm with dry friction (tests/models/arm7_friction.xml), circle: {with:.1} µs per tick with the friction feed-forward, {without:.1} µs without: {:+.0}%",
+        100.0 * (with / without - 1.0)
+    );
     Ok(())
 }

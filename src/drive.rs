@@ -39,12 +39,8 @@ pub struct JointDrive {
     pub hinge: bool,
     /// The joint's own damping (`dof_damping`, N·m·s/rad).
     pub damping: f64,
-    /// Its dof's dry friction (`frictionloss`, N·m or N): the force MuJoCo's friction
-    /// constraint takes from the joint while it slides.
-    pub frictionloss: f64,
-    /// The speed (rad/s or m/s) at which MuJoCo's soft friction constraint takes all of
-    /// `frictionloss` ([`friction_saturation`]).
-    pub friction_saturation: f64,
+    /// Its dof's dry friction (`frictionloss`) as MuJoCo's soft constraint takes it.
+    pub friction: DryFriction,
 }
 
 impl JointDrive {
@@ -129,8 +125,7 @@ pub fn chain_drives(model: &Model, chain: &[ChainBody]) -> Result<Vec<JointDrive
             ctrl_range: a.ctrl_range,
             hinge: cj.kind == JointKind::Hinge,
             damping: model.dof_damping(cj.dof),
-            frictionloss: model.dof_frictionloss(cj.dof),
-            friction_saturation: friction_saturation(model, cj.dof),
+            friction: DryFriction::of(model, cj.dof),
         });
     }
     Ok(drives)
@@ -180,17 +175,51 @@ pub fn arm_drives(model: &Model, body: BodyId) -> Result<Vec<JointDrive>, Error>
     chain_drives(model, &arm_chain(model, body)?)
 }
 
-/// The speed (rad/s or m/s) above which MuJoCo's friction-loss constraint on `dof` takes its
-/// whole `frictionloss`. The constraint is soft: below it, it acts as a viscous damper of
-/// coefficient b/R, with b = 2/(dmax·timeconst) from its `solref` and `solimp` and the
-/// regulariser R = (1 − d0)/d0 · `dof_invweight0`, so its force is
-/// frictionloss · clamp(v / v_sat, −1, 1) with v_sat = frictionloss · R / b. (The time
-/// constant is taken as at least two timesteps, as MuJoCo does.)
-pub fn friction_saturation(model: &Model, dof: usize) -> f64 {
-    let ([timeconst, _], [d0, dmax, ..], invweight) = model.dof_friction_softness(dof);
-    let timeconst = timeconst.max(2.0 * model.timestep());
-    let b = 2.0 / (dmax.clamp(1e-4, 0.9999) * timeconst);
-    let d0 = d0.clamp(1e-4, 0.9999);
-    let r = (1.0 - d0) / d0 * invweight;
-    model.dof_frictionloss(dof) * r / b
+/// A degree of freedom's dry friction (`frictionloss`) as MuJoCo's friction-loss constraint
+/// takes it. The constraint is soft: in each step its force f solves
+/// R·f = −(b·v + a) within |f| ≤ `loss`, with v the dof's velocity, a its acceleration under
+/// every other force and constraint (the mass matrix's, not the implicit integrator's), b =
+/// 2/(dmax·timeconst) from the dof's friction `solref` and `solimp`, and the regulariser
+/// R = (1 − d0)/d0 · `dof_invweight0` (MuJoCo's diagonal approximation at `qpos0`). So
+/// below a speed of `loss`·R/b, at rest, it acts as a damper of b/R; above, it takes `loss`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DryFriction {
+    /// The most force it takes (`frictionloss`, N·m or N); 0 for none.
+    pub loss: f64,
+    /// b (1/s). (The time constant is taken as at least two timesteps, as MuJoCo does.)
+    pub damping: f64,
+    /// R (the constraint's units: (N·m)⁻¹·rad/s² for a hinge).
+    pub regulariser: f64,
+}
+
+impl DryFriction {
+    /// Dof `dof`'s friction in `model`.
+    pub fn of(model: &Model, dof: usize) -> DryFriction {
+        let ([timeconst, _], [d0, dmax, ..], invweight) = model.dof_friction_softness(dof);
+        let timeconst = timeconst.max(2.0 * model.timestep());
+        let d0 = d0.clamp(1e-4, 0.9999);
+        DryFriction {
+            loss: model.dof_frictionloss(dof),
+            damping: 2.0 / (dmax.clamp(1e-4, 0.9999) * timeconst),
+            regulariser: ((1.0 - d0) / d0 * invweight).max(1e-15),
+        }
+    }
+
+    /// The force (N·m or N) the constraint will take from the dof, as the opposite of what
+    /// it applies, while the dof moves at `velocity` with `acceleration` under the other
+    /// forces: `clamp((b·v + a)/R, −loss, loss)`. Applying exactly this force to the dof
+    /// cancels the constraint's own in the same step (the constraint then sees `a`
+    /// unchanged, so it solves to the same force), whichever of its two regimes it is in.
+    pub fn force(&self, velocity: f64, acceleration: f64) -> f64 {
+        if self.loss == 0.0 {
+            return 0.0;
+        }
+        ((self.damping * velocity + acceleration) / self.regulariser).clamp(-self.loss, self.loss)
+    }
+
+    /// The speed (rad/s or m/s) above which, at rest otherwise, the constraint takes all
+    /// of `loss`: `loss`·R/b.
+    pub fn saturation(&self) -> f64 {
+        self.loss * self.regulariser / self.damping
+    }
 }

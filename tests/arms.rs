@@ -643,10 +643,11 @@ fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
 /// scene with a post the placed circle runs through the post, so it is moved clear of it.
 #[test]
 fn built_in_paths_fit_every_test_arm() {
-    let arms: [(&str, &str, Option<&str>); 6] = [
+    let arms: [(&str, &str, Option<&str>); 7] = [
         ("arm7.xml", "link7", None),
         ("arm7_motors.xml", "link7", None),
         ("arm7_self.xml", "link7", None),
+        ("arm6_light_friction.xml", "flange", Some("tool")),
         ("gripper_arm.xml", "hand", Some("grip")),
         ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
         ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
@@ -676,17 +677,34 @@ fn built_in_paths_fit_every_test_arm() {
     eprintln!("{}", report.join("\n"));
 }
 
-/// Issue 25: dry friction (`frictionloss`) fed forward in the direction the targets move. On
-/// the test arm with 1 N·m of friction on every joint, servos and torque motors alike, the
-/// circle tracks within 0.1 mm RMS after 1 s and the fixed goal is held within 0.1 mm; without
-/// the feed-forward the circle lags by several times that (the joint sticks until the servo's
-/// error breaks it loose).
+/// Issue 25: the force dry friction (`frictionloss`) takes is fed forward as MuJoCo's soft
+/// constraint takes it, so an arm with friction tracks as it would without. On the test arms
+/// with 1 N·m of friction on every joint (servos and torque motors alike, and the light arm
+/// whose friction force is set mostly by the servos' acceleration) the circle tracks within
+/// 0.1 mm RMS after 1 s, to within 0.001 mm of the same arm without friction, and the fixed
+/// goal is held within 0.1 mm; without the feed-forward the circle lags by several times
+/// that (the joint sticks until the servo's error breaks it loose).
 #[test]
 fn dry_friction_is_fed_forward_on_servos_and_motors() {
-    for file in ["arm7_friction.xml", "arm7_motors_friction.xml"] {
-        let spec = test_model(file, "link7", None);
+    let scratch = workdir();
+    for (file, body, site) in [
+        ("arm7_friction.xml", "link7", None),
+        ("arm7_motors_friction.xml", "link7", None),
+        ("arm6_light_friction.xml", "flange", Some("tool")),
+    ] {
+        let spec = test_model(file, body, site);
+        // The same arm without friction: the file with its frictionloss taken out.
+        let text = std::fs::read_to_string(repo().join("tests/models").join(file)).unwrap();
+        assert!(text.contains(r#"frictionloss="1""#), "{file}");
+        let frictionless = scratch.path().join(file);
+        std::fs::write(&frictionless, text.replace(r#"frictionloss="1""#, "")).unwrap();
+        let free_arm = Arm::load(&ArmSpec {
+            model: ModelSource::File(frictionless),
+            ..spec.clone()
+        })
+        .unwrap();
         let arm = Arm::load(&spec).unwrap();
-        let run = |name: &str, friction_feedforward: bool| {
+        let run_on = |arm: &Arm, name: &str, friction_feedforward: bool| {
             let setup = arm.setup(&Trajectory::find(name).unwrap()).unwrap();
             let params = LoopParams {
                 options: simrun::sim::LoopOptions {
@@ -699,16 +717,23 @@ fn dry_friction_is_fed_forward_on_servos_and_motors() {
                 .unwrap_or_else(|e| panic!("{file} {name}: {e}"))
                 .metrics
         };
+        let run = |name: &str, friction_feedforward: bool| run_on(&arm, name, friction_feedforward);
         let (circle, fixed) = (run("circle", true), run("fixed", true));
         let without = run("circle", false);
+        let free = run_on(&free_arm, "circle", true);
         let rms = |m: &Metrics| m.rms_error_after_1s.unwrap();
         eprintln!(
-            "{file}: circle {:.3} mm RMS (without the feed-forward {:.3} mm), fixed {:.4} mm",
+            "{file}: circle {:.4} mm RMS (without friction {:.4} mm, without the feed-forward {:.3} mm), fixed {:.4} mm",
             rms(&circle) * 1e3,
+            rms(&free) * 1e3,
             rms(&without) * 1e3,
             fixed.final_error * 1e3
         );
         assert!(rms(&circle) <= 1e-4, "{file} circle: {circle:?}");
+        assert!(
+            (rms(&circle) - rms(&free)).abs() <= 1e-6,
+            "{file}: as without friction"
+        );
         assert!(fixed.final_error <= 1e-4, "{file} fixed: {fixed:?}");
         assert!(
             rms(&without) > 3.0 * rms(&circle),
@@ -717,30 +742,70 @@ fn dry_friction_is_fed_forward_on_servos_and_motors() {
     }
 }
 
-/// The friction feed-forward's saturation speed comes from the model the way MuJoCo softens
-/// friction loss: frictionloss · R / b. On the test arm (MuJoCo's default solref 0.02 s and
-/// solimp d0 0.9, dmax 0.95) it is a few mrad/s, and none without friction.
+/// Issue 25's bar on every single arm in tests/models, with friction or without, servos or
+/// torque motors: the built-in circle tracked within 0.1 mm RMS after 1 s and the fixed goal
+/// held within 0.1 mm. (The scene with a post on the circle is left out: the arm is stopped at
+/// the post by design, world.rs checks it.)
 #[test]
-fn the_friction_saturation_speed_is_the_models() {
+fn every_test_arm_tracks_within_a_tenth_of_a_millimetre() {
+    let arms: [(&str, &str, Option<&str>); 9] = [
+        ("arm7.xml", "link7", None),
+        ("arm7_friction.xml", "link7", None),
+        ("arm7_motors.xml", "link7", None),
+        ("arm7_motors_friction.xml", "link7", None),
+        ("arm7_self.xml", "link7", None),
+        ("arm6_light_friction.xml", "flange", Some("tool")),
+        ("gripper_arm.xml", "hand", Some("grip")),
+        ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
+        ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
+    ];
+    let mut report = Vec::new();
+    for (file, body, site) in arms {
+        let spec = test_model(file, body, site);
+        let (fixed, _) = run_arm(&spec, "fixed");
+        report.push(format!("{file}: fixed {:.4} mm", fixed.final_error * 1e3));
+        assert!(fixed.final_error <= 1e-4, "{}", report.join("\n"));
+        if file == "ur5e_obstacle.xml" {
+            continue;
+        }
+        let (circle, _) = run_arm(&spec, "circle");
+        let rms = circle.rms_error_after_1s.unwrap();
+        report.push(format!("{file}: circle {:.4} mm RMS", rms * 1e3));
+        assert!(rms <= 1e-4, "{}", report.join("\n"));
+    }
+    eprintln!("{}", report.join("\n"));
+}
+
+/// The friction model comes from the model the way MuJoCo softens friction loss: b =
+/// 2/(dmax·timeconst), R = (1 − d0)/d0 · invweight0, so a saturation speed loss·R/b. On the
+/// test arm (MuJoCo's default solref 0.02 s and solimp d0 0.9, dmax 0.95) that is a few
+/// mrad/s, and none without friction.
+#[test]
+fn the_friction_model_is_the_models() {
     for (file, some) in [("arm7_friction.xml", true), ("arm7.xml", false)] {
         let model = Model::from_xml_path(&repo().join("tests/models").join(file)).unwrap();
         let ee = EndEffector::find(&model, "link7", None).unwrap();
         for d in simrun::drive::arm_drives(&model, ee.body(&model)).unwrap() {
             let (_, _, invweight) = model.dof_friction_softness(d.dof_adr);
-            let expected = d.frictionloss * (0.1 / 0.9 * invweight) * (0.95 * 0.02 / 2.0);
-            eprintln!(
-                "{file} {}: v_sat {:.5} rad/s",
-                d.joint, d.friction_saturation
-            );
-            assert!(
-                (d.friction_saturation - expected).abs() <= 1e-12,
-                "{file} {}",
-                d.joint
-            );
+            let f = d.friction;
+            let v_sat = f.saturation();
+            eprintln!("{file} {}: v_sat {v_sat:.5} rad/s", d.joint);
+            assert_eq!(f.damping, 2.0 / (0.95 * 0.02), "{file} {}", d.joint);
+            assert!((f.regulariser - 0.1 / 0.9 * invweight).abs() <= 1e-12 * f.regulariser);
             if some {
-                assert!(d.friction_saturation > 1e-4 && d.friction_saturation < 0.05);
+                assert_eq!(f.loss, 1.0);
+                assert!(v_sat > 1e-4 && v_sat < 0.05);
+                // The two regimes: a damper b/R below v_sat, the whole loss above.
+                let slow = 0.5 * v_sat;
+                assert!((f.force(slow, 0.0) - f.damping * slow / f.regulariser).abs() < 1e-12);
+                assert_eq!(f.force(2.0 * v_sat, 0.0), 1.0);
+                assert_eq!(f.force(-2.0 * v_sat, 0.0), -1.0);
+                // At rest, what holds the joint still is the acceleration it would have.
+                let a = 0.5 * f.regulariser;
+                assert!((f.force(0.0, a) - 0.5).abs() < 1e-12);
             } else {
-                assert_eq!(d.friction_saturation, 0.0);
+                assert_eq!(f.loss, 0.0);
+                assert_eq!(f.force(1.0, 1.0), 0.0);
             }
         }
     }

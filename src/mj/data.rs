@@ -102,6 +102,21 @@ impl<'m> Data<'m> {
         unsafe { ffi::mj_step2(self.model.as_ptr(), self.ptr.as_ptr()) }
     }
 
+    /// The joints' acceleration (length nv) under the forces set so far, without
+    /// constraints: the actuators' from `ctrl`, passive and bias forces, `qfrc_applied`.
+    /// MuJoCo's `qacc_smooth`, computed as [`Data::step2`] will compute it
+    /// (`mj_fwdActuation`, `mj_fwdAcceleration`; both only read the state, so `step2`
+    /// repeats them to the same result). Call it between [`Data::step1`] and `step2`.
+    pub fn smooth_acceleration(&mut self) -> &[f64] {
+        // SAFETY: as in step; step1 has computed what both read (transmission, velocities,
+        // bias and passive forces, the factored mass matrix).
+        unsafe {
+            ffi::mj_fwdActuation(self.model.as_ptr(), self.ptr.as_ptr());
+            ffi::mj_fwdAcceleration(self.model.as_ptr(), self.ptr.as_ptr());
+        }
+        slice_of!(self, qacc_smooth, self.model.nv())
+    }
+
     /// Recomputes all derived quantities for the current state without advancing time.
     pub fn forward(&mut self) {
         // SAFETY: as in step.

@@ -30,7 +30,6 @@ use crate::traj::GoalMotion;
 use crate::traj::Trajectory;
 use crate::world::{Clearance, Surroundings};
 use crate::{Error, Stop};
-use control::actuation::friction_feedforward;
 use control::{clamp_to_ranges, JointLoop, JointState};
 use metrics::{Ending, MetricsAccumulator};
 use observe::Recorder;
@@ -193,8 +192,10 @@ struct ClosedLoop<'a> {
     accel: Vec<f64>,
     torque: Vec<f64>,
     bias: Vec<f64>,
-    /// Per chain joint: the targets' velocity this tick (for the friction feed-forward).
-    target_velocity: Vec<f64>,
+    /// Per chain joint: the force its dry friction will take this tick, fed forward.
+    friction: Vec<f64>,
+    /// Whether any chain joint has dry friction.
+    has_friction: bool,
     /// Per chain joint: positions, servo inputs and actuator forces read back after control.
     q_now: Vec<f64>,
     ctrl_now: Vec<f64>,
@@ -297,8 +298,6 @@ impl<'a> ClosedLoop<'a> {
             manipulability: f64::NAN,
             blocked_by: None,
         };
-        self.target_velocity
-            .copy_from_slice(update.velocity.as_slice());
         Self::actuate(
             &self.joint_loop,
             &self.drives,
@@ -351,8 +350,6 @@ impl<'a> ClosedLoop<'a> {
         for summary in &mut self.task_summaries {
             summary.add_update(&update);
         }
-        self.target_velocity
-            .copy_from_slice(update.velocity.as_slice());
         Self::actuate(
             &self.joint_loop,
             &self.drives,
@@ -397,8 +394,8 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// The forces applied to the chain's degrees of freedom only: gravity, Coriolis and
-    /// passive forces cancelled (with gravity compensation), and the dry friction's fed
-    /// forward (with friction feed-forward); what is left is the actuators' torque.
+    /// passive forces cancelled (with gravity compensation), and the force dry friction will
+    /// take fed forward (with friction feed-forward); what is left is the actuators' torque.
     fn apply_forces(&mut self) {
         let options = self.params.options;
         if options.gravity_compensation {
@@ -407,16 +404,26 @@ impl<'a> ClosedLoop<'a> {
                 *b -= p;
             }
         }
-        for (k, d) in self.drives.iter().enumerate() {
-            let gravity = match options.gravity_compensation {
+        for d in &self.drives {
+            self.data.qfrc_applied_mut()[d.dof_adr] = match options.gravity_compensation {
                 true => self.bias[d.dof_adr],
                 false => 0.0,
             };
-            let friction = match options.friction_feedforward {
-                true => friction_feedforward(d, self.target_velocity[k]),
-                false => 0.0,
-            };
-            self.data.qfrc_applied_mut()[d.dof_adr] = gravity + friction;
+        }
+        if !(options.friction_feedforward && self.has_friction) {
+            return;
+        }
+        // The friction constraint's force depends on the acceleration every other force
+        // gives (DryFriction::force): with this tick's inputs and forces set, MuJoCo's own.
+        let smooth = self.data.smooth_acceleration();
+        for (f, d) in self.friction.iter_mut().zip(&self.drives) {
+            *f = smooth[d.dof_adr];
+        }
+        for (f, d) in self.friction.iter_mut().zip(&self.drives) {
+            *f = d.friction.force(self.data.qvel()[d.dof_adr], *f);
+        }
+        for (f, d) in self.friction.iter().zip(&self.drives) {
+            self.data.qfrc_applied_mut()[d.dof_adr] += f;
         }
     }
 

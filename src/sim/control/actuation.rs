@@ -8,17 +8,6 @@ use super::{LoopOptions, TargetUpdate};
 use crate::drive::JointDrive;
 use crate::mj::Integrator;
 
-/// The force (N·m or N) that `drive`'s dry friction takes while its joint moves at `velocity`
-/// (the targets' speed), as MuJoCo's soft friction constraint takes it: `frictionloss ·
-/// clamp(velocity / v_sat, −1, 1)`, with v_sat [`crate::drive::friction_saturation`] (from the
-/// model's `solref`, `solimp` and inertia). A joint at rest or turning round is not kicked.
-pub fn friction_feedforward(drive: &JointDrive, velocity: f64) -> f64 {
-    if drive.frictionloss == 0.0 {
-        return 0.0;
-    }
-    drive.frictionloss * (velocity / drive.friction_saturation.max(1e-9)).clamp(-1.0, 1.0)
-}
-
 /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s) fed
 /// forward through the servo's damping: `ctrl = g·(q* + kv/kp·q̇*)`.
 pub fn servo_command(drive: &JointDrive, target: f64, velocity: f64) -> f64 {

@@ -120,8 +120,8 @@ pub struct LoopOptions {
     pub singularity_damping: bool,
     /// Leave the targets alone while ‖error‖ < tol (the blog's choice).
     pub hold_below_tol: bool,
-    /// Feed forward the torque the joints' dry friction (`frictionloss`) takes, in the
-    /// direction the targets move ([`super::actuation::friction_feedforward`]).
+    /// Feed forward the force the joints' dry friction (`frictionloss`) will take this tick,
+    /// as MuJoCo's soft friction constraint takes it ([`crate::drive::DryFriction::force`]).
     pub friction_feedforward: bool,
 }
 
