@@ -24,6 +24,15 @@ const FIT_CANDIDATES: usize = 40;
 /// Sizes tried: the placement's own, then half of it.
 const FIT_SIZES: [f64; 2] = [1.0, 0.5];
 
+/// The turns of a held orientation about the tool's axis a fitted path tries, the rule's own
+/// first: a half turn, then the quarter turns.
+const TOOL_TURNS: [f64; 4] = [
+    0.0,
+    std::f64::consts::PI,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+];
+
 /// Text of the built-in model.
 pub const BUILTIN_MODEL: &str = include_str!("../models/ur5e.xml");
 
@@ -371,6 +380,26 @@ impl Arm {
             Ok(()) => return Ok((placement, None)),
             Err(why) => why.into_iter().next().unwrap_or_default(),
         };
+        // A held orientation may be one the arm holds only the other way round about the
+        // tool's axis (its wrist roll cannot turn a full half turn, say): turned first, where
+        // the rule put the path.
+        let turns: &[f64] = match traj.orientation.is_some() && !traj.given.orientation {
+            true => &TOOL_TURNS,
+            false => &TOOL_TURNS[..1],
+        };
+        for &tool_turn in &turns[1..] {
+            let turned = Placement {
+                tool_turn,
+                ..placement
+            };
+            if follows(&traj.placed(&turned), &mut clearance).is_ok() {
+                let note = format!(
+                    "its orientation turned {:.0}° about the tool's axis to one the arm holds the whole way (placed by the rule, {why})",
+                    tool_turn.to_degrees()
+                );
+                return Ok((turned, Some(note)));
+            }
+        }
         // The arm's own workspace: where its end effector gets inside the ranges, clear.
         let mut sampler = kin.clone();
         let limits = kin.limits().to_vec();
@@ -399,19 +428,28 @@ impl Arm {
         reachable.sort_by(|a, b| (a - anchor).norm().total_cmp(&(b - anchor).norm()));
         for size in FIT_SIZES {
             for point in reachable.iter().take(FIT_CANDIDATES) {
-                let moved = Placement {
-                    to: point + (placement.to - anchor) * size,
-                    scale: placement.scale * size,
-                    ..placement
-                };
-                let fits = follows(&traj.placed(&moved), &mut clearance).is_ok();
-                if fits {
-                    let note = format!(
-                        "moved {:.1} cm{} to where the arm follows it the whole way (placed by the rule, {why})",
-                        (point - anchor).norm() * 100.0,
-                        if size < 1.0 { " and halved" } else { "" },
-                    );
-                    return Ok((moved, Some(note)));
+                for &tool_turn in turns {
+                    let moved = Placement {
+                        to: point + (placement.to - anchor) * size,
+                        scale: placement.scale * size,
+                        tool_turn,
+                        ..placement
+                    };
+                    if follows(&traj.placed(&moved), &mut clearance).is_ok() {
+                        let turned = match tool_turn {
+                            0.0 => String::new(),
+                            t => format!(
+                                ", its orientation turned {:.0}° about the tool's axis,",
+                                t.to_degrees()
+                            ),
+                        };
+                        let note = format!(
+                            "moved {:.1} cm{}{turned} to where the arm follows it the whole way (placed by the rule, {why})",
+                            (point - anchor).norm() * 100.0,
+                            if size < 1.0 { " and halved" } else { "" },
+                        );
+                        return Ok((moved, Some(note)));
+                    }
                 }
             }
         }

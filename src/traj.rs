@@ -190,7 +190,10 @@ impl std::fmt::Display for GoalPath {
 /// every point `g` becomes `to + scale · Rz(yaw) · (g − from)`, where `from` and `to` are the
 /// two arms' first joint anchors, `scale` the ratio of their reaches (anchor to end effector
 /// at the start pose) and `yaw` the turn about the vertical between the directions in which
-/// they reach. Horizontal paths stay horizontal; the built-in UR5e maps onto itself.
+/// they reach. Horizontal paths stay horizontal; the built-in UR5e maps onto itself. A held
+/// orientation R becomes `Rz(yaw) · R · Rz(tool_turn)`: turned with the path, and about the
+/// end effector's own z axis (the tool's, pointing where the path points it) when the arm
+/// holds the tool that way round only.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
     /// The UR5e's first joint anchor (m).
@@ -201,6 +204,8 @@ pub struct Placement {
     pub scale: f64,
     /// Turn about the vertical (rad).
     pub yaw: f64,
+    /// Turn of a held orientation about the end effector's own z axis (rad).
+    pub tool_turn: f64,
 }
 
 impl Placement {
@@ -218,6 +223,7 @@ impl Placement {
             to,
             scale: b.norm() / a.norm().max(1e-9),
             yaw: b.y.atan2(b.x) - a.y.atan2(a.x),
+            tool_turn: 0.0,
         }
     }
 
@@ -269,7 +275,11 @@ impl Trajectory {
             path,
             orientation: match self.given.orientation {
                 true => self.orientation,
-                false => self.orientation.map(|q| placement.turn() * q),
+                false => self.orientation.map(|q| {
+                    let tool =
+                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), placement.tool_turn);
+                    placement.turn() * q * tool
+                }),
             },
             start: None,
             // Placed: its points are now this arm's, used as written.

@@ -742,6 +742,35 @@ fn dry_friction_is_fed_forward_on_servos_and_motors() {
     }
 }
 
+/// A held orientation the placed path asks for may be one the arm holds only turned about the
+/// tool's axis: the light 6-DoF arm's wrist roll (±2.8 rad) cannot give `circle_down`'s
+/// orientation as the UR5e holds it (a half turn of the roll from its frame at q = 0). The
+/// fit turns it about the tool's z axis, and moves it where the arm follows it: tracked
+/// within 2 mm RMS and 1 mrad, reached. (It was 72 mm and unreachable.)
+#[test]
+fn a_held_orientation_is_turned_about_the_tool_axis_when_the_arm_holds_it_only_so() {
+    let spec = test_model("arm6_light_friction.xml", "flange", Some("tool"));
+    let arm = Arm::load(&spec).unwrap();
+    let setup = arm
+        .setup(&Trajectory::find("circle_down").unwrap())
+        .unwrap();
+    let placement = setup.placement.unwrap();
+    let note = setup.fitted.clone().unwrap_or_default();
+    assert!(placement.tool_turn != 0.0, "{note}");
+    assert!(note.contains("about the tool's axis"), "{note}");
+    let (m, _) = run_arm(&spec, "circle_down");
+    eprintln!(
+        "circle_down on the light arm: {note}; {:.3} mm, {:.4} mrad RMS, {:?}",
+        m.rms_error_after_1s.unwrap() * 1e3,
+        m.rms_rot_error_after_1s.unwrap() * 1e3,
+        m.status
+    );
+    assert!(m.approach.branch_found);
+    assert!(m.rms_error_after_1s.unwrap() <= 2e-3, "{m:?}");
+    assert!(m.rms_rot_error_after_1s.unwrap() <= 1e-3, "{m:?}");
+    assert_eq!(m.status, simrun::sim::Status::Reached, "{m:?}");
+}
+
 /// Issue 25's bar on every single arm in tests/models, with friction or without, servos or
 /// torque motors: the built-in circle tracked within 0.1 mm RMS after 1 s and the fixed goal
 /// held within 0.1 mm. (The scene with a post on the circle is left out: the arm is stopped at

@@ -123,6 +123,9 @@ pub struct Placed {
     pub scale: f64,
     /// Turn about the vertical (rad).
     pub yaw_rad: f64,
+    /// Turn of a held orientation about the end effector's own z axis (rad); left out when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub tool_turn_rad: f64,
     /// When the placement rule put the path beyond what the arm can follow: how far it was
     /// moved into the arm's workspace, and why (`to` then includes the move).
     pub fitted: Option<String>,
@@ -135,9 +138,14 @@ impl From<&crate::traj::Placement> for Placed {
             to: p.to.into(),
             scale: p.scale,
             yaw_rad: p.yaw,
+            tool_turn_rad: p.tool_turn,
             fitted: None,
         }
     }
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// The whole of `summary.json`.
