@@ -51,9 +51,14 @@ fn gram<const M: usize>(jac: &DMatrix<f64>) -> SMatrix<f64, M, M> {
     j * j.transpose()
 }
 
-/// The smallest singular value of `jac` (m×n, m ≤ n): the square root of `JJᵀ`'s smallest
-/// eigenvalue.
+/// The smallest of the min(m, n) singular values of `jac` (m×n): for m ≤ n the square root
+/// of `JJᵀ`'s smallest eigenvalue. An arm with fewer joints than the task has rows (a 5-DoF
+/// arm on a pose) always has JJᵀ singular; how near it is to losing one of the directions it
+/// does move is its n-th singular value.
 pub fn smallest_singular_value(jac: &DMatrix<f64>) -> f64 {
+    if jac.ncols() < jac.nrows() {
+        return singular_value_at(jac, jac.ncols());
+    }
     let smallest = match jac.nrows() {
         3 => smallest_eigenvalue3(&gram::<3>(jac)),
         6 => gram::<6>(jac).symmetric_eigenvalues().min(),
@@ -147,7 +152,8 @@ mod tests {
                 3,
                 &[2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.5],
             ));
-        assert_eq!(smallest_singular_value(&j), 0.0);
+        // Three joints: the smallest of their three singular values, not JJᵀ's zero.
+        assert!((smallest_singular_value(&j) - 0.5).abs() < 1e-12);
         assert!((singular_value_at(&j, 3) - 0.5).abs() < 1e-12);
         assert!((singular_value_at(&j, 1) - 2.0).abs() < 1e-12);
         assert_eq!(singular_value_at(&j, 9), 0.0);
@@ -202,11 +208,9 @@ mod tests {
 
     #[test]
     fn singular_values_and_manipulability_of_known_matrices() {
+        // Fewer columns than rows: the smallest of the n singular values, not JJᵀ's zero.
         let j = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
-        assert!(
-            smallest_singular_value(&j).abs() < 1e-12,
-            "rank 2 of 3 rows"
-        );
+        assert!((smallest_singular_value(&j) - 1.0).abs() < 1e-12);
         let j = DMatrix::from_row_slice(3, 3, &[3.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.5]);
         assert!((smallest_singular_value(&j) - 0.5).abs() < 1e-12);
         assert!((manipulability(&j, 1.0) - 3.0).abs() < 1e-12);

@@ -310,7 +310,9 @@ impl TargetUpdater {
                 // is no singularity; the rule looks at the stack's own dimension.
                 let sigma = match self.tasks.len() {
                     1 => smallest_singular_value(&self.jacobian),
-                    _ => singular_value_at(&self.jacobian, self.task_dim),
+                    _ => {
+                        singular_value_at(&self.jacobian, self.task_dim.min(self.jacobian.ncols()))
+                    }
                 };
                 extra_damping = singularity_damping(sigma);
             }
