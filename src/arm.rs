@@ -106,6 +106,8 @@ pub enum StartFrom {
     Home,
     /// The model's reference configuration `qpos0`.
     Qpos0,
+    /// `qpos0` with the chain joints it puts outside their ranges moved to the nearest end.
+    Qpos0InRange,
 }
 
 impl std::fmt::Display for StartFrom {
@@ -114,6 +116,9 @@ impl std::fmt::Display for StartFrom {
             StartFrom::Given => "the given start pose",
             StartFrom::Home => "the keyframe \"home\"",
             StartFrom::Qpos0 => "the model's qpos0 (it has no keyframe \"home\")",
+            StartFrom::Qpos0InRange => {
+                "the model's qpos0 (it has no keyframe \"home\"), with the joints it puts outside their ranges moved to the nearest end"
+            }
         })
     }
 }
@@ -223,6 +228,20 @@ impl Arm {
         };
         if from == StartFrom::Home {
             self.check_ranges(&q, "the keyframe \"home\"")?;
+        }
+        // qpos0 is where the model was written, not a pose anyone chose: a joint it puts
+        // outside its range (robosuite's Jaco, joint 2 at 0 with a range from 0.82) would
+        // start pressed into its limit, so it starts at the range's nearest end instead.
+        if from == StartFrom::Qpos0 {
+            for s in &self.servos {
+                if let Some((lo, hi)) = s.range {
+                    let v = &mut q[s.qpos_adr];
+                    if !(lo..=hi).contains(v) {
+                        *v = v.clamp(lo, hi);
+                        from = StartFrom::Qpos0InRange;
+                    }
+                }
+            }
         }
         if let Some(given) = given {
             self.check_pose(given, what)?;

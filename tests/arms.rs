@@ -801,6 +801,42 @@ fn a_held_orientation_is_turned_about_the_tool_axis_when_the_arm_holds_it_only_s
     assert_eq!(m.status, simrun::sim::Status::Reached, "{m:?}");
 }
 
+/// A model without a `home` keyframe whose `qpos0` puts a chain joint outside its range (as
+/// robosuite's Jaco has joint 2 at 0 with a range from 0.82) starts with that joint at the
+/// range's nearest end, and says so, instead of pressed into its limit (the Jaco's fixed goal
+/// took 3 s and swung 640 mm; now 0.000 mm, reached).
+#[test]
+fn a_qpos0_outside_a_joint_range_starts_at_the_range_end() {
+    let text = std::fs::read_to_string(repo().join("tests/models/arm7.xml")).unwrap();
+    let start = text.find("  <keyframe>").unwrap();
+    let end = text.find("</keyframe>").unwrap() + "</keyframe>\n".len();
+    let mut edited = format!("{}{}", &text[..start], &text[end..]);
+    edited = edited.replace(
+        r#"<joint name="j4" axis="0 1 0" range="-2.0 2.0"/>"#,
+        r#"<joint name="j4" axis="0 1 0" range="-2.0 -0.8"/>"#,
+    );
+    assert!(edited.contains(r#"range="-2.0 -0.8""#) && !edited.contains("<keyframe>"));
+    let dir = workdir();
+    let file = dir.path().join("arm7_j4_off_zero.xml");
+    std::fs::write(&file, edited).unwrap();
+    let spec = ArmSpec {
+        model: ModelSource::File(file),
+        body: "link7".into(),
+        site: None,
+    };
+    let arm = Arm::load(&spec).unwrap();
+    let (q, from) = arm.start_pose(None, "").unwrap();
+    assert_eq!(from, simrun::arm::StartFrom::Qpos0InRange);
+    assert_eq!(arm.chain_q(&q), vec![0.0, 0.0, 0.0, -0.8, 0.0, 0.0, 0.0]);
+    assert!(
+        from.to_string().contains("moved to the nearest end"),
+        "{from}"
+    );
+    let (fixed, _) = run_arm(&spec, "fixed");
+    assert!(fixed.final_error <= 1e-4, "{fixed:?}");
+    assert_eq!(fixed.status, simrun::sim::Status::Reached);
+}
+
 /// Issue 25's bar on every single arm in tests/models, with friction or without, servos or
 /// torque motors: the built-in circle tracked within 0.1 mm RMS after 1 s and the fixed goal
 /// held within 0.1 mm. (The scene with a post on the circle is left out: the arm is stopped at
