@@ -178,7 +178,8 @@ pub fn arm_drives(model: &Model, body: BodyId) -> Result<Vec<JointDrive>, Error>
 /// A degree of freedom's dry friction (`frictionloss`) as MuJoCo's friction-loss constraint
 /// takes it. The constraint is soft: in each step its force f solves
 /// R·f = −(b·v + a) within |f| ≤ `loss`, with v the dof's velocity, a its acceleration under
-/// every other force and constraint (the mass matrix's, not the implicit integrator's), b =
+/// every other force (through the plain mass matrix, even under the implicit integrators;
+/// exact while no other constraint, a contact or a limit, acts at once), b =
 /// 2/(dmax·timeconst) from the dof's friction `solref` and `solimp`, and the regulariser
 /// R = (1 − d0)/d0 · `dof_invweight0` (MuJoCo's diagonal approximation at `qpos0`). So
 /// below a speed of `loss`·R/b, at rest, it acts as a damper of b/R; above, it takes `loss`.
