@@ -455,11 +455,11 @@ impl Arm {
                         ..placement
                     };
                     if follows(&traj.placed(&moved), &mut clearance).is_ok() {
-                        let turned = match tool_turn {
-                            0.0 => String::new(),
-                            t => format!(
+                        let turned = match tool_turn == 0.0 {
+                            true => String::new(),
+                            false => format!(
                                 ", its orientation turned {:.0}° about the tool's axis,",
-                                t.to_degrees()
+                                tool_turn.to_degrees()
                             ),
                         };
                         let note = format!(

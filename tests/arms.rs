@@ -657,23 +657,27 @@ fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
     }
 }
 
-/// Issue 23's Fit bar on the arms in tests/models: the built-in fixed goal and circle, placed
-/// on each, have a branch along the whole path (inside the ranges, continuous, clear: the
+/// Every single arm in tests/models, each with its end effector (file, body, site).
+const TEST_ARMS: [(&str, &str, Option<&str>); 9] = [
+    ("arm7.xml", "link7", None),
+    ("arm7_friction.xml", "link7", None),
+    ("arm7_motors.xml", "link7", None),
+    ("arm7_motors_friction.xml", "link7", None),
+    ("arm7_self.xml", "link7", None),
+    ("arm6_light_friction.xml", "flange", Some("tool")),
+    ("gripper_arm.xml", "hand", Some("grip")),
+    ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
+    ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
+];
+
+/// Issue 23's Fit bar on the arms in tests/models: the built-in fixed goal, circle, pose
+/// circle and square, placed on each, have a branch along the whole path (inside the ranges, continuous, clear: the
 /// plan finds one), and the runs reach them: fixed ≤ 1 mm, circle ≤ 2 mm RMS after 1 s. On the
 /// scene with a post the placed circle runs through the post, so it is moved clear of it.
 #[test]
 fn built_in_paths_fit_every_test_arm() {
-    let arms: [(&str, &str, Option<&str>); 7] = [
-        ("arm7.xml", "link7", None),
-        ("arm7_motors.xml", "link7", None),
-        ("arm7_self.xml", "link7", None),
-        ("arm6_light_friction.xml", "flange", Some("tool")),
-        ("gripper_arm.xml", "hand", Some("grip")),
-        ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
-        ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
-    ];
     let mut report = Vec::new();
-    for (file, body, site) in arms {
+    for (file, body, site) in TEST_ARMS {
         let spec = test_model(file, body, site);
         let arm = Arm::load(&spec).unwrap();
         for (name, bar) in [
@@ -843,19 +847,8 @@ fn a_qpos0_outside_a_joint_range_starts_at_the_range_end() {
 /// the post by design, world.rs checks it.)
 #[test]
 fn every_test_arm_tracks_within_a_tenth_of_a_millimetre() {
-    let arms: [(&str, &str, Option<&str>); 9] = [
-        ("arm7.xml", "link7", None),
-        ("arm7_friction.xml", "link7", None),
-        ("arm7_motors.xml", "link7", None),
-        ("arm7_motors_friction.xml", "link7", None),
-        ("arm7_self.xml", "link7", None),
-        ("arm6_light_friction.xml", "flange", Some("tool")),
-        ("gripper_arm.xml", "hand", Some("grip")),
-        ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
-        ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
-    ];
     let mut report = Vec::new();
-    for (file, body, site) in arms {
+    for (file, body, site) in TEST_ARMS {
         let spec = test_model(file, body, site);
         let (fixed, _) = run_arm(&spec, "fixed");
         report.push(format!("{file}: fixed {:.4} mm", fixed.final_error * 1e3));
