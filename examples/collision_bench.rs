@@ -222,6 +222,7 @@ fn qp_table() {
                         .map(|_| Proximity {
                             geoms: [simrun::mj::GeomId(0), simrun::mj::GeomId(1)],
                             distance: 0.005 + 0.01 * rand().abs(),
+                            keep: 0.005,
                             witness: [nalgebra::Vector3::zeros(); 2],
                             gradient: nalgebra::DVector::from_fn(n, |_, _| rand()),
                         })

@@ -1,5 +1,5 @@
 //! Branches of solutions along a path: which configurations follow a path the whole way in
-//! joint space, inside the ranges, continuously and free of overlaps. The approach before a
+//! joint space, inside the ranges, continuously and clear of the world. The approach before a
 //! run ([`crate::sim::approach`]) chooses among them; placing a built-in trajectory on an
 //! arm ([`crate::arm`]) asks whether there is one.
 //!
@@ -7,9 +7,10 @@
 //! with a pose path, else static IK from [`SEEDS`] seeded configurations; a full-turn hinge in
 //! every turn its range holds. It is followed by static IK seeded from the previous point,
 //! every [`SAMPLE_SPACING`] of path time, and kept when every point converges, no joint steps
-//! further between points than its speed limit allows or accelerates harder than its limit, and no pair of the arm overlaps
-//! ([`Clearance`]). Full-turn hinges are followed without their ranges, once per solution; which
-//! turns stay inside the ranges is read off the followed path.
+//! further between points than its speed limit allows or accelerates harder than its limit,
+//! and no pair of the arm comes nearer than the loop lets it ([`Clearance::too_close`]: the
+//! collision margin). Full-turn hinges are followed without their ranges, once per solution;
+//! which turns stay inside the ranges is read off the followed path.
 
 use std::f64::consts::TAU;
 
@@ -65,7 +66,8 @@ pub enum Break {
         /// Its acceleration (rad/s² or m/s²).
         accel: f64,
     },
-    /// A pair of the arm overlaps.
+    /// A pair of the arm overlaps, or comes nearer than the loop lets it
+    /// ([`Clearance::too_close`]).
     Overlap {
         /// Path time (s).
         t: f64,
@@ -101,15 +103,21 @@ impl std::fmt::Display for Break {
                 f,
                 "at t = {t:.2} s joint {joint} would accelerate at {accel:.1}, beyond its limit"
             ),
-            Break::Overlap { t, pair } => write!(
-                f,
-                "at t = {t:.2} s {} ({}) and {} ({}) overlap by {:.2} mm",
-                pair.geoms[0],
-                pair.bodies[0],
-                pair.geoms[1],
-                pair.bodies[1],
-                -pair.distance * 1e3
-            ),
+            Break::Overlap { t, pair } => {
+                let [a, b] = [0, 1].map(|i| format!("{} ({})", pair.geoms[i], pair.bodies[i]));
+                match pair.distance < 0.0 {
+                    true => write!(
+                        f,
+                        "at t = {t:.2} s {a} and {b} overlap by {:.2} mm",
+                        -pair.distance * 1e3
+                    ),
+                    false => write!(
+                        f,
+                        "at t = {t:.2} s {a} and {b} come within the collision margin, {:.2} mm apart",
+                        pair.distance * 1e3
+                    ),
+                }
+            }
         }
     }
 }
@@ -306,18 +314,15 @@ impl<'f, 'w> Follower<'f, 'w> {
         }
     }
 
-    /// The first overlap at `q`, if any.
-    pub fn overlap(&mut self, q: &[f64]) -> Option<([GeomId; 2], f64)> {
-        self.clearance
-            .measure(self.state, q)
-            .first()
-            .filter(|p| p.distance < 0.0)
-            .map(|p| (p.geoms, p.distance))
+    /// The closest pair at `q` nearer than the loop lets it come, if any
+    /// ([`Clearance::too_close`]): a branch through there would be held back.
+    pub fn too_close(&mut self, q: &[f64]) -> Option<([GeomId; 2], f64)> {
+        self.clearance.too_close(self.state, q)
     }
 
-    /// The first overlap at `q`, as a break at path time `t`.
-    fn overlap_at(&mut self, q: &[f64], t: f64) -> Option<Break> {
-        let (geoms, distance) = self.overlap(q)?;
+    /// The closest pair at `q` too close, as a break at path time `t`.
+    fn too_close_at(&mut self, q: &[f64], t: f64) -> Option<Break> {
+        let (geoms, distance) = self.too_close(q)?;
         Some(Break::Overlap {
             t,
             pair: self.clearance.world().report(geoms, distance, t),
@@ -429,7 +434,7 @@ impl<'f, 'w> Follower<'f, 'w> {
                 }
             }
             q = s.qpos;
-            if let Some(overlap) = self.overlap_at(&q, t) {
+            if let Some(overlap) = self.too_close_at(&q, t) {
                 return Err(overlap);
             }
             self.kin.evaluate(&q, rows == 6, &mut jacobian);
@@ -457,7 +462,7 @@ impl<'f, 'w> Follower<'f, 'w> {
             for (k, v) in q.iter_mut().enumerate() {
                 *v = a[k] + (b[k] - a[k]) * s;
             }
-            self.overlap(&q).is_none()
+            self.too_close(&q).is_none()
         })
     }
 

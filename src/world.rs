@@ -35,6 +35,13 @@ use crate::mj::{BodyId, ChainBody, Data, GeomId, GeomShape, Model};
 /// can still be slowed within the gain's time constant from the speeds the arm moves at.
 pub const DETECTION: f64 = 0.05;
 
+/// A pair that starts inside the margin is kept this share of its start distance apart,
+/// less [`INSIDE_SLACK`]: room for its distance to vary as the arm moves, as that of two
+/// links' hulls around a joint does, without pinning the joints that barely change it.
+pub const INSIDE_SHARE: f64 = 0.5;
+/// See [`INSIDE_SHARE`] (m): room for a pair that starts touching.
+pub const INSIDE_SLACK: f64 = 1e-4;
+
 /// A pair of geoms near each other at the configuration asked about.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Proximity {
@@ -42,6 +49,9 @@ pub struct Proximity {
     pub geoms: [GeomId; 2],
     /// Distance between them (m), negative when they overlap.
     pub distance: f64,
+    /// The distance (m) the loop keeps them apart: the margin, or for a pair that started
+    /// inside it, a share of its distance then ([`INSIDE_SHARE`]).
+    pub keep: f64,
     /// Their nearest points (world, m), in the order of `geoms`.
     pub witness: [Vector3<f64>; 2],
     /// How the distance changes with each chain joint (m/rad, m/m): `nᵀ(J₂ − J₁)` at the
@@ -237,8 +247,9 @@ pub struct Clearance<'w> {
     /// The arm's geoms' world poses at the configuration measured, by geom (others unset).
     poses: Vec<Isometry3<f64>>,
     near: Vec<Proximity>,
-    /// Pairs that overlap in the start pose, left alone.
-    ignored: Vec<[GeomId; 2]>,
+    /// Per pair of the world's: the distance kept ([`Proximity::keep`]), or `None` for a pair
+    /// that overlaps in the start pose, left alone.
+    keep: Vec<Option<f64>>,
     /// Whether the geoms welded to the world have their poses.
     fixed_placed: bool,
 }
@@ -256,7 +267,7 @@ impl<'w> Clearance<'w> {
             joints: drives.iter().map(|d| d.qpos_adr).collect(),
             poses: vec![Isometry3::identity(); world.geoms.len()],
             near: Vec::new(),
-            ignored: Vec::new(),
+            keep: vec![Some(world.margin); world.pairs.len()],
             fixed_placed: false,
         }
     }
@@ -267,19 +278,35 @@ impl<'w> Clearance<'w> {
     }
 
     /// Notes the pairs that overlap with the world as `state` has it and the chain at `q`:
-    /// the start pose's own overlaps, left alone from then on. Returns them, with their
+    /// the start pose's own overlaps, left alone from then on, and the pairs inside the
+    /// margin, kept a share of their start distance apart ([`INSIDE_SHARE`]). Returns the overlaps, with their
     /// distances.
     pub fn ignore_overlaps(&mut self, state: &Data<'_>, q: &[f64]) -> Vec<([GeomId; 2], f64)> {
-        self.ignored.clear();
-        let overlaps: Vec<([GeomId; 2], f64)> = self
+        let margin = self.world.margin;
+        self.keep.fill(Some(margin));
+        let inside: Vec<([GeomId; 2], f64)> = self
             .measure(state, q)
             .iter()
-            .filter(|p| p.distance < 0.0)
+            .filter(|p| p.distance < margin)
             .map(|p| (p.geoms, p.distance))
             .collect();
-        self.ignored = overlaps.iter().map(|o| o.0).collect();
+        for &(geoms, distance) in &inside {
+            if let Some(i) = self.world.pairs.iter().position(|&p| p == geoms) {
+                self.keep[i] = (distance >= 0.0).then_some(INSIDE_SHARE * distance - INSIDE_SLACK);
+            }
+        }
         self.near.clear();
-        overlaps
+        inside.into_iter().filter(|p| p.1 < 0.0).collect()
+    }
+
+    /// The closest pair at `q` (as [`Clearance::measure`] has them) nearer than the loop
+    /// keeps it ([`Proximity::keep`]), with its distance: a configuration with such a pair
+    /// cannot be tracked, since the loop holds the arm back short of it.
+    pub fn too_close(&mut self, state: &Data<'_>, q: &[f64]) -> Option<([GeomId; 2], f64)> {
+        self.measure(state, q)
+            .iter()
+            .find(|p| p.distance < p.keep)
+            .map(|p| (p.geoms, p.distance))
     }
 
     /// The pairs within the margin plus [`DETECTION`] with the world as `state` has it (the
@@ -313,10 +340,10 @@ impl<'w> Clearance<'w> {
             self.poses[g.0] = isometry(&p, &r);
         }
         let reach = world.margin + DETECTION;
-        for &pair in &world.pairs {
-            if self.ignored.contains(&pair) {
+        for (&pair, &keep) in world.pairs.iter().zip(&self.keep) {
+            let Some(keep) = keep else {
                 continue;
-            }
+            };
             let [a, b] = pair;
             let (pose_a, pose_b) = (self.poses[a.0], self.poses[b.0]);
             if !near_enough(
@@ -336,6 +363,7 @@ impl<'w> Clearance<'w> {
             self.near.push(Proximity {
                 geoms: pair,
                 distance,
+                keep,
                 witness,
                 gradient,
             });

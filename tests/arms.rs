@@ -658,8 +658,9 @@ fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
 }
 
 /// Every single arm in tests/models, each with its end effector (file, body, site).
-const TEST_ARMS: [(&str, &str, Option<&str>); 9] = [
+const TEST_ARMS: [(&str, &str, Option<&str>); 10] = [
     ("arm7.xml", "link7", None),
+    ("arm7_collar.xml", "link7", None),
     ("arm7_friction.xml", "link7", None),
     ("arm7_motors.xml", "link7", None),
     ("arm7_motors_friction.xml", "link7", None),

@@ -255,6 +255,57 @@ fn a_redundant_arm_goes_round_its_own_head_to_a_solution_clear_of_it() {
     }
 }
 
+/// tests/models/arm7_collar.xml: a hub on the first link 2.0-2.6 mm from a collar fixed to
+/// the world, whichever way the first joint turns; inside the margin from the start. Such a
+/// pair is kept half its start distance apart, not the margin: held to "no closer" at the
+/// margin, the first joint could turn only the way that widens the gap, and the circle was
+/// blocked by it (82 mm RMS before). The pair must be in play, the run must track, and
+/// MuJoCo must find no contact of the hub on any logged tick.
+#[test]
+fn a_pair_inside_the_margin_from_the_start_is_kept_half_its_gap_apart_and_pins_no_joint() {
+    use simrun::arm::{Arm, ArmSpec, ModelSource};
+    let spec = ArmSpec {
+        model: ModelSource::File(common::repo().join("tests/models/arm7_collar.xml")),
+        body: "link7".into(),
+        site: None,
+    };
+    let arm = Arm::load(&spec).unwrap();
+    let margin = LoopParams::default().avoidance.unwrap().margin;
+    for name in ["circle", "square"] {
+        let setup = arm.setup(&Trajectory::find(name).unwrap()).unwrap();
+        let r = simulate(
+            &arm.model,
+            &setup.trajectory,
+            arm.ee,
+            &setup.start,
+            &LoopParams::default(),
+        )
+        .unwrap();
+        let m = &r.metrics;
+        let closest = m.closest_pair.as_ref().expect("the collar is near");
+        assert_eq!(closest.geoms, ["hub", "collar"], "{name}: {closest:?}");
+        let start = r.ticks[0].clearance.unwrap();
+        assert!(
+            (0.0019..margin).contains(&start),
+            "{name}: the pair starts inside the margin: {start}"
+        );
+        assert!(
+            closest.distance >= 0.5 * start - 1e-4 && closest.distance > 0.0,
+            "{name}: kept at least half its start distance apart: {closest:?}"
+        );
+        assert_eq!(m.status, Status::Reached, "{name}: {m:?}");
+        assert!(
+            m.blocked_by.is_none() && m.held_back_by.is_none(),
+            "{name}: {m:?}"
+        );
+        if name == "circle" {
+            let rms = m.rms_error_after_1s.unwrap();
+            assert!(rms < 1e-4, "circle: {:.3} mm RMS", rms * 1e3);
+        }
+        assert_eq!(deepest_penetration(&arm.model, &r, "hub"), 0.0, "{name}");
+    }
+}
+
 #[test]
 fn free_space_runs_exactly_as_without_avoidance_or_a_plan() {
     // The built-in UR5e's only pair is its links against the floor, far below the circle.
@@ -539,7 +590,7 @@ fn a_pose_circle_that_traps_the_local_step_is_tracked_on_a_branch_found_before_t
     );
 }
 
-/// A path with no branch free of overlaps (it dips into the table) is said so before the run,
+/// A path with no branch clear of the world (it dips into the table) is said so before the run,
 /// which then tracks as the local step does.
 #[test]
 fn a_path_with_no_clear_branch_is_reported_and_tracked_directly() {
@@ -553,7 +604,11 @@ fn a_path_with_no_clear_branch_is_reported_and_tracked_directly() {
         .local_break
         .as_deref()
         .expect("where the local branch breaks");
-    assert!(why.contains("table") && why.contains("overlap"), "{why}");
+    // It breaks where the path comes within the margin of the table, before it dips in.
+    assert!(
+        why.contains("table") && why.contains("come within the collision margin"),
+        "{why}"
+    );
     let direct = run(
         &model,
         &traj,

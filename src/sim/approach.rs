@@ -12,7 +12,7 @@
 //!    nearest in travel time from the start pose, preferring those that stay clear of the
 //!    singularities where the loop's step damps (σ ≥ [`SINGULAR_BELOW`]);
 //! 3. begins the run with a joint-space move to its start at 90% of the speed and
-//!    acceleration limits, straight when that line is free of overlaps, else through one
+//!    acceleration limits, straight when that line keeps the collision margin, else through one
 //!    sampled via configuration. The path's clock starts when the move ends.
 
 use super::control::{RateLimits, SINGULAR_BELOW};
@@ -27,7 +27,7 @@ use crate::world::Clearance;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ApproachMode {
-    /// Choose the branch that stays in range and free of overlaps along the whole path, and
+    /// Choose the branch that stays in range and keeps the collision margin along the whole path, and
     /// move there in joint space first when the local step would not get onto it.
     #[default]
     Plan,
@@ -216,7 +216,7 @@ pub struct PlanReport {
     /// Duration of the joint-space move before the path (s, whole ticks); 0 when the loop
     /// tracks from the start pose.
     pub duration_s: f64,
-    /// Whether a branch was found that stays in range and free of overlaps along the path.
+    /// Whether a branch was found that stays in range and keeps the collision margin along the path.
     pub branch_found: bool,
     /// Whether that branch is the one the local step reaches from the start pose (then no
     /// move is made).
@@ -351,7 +351,7 @@ impl Planning<'_, '_> {
         for (_, _, start) in kept.iter().take(MOST_FOLLOWED) {
             let Some(route) = route(&mut follower, self.start, start, self.rates) else {
                 report.breaks.push(format!(
-                    "branch from ({}): no move there free of overlaps found",
+                    "branch from ({}): no move there that keeps the collision margin found",
                     format_q(start)
                 ));
                 continue;
@@ -374,7 +374,7 @@ impl Planning<'_, '_> {
     }
 }
 
-/// The waypoints of a move from `from` to `to` free of overlaps: straight, or through the
+/// The waypoints of a move from `from` to `to` that keeps the collision margin: straight, or through the
 /// via configuration (of [`VIA_TRIES`] seeded ones inside the ranges) with the shortest
 /// move; `None` when none is free.
 fn route(
@@ -411,7 +411,7 @@ fn route(
         if best.as_ref().is_some_and(|b| b.0 <= time) {
             continue;
         }
-        if follower.overlap(&via).is_none()
+        if follower.too_close(&via).is_none()
             && follower.line_is_free(from, &via)
             && follower.line_is_free(&via, to)
         {

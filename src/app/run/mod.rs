@@ -432,7 +432,7 @@ impl Observer for RunObserver {
         }
         if !plan.branch_found {
             eprintln!(
-                "simrun: warning: no branch of the path stays inside the joint ranges and free of overlaps ({} start solutions, {} followed); tracking from the start pose{}",
+                "simrun: warning: no branch of the path stays inside the joint ranges and keeps the collision margin ({} start solutions, {} followed); tracking from the start pose{}",
                 plan.solutions,
                 plan.followed,
                 if self.verbose { "" } else { " (-v says where each breaks)" }
