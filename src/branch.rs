@@ -232,8 +232,8 @@ impl<'f, 'w> Follower<'f, 'w> {
     }
 
     /// The branch the local step takes from `start`: where static IK goes from there, inside
-    /// the ranges, without wrapping. `Ok` when it is kept; else where it breaks.
-    pub fn local(&mut self, start: &[f64]) -> Result<(), String> {
+    /// the ranges, without wrapping. Where it starts when it is kept; else where it breaks.
+    pub fn local(&mut self, start: &[f64]) -> Result<Vec<f64>, String> {
         let first = self.traj.target(0.0);
         let limits = self.limits.clone();
         let Some(q) = self.solve(&first, start, &limits, LOCAL_ITERATIONS) else {
@@ -243,7 +243,7 @@ impl<'f, 'w> Follower<'f, 'w> {
             );
         };
         self.follow_path(&q, &limits)
-            .map(|_| ())
+            .map(|_| q)
             .map_err(|b| b.to_string())
     }
 
@@ -303,7 +303,7 @@ impl<'f, 'w> Follower<'f, 'w> {
     /// the local one and the first few others break.
     pub fn has_branch(&mut self, start: &[f64]) -> Result<(), Vec<String>> {
         let local = match self.local(start) {
-            Ok(()) => return Ok(()),
+            Ok(_) => return Ok(()),
             Err(why) => format!("the local step's branch breaks {why}"),
         };
         let survey = self.survey(true);

@@ -35,6 +35,10 @@ use crate::mj::{BodyId, ChainBody, Data, GeomId, GeomShape, Model};
 /// can still be slowed within the gain's time constant from the speeds the arm moves at.
 pub const DETECTION: f64 = 0.05;
 
+/// Distances (m) closer than this count as equal: a link that sits at the margin and that
+/// no joint moves, such as a base link turning above the floor, stays at it.
+pub const RESOLUTION: f64 = 1e-6;
+
 /// A pair that starts inside the margin is kept this share of its start distance apart,
 /// less [`INSIDE_SLACK`]: room for its distance to vary as the arm moves, as that of two
 /// links' hulls around a joint does, without pinning the joints that barely change it.
@@ -300,12 +304,12 @@ impl<'w> Clearance<'w> {
     }
 
     /// The closest pair at `q` (as [`Clearance::measure`] has them) nearer than the loop
-    /// keeps it ([`Proximity::keep`]), with its distance: a configuration with such a pair
+    /// keeps it ([`Proximity::keep`], less [`RESOLUTION`]), with its distance: a configuration with such a pair
     /// cannot be tracked, since the loop holds the arm back short of it.
     pub fn too_close(&mut self, state: &Data<'_>, q: &[f64]) -> Option<([GeomId; 2], f64)> {
         self.measure(state, q)
             .iter()
-            .find(|p| p.distance < p.keep)
+            .find(|p| p.distance < p.keep - RESOLUTION)
             .map(|p| (p.geoms, p.distance))
     }
 

@@ -672,9 +672,10 @@ const TEST_ARMS: [(&str, &str, Option<&str>); 10] = [
 ];
 
 /// Issue 23's Fit bar on the arms in tests/models: the built-in fixed goal, circle, pose
-/// circle and square, placed on each, have a branch along the whole path (inside the ranges, continuous, clear: the
-/// plan finds one), and the runs reach them: fixed ≤ 1 mm, circle ≤ 2 mm RMS after 1 s. On the
-/// scene with a post the placed circle runs through the post, so it is moved clear of it.
+/// circle and square, placed on each, have a branch along the whole path (inside the ranges,
+/// continuous, clear: the plan finds one), and the runs reach them: fixed ≤ 1 mm, circle
+/// ≤ 2 mm RMS after 1 s. On the scene with a post the placed circle runs through the post,
+/// so it is moved clear of it.
 #[test]
 fn built_in_paths_fit_every_test_arm() {
     let mut report = Vec::new();
@@ -703,10 +704,16 @@ fn built_in_paths_fit_every_test_arm() {
             ));
             assert!(m.approach.branch_found, "{}", report.join("\n"));
             // The two UR5e scenes start from home, 142 mm and 90° from the pose circle's
-            // start; its local branch is kept, so the local step gets there by itself in
-            // 1.5 s, which the RMS after 1 s counts (2.3 mm; 0.01-0.09 mm from then on).
-            let converging = name == "circle_down" && file.starts_with("ur5e_");
-            assert!(figure <= bar || converging, "{}", report.join("\n"));
+            // start, on its kept local branch: the local step would get there only after
+            // 1.3-1.4 s, so the run moves there first (2.3 mm RMS after 1 s before).
+            if name == "circle_down" && file.starts_with("ur5e_") {
+                assert!(
+                    m.approach.local && m.approach.duration_s > 0.5,
+                    "{}",
+                    report.join("\n")
+                );
+            }
+            assert!(figure <= bar, "{}", report.join("\n"));
         }
     }
     eprintln!("{}", report.join("\n"));

@@ -7,7 +7,9 @@
 //!    path ([`crate::branch`]), and rehearses the loop's own step from the start pose on the
 //!    kinematics alone ([`super::rehearsal`]); when the branch is kept and the step keeps to
 //!    the path once on it (the rate limits or a range end can hold it back on another branch
-//!    than static IK's), the loop tracks directly, as with `--approach direct`;
+//!    than static IK's), the loop tracks directly, as with `--approach direct`, unless the
+//!    step would get onto a moving path only after [`SETTLED_AFTER`] and a move to the
+//!    branch's start gets there sooner (step 3, to that start);
 //! 2. otherwise follows every branch from the path's start solutions and takes the kept one
 //!    nearest in travel time from the start pose, preferring those that stay clear of the
 //!    singularities where the loop's step damps (σ ≥ [`SINGULAR_BELOW`]);
@@ -16,11 +18,12 @@
 //!    sampled via configuration. The path's clock starts when the move ends.
 
 use super::control::{RateLimits, SINGULAR_BELOW};
+use super::metrics::SETTLED_AFTER;
 use super::rehearsal::Rehearsal;
 use crate::branch::{finite_or, format_q, Follower};
 use crate::kin::ArmKinematics;
 use crate::mj::Data;
-use crate::traj::Trajectory;
+use crate::traj::{GoalPath, Trajectory};
 use crate::world::Clearance;
 
 /// How a run gets onto its path.
@@ -219,7 +222,8 @@ pub struct PlanReport {
     /// Whether a branch was found that stays in range and keeps the collision margin along the path.
     pub branch_found: bool,
     /// Whether that branch is the one the local step reaches from the start pose (then no
-    /// move is made).
+    /// move is made, unless the step would get onto a moving path only after the metrics
+    /// start counting and a move to the branch's start is quicker).
     pub local: bool,
     /// Whether the move goes through a via configuration (the straight move overlaps).
     pub via: bool,
@@ -276,8 +280,11 @@ pub struct Planning<'a, 'w> {
     pub duration: f64,
     /// Metres per radian of a pose path's rotation rows.
     pub rotation_weight: f64,
-    /// The targets' limits.
+    /// The targets' limits, which a branch must keep.
     pub rates: &'a RateLimits,
+    /// The limits the move onto a branch keeps: the targets', with each joint's acceleration
+    /// within what its actuator can give it.
+    pub move_rates: RateLimits,
     /// The chain's start configuration.
     pub start: &'a [f64],
     /// The chain joints' names, for the reports.
@@ -305,22 +312,37 @@ impl Planning<'_, '_> {
             self.joint_names,
         );
         // The local branch needs nothing else when the local step keeps to it: taking it is
-        // what `direct` does.
+        // what `direct` does. When the step would get onto a moving path only after the
+        // metrics start counting, a move to where the branch starts gets there sooner.
         report.followed = 1;
-        let local = follower.local(self.start).and_then(|()| {
+        let local = follower.local(self.start).and_then(|q| {
             (self.rehearsal)
                 .run(self.kin, self.traj, self.start)
+                .map(|on_path| (q, on_path))
                 .map_err(|why| {
                     format!("where the loop's own step, rehearsed on the kinematics, {why}")
                 })
         });
         match local {
-            Ok(()) => {
+            Ok((q, on_path)) => {
                 report.branch_found = true;
-                return Plan {
-                    approach: None,
-                    report,
-                };
+                let moving = !matches!(self.traj.path, GoalPath::Fixed { .. });
+                let late = on_path.filter(|&t| moving && t > SETTLED_AFTER);
+                let approach = late.and_then(|t| {
+                    let route = route(&mut follower, self.start, &q, &self.move_rates)?;
+                    let approach = JointMove::through(&route, &self.move_rates);
+                    (approach.duration() < t).then(|| {
+                        report.breaks.push(format!(
+                            "the local step gets onto the path only at t = {t:.2} s: the run first moves to where its branch starts ({:.2} s)",
+                            approach.duration()
+                        ));
+                        report.via = approach.has_via();
+                        report.duration_s = approach.duration();
+                        report.branch_start = Some(q.clone());
+                        approach
+                    })
+                });
+                return Plan { approach, report };
             }
             Err(why) => report.local_break = Some(why),
         }
@@ -340,7 +362,7 @@ impl Planning<'_, '_> {
         // The nearest in travel time, preferring those that stay clear of the singularities
         // where the loop's step adds damping (and lags).
         let travel = |q: &[f64]| {
-            JointMove::through(&[self.start.to_vec(), q.to_vec()], self.rates).duration()
+            JointMove::through(&[self.start.to_vec(), q.to_vec()], &self.move_rates).duration()
         };
         let mut kept: Vec<(bool, f64, Vec<f64>)> = survey
             .kept
@@ -349,14 +371,14 @@ impl Planning<'_, '_> {
             .collect();
         kept.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         for (_, _, start) in kept.iter().take(MOST_FOLLOWED) {
-            let Some(route) = route(&mut follower, self.start, start, self.rates) else {
+            let Some(route) = route(&mut follower, self.start, start, &self.move_rates) else {
                 report.breaks.push(format!(
                     "branch from ({}): no move there that keeps the collision margin found",
                     format_q(start)
                 ));
                 continue;
             };
-            let approach = JointMove::through(&route, self.rates);
+            let approach = JointMove::through(&route, &self.move_rates);
             report.branch_found = true;
             report.local = false;
             report.via = approach.has_via();

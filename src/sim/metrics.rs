@@ -5,6 +5,10 @@ use super::Tick;
 use crate::drive::JointDrive;
 use crate::world::PairReport;
 
+/// Path time (s) after which the tracking metrics (`*_after_1s`) count: the loop has had
+/// time to get onto the path.
+pub const SETTLED_AFTER: f64 = 1.0;
+
 /// Summary figures of a run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Metrics {
@@ -244,7 +248,7 @@ impl MetricsAccumulator {
             *n += 1;
         };
         add_to(&mut self.all);
-        let late = tick.t >= 1.0 - 1e-9;
+        let late = tick.t >= SETTLED_AFTER - 1e-9;
         if late {
             add_to(&mut self.late);
         }

@@ -204,6 +204,7 @@ fn plan_approach(
         duration: simulated_duration(params.duration, dt),
         rotation_weight: params.rotation_weight,
         rates,
+        move_rates: move_rates(state.model(), rates, drives),
         start,
         joint_names: drives.iter().map(|d| d.joint.clone()).collect(),
         rehearsal: Rehearsal {
@@ -216,6 +217,26 @@ fn plan_approach(
         },
     }
     .plan()
+}
+
+/// Share of the acceleration a joint's actuator force range gives it that the approach's
+/// move asks for: the rest is left for the servo's own error, friction and what the
+/// inertia at `qpos0` underestimates.
+const MOVE_FORCE_SHARE: f64 = 0.5;
+
+/// The limits of the move onto a branch: `rates`, with each joint's acceleration within
+/// [`MOVE_FORCE_SHARE`] of what its force range gives it at its inverse inertia at `qpos0`.
+/// A move the actuators cannot follow leaves the arm behind it when the path starts: the
+/// Sawyer's 9 N·m wrists on a move planned at 18 rad/s² were 56 mm off the path 0.3 s in.
+fn move_rates(model: &Model, rates: &RateLimits, drives: &[JointDrive]) -> RateLimits {
+    let mut limits = rates.clone();
+    for (a, d) in limits.acceleration.iter_mut().zip(drives) {
+        if let Some((lo, hi)) = d.force_range {
+            let torque = d.gear.abs() * lo.abs().min(hi.abs());
+            *a = a.min(MOVE_FORCE_SHARE * torque * model.dof_inverse_inertia(d.dof_adr));
+        }
+    }
+    limits
 }
 
 /// The posture pull in the chain's coordinates, from `posture`'s `nq` values.

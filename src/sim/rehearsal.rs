@@ -30,21 +30,22 @@ pub struct Rehearsal<'a> {
 }
 
 impl Rehearsal<'_> {
-    /// Runs the local step from `start` along `traj`; `Err` says where it leaves the path
-    /// after reaching it (the rate limits or a range end hold it back). Overlaps are not
-    /// judged: the loop keeps clear of them by its own rows, which the rehearsal leaves out.
-    /// A step that never gets onto the path within the run is no evidence either way
-    /// (a slow controller, a goal out of reach): that is `Ok`, for the static follow to judge.
+    /// Runs the local step from `start` along `traj`: the time (s) it first gets onto the
+    /// path, or `Err` saying where it leaves the path after reaching it (the rate limits or
+    /// a range end hold it back). Overlaps are not judged: the loop keeps clear of them by
+    /// its own rows, which the rehearsal leaves out. A step that never gets onto the path
+    /// within the run is no evidence either way (a slow controller, a goal out of reach):
+    /// that is `Ok(None)`, for the static follow to judge.
     pub fn run(
         mut self,
         kin: &ArmKinematics,
         traj: &Trajectory,
         start: &[f64],
-    ) -> Result<(), String> {
+    ) -> Result<Option<f64>, String> {
         // A law that holds its targets while within tol (the blog's) lags by design: there is
         // no keeping to the path to judge.
         if self.law.options.hold_below_tol {
-            return Ok(());
+            return Ok(None);
         }
         let mut kin = kin.clone();
         let pose_path = traj.orientation.is_some();
@@ -52,6 +53,7 @@ impl Rehearsal<'_> {
         let mut target = DVector::from_column_slice(start);
         let mut measured = target.clone();
         let (mut on_path, mut settled_at) = (false, 0.0);
+        let mut first_on = None;
         let dt = self.law.dt;
         let mut before = traj.motion(0.0);
         for tick in 0..self.ticks {
@@ -85,6 +87,7 @@ impl Rehearsal<'_> {
                 .map_or(0.0, |o| rotation_error(&o, &pose.orientation).norm());
             if error <= ON_PATH && turn <= ON_PATH_ROTATION {
                 on_path = t >= settled_at;
+                first_on = first_on.or(Some(t));
             } else if on_path {
                 return Err(format!(
                     "falls {:.2} mm and {:.1} mrad behind the path at t = {t:.2} s (held back by the rate limits or a range end)",
@@ -93,6 +96,6 @@ impl Rehearsal<'_> {
                 ));
             }
         }
-        Ok(())
+        Ok(first_on)
     }
 }

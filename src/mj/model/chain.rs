@@ -289,6 +289,15 @@ impl Model {
         unsafe { *m.dof_frictionloss.add(dof) }
     }
 
+    /// A degree of freedom's inverse inertia at `qpos0` (`dof_invweight0`: the diagonal of
+    /// M⁻¹ there; 1/(kg·m²) for a hinge): its acceleration per unit of force.
+    pub fn dof_inverse_inertia(&self, dof: usize) -> f64 {
+        let m = self.raw();
+        assert!(dof < m.nv as usize, "dof from another model");
+        // SAFETY: dof_invweight0 has nv entries; dof < nv.
+        unsafe { *m.dof_invweight0.add(dof) }
+    }
+
     /// How MuJoCo softens a degree of freedom's friction-loss constraint: its `solref`
     /// (time constant, damping ratio), its `solimp` (d0, dmax, width, midpoint, power) and
     /// its inverse inertia at `qpos0` (`dof_invweight0`, the constraint's diagonal).
@@ -303,7 +312,7 @@ impl Model {
             (
                 [r[0], r[1]],
                 [i[0], i[1], i[2], i[3], i[4]],
-                *m.dof_invweight0.add(dof),
+                self.dof_inverse_inertia(dof),
             )
         }
     }

@@ -42,6 +42,16 @@ pub const DEFAULT_GAIN: f64 = 20.0;
 /// descent): enough to make `JᵀJ + λI` definite on a redundant arm.
 pub const METRIC_DAMPING: f64 = 1e-4;
 
+/// A pair whose distance changes by less than this (m) per radian (or metre) of every joint
+/// gets no row: no motion of the arm moves it (a link turning about its own axis above the
+/// floor), and a row of rounding noise would take a random direction out of the step.
+pub const UNMOVED: f64 = 1e-9;
+
+/// Whether the arm's joints move pair `p`'s distance at all ([`UNMOVED`]).
+fn moved(p: &Proximity) -> bool {
+    p.gradient.amax() > UNMOVED
+}
+
 /// How the arm keeps clear of the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Avoidance {
@@ -120,7 +130,7 @@ pub fn most_violated(
 ) -> Option<usize> {
     let mut worst = None;
     let mut worst_gap = 0.0;
-    for (i, p) in near.iter().enumerate() {
+    for (i, p) in near.iter().enumerate().filter(|(_, p)| moved(p)) {
         let gap = p.gradient.dot(step) - avoidance.floor(p, dt);
         if gap < worst_gap {
             worst_gap = gap;
@@ -159,6 +169,7 @@ impl Qp {
         let s = 1.0 / dt;
         let mut rows: Vec<(DVector<f64>, f64)> = near
             .iter()
+            .filter(|p| moved(p))
             .map(|p| (-&p.gradient, -avoidance.floor(p, dt) * s))
             .collect();
         for k in 0..n {
