@@ -309,3 +309,47 @@ fn task_dimension(kin: &mut ArmKinematics, tasks: &[TaskRows], rotation_weight: 
     crate::ik::weight_task_rows(&mut jac, tasks, rotation_weight);
     crate::linalg::task_dimension(&jac)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::drive::arm_chain;
+
+    #[test]
+    fn the_move_asks_no_joint_for_more_than_half_what_its_force_range_gives() {
+        // Joint a: a 3 N·m servo through a gear of 2 (6 N·m at the joint); joint b: unlimited.
+        let model = Model::from_xml_string(
+            r#"<mujoco>
+              <worldbody>
+                <body name="a"><joint name="a" axis="0 0 1"/>
+                  <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03"/>
+                  <body name="b" pos="0.3 0 0"><joint name="b" axis="0 0 1"/>
+                    <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03"/>
+                  </body>
+                </body>
+              </worldbody>
+              <actuator>
+                <position joint="a" kp="100" gear="2" forcelimited="true" forcerange="-3 4"/>
+                <position joint="b" kp="100"/>
+              </actuator>
+            </mujoco>"#,
+            "two.xml",
+        )
+        .unwrap();
+        let chain = arm_chain(&model, crate::mj::BodyId(2)).unwrap();
+        let drives = chain_drives(&model, &chain).unwrap();
+        let rates = RateLimits {
+            velocity: vec![3.0; 2],
+            acceleration: vec![1e4; 2],
+        };
+        let moving = move_rates(&model, &rates, &drives);
+        let expected = 0.5 * 6.0 * model.dof_inverse_inertia(0);
+        assert!(expected < 1e4 && expected > 0.0, "{expected}");
+        assert!((moving.acceleration[0] - expected).abs() < 1e-9 * expected);
+        assert_eq!(
+            moving.acceleration[1], 1e4,
+            "no force range: the loop's limit"
+        );
+        assert_eq!(moving.velocity, rates.velocity);
+    }
+}

@@ -452,6 +452,43 @@ mod tests {
         assert!((step[0] - allowed).abs() < 1e-9, "{step}");
     }
 
+    #[test]
+    fn a_pair_no_joint_moves_gets_no_row_and_a_pair_that_one_moves_does() {
+        // At the margin, no closer allowed. A gradient of rounding noise (a link turning
+        // about its own axis above the floor) must not take its direction out of the step;
+        // one a joint really moves, however little, must.
+        let dt = 0.002;
+        let avoidance = Avoidance::default();
+        let step0 = DVector::from_vec(vec![1e-3, -2e-3]);
+        let noise = [pair(avoidance.margin, &[-3e-17, 1e-17])];
+        let mut step = step0.clone();
+        let bound = keep_clear(
+            &mut step,
+            || DMatrix::identity(2, 2),
+            &noise,
+            &avoidance,
+            dt,
+            &open(2),
+            &open(2),
+        );
+        assert_eq!((bound, &step), (None, &step0));
+        let slight = [pair(avoidance.margin, &[-1e-6, 0.0])];
+        let bound = keep_clear(
+            &mut step,
+            || DMatrix::identity(2, 2),
+            &slight,
+            &avoidance,
+            dt,
+            &open(2),
+            &open(2),
+        );
+        assert_eq!(bound, Some(0));
+        assert!(
+            step[0].abs() < 1e-12 && (step[1] + 2e-3).abs() < 1e-12,
+            "{step}"
+        );
+    }
+
     /// Random QPs of the tick's shape (6 to 30 joints, a few pair rows, a box): the dense
     /// active-set method's solution is feasible and at least as good as clarabel's, whose
     /// interior point stops within its tolerance (the objectives agree to 1e-5).
