@@ -231,6 +231,11 @@ impl<'f, 'w> Follower<'f, 'w> {
         &self.limits
     }
 
+    /// Chain joint `k`'s name.
+    pub fn joint_name(&self, k: usize) -> &str {
+        &self.names[k]
+    }
+
     /// The branch the local step takes from `start`: where static IK goes from there, inside
     /// the ranges, without wrapping. Where it starts when it is kept; else where it breaks.
     pub fn local(&mut self, start: &[f64]) -> Result<Vec<f64>, String> {

@@ -657,8 +657,43 @@ fn built_in_paths_placed_out_of_reach_are_moved_where_the_arm_follows_them() {
     }
 }
 
+/// tests/models/arm6_small.xml from home: the loop's own step heads for the pose circle's
+/// start the wrong way round and stays with its shoulder at its range end (172 mm RMS,
+/// `held_back`), though static IK from home reaches the path on a branch that follows it.
+/// The plan sees the rehearsed step never get there and moves onto that branch first.
+#[test]
+fn a_local_step_trapped_at_a_range_end_is_moved_onto_its_branch_first() {
+    let spec = test_model("arm6_small.xml", "gripper_link", None);
+    let (direct, _) = run_arm_with(
+        &spec,
+        "circle_down",
+        false,
+        simrun::sim::ApproachMode::Direct,
+    );
+    assert_eq!(direct.status, simrun::sim::Status::HeldBack, "{direct:?}");
+    assert!(direct.rms_error_after_1s.unwrap() > 0.1, "{direct:?}");
+    let (planned, _) = run_arm(&spec, "circle_down");
+    let plan = &planned.approach;
+    assert!(plan.local && plan.duration_s > 0.0, "{plan:?}");
+    assert!(
+        plan.breaks
+            .iter()
+            .any(|b| b.contains("never gets onto the path") && b.contains("shoulder")),
+        "{plan:?}"
+    );
+    assert_eq!(planned.status, simrun::sim::Status::Reached, "{planned:?}");
+    let rms = planned.rms_error_after_1s.unwrap();
+    let rot = planned.rms_rot_error_after_1s.unwrap();
+    assert!(
+        rms < 1e-4 && rot < 1e-3,
+        "{:.3} mm, {:.3} mrad",
+        rms * 1e3,
+        rot * 1e3
+    );
+}
+
 /// Every single arm in tests/models, each with its end effector (file, body, site).
-const TEST_ARMS: [(&str, &str, Option<&str>); 10] = [
+const TEST_ARMS: [(&str, &str, Option<&str>); 11] = [
     ("arm7.xml", "link7", None),
     ("arm7_collar.xml", "link7", None),
     ("arm7_friction.xml", "link7", None),
@@ -666,6 +701,7 @@ const TEST_ARMS: [(&str, &str, Option<&str>); 10] = [
     ("arm7_motors_friction.xml", "link7", None),
     ("arm7_self.xml", "link7", None),
     ("arm6_light_friction.xml", "flange", Some("tool")),
+    ("arm6_small.xml", "gripper_link", None),
     ("gripper_arm.xml", "hand", Some("grip")),
     ("ur5e_table.xml", "wrist_3_link", Some("attachment_site")),
     ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),

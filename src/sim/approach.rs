@@ -8,8 +8,9 @@
 //!    kinematics alone ([`super::rehearsal`]); when the branch is kept and the step keeps to
 //!    the path once on it (the rate limits or a range end can hold it back on another branch
 //!    than static IK's), the loop tracks directly, as with `--approach direct`, unless the
-//!    step would get onto a moving path only after [`SETTLED_AFTER`] and a move to the
-//!    branch's start gets there sooner (step 3, to that start);
+//!    step would get onto a moving path only after [`SETTLED_AFTER`], or never, held at a
+//!    range end, and a move to the branch's start gets there sooner (step 3, to that
+//!    start);
 //! 2. otherwise follows every branch from the path's start solutions and takes the kept one
 //!    nearest in travel time from the start pose, preferring those that stay clear of the
 //!    singularities where the loop's step damps (σ ≥ [`SINGULAR_BELOW`]);
@@ -19,7 +20,7 @@
 
 use super::control::{RateLimits, SINGULAR_BELOW};
 use super::metrics::SETTLED_AFTER;
-use super::rehearsal::Rehearsal;
+use super::rehearsal::{OnPath, Rehearsal};
 use crate::branch::{finite_or, format_q, Follower};
 use crate::kin::ArmKinematics;
 use crate::mj::Data;
@@ -327,13 +328,27 @@ impl Planning<'_, '_> {
             Ok((q, on_path)) => {
                 report.branch_found = true;
                 let moving = !matches!(self.traj.path, GoalPath::Fixed { .. });
-                let late = on_path.filter(|&t| moving && t > SETTLED_AFTER);
-                let approach = late.and_then(|t| {
+                // When the step would get there: late on a moving path, or never, trapped at
+                // a range end that static IK's branch keeps clear of.
+                let late = match on_path {
+                    OnPath::At(t) if moving && t > SETTLED_AFTER => {
+                        Some((t, format!("gets onto the path only at t = {t:.2} s")))
+                    }
+                    OnPath::Never(Some(k)) => Some((
+                        f64::INFINITY,
+                        format!(
+                            "never gets onto the path: joint {} stays at its range end",
+                            follower.joint_name(k)
+                        ),
+                    )),
+                    _ => None,
+                };
+                let approach = late.and_then(|(t, why)| {
                     let route = route(&mut follower, self.start, &q, &self.move_rates)?;
                     let approach = JointMove::through(&route, &self.move_rates);
                     (approach.duration() < t).then(|| {
                         report.breaks.push(format!(
-                            "the local step gets onto the path only at t = {t:.2} s: the run first moves to where its branch starts ({:.2} s)",
+                            "the local step, rehearsed, {why}: the run first moves to where its branch starts ({:.2} s)",
                             approach.duration()
                         ));
                         report.via = approach.has_via();

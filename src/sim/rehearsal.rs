@@ -19,6 +19,20 @@ pub const ON_PATH_ROTATION: f64 = 0.01;
 /// Time (s) the step has after a corner of a waypoint path before it must be on the path.
 const CORNER_SETTLE: f64 = 0.3;
 
+/// When the rehearsed step gets onto the path.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OnPath {
+    /// First at this time (s).
+    At(f64),
+    /// Never within the run, with a chain joint held at its range end at the end (the step
+    /// is trapped there: its index), or none (a slow step, or a goal out of reach: no
+    /// evidence either way).
+    Never(Option<usize>),
+    /// Not judged: the law holds its targets while within tol (the blog's), so it lags by
+    /// design.
+    NotJudged,
+}
+
 /// What the rehearsal runs: the loop's update law and a fresh updater built as the loop's.
 pub struct Rehearsal<'a> {
     /// The loop's update law, with its posture.
@@ -30,22 +44,18 @@ pub struct Rehearsal<'a> {
 }
 
 impl Rehearsal<'_> {
-    /// Runs the local step from `start` along `traj`: the time (s) it first gets onto the
-    /// path, or `Err` saying where it leaves the path after reaching it (the rate limits or
-    /// a range end hold it back). Overlaps are not judged: the loop keeps clear of them by
-    /// its own rows, which the rehearsal leaves out. A step that never gets onto the path
-    /// within the run is no evidence either way (a slow controller, a goal out of reach):
-    /// that is `Ok(None)`, for the static follow to judge.
+    /// Runs the local step from `start` along `traj`: when it first gets onto the path, or
+    /// `Err` saying where it leaves the path after reaching it (the rate limits or a range
+    /// end hold it back). Overlaps are not judged: the loop keeps clear of them by its own
+    /// rows, which the rehearsal leaves out.
     pub fn run(
         mut self,
         kin: &ArmKinematics,
         traj: &Trajectory,
         start: &[f64],
-    ) -> Result<Option<f64>, String> {
-        // A law that holds its targets while within tol (the blog's) lags by design: there is
-        // no keeping to the path to judge.
+    ) -> Result<OnPath, String> {
         if self.law.options.hold_below_tol {
-            return Ok(None);
+            return Ok(OnPath::NotJudged);
         }
         let mut kin = kin.clone();
         let pose_path = traj.orientation.is_some();
@@ -96,6 +106,14 @@ impl Rehearsal<'_> {
                 ));
             }
         }
-        Ok(first_on)
+        Ok(match first_on {
+            Some(t) => OnPath::At(t),
+            None => OnPath::Never(
+                target
+                    .iter()
+                    .zip(kin.limits())
+                    .position(|(q, (lo, hi))| *q <= lo + 1e-6 || *q >= hi - 1e-6),
+            ),
+        })
     }
 }
