@@ -46,6 +46,11 @@ pub const INSIDE_SHARE: f64 = 0.5;
 /// See [`INSIDE_SHARE`] (m): room for a pair that starts touching.
 pub const INSIDE_SLACK: f64 = 1e-4;
 
+/// The distance (m) a pair that starts `distance` apart, inside the margin, is kept apart.
+pub fn kept_apart(distance: f64) -> f64 {
+    INSIDE_SHARE * distance - INSIDE_SLACK
+}
+
 /// A pair of geoms near each other at the configuration asked about.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Proximity {
@@ -254,6 +259,8 @@ pub struct Clearance<'w> {
     /// Per pair of the world's: the distance kept ([`Proximity::keep`]), or `None` for a pair
     /// that overlaps in the start pose, left alone.
     keep: Vec<Option<f64>>,
+    /// The pairs apart but inside the margin in the start pose, with their distance then.
+    inside: Vec<([GeomId; 2], f64)>,
     /// Whether the geoms welded to the world have their poses.
     fixed_placed: bool,
 }
@@ -272,6 +279,7 @@ impl<'w> Clearance<'w> {
             poses: vec![Isometry3::identity(); world.geoms.len()],
             near: Vec::new(),
             keep: vec![Some(world.margin); world.pairs.len()],
+            inside: Vec::new(),
             fixed_placed: false,
         }
     }
@@ -296,11 +304,19 @@ impl<'w> Clearance<'w> {
             .collect();
         for &(geoms, distance) in &inside {
             if let Some(i) = self.world.pairs.iter().position(|&p| p == geoms) {
-                self.keep[i] = (distance >= 0.0).then_some(INSIDE_SHARE * distance - INSIDE_SLACK);
+                self.keep[i] = (distance >= 0.0).then_some(kept_apart(distance));
             }
         }
         self.near.clear();
-        inside.into_iter().filter(|p| p.1 < 0.0).collect()
+        let (overlaps, apart) = inside.into_iter().partition(|p| p.1 < 0.0);
+        self.inside = apart;
+        overlaps
+    }
+
+    /// The pairs [`Clearance::ignore_overlaps`] found apart but inside the margin, with their
+    /// distance then; each is kept [`INSIDE_SHARE`] of it apart.
+    pub fn started_inside(&self) -> &[([GeomId; 2], f64)] {
+        &self.inside
     }
 
     /// The closest pair at `q` (as [`Clearance::measure`] has them) nearer than the loop

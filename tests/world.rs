@@ -289,6 +289,11 @@ fn a_pair_inside_the_margin_from_the_start_is_kept_half_its_gap_apart_and_pins_n
             (0.0019..margin).contains(&start),
             "{name}: the pair starts inside the margin: {start}"
         );
+        let [inside] = &m.start_inside_margin[..] else {
+            panic!("{name}: one pair inside the margin at the start: {m:?}");
+        };
+        assert_eq!(inside.geoms, ["hub", "collar"]);
+        assert!((inside.distance - start).abs() < 1e-9, "{inside:?}");
         assert!(
             closest.distance >= 0.5 * start - 1e-4 && closest.distance > 0.0,
             "{name}: kept at least half its start distance apart: {closest:?}"

@@ -9,6 +9,17 @@ use crate::world::PairReport;
 /// time to get onto the path.
 pub const SETTLED_AFTER: f64 = 1.0;
 
+/// How many pairs the avoidance watched, and those the start pose set apart.
+#[derive(Debug, Clone, Default)]
+pub struct WatchedPairs {
+    /// Pairs watched (0 with avoidance off).
+    pub count: usize,
+    /// Left alone for overlapping in the start pose.
+    pub overlapping: Vec<PairReport>,
+    /// Kept a share of their start distance apart for starting inside the margin.
+    pub inside_margin: Vec<PairReport>,
+}
+
 /// Summary figures of a run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Metrics {
@@ -65,6 +76,10 @@ pub struct Metrics {
     /// The pairs that overlapped in the start pose, which the avoidance leaves alone (no
     /// motion of the arm may be able to part them: the model's own overlaps).
     pub start_overlaps: Vec<PairReport>,
+    /// The pairs apart but inside the margin in the start pose, with their distance then:
+    /// each is kept half that distance apart (less 0.1 mm), not the margin
+    /// ([`crate::world::INSIDE_SHARE`]).
+    pub start_inside_margin: Vec<PairReport>,
     /// The closest the arm can get to the final goal inside its joint ranges, as static IK
     /// (with restarts) finds it (m): about 0 for a goal within reach. For a run that reached
     /// its goal, the run's own final error (static IK is not needed to judge it).
@@ -144,8 +159,8 @@ pub(crate) struct Ending {
     pub blocked_by: Option<PairReport>,
     /// The pairs that came nearest over the run, nearest first.
     pub closest_pairs: Vec<PairReport>,
-    /// Pairs watched, and those left alone for overlapping at the start.
-    pub pairs: (usize, Vec<PairReport>),
+    /// The pairs watched.
+    pub pairs: WatchedPairs,
 }
 
 /// How often one joint's rate limits bound.
@@ -347,8 +362,9 @@ impl MetricsAccumulator {
             closest_pair: ending.closest_pairs.first().cloned(),
             closest_pairs: ending.closest_pairs,
             blocked_ticks: self.blocked_ticks,
-            collision_pairs: ending.pairs.0,
-            start_overlaps: ending.pairs.1,
+            collision_pairs: ending.pairs.count,
+            start_overlaps: ending.pairs.overlapping,
+            start_inside_margin: ending.pairs.inside_margin,
             closest_distance: ending.closest.0,
             closest_angle: ending.closest.1,
             ticks: self.all.2.saturating_sub(1),

@@ -28,10 +28,10 @@ use crate::mj::GeomId;
 use crate::mj::{Data, Model};
 use crate::traj::GoalMotion;
 use crate::traj::Trajectory;
-use crate::world::{Clearance, Surroundings};
+use crate::world::{Clearance, PairReport, Surroundings};
 use crate::{Error, Stop};
 use control::{clamp_to_ranges, JointLoop, JointState};
-use metrics::{Ending, MetricsAccumulator};
+use metrics::{Ending, MetricsAccumulator, WatchedPairs};
 use observe::Recorder;
 
 /// Runs the closed loop on `model` from `start` (joint angles, rad) along `traj` and keeps
@@ -490,14 +490,21 @@ impl<'a> ClosedLoop<'a> {
         let closest_pairs: Vec<_> = (self.closest.iter().take(CLOSEST_PAIRS))
             .map(|&(g, d, at)| world.report(g, d, at))
             .collect();
-        let pairs = if self.measures {
-            let overlaps = self
-                .start_overlaps
-                .iter()
-                .map(|(g, d)| world.report(*g, *d, 0.0));
-            (world.pairs().len(), overlaps.collect())
-        } else {
-            (0, Vec::new())
+        let pairs = match self.measures {
+            true => {
+                let report = |pairs: &[([GeomId; 2], f64)]| -> Vec<PairReport> {
+                    pairs
+                        .iter()
+                        .map(|(g, d)| world.report(*g, *d, 0.0))
+                        .collect()
+                };
+                WatchedPairs {
+                    count: world.pairs().len(),
+                    overlapping: report(&self.start_overlaps),
+                    inside_margin: report(self.clearance.started_inside()),
+                }
+            }
+            false => WatchedPairs::default(),
         };
         if let Some(closest) = self.summary.reached() {
             return Ok(Ending {

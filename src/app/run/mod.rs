@@ -526,6 +526,17 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
                 -p.distance * 1e3
             );
         }
+        for p in &m.start_inside_margin {
+            eprintln!(
+                "simrun: {} of {} and {} of {} start {:.2} mm apart, inside the margin: kept {:.2} mm apart",
+                p.geoms[0],
+                p.bodies[0],
+                p.geoms[1],
+                p.bodies[1],
+                p.distance * 1e3,
+                crate::world::kept_apart(p.distance) * 1e3
+            );
+        }
         eprintln!(
             "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, report {:.3} s, total {:.3} s",
             t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.report_s, t.total_s
