@@ -352,8 +352,8 @@ impl Arm {
 
     /// `placement` of the built-in `traj`, moved into the arm's own reachable workspace when
     /// the arm cannot follow the placed path the whole way from `start` ([`Follower`]: inside
-    /// the ranges, continuously, keeping the collision margin): to the nearest of [`WORKSPACE_SAMPLES`]
-    /// reachable points (end-effector positions of configurations inside the ranges and free of
+    /// the ranges, continuously, keeping the collision margin): to the nearest of
+    /// [`WORKSPACE_SAMPLES`] reachable points (end-effector positions of configurations inside the ranges and free of
     /// overlaps) where it can, at its own size or at half of it. The placement as given, and
     /// no note, when it fits, or when nothing does.
     fn fit(

@@ -439,7 +439,8 @@ pub struct RunArgs {
     pub no_collision: bool,
 
     /// How the run gets onto its path: plan looks along the whole path for the branch that
-    /// stays in range and keeps the collision margin, and moves there in joint space first when needed.
+    /// stays in range and keeps the collision margin, and moves there in joint space first
+    /// when needed.
     #[arg(long, value_parser = approach_parser(), default_value = "plan")]
     pub approach: ApproachMode,
 

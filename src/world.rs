@@ -39,16 +39,16 @@ pub const DETECTION: f64 = 0.05;
 /// no joint moves, such as a base link turning above the floor, stays at it.
 pub const RESOLUTION: f64 = 1e-6;
 
-/// A pair that starts inside the margin is kept this share of its start distance apart,
-/// less [`INSIDE_SLACK`]: room for its distance to vary as the arm moves, as that of two
-/// links' hulls around a joint does, without pinning the joints that barely change it.
-pub const INSIDE_SHARE: f64 = 0.5;
-/// See [`INSIDE_SHARE`] (m): room for a pair that starts touching.
+/// Room (m) for a pair that starts touching, inside the margin ([`kept_apart`]).
 pub const INSIDE_SLACK: f64 = 1e-4;
 
-/// The distance (m) a pair that starts `distance` apart, inside the margin, is kept apart.
-pub fn kept_apart(distance: f64) -> f64 {
-    INSIDE_SHARE * distance - INSIDE_SLACK
+/// The distance (m) a pair that starts `distance` apart, inside `margin`, is kept apart: the
+/// larger of half its start distance and its start distance less its shortfall from the
+/// margin (a pair just inside the margin is kept nearly at it), less [`INSIDE_SLACK`]. That
+/// leaves its distance room to vary as the arm moves, as that of two links' hulls around a
+/// joint does, without pinning the joints that barely change it.
+pub fn kept_apart(distance: f64, margin: f64) -> f64 {
+    (0.5 * distance).max(2.0 * distance - margin) - INSIDE_SLACK
 }
 
 /// A pair of geoms near each other at the configuration asked about.
@@ -59,7 +59,7 @@ pub struct Proximity {
     /// Distance between them (m), negative when they overlap.
     pub distance: f64,
     /// The distance (m) the loop keeps them apart: the margin, or for a pair that started
-    /// inside it, a share of its distance then ([`INSIDE_SHARE`]).
+    /// inside it, somewhat less than its distance then ([`kept_apart`]).
     pub keep: f64,
     /// Their nearest points (world, m), in the order of `geoms`.
     pub witness: [Vector3<f64>; 2],
@@ -291,8 +291,8 @@ impl<'w> Clearance<'w> {
 
     /// Notes the pairs that overlap with the world as `state` has it and the chain at `q`:
     /// the start pose's own overlaps, left alone from then on, and the pairs inside the
-    /// margin, kept a share of their start distance apart ([`INSIDE_SHARE`]). Returns the overlaps, with their
-    /// distances.
+    /// margin, kept somewhat less than their start distance apart ([`kept_apart`]). Returns
+    /// the overlaps, with their distances.
     pub fn ignore_overlaps(&mut self, state: &Data<'_>, q: &[f64]) -> Vec<([GeomId; 2], f64)> {
         let margin = self.world.margin;
         self.keep.fill(Some(margin));
@@ -304,7 +304,7 @@ impl<'w> Clearance<'w> {
             .collect();
         for &(geoms, distance) in &inside {
             if let Some(i) = self.world.pairs.iter().position(|&p| p == geoms) {
-                self.keep[i] = (distance >= 0.0).then_some(kept_apart(distance));
+                self.keep[i] = (distance >= 0.0).then_some(kept_apart(distance, margin));
             }
         }
         self.near.clear();
@@ -314,7 +314,7 @@ impl<'w> Clearance<'w> {
     }
 
     /// The pairs [`Clearance::ignore_overlaps`] found apart but inside the margin, with their
-    /// distance then; each is kept [`INSIDE_SHARE`] of it apart.
+    /// distance then; each is kept [`kept_apart`].
     pub fn started_inside(&self) -> &[([GeomId; 2], f64)] {
         &self.inside
     }
@@ -522,4 +522,23 @@ pub struct PairReport {
     pub distance: f64,
     /// When (s).
     pub t: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pair_inside_the_margin_is_kept_nearly_at_its_start_distance_and_never_further() {
+        let margin = 0.005;
+        // Just inside the margin: nearly the margin; deep inside: half; touching: the slack.
+        assert!((kept_apart(0.00499, margin) - 0.00488).abs() < 1e-12);
+        assert!((kept_apart(0.001, margin) - 0.0004).abs() < 1e-12);
+        assert!((kept_apart(0.0, margin) + INSIDE_SLACK).abs() < 1e-15);
+        for i in 0..=500 {
+            let d = margin * i as f64 / 500.0;
+            let kept = kept_apart(d, margin);
+            assert!(kept < d && kept >= 0.5 * d - INSIDE_SLACK, "{d}: {kept}");
+        }
+    }
 }

@@ -257,9 +257,9 @@ fn a_redundant_arm_goes_round_its_own_head_to_a_solution_clear_of_it() {
 
 /// tests/models/arm7_collar.xml: a hub on the first link 2.0-2.6 mm from a collar fixed to
 /// the world, whichever way the first joint turns; inside the margin from the start. Such a
-/// pair is kept half its start distance apart, not the margin: held to "no closer" at the
-/// margin, the first joint could turn only the way that widens the gap, and the circle was
-/// blocked by it (82 mm RMS before). The pair must be in play, the run must track, and
+/// pair is kept about as far apart as it starts (`kept_apart`), not at the margin: held to
+/// "no closer" at the margin, the first joint could turn only the way that widens the gap,
+/// and the circle was blocked by it (82 mm RMS before). The pair must be in play, the run must track, and
 /// MuJoCo must find no contact of the hub on any logged tick.
 #[test]
 fn a_pair_inside_the_margin_from_the_start_is_kept_half_its_gap_apart_and_pins_no_joint() {
@@ -294,9 +294,10 @@ fn a_pair_inside_the_margin_from_the_start_is_kept_half_its_gap_apart_and_pins_n
         };
         assert_eq!(inside.geoms, ["hub", "collar"]);
         assert!((inside.distance - start).abs() < 1e-9, "{inside:?}");
+        let kept = simrun::world::kept_apart(start, margin);
         assert!(
-            closest.distance >= 0.5 * start - 1e-4 && closest.distance > 0.0,
-            "{name}: kept at least half its start distance apart: {closest:?}"
+            kept > 0.0 && kept < start && closest.distance >= kept - 1e-6,
+            "{name}: kept {kept} apart: {closest:?}"
         );
         assert_eq!(m.status, Status::Reached, "{name}: {m:?}");
         assert!(

@@ -15,8 +15,9 @@
 //!    nearest in travel time from the start pose, preferring those that stay clear of the
 //!    singularities where the loop's step damps (σ ≥ [`SINGULAR_BELOW`]);
 //! 3. begins the run with a joint-space move to its start at 90% of the speed and
-//!    acceleration limits, straight when that line keeps the collision margin, else through one
-//!    sampled via configuration. The path's clock starts when the move ends.
+//!    acceleration limits (an acceleration within what the joint's actuator can give it),
+//!    straight when that line keeps the collision margin, else through one sampled via
+//!    configuration. The path's clock starts when the move ends.
 
 use super::control::{RateLimits, SINGULAR_BELOW};
 use super::metrics::SETTLED_AFTER;
@@ -31,8 +32,8 @@ use crate::world::Clearance;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ApproachMode {
-    /// Choose the branch that stays in range and keeps the collision margin along the whole path, and
-    /// move there in joint space first when the local step would not get onto it.
+    /// Choose the branch that stays in range and keeps the collision margin along the whole
+    /// path, and move there in joint space first when the local step would not get onto it.
     #[default]
     Plan,
     /// Track from the start pose with the local step alone.
@@ -220,11 +221,13 @@ pub struct PlanReport {
     /// Duration of the joint-space move before the path (s, whole ticks); 0 when the loop
     /// tracks from the start pose.
     pub duration_s: f64,
-    /// Whether a branch was found that stays in range and keeps the collision margin along the path.
+    /// Whether a branch was found that stays in range and keeps the collision margin along
+    /// the path.
     pub branch_found: bool,
     /// Whether that branch is the one the local step reaches from the start pose (then no
     /// move is made, unless the step would get onto a moving path only after the metrics
-    /// start counting and a move to the branch's start is quicker).
+    /// start counting, or never, held at a range end, and a move to the branch's start is
+    /// quicker).
     pub local: bool,
     /// Whether the move goes through a via configuration (the straight move overlaps).
     pub via: bool,
@@ -313,8 +316,8 @@ impl Planning<'_, '_> {
             self.joint_names,
         );
         // The local branch needs nothing else when the local step keeps to it: taking it is
-        // what `direct` does. When the step would get onto a moving path only after the
-        // metrics start counting, a move to where the branch starts gets there sooner.
+        // what `direct` does. When the step would get onto the path late or never, a move to
+        // where the branch starts may get there sooner.
         report.followed = 1;
         let local = follower.local(self.start).and_then(|q| {
             (self.rehearsal)

@@ -77,8 +77,8 @@ pub struct Metrics {
     /// motion of the arm may be able to part them: the model's own overlaps).
     pub start_overlaps: Vec<PairReport>,
     /// The pairs apart but inside the margin in the start pose, with their distance then:
-    /// each is kept half that distance apart (less 0.1 mm), not the margin
-    /// ([`crate::world::INSIDE_SHARE`]).
+    /// each is kept somewhat less than that apart, not the margin
+    /// ([`crate::world::kept_apart`]).
     pub start_inside_margin: Vec<PairReport>,
     /// The closest the arm can get to the final goal inside its joint ranges, as static IK
     /// (with restarts) finds it (m): about 0 for a goal within reach. For a run that reached

@@ -526,6 +526,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
                 -p.distance * 1e3
             );
         }
+        let margin = cfg.params.avoidance.map_or(0.0, |a| a.margin);
         for p in &m.start_inside_margin {
             eprintln!(
                 "simrun: {} of {} and {} of {} start {:.2} mm apart, inside the margin: kept {:.2} mm apart",
@@ -534,7 +535,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
                 p.geoms[1],
                 p.bodies[1],
                 p.distance * 1e3,
-                crate::world::kept_apart(p.distance) * 1e3
+                crate::world::kept_apart(p.distance, margin) * 1e3
             );
         }
         eprintln!(

@@ -238,7 +238,7 @@ fn pairs_table(m: &crate::sim::Metrics) -> Markup {
             @for p in &m.closest_pairs { (row("near", p)) }
             @if let Some(p) = &m.blocked_by { (row("blocked by", p)) }
             @for p in &m.start_overlaps { (row("overlap at start (left alone)", p)) }
-            @for p in &m.start_inside_margin { (row("inside the margin at start (kept half as far apart)", p)) }
+            @for p in &m.start_inside_margin { (row("inside the margin at start (kept nearly as far apart)", p)) }
         } }
     }
 }

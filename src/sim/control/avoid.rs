@@ -15,9 +15,9 @@
 //! ξ = gain · dt (at most 1) is the share of the room above the margin that one tick may
 //! close: the pair closes in no faster than `gain · (d − d_min)` m/s. A pair inside the
 //! margin may come no closer (the room counts as 0), so holding still always satisfies
-//! every row. A pair that starts inside the margin takes half its start distance as its
-//! d_min ([`crate::world::INSIDE_SHARE`]). Δ is a displacement per tick, so the room is not divided by dt (the units
-//! mink's velocity-damper row mixes).
+//! every row. A pair that starts inside the margin takes somewhat less than its start
+//! distance as its d_min ([`crate::world::kept_apart`]). Δ is a displacement per tick, so
+//! the room is not divided by dt (the units mink's velocity-damper row mixes).
 //!
 //! The QP ([`Qp`]) is solved by a dense primal active-set method from a feasible start, which
 //! on these 6–30 variables is 11–29× faster than clarabel's interior point and exact where
@@ -72,8 +72,8 @@ impl Default for Avoidance {
 
 impl Avoidance {
     /// The least `gᵀΔ` pair `p` allows this tick: a share of its room above the distance it
-    /// keeps ([`Proximity::keep`]: the margin, or half a pair's start distance when it
-    /// started inside the margin), and below that none (no closer; a pair need not be pushed out,
+    /// keeps ([`Proximity::keep`]: the margin, or somewhat less than a pair's start distance
+    /// when it started inside the margin), and below that none (no closer; a pair need not be pushed out,
     /// which no motion may manage: a link whose distance to the floor no joint changes).
     /// Never above 0, so that holding still always keeps every pair.
     pub fn floor(&self, p: &Proximity, dt: f64) -> f64 {
