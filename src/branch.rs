@@ -439,8 +439,8 @@ impl<'f, 'w> Follower<'f, 'w> {
                 }
             }
             q = s.qpos;
-            if let Some(overlap) = self.too_close_at(&q, t) {
-                return Err(overlap);
+            if let Some(close) = self.too_close_at(&q, t) {
+                return Err(close);
             }
             self.kin.evaluate(&q, rows == 6, &mut jacobian);
             if rows == 6 {

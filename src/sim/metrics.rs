@@ -16,7 +16,8 @@ pub struct WatchedPairs {
     pub count: usize,
     /// Left alone for overlapping in the start pose.
     pub overlapping: Vec<PairReport>,
-    /// Kept a share of their start distance apart for starting inside the margin.
+    /// Apart but inside the margin in the start pose: kept a little less than their start
+    /// distance apart ([`crate::world::kept_apart`]).
     pub inside_margin: Vec<PairReport>,
 }
 
