@@ -11,8 +11,10 @@
 //! the start pose (the model's own overlap, which no motion can avoid; `-v` lists them).
 //!
 //! **Each tick.** The arm's geoms are placed by the chain's own forward kinematics at the
-//! joint targets ([`ArmKinematics`]), the rest where the simulation has them. A broad phase
-//! on bounding spheres drops the pairs farther apart than the margin plus [`DETECTION`];
+//! simulated arm's joint positions ([`ArmKinematics`]), the rest where the simulation has
+//! them. A broad phase on bounding spheres drops the pairs farther apart than the margin
+//! plus [`DETECTION`] plus the way each geom can cover at its speed before the joints stop
+//! ([`Clearance::measure_moving`]);
 //! the rest get an exact distance from parry's contact query on the geoms' primitives and
 //! convex hulls, the same on both builds (tests compare it with current MuJoCo's
 //! `mj_geomDistance`). 2.2's own convex collision (MPR) estimates the distance of cylinders
@@ -263,6 +265,10 @@ pub struct Clearance<'w> {
     inside: Vec<([GeomId; 2], f64)>,
     /// Whether the geoms welded to the world have their poses.
     fixed_placed: bool,
+    /// Per geom: how far (m) beyond the margin plus [`DETECTION`] a pair with it counts
+    /// this tick, for the speed it moves at ([`Clearance::measure_moving`]); 0 for a
+    /// configuration without motion.
+    lookahead: Vec<f64>,
 }
 
 impl<'w> Clearance<'w> {
@@ -281,6 +287,7 @@ impl<'w> Clearance<'w> {
             keep: vec![Some(world.margin); world.pairs.len()],
             inside: Vec::new(),
             fixed_placed: false,
+            lookahead: vec![0.0; world.geoms.len()],
         }
     }
 
@@ -329,10 +336,56 @@ impl<'w> Clearance<'w> {
             .map(|p| (p.geoms, p.distance))
     }
 
+    /// The pairs the last [`Clearance::measure`] found, closest first.
+    pub fn near(&self) -> &[Proximity] {
+        &self.near
+    }
+
     /// The pairs within the margin plus [`DETECTION`] with the world as `state` has it (the
     /// geoms off the chain: objects, mocap bodies, the static scene, as its last kinematics
     /// left them; the static scene's from the first call, since it does not move) and the chain's joints at `q` (chain order), closest first.
     pub fn measure(&mut self, state: &Data<'_>, q: &[f64]) -> &[Proximity] {
+        self.lookahead.fill(0.0);
+        self.measure_with_lookahead(state, q)
+    }
+
+    /// [`Clearance::measure`] for the arm at `q` moving at `qvel` (chain order): a pair
+    /// also counts while it is nearer than the way its geoms can cover within `horizon`
+    /// (s) at their speed (each geom's speed bounded by its centre's and its bounding
+    /// sphere turning), so that a fast arm sees what it must brake for in time.
+    pub fn measure_moving(
+        &mut self,
+        state: &Data<'_>,
+        q: &[f64],
+        qvel: &[f64],
+        horizon: f64,
+    ) -> &[Proximity] {
+        debug_assert_eq!(qvel.len(), self.joints.len());
+        if self.world.pairs.is_empty() {
+            self.near.clear();
+            return &self.near;
+        }
+        self.kin.pose(q);
+        for (g, geom) in self.world.geoms.iter().enumerate() {
+            self.lookahead[g] = match geom.mount {
+                Mount::Chain(i, local) => {
+                    let f = self.kin.frames()[i];
+                    let centre = f.position + f.orientation * local.translation.vector;
+                    let (mut linear, mut turning) = (Vector3::zeros(), 0.0);
+                    for &k in self.kin.moved_by(i) {
+                        linear += self.kin.point_column(k, &centre) * qvel[k];
+                        turning += qvel[k].abs();
+                    }
+                    (linear.norm() + turning * geom.rbound) * horizon
+                }
+                Mount::World => 0.0,
+            };
+        }
+        self.measure_with_lookahead(state, q)
+    }
+
+    /// [`Clearance::measure`] with this tick's per-geom lookahead.
+    fn measure_with_lookahead(&mut self, state: &Data<'_>, q: &[f64]) -> &[Proximity] {
         let world = self.world;
         self.near.clear();
         if world.pairs.is_empty() {
@@ -359,12 +412,12 @@ impl<'w> Clearance<'w> {
             let (p, r) = state.geom_pose(g);
             self.poses[g.0] = isometry(&p, &r);
         }
-        let reach = world.margin + DETECTION;
         for (&pair, &keep) in world.pairs.iter().zip(&self.keep) {
             let Some(keep) = keep else {
                 continue;
             };
             let [a, b] = pair;
+            let reach = world.margin + DETECTION + self.lookahead[a.0] + self.lookahead[b.0];
             let (pose_a, pose_b) = (self.poses[a.0], self.poses[b.0]);
             if !near_enough(
                 &world.geoms[a.0],

@@ -336,17 +336,24 @@ fn free_space_runs_exactly_as_without_avoidance_or_a_plan() {
                 "{name} at t = {}",
                 a.t
             );
+            // A fast arm looks further ahead than the margin plus DETECTION (the way it
+            // covers before its joints stop); nothing is nearer than that.
+            let far = simrun::world::DETECTION + 0.005;
             assert!(
-                name == "fixed" || a.clearance == Some(f64::INFINITY),
-                "{name}: nothing near at t = {}",
-                a.t
+                name == "fixed" || a.clearance.is_some_and(|d| d > far),
+                "{name}: nothing near at t = {}: {:?}",
+                a.t,
+                a.clearance
             );
         }
         assert_eq!(on.metrics.blocked_ticks, 0);
         // The fixed goal's start pose has the wrist 2 cm above the floor: near, never held.
         assert!(
-            name == "fixed" || on.metrics.closest_pair.is_none(),
-            "{name}"
+            name == "fixed"
+                || (on.metrics.closest_pair.as_ref())
+                    .is_none_or(|p| p.distance > simrun::world::DETECTION + 0.005),
+            "{name}: {:?}",
+            on.metrics.closest_pair
         );
         assert_eq!(on.metrics.status, off.metrics.status);
     }

@@ -72,6 +72,19 @@ impl Model {
         BodyId(unsafe { *m.geom_bodyid.add(geom.0) } as usize)
     }
 
+    /// Sets every geom's collision margin (m): `mj_collision` then reports each pair it
+    /// collides whose distance is below the larger of the two geoms' margins. For checking
+    /// clearances with MuJoCo's own collision; a run's model keeps its own margins.
+    pub fn set_geom_margins(&mut self, margin: f64) {
+        let n = self.ngeom();
+        // SAFETY: &mut self guarantees no Data is reading the model; geom_margin has ngeom
+        // entries.
+        unsafe {
+            let m = self.ptr_mut().as_mut();
+            std::slice::from_raw_parts_mut(m.geom_margin, n).fill(margin);
+        }
+    }
+
     /// A geom's name, or `#id` when it has none.
     pub fn geom_name(&self, geom: GeomId) -> String {
         assert!(geom.0 < self.ngeom(), "geom id from another model");

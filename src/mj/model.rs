@@ -200,6 +200,12 @@ impl Model {
         g.offheight = g.offheight.max(height as i32);
     }
 
+    /// The model's pointer, for the setters of this module's siblings (which take
+    /// `&mut self`, so that no Data or Renderer reads the model meanwhile).
+    pub(super) fn ptr_mut(&mut self) -> &mut NonNull<ffi::mjModel> {
+        &mut self.ptr
+    }
+
     /// Multisamples of the offscreen buffer (`visual/quality offsamples`; 0 is none), for
     /// renderers made after this.
     pub fn set_offsamples(&mut self, samples: u32) {

@@ -231,7 +231,7 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
 
 /// `metrics.csv`, written row by row as the run goes: one row per tick, `t, q0..qn,
 /// ctrl0..ctrln, target0..targetn, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
-/// pose targets, and `clearance` (m, the nearest pair's distance at the targets; `inf` when
+/// pose targets, and `clearance` (m, the simulated arm's nearest pair's distance at the tick's q; `inf` when
 /// none is within the margin plus [`crate::world::DETECTION`]) where the run measures it. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
 /// renames into place; dropped unfinished, it is removed.
 pub struct MetricsCsv {

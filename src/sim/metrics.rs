@@ -63,8 +63,9 @@ pub struct Metrics {
     /// What held the arm back, for `blocked`: the pair kept at the collision margin (or, with
     /// avoidance off, in contact) at the end, with their distance then.
     pub blocked_by: Option<PairReport>,
-    /// The nearest any of the arm's pairs came over the run, and when (measured at the joint
-    /// targets each tick, pairs within the margin plus [`crate::world::DETECTION`]); `None`
+    /// The nearest any of the arm's pairs came over the run, and when (measured on the
+    /// simulated arm at every tick, the approach's included, pairs within the margin plus
+    /// [`crate::world::DETECTION`]); `None`
     /// when none came that near.
     pub closest_pair: Option<PairReport>,
     /// The pairs that came nearest, up to five, nearest first: each with the nearest it came

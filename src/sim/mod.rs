@@ -13,6 +13,7 @@ pub mod rehearsal;
 use nalgebra::DVector;
 
 pub use approach::{ApproachMode, PlanReport};
+use control::Avoidance;
 pub use control::{Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, UpdateLaw};
 pub use metrics::{JointLimitTicks, Metrics, Status, TaskMetrics};
 pub use observe::{FrameState, Observer, SimResult, TaskSample, Tick, TickRecord};
@@ -28,7 +29,7 @@ use crate::mj::GeomId;
 use crate::mj::{Data, Model};
 use crate::traj::GoalMotion;
 use crate::traj::Trajectory;
-use crate::world::{Clearance, PairReport, Surroundings};
+use crate::world::{Clearance, PairReport, Proximity, Surroundings};
 use crate::{Error, Stop};
 use control::{clamp_to_ranges, JointLoop, JointState};
 use metrics::{Ending, MetricsAccumulator, WatchedPairs};
@@ -200,6 +201,8 @@ struct ClosedLoop<'a> {
     q_now: Vec<f64>,
     ctrl_now: Vec<f64>,
     force_now: Vec<f64>,
+    /// Per chain joint: velocities, as sensed.
+    qvel_now: Vec<f64>,
     /// The whole state, for the frames.
     qpos_now: Vec<f64>,
     /// The chain joint at its range end, and the chain actuator at its force limit, in the
@@ -210,8 +213,10 @@ struct ClosedLoop<'a> {
     at_force_now: Option<usize>,
     summary: MetricsAccumulator,
     warnings_at_start: [i32; crate::mj::WARNING_KIND_COUNT],
-    /// The pairs near the arm, measured at the targets every tick.
+    /// The pairs near the simulated arm, measured on it every tick.
     clearance: Clearance<'a>,
+    /// The same pairs as the targets would have them (the update's QP rows).
+    near_targets: Vec<Proximity>,
     /// This tick's nearest pair, and the pair that held the step back (geoms, distance).
     nearest_now: Option<([GeomId; 2], f64)>,
     blocked_now: Option<([GeomId; 2], f64)>,
@@ -249,14 +254,41 @@ impl<'a> ClosedLoop<'a> {
         for (m, base) in self.base_measured.iter_mut().zip(&self.bases) {
             *m = base.map(|b| b.pose(&self.data));
         }
+        for (k, d) in self.drives.iter().enumerate() {
+            self.q_now[k] = self.data.qpos()[d.qpos_adr];
+            self.qvel_now[k] = self.data.qvel()[d.dof_adr];
+        }
+        self.measure_plant(t);
+    }
+
+    /// Measures the pairs near the simulated arm where it is now (every tick, the approach's
+    /// and the last included): what the tick reports, and what the controller keeps clear.
+    fn measure_plant(&mut self, t: f64) {
+        if !self.measures {
+            self.nearest_now = None;
+            return;
+        }
+        // What the arm can reach before its joints stop from their speeds: each joint
+        // braking at its acceleration limit takes |q̇|/a_max.
+        let horizon = (self.qvel_now.iter().zip(&self.rates.acceleration))
+            .map(|(v, a)| v.abs() / a)
+            .fold(0.0, f64::max);
+        let near = self
+            .clearance
+            .measure_moving(&self.data, &self.q_now, &self.qvel_now, horizon);
+        self.nearest_now = near.first().map(|p| (p.geoms, p.distance));
+        for p in near {
+            match self.closest.iter_mut().find(|c| c.0 == p.geoms) {
+                Some(c) if p.distance < c.1 => (c.1, c.2) = (p.distance, t),
+                Some(_) => {}
+                None => self.closest.push((p.geoms, p.distance, t)),
+            }
+        }
     }
 
     /// Updates the targets toward the goals, sets every chain actuator's input and cancels
     /// gravity and Coriolis forces where the options ask for it.
     fn control(&mut self, t: f64) -> Result<(), Error> {
-        for (q, d) in self.q_now.iter_mut().zip(&self.drives) {
-            *q = self.data.qpos()[d.qpos_adr];
-        }
         match self.approach.is_some() && t < self.lead {
             true => self.approach_step(t),
             false => self.track(t)?,
@@ -282,15 +314,6 @@ impl<'a> ClosedLoop<'a> {
             acceleration.as_mut_slice(),
         );
         clamp_to_ranges(&mut self.target, self.kin.limits());
-        self.nearest_now = match self.measures {
-            true => self
-                .clearance
-                .measure(&self.data, self.target.as_slice())
-                .first()
-                .map(|p| (p.geoms, p.distance)),
-            false => None,
-        };
-        self.blocked_now = None;
         let update = TargetUpdate {
             velocity,
             acceleration,
@@ -298,14 +321,23 @@ impl<'a> ClosedLoop<'a> {
             manipulability: f64::NAN,
             blocked_by: None,
         };
-        Self::actuate(
+        let guard = match (self.measures, &self.params.avoidance) {
+            (true, Some(a)) => Some((self.clearance.near(), a)),
+            _ => None,
+        };
+        let held = Self::actuate(
             &self.joint_loop,
             &self.drives,
             &mut self.data,
             self.target.as_slice(),
             &update,
+            guard,
             (&mut self.accel, &mut self.torque),
         );
+        self.blocked_now = held.map(|i| {
+            let p = &self.clearance.near()[i];
+            (p.geoms, p.distance)
+        });
     }
 
     /// One tick of tracking: the IK update moves the targets toward the goals, kept clear of
@@ -319,13 +351,20 @@ impl<'a> ClosedLoop<'a> {
         for (i, motion) in self.motions.iter_mut().enumerate() {
             *motion = self.traj.task_motion(i, t_path);
         }
-        // With avoidance off the loop runs as if alone (no measuring); the end of the run
-        // still looks for contacts.
-        let near = match law.avoidance {
-            Some(_) => self.clearance.measure(&self.data, self.target.as_slice()),
-            None => &[],
-        };
-        self.nearest_now = near.first().map(|p| (p.geoms, p.distance));
+        // The pairs as the targets would have them: the simulated arm's, moved on to the
+        // targets along each pair's gradient. With avoidance off the loop runs as if alone
+        // (no measuring); the end of the run still looks for contacts.
+        self.near_targets.clear();
+        if law.avoidance.is_some() {
+            for p in self.clearance.near() {
+                let mut at_targets = p.clone();
+                let ahead: f64 = (p.gradient.iter().zip(self.target.iter().zip(&self.q_now)))
+                    .map(|(g, (t, q))| g * (t - q))
+                    .sum();
+                at_targets.distance += ahead;
+                self.near_targets.push(at_targets);
+            }
+        }
         let update = self
             .updater
             .update(
@@ -334,47 +373,57 @@ impl<'a> ClosedLoop<'a> {
                 &self.q_now,
                 &self.goals,
                 &self.motions,
-                near,
+                &self.near_targets,
                 &mut self.target,
             )
             .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
-        self.blocked_now = update.blocked_by.map(|i| (near[i].geoms, near[i].distance));
-        for p in near {
-            match self.closest.iter_mut().find(|c| c.0 == p.geoms) {
-                Some(c) if p.distance < c.1 => (c.1, c.2) = (p.distance, t),
-                Some(_) => {}
-                None => self.closest.push((p.geoms, p.distance, t)),
-            }
-        }
         self.summary.add_update(&update);
         for summary in &mut self.task_summaries {
             summary.add_update(&update);
         }
-        Self::actuate(
+        let guard = match (self.measures, &self.params.avoidance) {
+            (true, Some(a)) => Some((self.clearance.near(), a)),
+            _ => None,
+        };
+        let held = Self::actuate(
             &self.joint_loop,
             &self.drives,
             &mut self.data,
             self.target.as_slice(),
             &update,
+            guard,
             (&mut self.accel, &mut self.torque),
         );
+        // The pair that held the arm back: the one its own braking kept it from, else the
+        // one that held the targets; at its distance from the simulated arm.
+        let near = self.clearance.near();
+        let by_targets = update.blocked_by;
+        self.blocked_now = held
+            .or(by_targets)
+            .map(|i| (near[i].geoms, near[i].distance));
         Ok(())
     }
 
-    /// Sets every chain actuator's input for the targets `target` moving as `update` says.
+    /// Sets every chain actuator's input for the targets `target` moving as `update` says,
+    /// the arm kept clear of the pairs `guard` names (measured on it this tick). Returns the
+    /// pair that held the arm back.
     fn actuate(
         joint_loop: &JointLoop,
         drives: &[JointDrive],
         data: &mut Data<'_>,
         target: &[f64],
         update: &TargetUpdate<'_>,
+        guard: Option<(&[Proximity], &Avoidance)>,
         (accel, torque): (&mut [f64], &mut [f64]),
-    ) {
+    ) -> Option<usize> {
         let state = JointState {
             qpos: data.qpos(),
             qvel: data.qvel(),
         };
         joint_loop.acceleration(drives, state, target, update, accel);
+        let held = guard.and_then(|(near, avoidance)| {
+            joint_loop.keep_clear(drives, state, near, avoidance, accel)
+        });
         data.mul_mass(accel, torque);
         let (qpos, qvel, ctrl) = data.state_and_ctrl_mut();
         joint_loop.commands(
@@ -386,6 +435,7 @@ impl<'a> ClosedLoop<'a> {
             torque,
             ctrl,
         );
+        held
     }
 
     /// The path's clock at simulated time `t`: it starts when the approach ends.

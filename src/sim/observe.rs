@@ -29,8 +29,8 @@ pub struct Tick<'a> {
     pub error: f64,
     /// Angle between goal and end-effector orientation (rad), for pose targets.
     pub rot_error: Option<f64>,
-    /// The distance of the arm's nearest pair of geoms at the joint targets (m), as the
-    /// collision avoidance measured it this tick: infinite when no pair is within the margin
+    /// The distance of the simulated arm's nearest pair of geoms (m) at this tick's state,
+    /// as the collision avoidance measured it: infinite when no pair is within the margin
     /// plus [`crate::world::DETECTION`]; `None` when the run measures none (avoidance off, or
     /// the arm has no collidable pairs).
     pub clearance: Option<f64>,

@@ -4,9 +4,12 @@
 //! motor is always driven through simrun's loop. Pure: the mass-matrix product is the
 //! caller's (`M·a` from MuJoCo), everything else is arithmetic on the drive description.
 
-use super::{LoopOptions, TargetUpdate};
+use nalgebra::DVector;
+
+use super::{Avoidance, LoopOptions, TargetUpdate};
 use crate::drive::JointDrive;
 use crate::mj::Integrator;
+use crate::world::Proximity;
 
 /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s) fed
 /// forward through the servo's damping: `ctrl = g·(q* + kv/kp·q̇*)`.
@@ -109,20 +112,60 @@ impl JointLoop {
         self
     }
 
-    /// `a` (the acceleration asked of chain joint `k`, moving at `qd`) within the joint's
-    /// limits: |a| ≤ a_max, and |qd + a·dt| ≤ v_max (a joint already faster than that is
-    /// slowed at a_max).
-    fn within_limits(&self, k: usize, a: f64, qd: f64) -> f64 {
+    /// The accelerations chain joint `k`, moving at `qd`, may be given: |a| ≤ a_max, and
+    /// |qd + a·dt| ≤ v_max; a joint already faster than that is slowed at a_max (a box of one
+    /// point).
+    pub fn acceleration_box(&self, k: usize, qd: f64) -> (f64, f64) {
         let (v, acc) = (self.max_vel[k], self.max_acc[k]);
         let hi = acc.min((v - qd) / self.dt);
         let lo = (-acc).max((-v - qd) / self.dt);
         if lo <= hi {
-            a.clamp(lo, hi)
+            (lo, hi)
         } else if qd > 0.0 {
-            -acc
+            (-acc, -acc)
         } else {
-            acc
+            (acc, acc)
         }
+    }
+
+    /// `a` (the acceleration asked of chain joint `k`, moving at `qd`) within the joint's
+    /// limits ([`JointLoop::acceleration_box`]).
+    fn within_limits(&self, k: usize, a: f64, qd: f64) -> f64 {
+        let (lo, hi) = self.acceleration_box(k, qd);
+        a.clamp(lo, hi)
+    }
+
+    /// Whether simrun closes every one of `drives`' loops, so that the acceleration it asks
+    /// for is the one the joints get (what [`JointLoop::keep_clear`] needs).
+    pub fn closes_all(&self, drives: &[JointDrive]) -> bool {
+        drives.iter().all(|d| self.closes(d))
+    }
+
+    /// Keeps the simulated arm clear of the pairs `near` (measured at its state `state`):
+    /// the accelerations `accel` (all `nv`, from [`JointLoop::acceleration`]) changed as
+    /// [`super::avoid::keep_plant_clear`] says, within each joint's limits. Returns the pair
+    /// that bound.
+    pub fn keep_clear(
+        &self,
+        drives: &[JointDrive],
+        state: JointState<'_>,
+        near: &[Proximity],
+        avoidance: &Avoidance,
+        accel: &mut [f64],
+    ) -> Option<usize> {
+        if near.is_empty() || !self.closes_all(drives) {
+            return None;
+        }
+        let n = drives.len();
+        let qvel = DVector::from_iterator(n, drives.iter().map(|d| state.qvel[d.dof_adr]));
+        let mut asked = DVector::from_iterator(n, drives.iter().map(|d| accel[d.dof_adr]));
+        let boxes: Vec<(f64, f64)> = (0..n).map(|k| self.acceleration_box(k, qvel[k])).collect();
+        let bound =
+            super::avoid::keep_plant_clear(&mut asked, &qvel, &boxes, near, avoidance, self.dt)?;
+        for (d, a) in drives.iter().zip(asked.iter()) {
+            accel[d.dof_adr] = *a;
+        }
+        Some(bound)
     }
 
     /// Whether simrun closes this drive's loop (rather than its servo).

@@ -1,4 +1,8 @@
-//! Keeping the arm clear of the world: the tick's step as one constrained problem.
+//! Keeping the arm clear of the world, in two places of the tick, both on the pairs measured
+//! on the simulated arm: the targets' step ([`keep_clear`], the pairs moved on to the targets
+//! along their gradients) and the simulated arm's own acceleration ([`keep_plant_clear`]),
+//! which brakes within the joints' acceleration limits before the margin, so that the arm the
+//! physics moves, not only its targets, stays out.
 //!
 //! The step Δ the target update made (IK, nullspace motion, limits) is kept when it keeps
 //! every near pair ([`Proximity`]) clear; that is the constrained problem's own solution,
@@ -138,6 +142,98 @@ pub fn most_violated(
         }
     }
     worst
+}
+
+/// Keeps the simulated arm itself clear of the pairs `near`, measured on its own state:
+/// `accel` (in: the joint accelerations the joint loop asks for, chain order; out: the
+/// ones to apply) is changed where the velocity it gives after the tick, `v' = q̇ + a·dt`,
+/// would close a pair faster than the arm can still brake before the pair's kept distance.
+/// Each joint's acceleration stays within `boxes` (its acceleration and speed limits), the
+/// same step's constraints, so the braking asked for is one the joints can give.
+///
+/// A pair with room `r = d − keep` may close at no more than the smaller of `gain · r` (the
+/// targets' own rule) and the speed from which half the arm's braking along the pair's
+/// gradient still stops it within `r` ([`super::rates::braking_speed`]); a pair closing
+/// faster than that, or at the kept distance, is braked as hard as the box allows. The
+/// change is the least in joint space (the QP of [`Qp`], identity metric). Returns the
+/// pair that bound, or `None` with `accel` untouched.
+pub fn keep_plant_clear(
+    accel: &mut DVector<f64>,
+    qvel: &DVector<f64>,
+    boxes: &[(f64, f64)],
+    near: &[Proximity],
+    avoidance: &Avoidance,
+    dt: f64,
+) -> Option<usize> {
+    let n = accel.len();
+    let asked = qvel + &*accel * dt;
+    // Per pair: -g·v' ≤ cap.
+    let mut caps: Vec<(usize, f64)> = near
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| moved(p))
+        .map(|(i, p)| (i, plant_cap(p, boxes, avoidance, dt)))
+        .collect();
+    let mut worst = None;
+    let mut worst_gap = 0.0;
+    for &(i, cap) in &caps {
+        let gap = cap + near[i].gradient.dot(&asked);
+        if gap < worst_gap {
+            (worst, worst_gap) = (Some(i), gap);
+        }
+    }
+    let worst = worst?;
+    let bounds: Vec<(f64, f64)> = (0..n)
+        .map(|k| (qvel[k] + boxes[k].0 * dt, qvel[k] + boxes[k].1 * dt))
+        .collect();
+    // The hardest braking along the worst pair's gradient. A pair it leaves closing faster
+    // than its cap (the arm came in too fast to brake in time) may close no faster than
+    // that: so this point keeps every row, and the QP starts from it.
+    let brake = DVector::from_fn(n, |k, _| match near[worst].gradient[k] > 0.0 {
+        true => bounds[k].1,
+        false => bounds[k].0,
+    });
+    for (i, cap) in &mut caps {
+        *cap = cap.max(-near[*i].gradient.dot(&brake));
+    }
+    let mut rows: Vec<(DVector<f64>, f64)> = caps
+        .iter()
+        .map(|&(i, cap)| (-&near[i].gradient, cap))
+        .collect();
+    for (k, &(lo, hi)) in bounds.iter().enumerate() {
+        let unit = |sign: f64| DVector::from_fn(n, |j, _| if j == k { sign } else { 0.0 });
+        rows.push((unit(1.0), hi));
+        rows.push((unit(-1.0), -lo));
+    }
+    let qp = Qp {
+        metric: DMatrix::identity(n, n),
+        center: asked,
+        rows,
+        bounds,
+    };
+    let velocity = qp
+        .solve()
+        .or_else(|| qp.active_set(brake.clone()))
+        .unwrap_or(brake);
+    for k in 0..n {
+        accel[k] = (velocity[k] - qvel[k]) / dt;
+    }
+    Some(worst)
+}
+
+/// The fastest pair `p` may close (m/s) after this tick ([`keep_plant_clear`]).
+fn plant_cap(p: &Proximity, boxes: &[(f64, f64)], avoidance: &Avoidance, dt: f64) -> f64 {
+    let g = &p.gradient;
+    // How much one tick can slow the closing down at most (m/s): every joint braking.
+    let slowing: f64 = (0..g.len())
+        .map(|k| (g[k] * boxes[k].0).max(g[k] * boxes[k].1) * dt)
+        .sum();
+    let room = (p.distance - p.keep).max(0.0);
+    let braking = 0.5 * slowing.max(0.0) / dt;
+    match braking > 0.0 {
+        true => (avoidance.gain * room).min(super::rates::braking_speed(braking, room, dt, 1.5)),
+        false => 0.0,
+    }
 }
 
 /// The tick's QP in velocity units (Δ/dt), where the solvers' tolerances are well scaled:
@@ -487,6 +583,51 @@ mod tests {
             step[0].abs() < 1e-12 && (step[1] + 2e-3).abs() < 1e-12,
             "{step}"
         );
+    }
+
+    #[test]
+    fn the_simulated_arm_brakes_within_its_limits_and_stops_at_the_margin() {
+        // One joint closing a pair at 1 m/m, 0.1 m away and closing at 1 m/s, pushed on at
+        // its full acceleration; it may brake at 20 m/s², stopping in 25 mm.
+        let (dt, avoidance) = (0.002, Avoidance::default());
+        let (mut x, mut v) = (0.0f64, 1.0f64);
+        let mut nearest = f64::INFINITY;
+        for _ in 0..1000 {
+            let p = pair(0.1 - x, &[-1.0]);
+            let mut accel = DVector::from_vec(vec![20.0]);
+            keep_plant_clear(
+                &mut accel,
+                &DVector::from_vec(vec![v]),
+                &[(-20.0, 20.0)],
+                std::slice::from_ref(&p),
+                &avoidance,
+                dt,
+            );
+            assert!(accel[0].abs() <= 20.0 + 1e-9, "{accel}");
+            v += accel[0] * dt;
+            x += v * dt;
+            nearest = nearest.min(0.1 - x);
+        }
+        assert!(
+            nearest >= avoidance.margin - 1e-9,
+            "came within {:.3} mm",
+            nearest * 1e3
+        );
+        assert!(
+            0.1 - x < avoidance.margin + 1e-3,
+            "ends near the margin: {x}"
+        );
+        // Far from the pair and slow, the asked acceleration is kept as it is.
+        let mut accel = DVector::from_vec(vec![3.0]);
+        let kept = keep_plant_clear(
+            &mut accel,
+            &DVector::from_vec(vec![0.1]),
+            &[(-20.0, 20.0)],
+            &[pair(0.05, &[-1.0])],
+            &avoidance,
+            dt,
+        );
+        assert_eq!((kept, accel[0]), (None, 3.0));
     }
 
     /// Random QPs of the tick's shape (6 to 30 joints, a few pair rows, a box): the dense

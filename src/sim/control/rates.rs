@@ -145,7 +145,7 @@ pub fn limit_step(
 /// `distance`, counting this tick's own motion: the largest `v` with
 /// `v²/(2a) + 3/2·v·dt ≤ distance` (stepping down by `a·dt` a tick covers `v²/(2a) + v·dt/2`;
 /// the extra `v·dt` is the tick about to be taken); infinite without a limit.
-fn braking_speed(a: f64, distance: f64, dt: f64, margin: f64) -> f64 {
+pub(crate) fn braking_speed(a: f64, distance: f64, dt: f64, margin: f64) -> f64 {
     if !a.is_finite() || !distance.is_finite() {
         return f64::INFINITY;
     }

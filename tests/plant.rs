@@ -1,0 +1,285 @@
+//! What the simulated arm did: the collision avoidance keeps the simulated arm itself out of
+//! the world, and every distance a run reports is the simulated arm's. The judge is MuJoCo's
+//! own collision (`mj_collision`, and on current MuJoCo `mj_geomDistance`) on the joint
+//! positions logged in metrics.csv at every tick, never simrun's own measurement.
+
+mod common;
+
+use std::path::Path;
+
+use common::{assert_success, repo, simrun, workdir};
+use simrun::mj::{Data, GeomId, GeomShape, Model};
+
+/// The collision margin the runs keep by default (m).
+const MARGIN: f64 = 0.005;
+
+/// `summary.json` of the run in `dir`.
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// Each row of metrics.csv in `dir`: its time and joint positions (the q columns).
+fn logged_q(dir: &Path) -> Vec<(f64, Vec<f64>)> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let q_cols: Vec<usize> = (header.iter().enumerate())
+        .filter(|(_, h)| h.starts_with('q') && h[1..].parse::<usize>().is_ok())
+        .map(|(i, _)| i)
+        .collect();
+    lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[0], q_cols.iter().map(|&i| v[i]).collect())
+        })
+        .collect()
+}
+
+/// What MuJoCo's collision says of a run, over every logged tick.
+#[derive(Debug)]
+struct Judged {
+    /// The deepest overlap (m, ≥ 0) between any two geoms MuJoCo collides.
+    deepest: f64,
+    /// The nearest any pair came (m), its geoms and when (s): on current MuJoCo from
+    /// `mj_geomDistance`, on MuJoCo 2.2 from its contacts' distances where its routine for
+    /// the pair is exact.
+    nearest: (f64, [String; 2], f64),
+    /// Ticks judged.
+    ticks: usize,
+    /// Whether the distances are exact (current MuJoCo's `mj_geomDistance`).
+    exact: bool,
+}
+
+/// Puts every logged q of the run in `dir` into `model_path`'s model (the scene's arms are
+/// all of its `qpos`) and judges it with MuJoCo's collision: contacts within 5 cm (every
+/// geom's margin set so), pairs already in contact at the start left out (the model's own
+/// overlaps and touches, which the run leaves alone).
+fn judge(model_path: &Path, dir: &Path) -> Judged {
+    let mut model = Model::from_xml_path(model_path).expect("the scene loads");
+    model.set_geom_margins(0.05);
+    let rows = logged_q(dir);
+    let mut data = Data::new(&model);
+    assert_eq!(
+        rows[0].1.len(),
+        data.qpos().len(),
+        "the scene's arms are all of qpos"
+    );
+    let mut at_start: Vec<[GeomId; 2]> = Vec::new();
+    let mut judged = Judged {
+        deepest: 0.0,
+        nearest: (f64::INFINITY, [String::new(), String::new()], 0.0),
+        ticks: 0,
+        exact: false,
+    };
+    for (i, (t, q)) in rows.iter().enumerate() {
+        data.qpos_mut().copy_from_slice(q);
+        data.collide();
+        let contacts: Vec<_> = data.contacts().collect();
+        if i == 0 {
+            at_start = (contacts.iter())
+                .filter(|c| c.distance < MARGIN)
+                .map(|c| c.geoms)
+                .collect();
+        }
+        for c in contacts.iter().filter(|c| !at_start.contains(&c.geoms)) {
+            // Current MuJoCo measures the pair exactly; 2.2 has only the contact's own
+            // distance.
+            let exact = data.geom_distance(c.geoms, 0.05);
+            judged.exact = exact.is_some();
+            let d = exact.map_or(c.distance, |(d, _)| d);
+            // 2.2's contact distance is exact for its dedicated pairs (planes, spheres,
+            // capsules, boxes) only; cylinders and meshes go through MPR, an estimate that
+            // is centimetres off (the pairs with them are judged on current MuJoCo).
+            let dedicated = c.geoms.iter().all(|&g| {
+                matches!(
+                    model.geom_shape(g),
+                    GeomShape::Plane
+                        | GeomShape::Sphere(_)
+                        | GeomShape::Capsule { .. }
+                        | GeomShape::Box(_)
+                )
+            });
+            if !(exact.is_some() || dedicated) {
+                continue;
+            }
+            judged.deepest = judged.deepest.max(-d);
+            if d < judged.nearest.0 {
+                let names = c.geoms.map(|g| model.geom_name(g));
+                judged.nearest = (d, names, *t);
+            }
+        }
+        judged.ticks += 1;
+    }
+    judged
+}
+
+/// Runs simrun in `cwd` with `args` (writing into `out`), then judges it.
+fn run_and_judge(
+    cwd: &Path,
+    model: &Path,
+    out: &str,
+    args: &[&str],
+) -> (Judged, serde_json::Value) {
+    let mut all = vec![
+        "--model",
+        model.to_str().unwrap(),
+        "--no-render",
+        "--no-report",
+        "--out",
+        out,
+    ];
+    all.extend_from_slice(args);
+    let run = simrun(cwd, &all);
+    assert_success(&run, out);
+    let dir = cwd.join(out);
+    let judged = judge(model, &dir);
+    eprintln!("{out}: {judged:?}");
+    (judged, summary(&dir))
+}
+
+/// The checks every collision scene must pass: no overlap deeper than 0.1 mm, no pair
+/// closer than half the margin, and the closest pair summary.json reports is the one MuJoCo
+/// measures, to 0.1 mm where it measures exactly (current MuJoCo).
+fn assert_kept_out(what: &str, judged: &Judged, summary: &serde_json::Value) {
+    assert!(judged.ticks > 100, "{what}: {} ticks", judged.ticks);
+    assert!(
+        judged.deepest <= 1e-4,
+        "{what}: the simulated arm overlaps by {:.3} mm ({:?})",
+        judged.deepest * 1e3,
+        judged.nearest
+    );
+    let (nearest, geoms, t) = &judged.nearest;
+    assert!(
+        *nearest >= 0.5 * MARGIN,
+        "{what}: {:?} came within {:.3} mm at t = {t:.3} s",
+        geoms,
+        nearest * 1e3
+    );
+    // No pair reported: none came within the margin and the distance pairs are watched
+    // from; MuJoCo, looking within 5 cm, must agree.
+    let Some(reported) = summary["metrics"]["closest_pair"]["distance"].as_f64() else {
+        assert!(
+            *nearest > MARGIN + 0.045,
+            "{what}: no pair reported, MuJoCo measures {geoms:?} {:.3} mm apart",
+            nearest * 1e3
+        );
+        return;
+    };
+    if judged.exact {
+        // The pair MuJoCo finds nearest is reported as near as MuJoCo measures it, and
+        // nothing nearer is reported than it measures.
+        let pairs = summary["metrics"]["closest_pairs"].as_array().unwrap();
+        let same = pairs.iter().find(|p| {
+            let g: Vec<&str> = (p["geoms"].as_array().unwrap().iter())
+                .map(|g| g.as_str().unwrap())
+                .collect();
+            geoms.iter().all(|n| g.contains(&n.as_str()))
+        });
+        let Some(same) = same else {
+            panic!(
+                "{what}: MuJoCo's nearest pair {geoms:?} ({:.3} mm) is not among {pairs:?}",
+                nearest * 1e3
+            );
+        };
+        let theirs = same["distance"].as_f64().unwrap();
+        assert!(
+            (theirs - nearest).abs() <= 1e-4 && reported <= nearest + 1e-4,
+            "{what}: summary.json says {:.3} mm of {geoms:?} (closest {:.3} mm), MuJoCo measures {:.3} mm at {t:.3} s",
+            theirs * 1e3,
+            reported * 1e3,
+            nearest * 1e3
+        );
+    }
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_goal_inside_a_post_stops_the_simulated_arm_at_the_margin() {
+    let dir = workdir();
+    let traj = write(
+        dir.path(),
+        "post.toml",
+        "start = [4.712389, -1.570796, 1.570796, 4.712389, 4.712389, 0.0]\n\
+         duration = 3.0\n[path]\nkind = \"fixed\"\nposition = [0.5, -0.1, 0.5]\n",
+    );
+    let model = repo().join("tests/models/ur5e_obstacle.xml");
+    let (judged, s) = run_and_judge(
+        dir.path(),
+        &model,
+        "post",
+        &["--traj", traj.to_str().unwrap()],
+    );
+    assert_kept_out("goal inside the post", &judged, &s);
+    assert_eq!(s["metrics"]["status"], "blocked", "{}", s["metrics"]);
+    // The measured acceleration stays within the limit the arm was given (20 rad/s² by
+    // default), a little above for the integration.
+    let acc = s["metrics"]["measured_max_joint_acc"]
+        .as_array()
+        .expect("per-joint accelerations");
+    for a in acc {
+        assert!(a.as_f64().unwrap() <= 20.0 * 1.05, "{acc:?}");
+    }
+}
+
+#[test]
+fn the_two_hands_sent_to_one_point_stay_apart_as_simulated() {
+    let dir = workdir();
+    let model = repo().join("models/two_ur5e.xml");
+    let traj = repo().join("trajectories/hands_meet.toml");
+    let (judged, s) = run_and_judge(
+        dir.path(),
+        &model,
+        "meet",
+        &["--traj", traj.to_str().unwrap()],
+    );
+    assert_kept_out("hands_meet", &judged, &s);
+}
+
+#[test]
+fn a_ball_and_a_post_beside_the_circle_file_keep_the_simulated_arm_away() {
+    let dir = workdir();
+    let ball = repo().join("tests/models/ur5e_ball.xml");
+    let circle = repo().join("trajectories/circle.toml");
+    let circle = circle.to_str().unwrap();
+    let (judged, s) = run_and_judge(dir.path(), &ball, "ball", &["--traj", circle]);
+    assert_kept_out("ball beside the circle", &judged, &s);
+    let post = repo().join("tests/models/ur5e_obstacle.xml");
+    let (judged, s) = run_and_judge(
+        dir.path(),
+        &post,
+        "post-down",
+        &["--traj", circle, "--quat", "0,1,0,0"],
+    );
+    assert_kept_out("post, the circle held pointing down", &judged, &s);
+}
+
+#[test]
+fn every_collision_scene_of_the_tests_keeps_the_simulated_arm_out() {
+    let dir = workdir();
+    let cases: [(&str, &[&str]); 3] = [
+        ("ur5e_obstacle.xml", &["--traj", "circle"]),
+        ("ur5e_table.xml", &["--traj", "circle"]),
+        (
+            "arm7_self.xml",
+            &[
+                "--body",
+                "link7",
+                "--traj",
+                "fixed",
+                "--goal",
+                "0.05,0.15,0.45",
+            ],
+        ),
+    ];
+    for (name, args) in cases {
+        let model = repo().join("tests/models").join(name);
+        let (judged, s) = run_and_judge(dir.path(), &model, name, args);
+        assert_kept_out(name, &judged, &s);
+    }
+}
