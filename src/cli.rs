@@ -57,6 +57,47 @@ Examples:
                                            a Menagerie arm (the current-MuJoCo build)
   MUJOCO_GL=osmesa simrun --traj circle    render with OSMesa instead of EGL";
 
+/// The command line as clap should read it: a value that is a negative number in any
+/// notation (`-1e-9`, `-.5`, `-inf`, a list `-1,2`) is joined to the long flag before it
+/// (`--collision-margin=-1e-9`), so that clap takes it as that flag's value, and the flag's
+/// range check answers it; clap's own rule for negative numbers knows only plain decimals
+/// and read `-1e-9` as the short flags `-1`, `-e`, ….
+pub fn join_negative_values<I, T>(args: I) -> Vec<std::ffi::OsString>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString>,
+{
+    let mut out: Vec<std::ffi::OsString> = Vec::new();
+    let mut options_end = false;
+    for arg in args.into_iter().map(Into::into) {
+        let text = arg.to_str();
+        let joins = !options_end
+            && text.is_some_and(is_negative_number)
+            && out.last().and_then(|a| a.to_str()).is_some_and(|flag| {
+                flag.starts_with("--") && flag.len() > 2 && !flag.contains('=')
+            });
+        options_end |= text == Some("--");
+        match (joins, out.last_mut()) {
+            (true, Some(flag)) => {
+                flag.push("=");
+                flag.push(&arg);
+            }
+            _ => out.push(arg),
+        }
+    }
+    out
+}
+
+/// Whether `text` is a negative number, or a list or range of numbers starting with one:
+/// a minus sign, then what Rust reads as a number (`1e-9`, `.5`, `inf`) up to the first
+/// `,` or `:`.
+fn is_negative_number(text: &str) -> bool {
+    text.strip_prefix('-').is_some_and(|rest| {
+        let first = rest.split([',', ':']).next().unwrap_or("");
+        !first.is_empty() && !first.starts_with(['-', '+']) && first.parse::<f64>().is_ok()
+    })
+}
+
 /// Closed-loop differential-IK simulation of a robot arm on MuJoCo, rendered headlessly.
 ///
 /// Every physics tick reads the arm's state, computes a damped-least-squares IK update from the

@@ -78,6 +78,26 @@ impl EndEffector {
                             frame.describe()
                         )));
                     }
+                    // A frame welded to the world is no frame to move with: the task is a
+                    // fixed goal. One welded to the task's own end effector moves with it
+                    // rigidly: no motion changes the offset.
+                    let weld = |e: EndEffector| model.body_weld(e.body(model));
+                    if weld(base) == crate::mj::BodyId(0) {
+                        return Err(Error::Trajectory(format!(
+                            "trajectory {}: a relative task holds {} relative to {}, which is fixed in the world; give the goal as a fixed path (kind = \"fixed\", position in world coordinates)",
+                            traj.name,
+                            task.frame.describe(),
+                            frame.describe()
+                        )));
+                    }
+                    if weld(base) == weld(own) {
+                        return Err(Error::Trajectory(format!(
+                            "trajectory {}: a relative task holds {} relative to {}, which moves rigidly with it, so no motion changes the offset",
+                            traj.name,
+                            task.frame.describe(),
+                            frame.describe()
+                        )));
+                    }
                     Ok(Some(base))
                 }
             })

@@ -12,7 +12,7 @@ fn main() -> ExitCode {
     );
     let parsed = Cli::command()
         .version(&*Box::leak(version.into_boxed_str())) // once per process
-        .try_get_matches()
+        .try_get_matches_from(simrun::cli::join_negative_values(std::env::args_os()))
         .and_then(|m| Cli::from_matches(&m));
     let cli = match parsed {
         Ok(cli) => cli,

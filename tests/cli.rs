@@ -291,3 +291,48 @@ fn an_unsupported_mujoco_gl_is_refused() {
         "MuJoCo's default error handler ran"
     );
 }
+
+/// Every numeric flag takes a negative number in any notation as its value and answers
+/// with its range in one line (clap alone read `-1e-9` as short flags).
+#[test]
+fn negative_numbers_in_any_notation_get_the_flags_range() {
+    let dir = common::workdir();
+    let flags = [
+        "max-joint-vel",
+        "max-joint-acc",
+        "collision-margin",
+        "collision-gain",
+        "rotation-weight",
+        "step-size",
+        "damping",
+        "tol",
+        "rot-tol",
+        "bandwidth",
+        "duration",
+        "fps",
+        "distance",
+    ];
+    for flag in flags {
+        for value in ["-1e-9", "-.5", "-2E3", "-inf"] {
+            let out = common::simrun(
+                dir.path(),
+                &[&format!("--{flag}"), value, "--no-render", "--out", "neg"],
+            );
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "--{flag} {value}: {stderr}");
+            assert!(
+                stderr.contains(&format!("--{flag} must be")) && stderr.trim().lines().count() == 1,
+                "--{flag} {value}: {stderr}"
+            );
+        }
+    }
+    // In a sweep's lists too.
+    let out = common::simrun(
+        dir.path(),
+        &["sweep", "--damping", "-1e-3,0.1", "--traj", "fixed"],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--damping must be at least 0"), "{stderr}");
+    assert!(!dir.path().join("neg").exists());
+}

@@ -623,3 +623,52 @@ fn the_posture_gain_acts_and_full_turn_joints_take_the_nearest_way_home() {
         );
     }
 }
+
+/// A built-in path the placement rule moved off an obstacle says so on the run's one line,
+/// not only with -v; one left where it is says nothing of it.
+#[test]
+fn a_built_in_path_moved_off_an_obstacle_says_so_on_the_one_line() {
+    let dir = workdir();
+    let ball = repo().join("tests/models/ur5e_ball.xml");
+    let ball = ball.to_str().unwrap();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--model",
+            ball,
+            "--traj",
+            "circle",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "moved",
+        ],
+    );
+    assert_success(&out, "circle beside the ball");
+    let line = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        line.contains("; built-in circle moved ")
+            && line.contains(" cm ")
+            && line.trim().lines().count() == 1,
+        "{line}"
+    );
+    let fitted = summary(&dir.path().join("moved"))["parameters"]["placement"]["fitted"].clone();
+    assert!(
+        fitted.as_str().is_some_and(|f| f.starts_with("moved ")),
+        "{fitted}"
+    );
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "kept",
+        ],
+    );
+    assert_success(&out, "circle on the built-in arm");
+    let line = String::from_utf8_lossy(&out.stdout);
+    assert!(!line.contains("moved"), "{line}");
+}

@@ -604,3 +604,53 @@ fn a_relative_pose_tasks_rows_are_exact() {
         }
     }
 }
+
+/// A relative task whose frame is fixed in the world, or moves rigidly with the task's own
+/// end effector, is refused in one line with exit code 2 (the first panicked, the second
+/// sat 200 mm off for ever), on the built-in arm and on the two-arm scene.
+#[test]
+fn a_relative_task_on_the_world_or_on_its_own_rigid_body_is_refused_in_one_line() {
+    let dir = common::workdir();
+    let relative = |site: &str, frame: &str| {
+        format!(
+            "duration = 1.0\n[[task]]\nsite = \"{site}\"\n[task.path]\nkind = \"relative\"\n\
+             frame = \"{frame}\"\noffset = [0.0, 0.0, 0.3]\n"
+        )
+    };
+    let scene = common::repo().join("models/two_ur5e.xml");
+    let cases = [
+        (
+            None,
+            relative("attachment_site", "world"),
+            "fixed in the world",
+        ),
+        (
+            Some(scene.to_str().unwrap()),
+            relative("left/attachment_site", "world"),
+            "fixed in the world",
+        ),
+        (
+            Some(scene.to_str().unwrap()),
+            relative("left/attachment_site", "left/wrist_3_link"),
+            "moves rigidly with it",
+        ),
+    ];
+    for (i, (model, text, expected)) in cases.iter().enumerate() {
+        let file = dir.path().join(format!("case{i}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let mut args = vec!["--traj", file.to_str().unwrap(), "--no-render", "--out"];
+        let out = format!("out{i}");
+        args.push(&out);
+        if let Some(m) = model {
+            args.extend(["--model", m]);
+        }
+        let run = common::simrun(dir.path(), &args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{text}: {stderr}");
+        assert!(
+            stderr.contains(expected) && stderr.trim().lines().count() == 1,
+            "{text}: {stderr}"
+        );
+        assert!(!dir.path().join(&out).exists(), "nothing written: {out}");
+    }
+}

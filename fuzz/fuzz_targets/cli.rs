@@ -11,7 +11,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let args = std::iter::once("simrun").chain(text.split('\0'));
-    let Ok(cli) = Cli::try_parse_from(args) else {
+    let Ok(cli) = Cli::try_parse_from(simrun::cli::join_negative_values(args)) else {
         return;
     };
     let result = match &cli.command {

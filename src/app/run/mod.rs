@@ -35,6 +35,9 @@ pub struct RunReport {
     pub drawn_by: Option<String>,
     /// The GIF, when rendering.
     pub gif: Option<PathBuf>,
+    /// How the built-in path was moved off where it is drawn by default (for the world or
+    /// the arm's reach), when it was: said on the run's one line.
+    pub moved: Option<String>,
 }
 
 /// Runs `cfg` and writes the run folder: prepare → simulate → render → write.
@@ -395,6 +398,8 @@ fn write(
         backend,
         drawn_by: rendered.as_ref().map(Rendered::drawn_by),
         gif: rendered.map(|r| r.gif),
+        moved: (prepared.setup.fitted.as_ref())
+            .map(|note| format!("built-in {} {}", cfg.trajectory.name, note)),
     })
 }
 
@@ -556,7 +561,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         })
         .unwrap_or_default();
     println!(
-        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {}, tol reached {}; {}{}",
+        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {}, tol reached {}; {}{}{}",
         report.dir.display(),
         m.ticks,
         report.frames,
@@ -575,7 +580,12 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
                 p.bodies[1],
                 p.distance * 1e3
             )))
-            .map_or(String::new(), |by| format!(" by {by}"))
+            .map_or(String::new(), |by| format!(" by {by}")),
+        report.moved.as_ref().map_or(String::new(), |moved| {
+            // The why, in brackets, is -v's.
+            let what = moved.split(" (placed by the rule").next().unwrap_or(moved);
+            format!("; {what} (-v says why)")
+        })
     );
 }
 
