@@ -225,6 +225,16 @@ fn a_goal_inside_a_post_stops_the_simulated_arm_at_the_margin() {
     for a in acc {
         assert!(a.as_f64().unwrap() <= 20.0 * 1.05, "{acc:?}");
     }
+    // Held still behind the post, no rate limit bounds the arm: the acceleration limit
+    // counts only the ticks it shaped the motion (it counted 1492 of 1500, the hold
+    // included).
+    let ticks = s["metrics"]["ticks"].as_u64().unwrap();
+    let blocked = s["metrics"]["blocked_ticks"].as_u64().unwrap();
+    assert!(blocked > ticks / 2, "held most of the run: {blocked} of {ticks}");
+    for limit in s["metrics"]["limit_ticks"].as_array().unwrap() {
+        let n = limit["acceleration"].as_u64().unwrap() + limit["velocity"].as_u64().unwrap();
+        assert!(n < ticks / 5, "{limit} of {ticks} ticks");
+    }
 }
 
 #[test]

@@ -163,11 +163,16 @@ impl TargetUpdater {
             self.velocity.fill(0.0);
             self.acceleration.fill(0.0);
         }
-        let bound = self.limit(law, kin.limits(), target);
+        let mut bound = self.limit(law, kin.limits(), target);
         let blocked_by = match &law.avoidance {
             Some(_) if !near.is_empty() => self.avoid(law, kin, near, target),
             _ => None,
         };
+        if blocked_by.is_some() {
+            // The QP's step replaced the limited one: a limit bound only if the step taken
+            // is at it (a step held still behind a pair is at none).
+            bound = self.bound_of_taken(law, target);
+        }
         if bound != Bound::default() || blocked_by.is_some() {
             kin.evaluate_tasks(
                 target.as_slice(),
@@ -388,6 +393,24 @@ impl TargetUpdater {
             self.velocity.copy_from(&self.step);
             self.velocity /= law.dt;
             self.own_acceleration(law.dt);
+        }
+        bound
+    }
+
+    /// Which rate limits the step from `self.previous` to `target` is at (within a part in
+    /// 10⁶): its speed, and its change of speed from last tick's.
+    fn bound_of_taken(&self, law: &UpdateLaw<'_>, target: &DVector<f64>) -> Bound {
+        let at = |value: f64, limit: f64| limit.is_finite() && value >= limit * (1.0 - 1e-6);
+        let mut bound = Bound::default();
+        for k in 0..target.len() {
+            let v = (target[k] - self.previous[k]) / law.dt;
+            if bound.velocity.is_none() && at(v.abs(), law.rates.velocity[k]) {
+                bound.velocity = Some(k);
+            }
+            let dv = (v - self.last_velocity[k]).abs();
+            if bound.acceleration.is_none() && at(dv, law.rates.acceleration[k] * law.dt) {
+                bound.acceleration = Some(k);
+            }
         }
         bound
     }
