@@ -35,8 +35,10 @@ fn run_arm_with(
     for tick in &r.ticks {
         for (s, &q) in arm.servos.iter().zip(&tick.q) {
             if let Some((lo, hi)) = s.range {
+                // A servo whose input is clamped at its control range holds the arm's
+                // weight by sagging kp·Δq = τ: micro-radians past the range end.
                 assert!(
-                    (lo - 1e-6..=hi + 1e-6).contains(&q),
+                    (lo - 1e-5..=hi + 1e-5).contains(&q),
                     "{traj}: joint {} at {q} passes its range [{lo}, {hi}] at t = {}",
                     s.joint,
                     tick.t
@@ -299,10 +301,24 @@ fn a_geared_servo_still_reaches_the_goal() {
         r.metrics.final_error * 1e3,
         plain * 1e3
     );
-    // The servo input is twice the joint target once the arm has settled.
+    // The servo input is twice the joint target once the arm has settled, plus what holds
+    // the arm against gravity through the same servo: τ/(g·kp) more.
     let last = r.ticks.last().unwrap();
-    for (ctrl, target) in last.ctrl.iter().zip(&last.target) {
-        assert!((ctrl - 2.0 * target).abs() < 1e-5, "{ctrl} vs 2 × {target}");
+    let model = Model::from_xml_string(&geared, "arm.xml").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let drives = simrun::drive::arm_drives(&model, ee.body(&model)).unwrap();
+    let mut data = simrun::mj::Data::new(&model);
+    for (d, q) in drives.iter().zip(&last.q) {
+        data.qpos_mut()[d.qpos_adr] = *q;
+    }
+    data.forward();
+    for (k, d) in drives.iter().enumerate() {
+        let (ctrl, target) = (last.ctrl[k], last.target[k]);
+        let holding = data.qfrc_bias()[d.dof_adr] / (d.gear * d.kp);
+        assert!(
+            (ctrl - 2.0 * target - holding).abs() < 1e-5,
+            "{ctrl} vs 2 × {target} + {holding}"
+        );
     }
 }
 
@@ -507,7 +523,7 @@ fn a_redundant_arm_keeps_tracking_when_the_posture_pull_meets_a_limit() {
 /// swings onto the circle, saturates (and says so), and tracks again once it fits, with no
 /// wind-up and no instability.
 #[test]
-fn tight_force_ranges_saturate_and_the_arm_recovers() {
+fn tight_force_ranges_saturate_and_too_little_holds_the_arm_back() {
     let traj = Trajectory::find("circle").unwrap();
     let run = |limit: f64| {
         let xml = BUILTIN_MODEL.replace(
@@ -533,11 +549,16 @@ fn tight_force_ranges_saturate_and_the_arm_recovers() {
     let tight = run(40.0);
     assert!(tight.hit_force_limit);
     assert!(tight.rms_error_after_1s.unwrap() <= 1e-4, "{tight:?}");
-    // 15 N·m is too little for the first swing (on 2.2 the arm is still 20 mm behind after
-    // 1 s): it falls behind, then catches up and ends on the circle.
+    // 15 N·m cannot hold the arm against gravity (the shoulder needs about 40 N·m): every
+    // force comes from the actuators, so the arm sags, and the run says which held it.
     let starved = run(15.0);
     assert!(starved.hit_force_limit, "{starved:?}");
-    assert!(starved.final_error < 1e-4, "{starved:?}");
+    assert_eq!(starved.status, simrun::sim::Status::HeldBack, "{starved:?}");
+    let by = starved.held_back_by.as_deref().unwrap_or("");
+    assert!(
+        by.contains("at its force limit (forcerange -15 to 15"),
+        "{by}"
+    );
 }
 
 /// Issue 22 item 12: an arm of two joints moves its end effector in a plane; its

@@ -230,7 +230,10 @@ fn a_goal_inside_a_post_stops_the_simulated_arm_at_the_margin() {
     // included).
     let ticks = s["metrics"]["ticks"].as_u64().unwrap();
     let blocked = s["metrics"]["blocked_ticks"].as_u64().unwrap();
-    assert!(blocked > ticks / 2, "held most of the run: {blocked} of {ticks}");
+    assert!(
+        blocked > ticks / 2,
+        "held most of the run: {blocked} of {ticks}"
+    );
     for limit in s["metrics"]["limit_ticks"].as_array().unwrap() {
         let n = limit["acceleration"].as_u64().unwrap() + limit["velocity"].as_u64().unwrap();
         assert!(n < ticks / 5, "{limit} of {ticks} ticks");
@@ -292,4 +295,69 @@ fn every_collision_scene_of_the_tests_keeps_the_simulated_arm_out() {
         let (judged, s) = run_and_judge(dir.path(), &model, name, args);
         assert_kept_out(name, &judged, &s);
     }
+}
+
+/// Every force on the arm's joints comes from its actuators, within their ranges: with a
+/// shoulder too weak to hold the arm against gravity (30 N·m where 41 are needed), the run
+/// is held back naming the actuator and its limit (gravity compensation from outside the
+/// actuators made it `reached`), and metrics.csv's force columns stay within the range.
+#[test]
+fn a_shoulder_too_weak_for_gravity_holds_the_arm_back_and_names_its_actuator() {
+    let dir = workdir();
+    let builtin = std::fs::read_to_string(repo().join("models/ur5e.xml")).unwrap();
+    let shoulder =
+        r#"<general class="big_joint" name="shoulder_lift" joint="shoulder_lift_joint"/>"#;
+    assert!(
+        builtin.contains(shoulder),
+        "the built-in model's shoulder actuator"
+    );
+    let weak = builtin.replace(
+        shoulder,
+        r#"<general class="big_joint" name="shoulder_lift" joint="shoulder_lift_joint" forcerange="-30 30"/>"#,
+    );
+    let model = dir.path().join("weak.xml");
+    std::fs::write(&model, weak).unwrap();
+    let run = simrun(
+        dir.path(),
+        &[
+            "--model",
+            model.to_str().unwrap(),
+            "--traj",
+            "fixed",
+            "--goal",
+            "0.75,0.13,0.25",
+            "--no-render",
+            "--no-report",
+            "--out",
+            "weak",
+        ],
+    );
+    assert_success(&run, "the weak shoulder");
+    let line = String::from_utf8_lossy(&run.stdout);
+    let s = summary(&dir.path().join("weak"));
+    assert_eq!(s["metrics"]["status"], "held_back", "{line}");
+    let by = s["metrics"]["held_back_by"].as_str().unwrap();
+    assert!(
+        by.contains("shoulder_lift") && by.contains("force limit") && by.contains("30"),
+        "{by}"
+    );
+    assert!(
+        line.contains("held back by actuator shoulder_lift"),
+        "{line}"
+    );
+    // The logged forces: the shoulder's reaches its range and never passes it.
+    let text = std::fs::read_to_string(dir.path().join("weak/metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "force1")
+        .expect("a force column per joint");
+    let forces: Vec<f64> = (text.lines().skip(1))
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    let widest = forces.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+    assert!(
+        widest <= 30.0 + 1e-9 && widest >= 30.0 - 1e-6,
+        "shoulder force up to {widest}"
+    );
 }

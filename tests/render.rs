@@ -90,8 +90,8 @@ fn circle_run_writes_frames_gif_metrics_and_summary() {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(
         header.len(),
-        1 + 6 + 6 + 6 + 3 + 3 + 1 + 1,
-        "t, q, ctrl, target, ee, goal, error, clearance"
+        1 + 6 + 6 + 6 + 6 + 3 + 3 + 1 + 1,
+        "t, q, ctrl, target, force, ee, goal, error, clearance"
     );
     assert_eq!(header[0], "t");
     assert_eq!(*header.last().unwrap(), "clearance");

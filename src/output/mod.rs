@@ -230,7 +230,10 @@ fn probe_writable(dir: &Path) -> Result<(), Error> {
 }
 
 /// `metrics.csv`, written row by row as the run goes: one row per tick, `t, q0..qn,
-/// ctrl0..ctrln, target0..targetn, ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
+/// ctrl0..ctrln, target0..targetn, force0..forcen` (each chain joint's actuator force over the
+/// step that led to the row's state, 0 in the first row, in the actuator's units as its
+/// `forcerange`: the joint feels gear times it; every force on the arm's joints other than
+/// gravity, contacts and its own passive forces is one of these), `ee_x, ee_y, ee_z, goal_x, goal_y, goal_z, error`, and `rot_error` (rad) for
 /// pose targets, and `clearance` (m, the simulated arm's nearest pair's distance at the tick's q; `inf` when
 /// none is within the margin plus [`crate::world::DETECTION`]) where the run measures it. Rows go to a temporary file in the run folder, which [`MetricsCsv::finish`]
 /// renames into place; dropped unfinished, it is removed.
@@ -268,6 +271,7 @@ impl MetricsCsv {
                 header.extend((0..r.q.len()).map(|i| format!("q{i}")));
                 header.extend((0..r.ctrl.len()).map(|i| format!("ctrl{i}")));
                 header.extend((0..r.target.len()).map(|i| format!("target{i}")));
+                header.extend((0..r.force.len()).map(|i| format!("force{i}")));
                 header.extend(
                     [
                         "ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z", "error",
@@ -304,6 +308,7 @@ impl MetricsCsv {
             r.q.iter()
                 .chain(r.ctrl)
                 .chain(r.target)
+                .chain(r.force)
                 .chain(r.ee.iter())
                 .chain(r.goal.iter())
         {

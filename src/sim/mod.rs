@@ -31,6 +31,7 @@ use crate::traj::GoalMotion;
 use crate::traj::Trajectory;
 use crate::world::{Clearance, PairReport, Proximity, Surroundings};
 use crate::{Error, Stop};
+use control::actuation::add_joint_torque;
 use control::{clamp_to_ranges, JointLoop, JointState};
 use metrics::{Ending, MetricsAccumulator, WatchedPairs};
 use observe::Recorder;
@@ -443,9 +444,11 @@ impl<'a> ClosedLoop<'a> {
         (t - self.lead).max(0.0)
     }
 
-    /// The forces applied to the chain's degrees of freedom only: gravity, Coriolis and
-    /// passive forces cancelled (with gravity compensation), and the force dry friction will
-    /// take fed forward (with friction feed-forward); what is left is the actuators' torque.
+    /// The compensation, through each chain joint's own actuator (so within its force and
+    /// control ranges, where MuJoCo clamps it): gravity, Coriolis and passive forces
+    /// cancelled (with gravity compensation), and the force dry friction will take fed
+    /// forward (with friction feed-forward). Nothing acts on the arm from outside its
+    /// actuators: an actuator that saturates leaves the arm short, and the run says so.
     fn apply_forces(&mut self) {
         let options = self.params.options;
         if options.gravity_compensation {
@@ -453,18 +456,15 @@ impl<'a> ClosedLoop<'a> {
             for (b, p) in self.bias.iter_mut().zip(self.data.qfrc_passive()) {
                 *b -= p;
             }
-        }
-        for d in &self.drives {
-            self.data.qfrc_applied_mut()[d.dof_adr] = match options.gravity_compensation {
-                true => self.bias[d.dof_adr],
-                false => 0.0,
-            };
+            for d in &self.drives {
+                add_joint_torque(d, self.bias[d.dof_adr], self.data.ctrl_mut());
+            }
         }
         if !(options.friction_feedforward && self.has_friction) {
             return;
         }
         // The friction constraint's force depends on the acceleration every other force
-        // gives (DryFriction::force): with this tick's inputs and forces set, MuJoCo's own.
+        // gives (DryFriction::force): with this tick's inputs set, MuJoCo's own.
         let smooth = self.data.smooth_acceleration();
         for (f, d) in self.friction.iter_mut().zip(&self.drives) {
             *f = smooth[d.dof_adr];
@@ -473,7 +473,7 @@ impl<'a> ClosedLoop<'a> {
             *f = d.friction.force(self.data.qvel()[d.dof_adr], *f);
         }
         for (f, d) in self.friction.iter().zip(&self.drives) {
-            self.data.qfrc_applied_mut()[d.dof_adr] += f;
+            add_joint_torque(d, *f, self.data.ctrl_mut());
         }
     }
 
@@ -573,10 +573,13 @@ impl<'a> ClosedLoop<'a> {
             .first()
             .map(|p| (p.geoms, p.distance))
             .filter(|n| n.1 <= TOUCHING);
-        let blocked_by = self
-            .blocked_now
-            .or(touching)
-            .map(|(g, d)| world.report(g, d, t));
+        // An actuator at its force limit at the end held the arm first: a pair it then came
+        // to (the arm sagging onto the floor) is what it met, not what held it.
+        let blocked_by = match self.at_force_now {
+            Some(_) => None,
+            None => self.blocked_now.or(touching),
+        }
+        .map(|(g, d)| world.report(g, d, t));
         let mut closest = self.closest(0, t)?;
         for i in 1..self.ees.len() {
             let (e, r) = self.closest(i, t)?;
@@ -594,10 +597,15 @@ impl<'a> ClosedLoop<'a> {
             .map(|h| h.0));
         let held_by = match (held_joint, self.at_force_now) {
             (Some(k), _) => Some(format!("joint {} at its range end", self.drives[k].joint)),
-            (None, Some(k)) => Some(format!(
-                "actuator {} at its force limit",
-                self.model.actuator_name(self.drives[k].actuator)
-            )),
+            (None, Some(k)) => {
+                let d = &self.drives[k];
+                let (lo, hi) = d.force_range.unwrap_or((f64::NAN, f64::NAN));
+                Some(format!(
+                    "actuator {} at its force limit (forcerange {lo} to {hi}, gear {})",
+                    self.model.actuator_name(d.actuator),
+                    d.gear
+                ))
+            }
             (None, None) => None,
         };
         Ok(Ending {

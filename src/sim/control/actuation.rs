@@ -33,6 +33,23 @@ pub fn torque_command(drive: &JointDrive, torque: f64, q: f64, qd: f64) -> f64 {
     g * q + (torque / g + drive.kv * g * qd) / drive.kp
 }
 
+/// Adds `torque` (N·m, or N) at the drive's joint to what its actuator is asked in `ctrl`
+/// (all `nu`): `τ/(g·kp)` more for a servo, `τ/(g·gain)` for a motor, within a motor's
+/// control range (MuJoCo clamps a servo's input to its range, and every force to its
+/// force range, itself).
+pub fn add_joint_torque(drive: &JointDrive, torque: f64, ctrl: &mut [f64]) {
+    let c = &mut ctrl[drive.actuator.0];
+    match drive.motor_gain {
+        Some(gain) => {
+            *c += torque / (drive.gear * gain);
+            if let Some((lo, hi)) = drive.ctrl_range {
+                *c = c.clamp(lo, hi);
+            }
+        }
+        None => *c += torque / (drive.gear * drive.kp),
+    }
+}
+
 /// The damping (N·m·s/rad) the integrator treats implicitly for this joint: the joint's own,
 /// and under `implicit` integrators the servo's `kv` through the gear (g²·kv).
 pub fn implicit_damping(drive: &JointDrive, integrator: Integrator) -> f64 {

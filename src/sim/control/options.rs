@@ -11,8 +11,8 @@ pub enum Preset {
     /// joint *targets* kinematically: the IK update is applied to the target configuration
     /// itself (its own forward kinematics, warm-started from the last tick), the target
     /// velocity is fed forward through the servo (`ctrl = target + kv/kp · q̇_target`), and
-    /// gravity and Coriolis forces are cancelled through `qfrc_applied`. Keeps refining below
-    /// `tol`; there `tol` only marks success in the metrics.
+    /// gravity and Coriolis forces are cancelled through each joint's actuator. Keeps refining
+    /// below `tol`; there `tol` only marks success in the metrics.
     Default,
     /// The blog's loop: Jacobian at the goal, targets from measured q, no update below tol,
     /// no compensation. It sags under gravity.
@@ -100,7 +100,8 @@ pub struct LoopOptions {
     /// Apply the IK update to the target configuration itself, using the target's own
     /// forward kinematics warm-started from the last tick, instead of to the measured q.
     pub kinematic_targets: bool,
-    /// Cancel gravity and Coriolis forces through `qfrc_applied`.
+    /// Cancel gravity, Coriolis and passive forces through each chain joint's own actuator
+    /// (within its force range).
     pub gravity_compensation: bool,
     /// Feed the targets' velocity forward: through the servo (`ctrl = target + kv/kp ·
     /// q̇_target`), or into the joint loop of [`LoopOptions::computed_torque`].
