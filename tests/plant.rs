@@ -357,7 +357,7 @@ fn a_shoulder_too_weak_for_gravity_holds_the_arm_back_and_names_its_actuator() {
         .collect();
     let widest = forces.iter().fold(0.0f64, |m, f| m.max(f.abs()));
     assert!(
-        widest <= 30.0 + 1e-9 && widest >= 30.0 - 1e-6,
+        (30.0 - 1e-6..=30.0 + 1e-9).contains(&widest),
         "shoulder force up to {widest}"
     );
 }
