@@ -31,10 +31,10 @@ fn sweep(cwd: &Path, out: &str, extra: &[&str]) -> std::process::Output {
     simrun(cwd, &args)
 }
 
-/// Fields of a results row: the index, one per swept parameter, ten of outcome (the last
-/// the error of a cell that failed).
+/// Fields of a results row: the index, one per swept parameter, twelve of outcome (the
+/// error of a cell that failed, its status and what held it last).
 fn columns() -> usize {
-    1 + simrun::sweep::PARAMS.len() + 10
+    1 + simrun::sweep::PARAMS.len() + 12
 }
 
 #[test]
@@ -628,4 +628,66 @@ fn the_approach_is_a_swept_parameter() {
     let rms = |r: &serde_json::Value| r["rms_error_after_1s"].as_f64().unwrap();
     assert!(rms(plan) <= 1e-4, "plan: {plan}");
     assert!(rms(direct) > 1e-3, "direct: {direct}");
+}
+
+/// sweep.csv, sweep.json, the table and the report give each cell's status and what held
+/// or blocked it; the ranking says it ranks cells of any status.
+#[test]
+fn a_sweep_gives_each_cells_status_and_what_held_it() {
+    let dir = workdir();
+    let post = common::repo().join("tests/models/ur5e_obstacle.xml");
+    // A fixed goal inside the post: blocked; the circle, placed off it: reached.
+    let inside = dir.path().join("inside.toml");
+    std::fs::write(
+        &inside,
+        "start = [4.712389, -1.570796, 1.570796, 4.712389, 4.712389, 0.0]\n\
+         duration = 1.5\n[path]\nkind = \"fixed\"\nposition = [0.5, -0.1, 0.5]\n",
+    )
+    .unwrap();
+    let trajectories = format!("{},circle", inside.display());
+    let out = simrun(
+        dir.path(),
+        &[
+            "sweep",
+            "--model",
+            post.to_str().unwrap(),
+            "--traj",
+            &trajectories,
+            "--duration",
+            "1.5",
+            "--damping",
+            "0.15",
+            "--out",
+            "s",
+        ],
+    );
+    assert_success(&out, "a sweep of the post");
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("status") && table.contains("whatever its status"),
+        "{table}"
+    );
+    let rows = common::sweep_results(&dir.path().join("s"));
+    let statuses: Vec<&str> = rows.iter().map(|r| r["status"].as_str().unwrap()).collect();
+    assert!(
+        statuses.contains(&"blocked") && statuses.contains(&"reached"),
+        "{statuses:?}"
+    );
+    for r in &rows {
+        if r["status"] == "blocked" {
+            let by = r["held_by"].as_str().unwrap();
+            assert!(by.contains("obstacle"), "{by}");
+        }
+    }
+    let csv = std::fs::read_to_string(dir.path().join("s/sweep.csv")).unwrap();
+    assert!(
+        csv.lines().next().unwrap().ends_with(",status,held_by"),
+        "{csv}"
+    );
+    assert!(csv.contains(",blocked,"), "{csv}");
+    let page = std::fs::read_to_string(dir.path().join("s/report.html")).unwrap();
+    assert!(
+        page.contains("<th>status</th>") && page.contains("blocked by"),
+        "status in the report"
+    );
 }

@@ -87,7 +87,7 @@ pub fn main(args: &SweepArgs, ctx: &Context) -> Result<(), Error> {
             finish_outputs(&cfg.dir, &report.rows)?;
             print!("{}", table(&report.rows));
             println!(
-                "{}: {} cells ({} run now, {} already done) on {} threads, {:.1} cells/s; * = best RMS error after 1 s per trajectory",
+                "{}: {} cells ({} run now, {} already done) on {} threads, {:.1} cells/s; * = best RMS error after 1 s per trajectory, over every finite cell whatever its status",
                 cfg.dir.display(),
                 report.cells,
                 report.ran,
@@ -284,6 +284,7 @@ fn write_page(
                     Some(r.wall_s),
                 ],
                 limits: r.hit_joint_limit || r.hit_force_limit,
+                status: (r.status.clone(), r.held_by.clone()),
                 report: dir.join(&link).is_file().then_some(link),
                 error: (!r.finite).then(|| {
                     r.error

@@ -45,10 +45,16 @@ pub struct Row {
     /// Why the run failed, for a cell that is not finite (on one line: line breaks become
     /// spaces, so that a row is one line of the results file).
     pub error: Option<String>,
+    /// The run's status as summary.json names it (`reached`, `held_back`, `blocked`, …),
+    /// `unstable` for a cell that is not finite; empty for a row of an earlier results file.
+    pub status: String,
+    /// What held or blocked the arm, for `held_back` and `blocked` (on one line).
+    pub held_by: Option<String>,
 }
 
-/// The outcome's columns, after the parameters'.
-const OUTCOME: [&str; 10] = [
+/// The outcome's columns, after the parameters'. Files written before the status columns end
+/// at `error`.
+const OUTCOME: [&str; 12] = [
     "finite",
     "final_error",
     "time_to_tol",
@@ -59,7 +65,12 @@ const OUTCOME: [&str; 10] = [
     "hit_force_limit",
     "wall_s",
     "error",
+    "status",
+    "held_by",
 ];
+
+/// The outcome's columns of the files written before `status` and `held_by`.
+const EARLIER_OUTCOME: usize = 10;
 
 /// The header of a results file.
 pub fn header() -> String {
@@ -85,6 +96,21 @@ impl Row {
                 hit_force_limit: m.hit_force_limit,
                 wall_s,
                 error: None,
+                status: m.status.name().to_string(),
+                held_by: m
+                    .held_back_by
+                    .clone()
+                    .or(m.blocked_by.as_ref().map(|p| {
+                        format!(
+                            "{} of {} and {} of {} ({:.2} mm apart)",
+                            p.geoms[0],
+                            p.bodies[0],
+                            p.geoms[1],
+                            p.bodies[1],
+                            p.distance * 1e3
+                        )
+                    }))
+                    .map(|h| h.replace(['\n', '\r'], " ")),
             },
             Err(why) => Row {
                 cell,
@@ -98,12 +124,14 @@ impl Row {
                 hit_force_limit: false,
                 wall_s,
                 error: Some(why.replace(['\n', '\r'], " ")),
+                status: "unstable".to_string(),
+                held_by: None,
             },
         }
     }
 
     /// The outcome's fields as text, in [`OUTCOME`] order.
-    fn outcome(&self) -> [String; 10] {
+    fn outcome(&self) -> [String; 12] {
         [
             self.finite.to_string(),
             self.final_error.to_string(),
@@ -115,6 +143,8 @@ impl Row {
             self.hit_force_limit.to_string(),
             self.wall_s.to_string(),
             self.error.clone().unwrap_or_default(),
+            self.status.clone(),
+            self.held_by.clone().unwrap_or_default(),
         ]
     }
 
@@ -135,9 +165,21 @@ impl Row {
         let f: Vec<&str> = fields.iter().map(String::as_str).collect();
         // Rows of the current format, or of an earlier one (their missing parameters take
         // their defaults).
-        let (params, _) = super::params::FORMATS
+        // The current outcome columns, or those before `status` (with or without `error`).
+        let outcome_lengths = |error: bool| match error {
+            true => [OUTCOME.len(), EARLIER_OUTCOME],
+            false => [EARLIER_OUTCOME - 1; 2],
+        };
+        // Two formats can have a line's length (14 parameters and 10 outcome columns, 12 and
+        // 12): the first whose fields parse is the line's.
+        super::params::FORMATS
             .into_iter()
-            .find(|&(n, error)| 1 + n + OUTCOME.len() - usize::from(!error) == f.len())?;
+            .filter(|&(n, error)| outcome_lengths(error).iter().any(|o| 1 + n + o == f.len()))
+            .find_map(|(params, _)| Row::from_fields(&f, params))
+    }
+
+    /// The row of `f`, the fields of a results line with `params` parameters, if they parse.
+    fn from_fields(f: &[&str], params: usize) -> Option<Row> {
         let defaults = super::params::CellRun::default();
         let values = PARAMS
             .iter()
@@ -168,6 +210,8 @@ impl Row {
             hit_force_limit: o[7].parse().ok()?,
             wall_s: num(o[8])?,
             error: o.get(9).filter(|e| !e.is_empty()).map(|e| e.to_string()),
+            status: o.get(10).map_or(String::new(), |s| s.to_string()),
+            held_by: o.get(11).filter(|h| !h.is_empty()).map(|h| h.to_string()),
         })
     }
 
@@ -192,6 +236,8 @@ impl Row {
         map.insert("hit_force_limit".into(), self.hit_force_limit.into());
         map.insert("wall_s".into(), number(self.wall_s));
         map.insert("error".into(), serde_json::json!(self.error));
+        map.insert("status".into(), serde_json::json!(self.status));
+        map.insert("held_by".into(), serde_json::json!(self.held_by));
         serde_json::Value::Object(map)
     }
 }
@@ -488,8 +534,9 @@ pub fn merge(dir: &Path) -> Result<MergeReport, Error> {
     })
 }
 
-/// The best row of each trajectory by RMS error after 1 s (finite runs only); a cell shorter
-/// than 1 s, which has no such figure, is ranked by its final error.
+/// The best row of each trajectory by RMS error after 1 s (finite runs only, whatever their
+/// status: the table and sweep.csv give each cell's); a cell shorter than 1 s, which has no
+/// such figure, is ranked by its final error.
 pub fn best_per_trajectory(rows: &[Row]) -> BTreeMap<String, &Row> {
     let rank = |r: &Row| match r.rms_error_after_1s {
         rms if rms.is_finite() => rms,
@@ -563,7 +610,7 @@ mod tests {
         assert!(Row::from_csv("7,circle,blog,gd,4,0.01,,0.3").is_none());
         assert_eq!(
             header(),
-            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,approach,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error"
+            "index,traj,controller,solver,updates_per_tick,tol,duration,damping,step_size,rotation_weight,max_joint_vel,posture_gain,bandwidth,collision_margin,collision_gain,approach,finite,final_error,time_to_tol,rms_error_after_1s,max_error_after_1s,fraction_within_tol,hit_joint_limit,hit_force_limit,wall_s,error,status,held_by"
         );
     }
 }

@@ -32,7 +32,7 @@ pub fn table(rows: &[Row]) -> String {
         v => v.to_string(),
     };
     let mut out = format!(
-        "  {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>8} {:>7}  {}\n",
+        "  {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>8} {:>7} {:<11} {}\n",
         "traj",
         "control",
         "solver",
@@ -43,6 +43,7 @@ pub fn table(rows: &[Row]) -> String {
         "reach (s)",
         "in tol",
         "limits",
+        "status",
         if extras.is_empty() { "" } else { "other" }
     );
     for r in rows {
@@ -58,7 +59,7 @@ pub fn table(rows: &[Row]) -> String {
             (true, true) => "both",
         };
         out += &format!(
-            "{mark} {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>7.0}% {:>7}  {}\n",
+            "{mark} {:<8} {:<8} {:<6} {:>8} {:>6} {:>12} {:>12} {:>10} {:>7.0}% {:>7} {:<11} {}\n",
             r.cell.traj(),
             shown(&r.cell, "controller"),
             shown(&r.cell, "solver"),
@@ -77,6 +78,7 @@ pub fn table(rows: &[Row]) -> String {
             r.time_to_tol.map_or("never".into(), |t| format!("{t:.3}")),
             r.fraction_within_tol * 100.0,
             limits,
+            if r.status.is_empty() { "-" } else { &r.status },
             extras_of(&r.cell, &extras).join(" ")
         );
     }

@@ -17,6 +17,9 @@ pub struct SweepRow {
     pub figures: [Option<f64>; 6],
     /// A joint range or force limit was reached.
     pub limits: bool,
+    /// Its status (`reached`, `held_back`, …; empty for a cell of an earlier results file)
+    /// and what held or blocked it.
+    pub status: (String, Option<String>),
     /// The cell's own report, relative to the sweep's page, when it was rendered.
     pub report: Option<String>,
     /// Why it failed, when it did.
@@ -141,13 +144,14 @@ pub fn sweep_page(p: &SweepPage<'_>) -> Markup {
             }
         }
         h2 { "Cells" }
-        p.lead { "Click a column's header to sort by it; click again to reverse." }
+        p.lead { "Click a column's header to sort by it; click again to reverse. The best cell of each trajectory is the one of lowest RMS error after 1 s over every finite cell, whatever its status." }
         div.scroll.defer { table.sortable #cells {
             thead { tr {
                 th.num { "cell" }
                 @for c in &p.columns { th { (c) } }
                 @for (name, _) in SWEEP_FIGURES { th.num { (name) } }
                 th { "limit hit" }
+                th { "status" }
                 th { "report" }
             } }
             tbody {
@@ -162,6 +166,10 @@ pub fn sweep_page(p: &SweepPage<'_>) -> Markup {
                             }
                         }
                         td { (yes_no(r.limits)) }
+                        td title=(r.status.1.as_deref().unwrap_or("")) {
+                            (r.status.0)
+                            @if let Some(by) = &r.status.1 { " by " (by) }
+                        }
                         td { @if let Some(link) = &r.report { a href=(link) { "report" } } }
                     }
                 }
