@@ -355,3 +355,46 @@ fn menagerie_model_renders_with_its_meshes_at_a_size_beyond_its_buffer() {
     assert_eq!(img.dimensions(), (1280, 720));
     assert!(luminance_stddev(&img) > 10.0);
 }
+
+/// The GIF's one palette holds what every frame shows, whatever the run's length: in a short
+/// run the goal marker's lit side in the first frames (lit from where the goal starts, as in
+/// no later frame) kept a flat grey-brown, 74 levels off on hundreds of pixels. Each GIF frame
+/// is compared with the PNG it was made from (every second one at 60 fps).
+#[test]
+fn every_gif_frame_keeps_the_colours_of_its_png_in_a_short_run() {
+    let dir = workdir();
+    let out = simrun(
+        dir.path(),
+        &[
+            "--traj",
+            "circle",
+            "--duration",
+            "1.37",
+            "--no-report",
+            "--out",
+            "short",
+        ],
+    );
+    assert_success(&out, "short circle");
+    let run = dir.path().join("short");
+    let gif = simrun::output::gif::decode(&run.join("circle.gif")).expect("the GIF decodes");
+    let mut pngs = files_under(&run.join("frames"));
+    pngs.sort();
+    let mut worst = Vec::new();
+    for (k, frame) in gif.frames.iter().enumerate() {
+        let png = decode_png(&pngs[2 * k]);
+        let off = (png.as_raw().chunks_exact(3).zip(frame.chunks_exact(3)))
+            .map(|(a, b)| (0..3).map(|i| a[i].abs_diff(b[i])).max().unwrap())
+            .fold((0u8, 0usize), |(m, n), e| {
+                (m.max(e), n + usize::from(e > 32))
+            });
+        worst.push(off);
+    }
+    eprintln!("per GIF frame (largest channel error, pixels more than 32 off): {worst:?}");
+    for (k, (largest, far)) in worst.iter().enumerate() {
+        assert!(
+            *largest <= 48 && *far <= 20,
+            "GIF frame {k}: {far} pixels more than 32 levels off, up to {largest}"
+        );
+    }
+}

@@ -272,8 +272,8 @@ fn deliver<T>(queue: &SyncSender<T>, mut item: T, stop: &crate::Stop) -> bool {
 }
 
 /// The GIF palette's training set: frames a third, two thirds and all the way through the run,
-/// each drawn with and without its decorations, so that the trail, the marker and the text
-/// get colours of their own; and frame 0's decorations (the whole frame is added by the
+/// each drawn with and without its decorations and the goal marker, so that the trail, the
+/// marker and the text get colours of their own; and frame 0's decorations (the whole frame is added by the
 /// writer), whose marker is lit from where the goal starts, unlike any later one.
 fn palette_training(
     renderer: &mut Renderer<'_>,
@@ -309,6 +309,12 @@ fn palette_training(
             overlay: text.as_deref(),
         };
         renderer.render_decorated(&mut data, &decor, &mut decorated)?;
+        // The plain frame without the goal marker either (a body of the scene): its
+        // translucent, lit colours are a feature too, which only the first frames may show.
+        if let Some(i) = mocap {
+            data.set_mocap_pos(i, &Vector3::new(0.0, 0.0, -1e3));
+            data.kinematics_for_render();
+        }
         renderer.render(&mut data, &mut plain)?;
         if k > 0 {
             training.add_frame(&decorated);
