@@ -103,6 +103,13 @@ pub struct Metrics {
     pub tasks: Vec<TaskMetrics>,
 }
 
+impl Metrics {
+    /// What held the arm back or blocked it, in words, for `held_back` and `blocked`.
+    pub fn held_by(&self) -> Option<String> {
+        (self.held_back_by.clone()).or(self.blocked_by.as_ref().map(PairReport::describe))
+    }
+}
+
 /// One task's figures in a run of several.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TaskMetrics {

@@ -97,20 +97,7 @@ impl Row {
                 wall_s,
                 error: None,
                 status: m.status.name().to_string(),
-                held_by: m
-                    .held_back_by
-                    .clone()
-                    .or(m.blocked_by.as_ref().map(|p| {
-                        format!(
-                            "{} of {} and {} of {} ({:.2} mm apart)",
-                            p.geoms[0],
-                            p.bodies[0],
-                            p.geoms[1],
-                            p.bodies[1],
-                            p.distance * 1e3
-                        )
-                    }))
-                    .map(|h| h.replace(['\n', '\r'], " ")),
+                held_by: m.held_by().map(|h| h.replace(['\n', '\r'], " ")),
             },
             Err(why) => Row {
                 cell,

@@ -570,17 +570,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
             .map_or("none (shorter than 1 s)".to_string(), |r| format!("{:.2} mm", r * 1e3)),
         m.time_to_tol.map_or("never".to_string(), |t| format!("at {t:.3} s")),
         m.status.name().replace('_', " "),
-        m.held_back_by
-            .clone()
-            .or(m.blocked_by.as_ref().map(|p| format!(
-                "{} of {} and {} of {} ({:.2} mm apart)",
-                p.geoms[0],
-                p.bodies[0],
-                p.geoms[1],
-                p.bodies[1],
-                p.distance * 1e3
-            )))
-            .map_or(String::new(), |by| format!(" by {by}")),
+        m.held_by().map_or(String::new(), |by| format!(" by {by}")),
         report.moved.as_ref().map_or(String::new(), |moved| {
             // The why, in brackets, is -v's.
             let what = moved.split(" (placed by the rule").next().unwrap_or(moved);
