@@ -90,6 +90,8 @@ pub struct Arm {
     /// Every end effector a trajectory steers ([`Arm::load_for`]): `ee` alone for a
     /// trajectory of one.
     pub ees: Vec<EndEffector>,
+    /// Per end effector: the frame a relative task holds it relative to.
+    pub bases: Vec<Option<EndEffector>>,
     /// The servo of each joint of the end effector's chain, root first: the arm's joints.
     /// With several end effectors, the union of their chains ([`crate::drive::arm_tree`]).
     pub servos: Vec<JointDrive>,
@@ -150,7 +152,8 @@ impl Arm {
         }
         let ee = EndEffector::find(&model, &spec.body, spec.site.as_deref())?;
         let body = ee.body(&model);
-        Self::steering(model, vec![ee], &[body], spec.model == ModelSource::Builtin)
+        let ees = (vec![ee], vec![None]);
+        Self::steering(model, ees, &[body], spec.model == ModelSource::Builtin)
     }
 
     /// [`Arm::load`] for `traj`: a trajectory of several tasks names its end effectors
@@ -165,14 +168,19 @@ impl Arm {
         let bases = EndEffector::bases_of_tasks(&model, traj)?;
         let mut bodies: Vec<_> = ees.iter().map(|e| e.body(&model)).collect();
         bodies.extend(bases.iter().flatten().map(|e| e.body(&model)));
-        Self::steering(model, ees, &bodies, spec.model == ModelSource::Builtin)
+        Self::steering(
+            model,
+            (ees, bases),
+            &bodies,
+            spec.model == ModelSource::Builtin,
+        )
     }
 
     /// The arm of `model` that moves the end effectors `ees`: the joints from the world to
     /// each of `bodies` (theirs, and the frames relative tasks refer to).
     fn steering(
         model: Model,
-        ees: Vec<EndEffector>,
+        (ees, bases): (Vec<EndEffector>, Vec<Option<EndEffector>>),
         bodies: &[crate::mj::BodyId],
         builtin: bool,
     ) -> Result<Arm, Error> {
@@ -188,6 +196,7 @@ impl Arm {
             model,
             ee: ees[0],
             ees,
+            bases,
             servos,
             builtin,
         })
@@ -256,7 +265,16 @@ impl Arm {
 
     /// The end effector as reports name it: `body B`, or `site S on body B`.
     pub fn describe_end_effector(&self) -> String {
-        let all: Vec<String> = self.ees.iter().map(|e| e.describe(&self.model)).collect();
+        let all: Vec<String> = (self.ees.iter().zip(&self.bases))
+            .map(|(e, base)| match base {
+                Some(b) => format!(
+                    "{} relative to {}",
+                    e.describe(&self.model),
+                    b.describe(&self.model)
+                ),
+                None => e.describe(&self.model),
+            })
+            .collect();
         all.join("; ")
     }
 

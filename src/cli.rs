@@ -7,6 +7,7 @@ use clap::{Parser, ValueEnum};
 
 use crate::config::Flag;
 use crate::ik::{LmOptions, SolveOptions, SolverKind, SolverOptions};
+use crate::limits;
 use crate::sim::{
     ApproachMode, LoopParams, Posture, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL,
 };
@@ -86,6 +87,26 @@ where
         }
     }
     out
+}
+
+/// The parser of a whole-number flag: any notation Rust reads as a number (`4`, `4.0`, `1e3`,
+/// `-1`), refused with the flag's range from [`limits`] unless it is a whole number in it.
+fn whole<T>(bounds: limits::Bounds) -> impl Fn(&str) -> Result<T, String> + Clone + Send + Sync
+where
+    T: TryFrom<u64> + Clone + Send + Sync + 'static,
+{
+    move |text: &str| {
+        let refusal = |v: f64| match bounds.check_count(v) {
+            Err(e) => e.to_string(),
+            Ok(_) => bounds.refusal(v),
+        };
+        let v: f64 = text
+            .trim()
+            .parse()
+            .map_err(|_| format!("{} takes a whole number, got {text:?}", bounds.flag))?;
+        let n = bounds.check_count(v).map_err(|_| refusal(v))?;
+        T::try_from(n).map_err(|_| refusal(v))
+    }
 }
 
 /// Whether `text` is a negative number, or a list or range of numbers starting with one:
@@ -174,7 +195,7 @@ pub struct SweepArgs {
     pub lists: SweepLists,
 
     /// Worker threads [default: all cores].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<usize>(limits::JOBS))]
     pub jobs: Option<usize>,
 
     /// Run only slice K of N (0-based) [default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT when set].
@@ -344,7 +365,8 @@ pub struct SolveArgs {
     pub init: Option<String>,
 
     /// Iterations per attempt.
-    #[arg(long, default_value_t = SolveOptions::default().max_iters, value_name = "N")]
+    #[arg(long, default_value_t = SolveOptions::default().max_iters, value_name = "N",
+          value_parser = whole::<usize>(limits::MAX_ITERS))]
     pub max_iters: usize,
 
     /// Tolerance on position (m) and orientation (rad) error.
@@ -352,11 +374,12 @@ pub struct SolveArgs {
     pub tol: f64,
 
     /// Restarts from random configurations when an attempt stalls.
-    #[arg(long, default_value_t = SolveOptions::default().restarts, value_name = "N")]
+    #[arg(long, default_value_t = SolveOptions::default().restarts, value_name = "N",
+          value_parser = whole::<usize>(limits::RESTARTS))]
     pub restarts: usize,
 
     /// Seed for the restarts: the same seed gives bit-identical results.
-    #[arg(long, default_value_t = 0, value_name = "S")]
+    #[arg(long, default_value_t = 0, value_name = "S", value_parser = whole::<u64>(limits::SEED))]
     pub seed: u64,
 
     /// Wall-time budget per target in milliseconds (results then depend on machine speed).
@@ -509,7 +532,8 @@ pub struct RunArgs {
     pub rot_tol: f64,
 
     /// IK updates per physics tick (default controller).
-    #[arg(long, default_value_t = LoopParams::default().updates_per_tick, value_name = "N")]
+    #[arg(long, default_value_t = LoopParams::default().updates_per_tick, value_name = "N",
+          value_parser = whole::<u32>(limits::UPDATES_PER_TICK))]
     pub updates_per_tick: u32,
 
     /// Natural frequency (rad/s) of the joint loop simrun closes, critically damped, through
@@ -568,7 +592,7 @@ pub struct RunArgs {
 
     /// GL contexts drawing frames at once, each on its own thread; the output is the same for
     /// any number [default: what measures fastest for this machine's cores].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<u32>(limits::RENDER_THREADS))]
     pub render_threads: Option<u32>,
 
     /// Anti-aliasing of the frames: multisampling with 2, 4 or 8 samples, or none. On llvmpipe

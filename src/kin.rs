@@ -298,6 +298,19 @@ impl ArmKinematics {
         &self.moved_by[body]
     }
 
+    /// The joints (columns) task `i` moves: its end effector's, and a relative task's other
+    /// frame's, in increasing order.
+    pub fn task_joints(&self, i: usize) -> Vec<usize> {
+        let (tip, base) = self.task_tips[i];
+        let mut joints: Vec<usize> = std::iter::once(tip)
+            .chain(base)
+            .flat_map(|t| self.moved_by[self.tips[t].body].iter().copied())
+            .collect();
+        joints.sort_unstable();
+        joints.dedup();
+        joints
+    }
+
     /// Frame `i`'s pose at the last evaluated configuration: the tasks' end effectors in
     /// order, then the frames relative tasks refer to (those no task steers).
     pub fn tip_pose(&self, i: usize) -> Pose {

@@ -39,8 +39,13 @@ impl Bounds {
 
     /// `v` if it is a whole number within bounds, else an error naming the option and range.
     pub fn check_whole(&self, v: f64) -> Result<u32, Error> {
+        self.check_count(v).map(|n| n as u32)
+    }
+
+    /// [`Bounds::check_whole`] for counts beyond `u32` (a seed).
+    pub fn check_count(&self, v: f64) -> Result<u64, Error> {
         if v.fract() == 0.0 && self.check(v).is_ok() {
-            return Ok(v as u32);
+            return Ok(v as u64);
         }
         Err(Error::Config(format!(
             "{} must be whole numbers {} to {}, got {}",
@@ -128,8 +133,10 @@ pub const WAYPOINT_TIME: Bounds = Bounds::new("a waypoint's time", 0.0, false, D
 pub const JOINT_POSITION: Bounds = Bounds::new("a joint position", -1e3, false, 1e3);
 /// A circle's radius in a trajectory file (m).
 pub const RADIUS: Bounds = Bounds::new("radius", 0.0, true, 1e3);
-/// A task's weight in a trajectory file of several tasks (exclusive of 0).
-pub const TASK_WEIGHT: Bounds = Bounds::new("weight", 0.0, true, 1e6);
+/// A task's weight in a trajectory file of several tasks. Weights trade between tasks that
+/// share joints (the largest of a group counts as 1); beyond a ratio of 10⁶ the lighter task
+/// barely counts, and below the loop's damping it would not move at all.
+pub const TASK_WEIGHT: Bounds = Bounds::new("weight", 1e-3, false, 1e3);
 /// A circle's revolutions per second in a trajectory file (Hz); negative turns clockwise.
 pub const FREQUENCY: Bounds = Bounds::new("frequency", -100.0, false, 100.0);
 /// `simrun solve`'s time budget per target (ms).
@@ -143,6 +150,10 @@ pub const UPDATES_PER_TICK: Bounds = Bounds::new("--updates-per-tick", 1.0, fals
 pub const RENDER_THREADS: Bounds = Bounds::new("--render-threads", 1.0, false, 64.0);
 /// `simrun solve`'s iterations per attempt: whole numbers.
 pub const MAX_ITERS: Bounds = Bounds::new("--max-iters", 1.0, false, 1e6);
+/// A sweep's worker threads: whole numbers.
+pub const JOBS: Bounds = Bounds::new("--jobs", 1.0, false, 1024.0);
+/// `simrun solve`'s seed: whole numbers, up to the largest a double holds exactly (2⁵³).
+pub const SEED: Bounds = Bounds::new("--seed", 0.0, false, 9007199254740992.0);
 /// `simrun solve`'s restarts: whole numbers.
 pub const RESTARTS: Bounds = Bounds::new("--restarts", 0.0, false, 1e5);
 

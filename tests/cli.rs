@@ -311,6 +311,8 @@ fn negative_numbers_in_any_notation_get_the_flags_range() {
         "duration",
         "fps",
         "distance",
+        "updates-per-tick",
+        "render-threads",
     ];
     for flag in flags {
         for value in ["-1e-9", "-.5", "-2E3", "-inf"] {
@@ -323,6 +325,30 @@ fn negative_numbers_in_any_notation_get_the_flags_range() {
             assert!(
                 stderr.contains(&format!("--{flag} must be")) && stderr.trim().lines().count() == 1,
                 "--{flag} {value}: {stderr}"
+            );
+        }
+    }
+    // The whole-number flags of `simrun solve` and `simrun sweep`, also given a fraction.
+    for (command, flag) in [
+        ("solve", "seed"),
+        ("solve", "max-iters"),
+        ("solve", "restarts"),
+        ("sweep", "jobs"),
+    ] {
+        for value in ["-1e-9", "-.5", "-2E3", "-inf", "2.5"] {
+            let flag_value = [format!("--{flag}"), value.to_string()];
+            let mut args = vec![command, &flag_value[0], &flag_value[1]];
+            match command {
+                "solve" => args.extend(["--goal", "0.4,0.1,0.5"]),
+                _ => args.extend(["--damping", "0.1", "--out", "neg"]),
+            }
+            let out = common::simrun(dir.path(), &args);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+            assert!(
+                stderr.contains(&format!("--{flag} must be whole numbers"))
+                    && stderr.trim().lines().count() == 1,
+                "{args:?}: {stderr}"
             );
         }
     }

@@ -654,3 +654,190 @@ fn a_relative_task_on_the_world_or_on_its_own_rigid_body_is_refused_in_one_line(
         assert!(!dir.path().join(&out).exists(), "nothing written: {out}");
     }
 }
+
+/// A list of tasks is judged as one task is: by one static solve of all of them at their
+/// final goals. Tasks that cannot be met together are `unreachable`, named with the reason,
+/// though each alone is within reach (both were `on_the_way` for ever).
+#[test]
+fn tasks_that_cannot_all_be_met_are_unreachable_and_named() {
+    let model = two_ur5e();
+    let apart = r#"
+duration = 2.0
+[[task]]
+site = "left/attachment_site"
+[task.path]
+kind = "fixed"
+position = [0.5, 0.6, 0.4]
+[[task]]
+body = "left/wrist_1_link"
+[task.path]
+kind = "fixed"
+position = [0.2, 0.3, 0.6]
+"#;
+    let each_other = r#"
+duration = 2.0
+[[task]]
+site = "right/attachment_site"
+[task.path]
+kind = "relative"
+frame = "left/attachment_site"
+offset = [0.0, 0.7, 0.0]
+[[task]]
+site = "left/attachment_site"
+[task.path]
+kind = "relative"
+frame = "right/attachment_site"
+offset = [0.0, -0.6, 0.0]
+"#;
+    for (text, names, off_mm) in [
+        (
+            apart,
+            ["left/attachment_site", "left/wrist_1_link"],
+            [135.7, 117.8],
+        ),
+        (
+            each_other,
+            ["right/attachment_site", "left/attachment_site"],
+            [50.0, 50.0],
+        ),
+    ] {
+        let traj = Trajectory::parse(text, "t", "test").unwrap();
+        let result = run(&model, &traj);
+        let m = &result.metrics;
+        let why = m.unreachable_because.clone().unwrap_or_default();
+        eprintln!("{}: {why}", names.join(" + "));
+        assert_eq!(m.status, Status::Unreachable, "{why}");
+        assert!(
+            why.contains(names[0])
+                && why.contains(names[1])
+                && why.contains("cannot be met together"),
+            "{why}"
+        );
+        for (task, expected) in m.tasks.iter().zip(off_mm) {
+            assert_eq!(task.metrics.status, Status::Unreachable, "{}", task.name);
+            // The task's closest is the stacked solve's, near what the run itself ended at.
+            assert!(
+                (task.metrics.closest_distance * 1e3 - expected).abs() < 1.0,
+                "{}: {} mm",
+                task.name,
+                task.metrics.closest_distance * 1e3
+            );
+        }
+    }
+    // Two tasks that can be met together are not: the two circles are tracked.
+    let circles = run(&model, &trajectory("two_circles.toml"));
+    assert_eq!(circles.metrics.status, Status::Reached);
+    assert!(circles.metrics.unreachable_because.is_none());
+}
+
+/// Weights trade between tasks that share joints: a task on an arm of its own tracks exactly
+/// as it would at weight 1, whatever its weight (at 1e-4 against 1 the left hand was 110 mm
+/// off after 4 s); on a shared waist the ratio still counts. Weights outside [10⁻³, 10³] are
+/// refused, saying what they trade.
+#[test]
+fn a_task_on_joints_of_its_own_tracks_as_alone_whatever_its_weight() {
+    let model = two_ur5e();
+    let with = |left: f64, right: f64| {
+        format!(
+            "duration = 1.5\n[[task]]\nsite = \"left/attachment_site\"\nweight = {left:e}\n\
+             [task.path]\nkind = \"fixed\"\nposition = [0.45, 0.45, 0.35]\n\
+             [[task]]\nsite = \"right/attachment_site\"\nweight = {right:e}\n\
+             [task.path]\nkind = \"fixed\"\nposition = [0.45, -0.25, 0.35]\n"
+        )
+    };
+    let traj = |text: &str| Trajectory::parse(text, "w", "test").unwrap();
+    let even = run(&model, &traj(&with(1.0, 1.0)));
+    let uneven = run(&model, &traj(&with(1e-3, 1e3)));
+    assert_eq!(even.ticks.len(), uneven.ticks.len());
+    for (a, b) in even.ticks.iter().zip(&uneven.ticks) {
+        assert_eq!(a.q, b.q, "t = {}", a.t);
+    }
+    assert_eq!(uneven.metrics.status, Status::Reached);
+
+    // On the torso both hands share the waist: their weights trade. Both goals sideways of
+    // where the waist can hold both.
+    let torso = torso();
+    let shared = |left: f64| {
+        format!(
+            "duration = 1.0\n[[task]]\nsite = \"l_tip\"\nweight = {left:e}\n[task.path]\n\
+             kind = \"fixed\"\nposition = [0.1, 0.45, 0.3]\n[[task]]\nsite = \"r_tip\"\n\
+             [task.path]\nkind = \"fixed\"\nposition = [0.45, -0.1, 0.3]\n"
+        )
+    };
+    let light = run(&torso, &traj(&shared(1e-2)));
+    let heavy = run(&torso, &traj(&shared(1e2)));
+    let left_error = |r: &SimResult| r.metrics.tasks[0].metrics.final_error;
+    eprintln!(
+        "torso, left hand's final error: {:.2} mm at weight 0.01, {:.2} mm at 100",
+        left_error(&light) * 1e3,
+        left_error(&heavy) * 1e3
+    );
+    assert!(
+        left_error(&heavy) < left_error(&light),
+        "the heavier task gets closer"
+    );
+
+    for (w, expected) in [("1e-300", "at least 0.001"), ("1e4", "at most 1000")] {
+        let text = with(1.0, 1.0).replacen("weight = 1e0", &format!("weight = {w}"), 1);
+        let e = Trajectory::parse(&text, "w", "w.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(expected) && e.contains("share joints") && !e.contains('\n'),
+            "{e}"
+        );
+    }
+}
+
+/// A file of one relative task is described as what it is (summary.json's `tasks` with its
+/// relative path, no body of the built-in arm, the report's tasks row) and is not planned as
+/// a fixed goal at its offset (that printed a false "no branch …").
+#[test]
+fn one_relative_task_is_described_and_planned_as_relative() {
+    let dir = common::workdir();
+    let file = dir.path().join("held.toml");
+    std::fs::write(
+        &file,
+        "duration = 1.5\n[[task]]\nsite = \"right/attachment_site\"\n[task.path]\n\
+         kind = \"relative\"\nframe = \"left/attachment_site\"\noffset = [0.0, -0.5, 0.0]\n",
+    )
+    .unwrap();
+    let model = common::repo().join("models/two_ur5e.xml");
+    let out = common::simrun(
+        dir.path(),
+        &[
+            "--model",
+            model.to_str().unwrap(),
+            "--traj",
+            file.to_str().unwrap(),
+            "--no-render",
+            "-v",
+            "--out",
+            "held",
+        ],
+    );
+    common::assert_success(&out, "one relative task");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("no branch"), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("held/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let p = &summary["parameters"];
+    assert!(
+        p["path"].is_null() && p["body"].is_null() && p["site"].is_null(),
+        "{p}"
+    );
+    assert_eq!(p["tasks"][0]["site"], "right/attachment_site");
+    assert_eq!(p["tasks"][0]["path"]["kind"], "relative");
+    assert_eq!(p["tasks"][0]["path"]["frame"], "left/attachment_site");
+    assert_eq!(p["tasks"][0]["path"]["offset"][1], -0.5);
+    assert_eq!(summary["metrics"]["approach"]["mode"], "direct");
+    assert_eq!(summary["metrics"]["status"], "reached");
+    let report = std::fs::read_to_string(dir.path().join("held/report.html")).unwrap();
+    assert!(
+        report.contains("held at (0.0000, -0.5000, 0.0000) m from left/attachment_site"),
+        "the report's tasks row"
+    );
+    assert!(report.contains("relative to site left/attachment_site"));
+}

@@ -26,8 +26,7 @@ pub fn sweep_config(
         None => Shard::from_slurm(env)?,
     };
     let jobs = match args.jobs {
-        Some(0) => return Err(Error::Config("--jobs must be at least 1".into())),
-        Some(n) => n.min(1024),
+        Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     if args.out.exists() && !args.out.is_dir() {

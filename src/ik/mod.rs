@@ -18,7 +18,9 @@ use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 pub use gd::{Gd, GdOptions};
 pub use gn::{Gn, GnOptions};
 pub use lm::{Lm, LmOptions};
-pub use solve::{solve, solve_until, Kinematics, Pose, Solution, SolveOptions};
+pub use solve::{
+    solve, solve_tasks, solve_until, Kinematics, Pose, Solution, SolveOptions, TasksSolution,
+};
 
 /// What went wrong in a solve.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

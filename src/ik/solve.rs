@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
-use super::{linearize, rotation_error, IkError, Solver, Target, TaskRows};
+use super::{rotation_error, IkError, Solver, Target, TaskRows};
 use crate::Stop;
 
 /// An end-effector pose.
@@ -234,6 +234,68 @@ pub fn solve_until<K: Kinematics + ?Sized>(
     opts: &SolveOptions,
     stop: &Stop,
 ) -> Result<Solution, IkError> {
+    let tasks = [TaskRows::one(target.orientation.is_some())];
+    let targets = std::slice::from_ref(target);
+    solve_stacked(kin, solver, (targets, &tasks, true), start, opts, stop)
+}
+
+/// The static solve of several tasks at once ([`Kinematics::evaluate_tasks`]): `targets[i]`
+/// for task `i`, whose rows and weight `tasks[i]` gives, in one cost Σ wᵢ‖eᵢ‖² (the loop's).
+/// As [`solve`] otherwise. The solution's errors are the largest of any task's; each task's
+/// own are [`TasksSolution::errors`]. Converged means every task is within the tolerance.
+pub fn solve_tasks<K: Kinematics + ?Sized>(
+    kin: &mut K,
+    solver: &dyn Solver,
+    targets: &[Target],
+    tasks: &[TaskRows],
+    start: &[f64],
+    opts: &SolveOptions,
+) -> Result<TasksSolution, IkError> {
+    if targets.len() != tasks.len() || tasks.is_empty() {
+        return Err(IkError::Invalid(format!(
+            "{} targets for {} tasks",
+            targets.len(),
+            tasks.len()
+        )));
+    }
+    let problem = (targets, tasks, false);
+    let solution = solve_stacked(kin, solver, problem, start, opts, &Stop::never())?;
+    let mut jacobian = DMatrix::zeros(TaskRows::total(tasks), start.len());
+    let mut poses = vec![Pose::default(); tasks.len()];
+    kin.evaluate_tasks(&solution.qpos, tasks, &mut jacobian, &mut poses);
+    let errors = targets
+        .iter()
+        .zip(&poses)
+        .map(|(target, pose)| {
+            let position = (target.position - pose.position).norm();
+            let rotation =
+                (target.orientation).map(|goal| rotation_error(&goal, &pose.orientation).norm());
+            (position, rotation)
+        })
+        .collect();
+    Ok(TasksSolution { solution, errors })
+}
+
+/// The result of [`solve_tasks`]: the best configuration found, and each task's own errors
+/// there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TasksSolution {
+    /// The configuration, with the largest of the tasks' errors.
+    pub solution: Solution,
+    /// Per task: its position error (m) and, for a pose task, its rotation error (rad).
+    pub errors: Vec<(f64, Option<f64>)>,
+}
+
+/// The solve of [`solve_until`] and [`solve_tasks`]: `plain` when the one task is the pose
+/// [`Kinematics::pose`] gives.
+fn solve_stacked<K: Kinematics + ?Sized>(
+    kin: &mut K,
+    solver: &dyn Solver,
+    (targets, tasks, plain): (&[Target], &[TaskRows], bool),
+    start: &[f64],
+    opts: &SolveOptions,
+    stop: &Stop,
+) -> Result<Solution, IkError> {
     let n = kin.limits().len();
     if start.len() != n {
         return Err(IkError::Invalid(format!(
@@ -244,7 +306,10 @@ pub fn solve_until<K: Kinematics + ?Sized>(
     if !start.iter().all(|v| v.is_finite()) {
         return Err(IkError::NonFinite("start configuration"));
     }
-    if !target.position.iter().all(|v| v.is_finite()) {
+    if !targets
+        .iter()
+        .all(|t| t.position.iter().all(|v| v.is_finite()))
+    {
         return Err(IkError::NonFinite("goal position"));
     }
     let positive = |v: f64| v.is_finite() && v > 0.0;
@@ -259,7 +324,8 @@ pub fn solve_until<K: Kinematics + ?Sized>(
             kin.periodic().get(j).copied().unwrap_or(false) && hi - lo >= TAU
         })
         .collect();
-    let mut descent = Descent::new(kin.limits().to_vec(), wraps, target, opts, stop);
+    let mut descent = Descent::new(kin.limits().to_vec(), wraps, targets, tasks, opts, stop);
+    descent.plain = plain;
     let mut rng = SplitMix(opts.seed);
     let mut q = start.to_vec();
     let mut best: Option<Best> = None;
@@ -317,11 +383,16 @@ struct Descent<'a> {
     limits: Vec<(f64, f64)>,
     /// Per joint: a hinge whose range spans a full turn, wrapped rather than clamped.
     wraps: Vec<bool>,
-    target: &'a Target,
+    targets: &'a [Target],
+    tasks: &'a [TaskRows],
     opts: &'a SolveOptions,
     began: Instant,
     stop: &'a Stop,
-    rotation: bool,
+    /// Each task's pose at the last evaluation.
+    poses: Vec<Pose>,
+    /// One task, which [`Kinematics::pose`] gives: restarts are chosen by forward kinematics
+    /// alone.
+    plain: bool,
     jac: DMatrix<f64>,
     jac_new: DMatrix<f64>,
     e: DVector<f64>,
@@ -338,21 +409,23 @@ impl<'a> Descent<'a> {
     fn new(
         limits: Vec<(f64, f64)>,
         wraps: Vec<bool>,
-        target: &'a Target,
+        targets: &'a [Target],
+        tasks: &'a [TaskRows],
         opts: &'a SolveOptions,
         stop: &'a Stop,
     ) -> Descent<'a> {
         let n = limits.len();
-        let rotation = target.orientation.is_some();
-        let rows = if rotation { 6 } else { 3 };
+        let rows = TaskRows::total(tasks);
         Descent {
             limits,
             wraps,
-            target,
+            targets,
+            tasks,
             opts,
             began: Instant::now(),
             stop,
-            rotation,
+            poses: vec![Pose::default(); tasks.len()],
+            plain: false,
             jac: DMatrix::zeros(rows, n),
             jac_new: DMatrix::zeros(rows, n),
             e: DVector::zeros(rows),
@@ -377,14 +450,38 @@ impl<'a> Descent<'a> {
         p <= self.opts.tol && r.is_none_or(|r| r <= self.opts.tol)
     }
 
-    /// Position and rotation error from a residual `linearize` built (its rotation rows are
-    /// weighted).
+    /// Position and rotation error from a residual `linearize_tasks` built (its rotation rows
+    /// are weighted, and each task's rows by √weight): the largest of any task's.
     fn errors(&self, e: &DVector<f64>) -> (f64, Option<f64>) {
-        let p = e.fixed_rows::<3>(0).norm();
-        let r = self
-            .rotation
-            .then(|| e.fixed_rows::<3>(3).norm() / self.opts.rotation_weight);
-        (p, r)
+        let (mut worst, mut row) = ((0.0f64, None::<f64>), 0);
+        for task in self.tasks {
+            let scale = if task.weight == 1.0 {
+                1.0
+            } else {
+                task.weight.sqrt()
+            };
+            worst.0 = worst.0.max(e.fixed_rows::<3>(row).norm() / scale);
+            if task.rotation {
+                let r = e.fixed_rows::<3>(row + 3).norm() / self.opts.rotation_weight / scale;
+                worst.1 = Some(worst.1.map_or(r, |w| w.max(r)));
+            }
+            row += task.rows();
+        }
+        worst
+    }
+
+    /// The weighted residual at `q` into `e` and the weighted Jacobian into `jac`, for every
+    /// task ([`Kinematics::evaluate_tasks`], [`super::linearize_tasks`]).
+    fn linearize<K: Kinematics + ?Sized>(
+        kin: &mut K,
+        (targets, tasks, rotation_weight): (&[Target], &[TaskRows], f64),
+        q: &[f64],
+        poses: &mut [Pose],
+        jac: &mut DMatrix<f64>,
+        e: &mut DVector<f64>,
+    ) {
+        kin.evaluate_tasks(q, tasks, jac, poses);
+        super::linearize_tasks(targets, poses, tasks, rotation_weight, jac, e);
     }
 
     /// Brings `q` inside the ranges: wrapping joints by whole turns, the others by clamping.
@@ -407,12 +504,22 @@ impl<'a> Descent<'a> {
         let mut closest = f64::INFINITY;
         for _ in 0..RESTART_CANDIDATES {
             fill_random_configuration(&self.limits, &mut || rng.next_f64(), &mut self.candidate);
-            let pose = kin.pose(&self.candidate);
-            let distance = (self.target.position - pose.position).norm_squared()
-                + self.target.orientation.map_or(0.0, |goal| {
-                    (rotation_error(&goal, &pose.orientation) * self.opts.rotation_weight)
-                        .norm_squared()
-                });
+            let distance = match (self.targets, self.plain) {
+                ([target], true) => {
+                    let pose = kin.pose(&self.candidate);
+                    (target.position - pose.position).norm_squared()
+                        + target.orientation.map_or(0.0, |goal| {
+                            (rotation_error(&goal, &pose.orientation) * self.opts.rotation_weight)
+                                .norm_squared()
+                        })
+                }
+                _ => {
+                    let problem = (self.targets, self.tasks, self.opts.rotation_weight);
+                    let (poses, jac, e) = (&mut self.poses, &mut self.jac_new, &mut self.e_new);
+                    Self::linearize(kin, problem, &self.candidate, poses, jac, e);
+                    e.norm_squared()
+                }
+            };
             if distance < closest {
                 closest = distance;
                 q.copy_from_slice(&self.candidate);
@@ -431,16 +538,8 @@ impl<'a> Descent<'a> {
         max_iters: usize,
     ) -> Result<(f64, (f64, Option<f64>)), IkError> {
         Self::clamp(&self.limits, &self.wraps, q);
-        let (target, weight) = (self.target, self.opts.rotation_weight);
-        let pose = kin.evaluate(q, self.rotation, &mut self.jac);
-        linearize(
-            target,
-            &pose.position,
-            &pose.orientation,
-            weight,
-            &mut self.jac,
-            &mut self.e,
-        );
+        let problem = (self.targets, self.tasks, self.opts.rotation_weight);
+        Self::linearize(kin, problem, q, &mut self.poses, &mut self.jac, &mut self.e);
         let mut norm = self.e.norm();
         let mut err = self.errors(&self.e);
         // The trust region: extra damping μ, ν its growth on a rejection.
@@ -482,15 +581,8 @@ impl<'a> Descent<'a> {
                 .map(|(a, b)| (a - b) * (a - b))
                 .sum();
             let predicted = 0.5 * (norm * norm - left);
-            let pose = kin.evaluate(&self.q_new, self.rotation, &mut self.jac_new);
-            linearize(
-                target,
-                &pose.position,
-                &pose.orientation,
-                weight,
-                &mut self.jac_new,
-                &mut self.e_new,
-            );
+            let (poses, jac, e) = (&mut self.poses, &mut self.jac_new, &mut self.e_new);
+            Self::linearize(kin, problem, &self.q_new, poses, jac, e);
             let norm_new = self.e_new.norm();
             let actual = 0.5 * (norm * norm - norm_new * norm_new);
             if actual > 0.0 {

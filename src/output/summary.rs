@@ -44,14 +44,20 @@ pub struct CollisionParameters {
 pub struct Parameters {
     /// Trajectory name.
     pub trajectory: String,
-    /// The trajectory's goal path, in world coordinates, as the run followed it.
-    pub path: GoalPath,
+    /// The trajectory's goal path, in world coordinates, as the run followed it; `null` for
+    /// a trajectory of tasks (`tasks` gives each one's).
+    pub path: Option<GoalPath>,
+    /// Each task of a trajectory of `[[task]]`s, in order: its frame, path, orientation and
+    /// weight as the file gives them (absent for one `[path]`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tasks: Vec<TaskParameters>,
     /// How a built-in trajectory was carried over from the built-in UR5e to this arm;
     /// `null` when the path was used as written.
     pub placement: Option<Placed>,
     /// `builtin:models/ur5e.xml` or the model file.
     pub model: String,
-    /// End-effector body; `null` when a site was steered instead.
+    /// End-effector body; `null` when a site was steered instead, and for a trajectory of
+    /// tasks (each names its own).
     pub body: Option<String>,
     /// End-effector site, when one was steered instead of the body.
     pub site: Option<String>,
@@ -110,6 +116,86 @@ pub struct Parameters {
     pub camera: Option<String>,
     /// Whether frames carry the time and error overlay.
     pub overlay: bool,
+}
+
+/// One task of a trajectory of tasks, as `summary.json` records it.
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskParameters {
+    /// The site it steers, when it names one.
+    pub site: Option<String>,
+    /// The body it steers, when it names one.
+    pub body: Option<String>,
+    /// Its goal path: in world coordinates, or relative to another frame.
+    pub path: TaskPath,
+    /// The orientation it holds, `w, x, y, z` (a relative task's in its frame's axes).
+    pub orientation: Option<[f64; 4]>,
+    /// Its weight as the file gives it. Weights trade between tasks that share joints; the
+    /// loop scales each such group so its heaviest task weighs 1.
+    pub weight: f64,
+}
+
+/// A task's goal path.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum TaskPath {
+    /// A path in world coordinates.
+    World(GoalPath),
+    /// `kind = "relative"`: the task's frame held at `offset` (m, world axes) from `frame`.
+    Relative {
+        /// `"relative"`.
+        kind: &'static str,
+        /// The other frame: a site of this name, else a body.
+        frame: String,
+        /// The offset (m).
+        offset: [f64; 3],
+    },
+}
+
+impl TaskParameters {
+    /// In words, as the report lists it: `site S: circle of radius … m at … Hz around (…) m,
+    /// weight 1`.
+    pub fn describe(&self) -> String {
+        let frame = match (&self.site, &self.body) {
+            (Some(s), _) => format!("site {s}"),
+            (None, b) => format!("body {}", b.as_deref().unwrap_or("")),
+        };
+        let path = match &self.path {
+            TaskPath::World(p) => p.to_string(),
+            TaskPath::Relative { frame, offset, .. } => format!(
+                "held at ({:.4}, {:.4}, {:.4}) m from {frame}",
+                offset[0], offset[1], offset[2]
+            ),
+        };
+        let held = self.orientation.map_or(String::new(), |q| {
+            format!(", orientation ({}, {}, {}, {})", q[0], q[1], q[2], q[3])
+        });
+        format!("{frame}: {path}{held}, weight {}", self.weight)
+    }
+}
+
+impl From<&crate::traj::Task> for TaskParameters {
+    fn from(task: &crate::traj::Task) -> TaskParameters {
+        use crate::traj::Frame;
+        let (site, body) = match &task.frame {
+            Frame::Site(s) => (Some(s.clone()), None),
+            Frame::Body(b) | Frame::Any(b) => (None, Some(b.clone())),
+        };
+        let path = match (&task.relative_to, &task.path) {
+            (Some(frame), GoalPath::Fixed { position }) => TaskPath::Relative {
+                kind: "relative",
+                frame: frame.name().to_string(),
+                offset: *position,
+            },
+            _ => TaskPath::World(task.path.clone()),
+        };
+        TaskParameters {
+            site,
+            body,
+            path,
+            orientation: task.orientation.map(|q| crate::kin::wxyz(&q)),
+            weight: task.weight,
+        }
+    }
 }
 
 /// A built-in trajectory's placement: every point `g` became `to + scale · Rz(yaw) · (g − from)`.

@@ -60,6 +60,9 @@ pub struct Metrics {
     /// What held the arm back, for `held_back`: `joint NAME at its range end` or `actuator
     /// NAME at its force limit`.
     pub held_back_by: Option<String>,
+    /// Why the final goal is out of reach, for `unreachable`: how close static IK gets; for
+    /// several tasks, which cannot be met, and whether each can on its own.
+    pub unreachable_because: Option<String>,
     /// What held the arm back, for `blocked`: the pair kept at the collision margin (or, with
     /// avoidance off, in contact) at the end, with their distance then.
     pub blocked_by: Option<PairReport>,
@@ -162,6 +165,10 @@ impl Status {
 pub(crate) struct Ending {
     /// Static IK's closest position error (m) and rotation error (rad) at the final goal.
     pub closest: (f64, Option<f64>),
+    /// Per task, with several: its own, from the one static solve of them all.
+    pub task_closest: Vec<(f64, Option<f64>)>,
+    /// Why the final goals are out of reach, when static IK finds them so.
+    pub unreachable_because: Option<String>,
     /// `joint NAME at its range end` or `actuator NAME at its force limit`, at the last tick.
     pub held_by: Option<String>,
     /// The pair that held the step back at the last tick, or the arm's pair in contact then.
@@ -366,6 +373,9 @@ impl MetricsAccumulator {
             measured_max_joint_acc: self.max_acc,
             min_manipulability: self.min_manipulability,
             status,
+            unreachable_because: ending
+                .unreachable_because
+                .filter(|_| status == Status::Unreachable),
             held_back_by: ending.held_by.filter(|_| status == Status::HeldBack),
             blocked_by: ending.blocked_by.filter(|_| status == Status::Blocked),
             closest_pair: ending.closest_pairs.first().cloned(),

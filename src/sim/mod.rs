@@ -146,6 +146,25 @@ pub fn end_effectors(
     }
 }
 
+/// Whether a run's final goals are within reach ([`ClosedLoop::reach`]).
+struct Reach {
+    /// The largest of the tasks' closest errors (position m, rotation rad).
+    closest: (f64, Option<f64>),
+    /// Each task's, for a trajectory of tasks; empty for one end effector.
+    tasks: Vec<(f64, Option<f64>)>,
+    /// Why the goals are out of reach, in words, when they are.
+    because: Option<String>,
+}
+
+/// `a`, `a and b`, `a, b and c`.
+fn and_list(items: &[String]) -> String {
+    match items {
+        [] => String::new(),
+        [one] => one.clone(),
+        [init @ .., last] => format!("{} and {last}", init.join(", ")),
+    }
+}
+
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
@@ -559,6 +578,8 @@ impl<'a> ClosedLoop<'a> {
         if let Some(closest) = self.summary.reached() {
             return Ok(Ending {
                 closest,
+                task_closest: Vec::new(),
+                unreachable_because: None,
                 held_by: None,
                 blocked_by: None,
                 closest_pairs,
@@ -580,15 +601,7 @@ impl<'a> ClosedLoop<'a> {
             None => self.blocked_now.or(touching),
         }
         .map(|(g, d)| world.report(g, d, t));
-        let mut closest = self.closest(0, t)?;
-        for i in 1..self.ees.len() {
-            let (e, r) = self.closest(i, t)?;
-            closest.0 = closest.0.max(e);
-            closest.1 = match (closest.1, r) {
-                (Some(a), Some(b)) => Some(a.max(b)),
-                (a, b) => a.or(b),
-            };
-        }
+        let reach = self.reach(t)?;
         // A joint pinned at its range end while the goal moves on leaves it now and then: held
         // within the last HELD_WINDOW counts.
         let held_joint = self.at_range_now.or(self
@@ -609,7 +622,9 @@ impl<'a> ClosedLoop<'a> {
             (None, None) => None,
         };
         Ok(Ending {
-            closest,
+            closest: reach.closest,
+            task_closest: reach.tasks,
+            unreachable_because: reach.because,
             held_by,
             blocked_by,
             closest_pairs,
@@ -617,32 +632,137 @@ impl<'a> ClosedLoop<'a> {
         })
     }
 
-    /// The closest static IK gets task `i`'s end effector to its goal at `t` inside the
-    /// joint ranges (LM with restarts, from where the arm ended), on that end effector's own
-    /// chain: (position error m, rotation error rad).
-    /// A relative task's offset is not judged by static IK: it counts as within reach.
-    fn closest(&self, i: usize, t: f64) -> Result<(f64, Option<f64>), Error> {
-        if self.bases[i].is_some() {
-            return Ok((0.0, None));
+    /// Whether the final goals are within reach, from where the arm ended: for one task, the
+    /// closest static IK gets to it; for several (or a relative one), one static solve of
+    /// every task at once, in the loop's own cost, so that tasks that cannot all be met are
+    /// out of reach even when each one alone is not.
+    fn reach(&self, t: f64) -> Result<Reach, Error> {
+        let within = |(e, r): (f64, Option<f64>)| {
+            e <= self.params.tol && r.is_none_or(|r| r <= self.params.rot_tol)
+        };
+        let mm = |e: f64| format!("{:.1} mm", e * 1e3);
+        let off = |(e, r): (f64, Option<f64>)| match r {
+            Some(r) => format!("{} and {:.1}°", mm(e), r.to_degrees()),
+            None => mm(e),
+        };
+        if self.traj.tasks.is_empty() {
+            let closest = self.closest(0, t)?;
+            return Ok(Reach {
+                closest,
+                tasks: Vec::new(),
+                because: (!within(closest)).then(|| {
+                    format!(
+                        "the closest static IK gets inside the joint ranges is {} off",
+                        off(closest)
+                    )
+                }),
+            });
         }
-        let ee = self.ees[i];
-        let goal = self.traj.task_target(i, self.path_time(t));
-        let mut kin = ArmKinematics::new(self.model, ee)?;
-        let q: Vec<f64> = crate::drive::arm_drives(self.model, ee.body(self.model))?
-            .iter()
-            .map(|d| self.qpos_now[d.qpos_adr])
+        let tasks = self.closest_together(t)?;
+        let mut closest = (0.0f64, None::<f64>);
+        for &(e, r) in &tasks {
+            closest.0 = closest.0.max(e);
+            if let Some(r) = r {
+                closest.1 = Some(closest.1.map_or(r, |c| c.max(r)));
+            }
+        }
+        let missed: Vec<usize> = (0..tasks.len()).filter(|&i| !within(tasks[i])).collect();
+        let name = |i: usize| self.traj.tasks[i].frame.name().to_string();
+        let because = match missed.as_slice() {
+            [] => None,
+            _ => {
+                let mut alone = Vec::new();
+                for &i in &missed {
+                    let own = self.closest(i, t)?;
+                    if !within(own) {
+                        alone.push(format!(
+                            "{} is out of reach on its own ({} off at best)",
+                            name(i),
+                            off(own)
+                        ));
+                    }
+                }
+                Some(match alone.is_empty() {
+                    false => alone.join("; "),
+                    true => {
+                        let names: Vec<String> = missed.iter().map(|&i| name(i)).collect();
+                        let offs: Vec<String> = missed.iter().map(|&i| off(tasks[i])).collect();
+                        format!(
+                            "{} cannot be met together (each can on its own): one static solve of every task leaves {} off",
+                            and_list(&names),
+                            and_list(&offs)
+                        )
+                    }
+                })
+            }
+        };
+        Ok(Reach {
+            closest,
+            tasks,
+            because,
+        })
+    }
+
+    /// Each task's errors (position m, rotation rad) at the configuration one static solve
+    /// of all tasks at their goals at `t` finds, from where the arm is: the loop's stacked
+    /// cost, its weights included, with restarts.
+    fn closest_together(&self, t: f64) -> Result<Vec<(f64, Option<f64>)>, Error> {
+        let t_path = self.path_time(t);
+        let goals: Vec<Target> = (0..self.ees.len())
+            .map(|i| self.traj.task_target(i, t_path))
             .collect();
+        let mut kin = self.kin.clone();
+        let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
+        let found = crate::ik::solve_tasks(
+            &mut kin,
+            solver.as_ref(),
+            &goals,
+            self.updater.tasks(),
+            &self.q_now,
+            &self.static_options(),
+        )?;
+        Ok(found.errors)
+    }
+
+    /// The static solve's options for judging reach: ten times finer than the run's
+    /// tolerances.
+    fn static_options(&self) -> crate::ik::SolveOptions {
         let defaults = crate::ik::SolveOptions::default();
-        let opts = crate::ik::SolveOptions {
+        crate::ik::SolveOptions {
             tol: defaults
                 .tol
                 .min(self.params.tol.min(self.params.rot_tol) * 0.1),
             rotation_weight: self.params.rotation_weight,
             ..defaults
-        };
+        }
+    }
+
+    /// The closest static IK gets task `i`'s end effector to its goal at `t` inside the
+    /// joint ranges (LM with restarts, from where the arm ended), on that task's own chain
+    /// alone (a relative task's: both frames'): (position error m, rotation error rad).
+    fn closest(&self, i: usize, t: f64) -> Result<(f64, Option<f64>), Error> {
+        let (ee, base) = (self.ees[i], self.bases[i]);
+        let goal = self.traj.task_target(i, self.path_time(t));
+        let mut kin = ArmKinematics::relative(self.model, &[ee], &[base])?;
+        let bodies: Vec<_> = std::iter::once(ee)
+            .chain(base)
+            .map(|e| e.body(self.model))
+            .collect();
+        let tree = crate::drive::arm_tree(self.model, &bodies)?;
+        let q: Vec<f64> = crate::drive::chain_drives(self.model, &tree)?
+            .iter()
+            .map(|d| self.qpos_now[d.qpos_adr])
+            .collect();
         let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
-        let solution = crate::ik::solve(&mut kin, solver.as_ref(), &goal, &q, &opts)?;
-        Ok((solution.position_error, solution.rotation_error))
+        let opts = self.static_options();
+        if base.is_none() {
+            let found = crate::ik::solve(&mut kin, solver.as_ref(), &goal, &q, &opts)?;
+            return Ok((found.position_error, found.rotation_error));
+        }
+        let rows = [crate::ik::TaskRows::one(goal.orientation.is_some())];
+        let goals = std::slice::from_ref(&goal);
+        let found = crate::ik::solve_tasks(&mut kin, solver.as_ref(), goals, &rows, &q, &opts)?;
+        Ok(found.errors[0])
     }
 
     /// Each task's own figures, for a trajectory of several: judged as a run is, at its own
@@ -651,12 +771,15 @@ impl<'a> ClosedLoop<'a> {
         let summaries = std::mem::take(&mut self.task_summaries);
         let mut tasks = Vec::with_capacity(summaries.len());
         for (i, summary) in summaries.into_iter().enumerate() {
-            let closest = match summary.reached() {
-                Some(c) => c,
-                None => self.closest(i, t)?,
+            let closest = match (summary.reached(), ending.task_closest.get(i)) {
+                (Some(c), _) => c,
+                (None, Some(&c)) => c,
+                (None, None) => self.closest(i, t)?,
             };
             let own = Ending {
                 closest,
+                task_closest: Vec::new(),
+                unreachable_because: ending.unreachable_because.clone(),
                 held_by: ending.held_by.clone(),
                 blocked_by: ending.blocked_by.clone(),
                 closest_pairs: ending.closest_pairs.clone(),

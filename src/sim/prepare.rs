@@ -50,11 +50,11 @@ impl<'a> ClosedLoop<'a> {
                 params.duration
             )));
         }
-        let tasks = task_rows(traj);
+        let mut kin = ArmKinematics::relative(model, &ees, &bases)?;
+        let tasks = task_rows(traj, &kin);
         let several = tasks.len() > 1;
         let mut data = Data::new(model);
         data.qpos_mut().copy_from_slice(start);
-        let mut kin = ArmKinematics::relative(model, &ees, &bases)?;
         if let Some(home) = model.key("home") {
             data.ctrl_mut().copy_from_slice(&model.key_ctrl(home));
         }
@@ -81,8 +81,9 @@ impl<'a> ClosedLoop<'a> {
         let mut clearance = Clearance::new(world, &kin, &drives);
         data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
         let start_overlaps = clearance.ignore_overlaps(&data, target.as_slice());
-        // The approach plans the path of one end effector; several start where they are.
-        let plan = match several {
+        // The approach plans one end effector's path in the world; several, or one held
+        // relative to another frame, start where they are.
+        let plan = match several || bases.iter().any(Option::is_some) {
             true => approach::Plan {
                 approach: None,
                 report: PlanReport::direct(),
@@ -263,18 +264,54 @@ fn chain_posture(
 }
 
 /// The rows of each of `traj`'s tasks: one task of weight 1 for a trajectory of one, else
-/// each task's own, with its weight.
-fn task_rows(traj: &Trajectory) -> Vec<TaskRows> {
+/// each task's own, with its weight as [`balanced_weights`] sets it.
+fn task_rows(traj: &Trajectory, kin: &ArmKinematics) -> Vec<TaskRows> {
     match traj.tasks.as_slice() {
         [] => vec![TaskRows::one(traj.orientation.is_some())],
-        tasks => tasks
-            .iter()
-            .map(|t| TaskRows {
-                rotation: t.orientation.is_some(),
-                weight: t.weight,
-            })
-            .collect(),
+        tasks => {
+            let given: Vec<f64> = tasks.iter().map(|t| t.weight).collect();
+            let joints: Vec<Vec<usize>> = (0..tasks.len()).map(|i| kin.task_joints(i)).collect();
+            (tasks.iter().zip(balanced_weights(&given, &joints)))
+                .map(|(t, weight)| TaskRows {
+                    rotation: t.orientation.is_some(),
+                    weight,
+                })
+                .collect()
+        }
     }
+}
+
+/// The weights the loop uses: weights trade between tasks that share joints, so each group of
+/// tasks joined through shared joints (`joints[i]`, the joints task `i` moves) is scaled
+/// so that its heaviest task weighs 1. A task on joints no other task moves then weighs 1,
+/// and tracks as it would alone, whatever weight it was given; within a group only the
+/// ratios count, as in the cost Σ wᵢ‖eᵢ‖².
+fn balanced_weights(given: &[f64], joints: &[Vec<usize>]) -> Vec<f64> {
+    let n = given.len();
+    // Each task's group: the smallest task index it is joined to.
+    let mut group: Vec<usize> = (0..n).collect();
+    let shares = |a: &[usize], b: &[usize]| a.iter().any(|k| b.contains(k));
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for i in 0..n {
+            for j in 0..n {
+                if group[j] < group[i] && shares(&joints[i], &joints[j]) {
+                    group[i] = group[j];
+                    changed = true;
+                }
+            }
+        }
+    }
+    (0..n)
+        .map(|i| {
+            let heaviest = (0..n)
+                .filter(|&j| group[j] == group[i])
+                .map(|j| given[j])
+                .fold(0.0, f64::max);
+            given[i] / heaviest
+        })
+        .collect()
 }
 
 /// Task rows of `traj`: 6 for a pose path, 3 for a position path.
@@ -316,6 +353,19 @@ fn task_dimension(kin: &mut ArmKinematics, tasks: &[TaskRows], rotation_weight: 
 mod tests {
     use super::*;
     use crate::drive::arm_chain;
+
+    #[test]
+    fn weights_trade_only_between_tasks_that_share_joints() {
+        // Tasks 0 and 1 share joint 0 (a torso); task 2 has joints of its own; task 3 shares
+        // one with task 1, so it is in their group too.
+        let joints = [vec![0, 1], vec![0, 2], vec![3, 4], vec![2, 5]];
+        let w = balanced_weights(&[4.0, 2.0, 1e-3, 1.0], &joints);
+        assert_eq!(w, vec![1.0, 0.5, 1.0, 0.25]);
+        assert_eq!(
+            balanced_weights(&[1.0, 1.0], &[vec![0], vec![1]]),
+            [1.0, 1.0]
+        );
+    }
 
     #[test]
     fn the_move_asks_no_joint_for_more_than_half_what_its_force_range_gives() {

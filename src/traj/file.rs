@@ -234,7 +234,14 @@ fn task_from_table(t: TaskTable) -> Result<Task, At> {
         }
     };
     let weight = match t.weight {
-        Some(w) => checked(limits::TASK_WEIGHT, *w.get_ref(), w.span())?,
+        Some(w) => checked(limits::TASK_WEIGHT, *w.get_ref(), w.span()).map_err(|At(at, why)| {
+            At(
+                at,
+                format!(
+                    "{why} (weights trade between tasks that share joints; a task on joints of its own tracks as it would alone)"
+                ),
+            )
+        })?,
         None => 1.0,
     };
     if t.path.get_ref().kind.get_ref() == "relative" {

@@ -21,18 +21,20 @@ pub(super) fn parameters(
     rendered: Option<&super::Rendered>,
 ) -> Parameters {
     let trajectory = &setup.trajectory;
+    let one = trajectory.tasks.is_empty();
     Parameters {
         trajectory: trajectory.name.clone(),
-        path: trajectory.path.clone(),
+        path: one.then(|| trajectory.path.clone()),
+        tasks: trajectory.tasks.iter().map(Into::into).collect(),
         placement: setup.placement.as_ref().map(|p| Placed {
             fitted: setup.fitted.clone(),
             ..p.into()
         }),
         model: cfg.arm.model.describe(),
-        body: cfg.arm.site.is_none().then(|| cfg.arm.body.clone()),
-        site: cfg.arm.site.clone(),
+        body: (one && cfg.arm.site.is_none()).then(|| cfg.arm.body.clone()),
+        site: cfg.arm.site.clone().filter(|_| one),
         solver: params.solver.kind(),
-        orientation: trajectory.orientation.map(|q| crate::kin::wxyz(&q)),
+        orientation: (trajectory.orientation.filter(|_| one)).map(|q| crate::kin::wxyz(&q)),
         rotation_weight: params.rotation_weight,
         max_joint_vel: rates.velocity.clone(),
         max_joint_acc: rates.acceleration.clone(),
@@ -47,7 +49,9 @@ pub(super) fn parameters(
         step_size: params.solver.step_size(),
         damping: params.solver.damping(),
         tol: params.tol,
-        rot_tol: trajectory.orientation.map(|_| params.rot_tol),
+        rot_tol: (trajectory.orientation.is_some()
+            || trajectory.tasks.iter().any(|t| t.orientation.is_some()))
+        .then_some(params.rot_tol),
         updates_per_tick: params.updates_per_tick,
         bandwidth: (motors || params.options.computed_torque)
             .then(|| params.effective_bandwidth(timestep_s)),
@@ -195,11 +199,20 @@ fn list(v: &[f64]) -> String {
 fn goal_rows(s: &Sources<'_>, p: &crate::output::summary::Parameters) -> Vec<Parameter> {
     vec![
         row("trajectory", p.trajectory.clone(), s.from(Flag::Traj)),
-        row(
-            "goal path",
-            serde_json::to_string(&p.path).unwrap_or_default(),
-            s.flag_or(Flag::Goal, Source::Trajectory),
-        ),
+        match p.path.as_ref() {
+            Some(path) => row(
+                "goal path",
+                serde_json::to_string(path).unwrap_or_default(),
+                s.flag_or(Flag::Goal, Source::Trajectory),
+            ),
+            None => row(
+                "tasks",
+                (p.tasks.iter().map(|t| t.describe()))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+                Source::Trajectory,
+            ),
+        },
         row(
             "orientation (w, x, y, z)",
             p.orientation
@@ -214,9 +227,10 @@ fn goal_rows(s: &Sources<'_>, p: &crate::output::summary::Parameters) -> Vec<Par
         row("model", p.model.clone(), s.from(Flag::Model)),
         row(
             "body",
-            p.body
-                .clone()
-                .unwrap_or("none (the site is steered)".into()),
+            p.body.clone().unwrap_or(match p.tasks.is_empty() {
+                true => "none (the site is steered)".into(),
+                false => "none (each task names its frame)".into(),
+            }),
             s.from(Flag::Body),
         ),
         row(

@@ -561,7 +561,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         })
         .unwrap_or_default();
     println!(
-        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {}, tol reached {}; {}{}{}",
+        "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {}, tol reached {}; {}{}{}{}",
         report.dir.display(),
         m.ticks,
         report.frames,
@@ -571,6 +571,9 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         m.time_to_tol.map_or("never".to_string(), |t| format!("at {t:.3} s")),
         m.status.name().replace('_', " "),
         m.held_by().map_or(String::new(), |by| format!(" by {by}")),
+        m.unreachable_because
+            .as_ref()
+            .map_or(String::new(), |why| format!(": {why}")),
         report.moved.as_ref().map_or(String::new(), |moved| {
             // The why, in brackets, is -v's.
             let what = moved.split(" (placed by the rule").next().unwrap_or(moved);

@@ -294,11 +294,7 @@ fn metrics_table(s: &Summary) -> Markup {
             tr { td { "status" } td {
                 (m.status.name())
                 @if let Some(by) = &m.held_back_by { " by " (by) }
-                @if m.status == crate::sim::Status::Unreachable {
-                    " (the closest inside the joint ranges is " (mm(m.closest_distance))
-                    @if let Some(a) = m.closest_angle { ", " (angle(a)) }
-                    " off)"
-                }
+                @if let Some(why) = &m.unreachable_because { ": " (why) }
             } }
             tr { td { "joint range reached" } td { (yes_no(m.hit_joint_limit)) } }
             tr { td { "actuator force limit reached" } td { (yes_no(m.hit_force_limit)) } }

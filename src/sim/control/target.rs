@@ -104,6 +104,11 @@ impl TargetUpdater {
         }
     }
 
+    /// The tasks' rows and weights, in the order they are stacked.
+    pub fn tasks(&self) -> &[TaskRows] {
+        &self.tasks
+    }
+
     /// The task's own dimension.
     pub fn task_dimension(&self) -> usize {
         self.task_dim
