@@ -51,8 +51,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("load model", |r| r.times.load_s),
         ("simulate (2000 ticks)", |r| r.times.simulate_s),
         ("render + read back", |r| r.times.render_s),
-        ("PNG encode (own thread)", |r| r.times.png_s),
-        ("GIF encode (own thread)", |r| r.times.gif_s),
+        ("PNG encode (own thread)", |r| r.times.outputs["png_s"]),
+        ("GIF encode (own thread)", |r| r.times.outputs["gif_s"]),
         ("whole run", |r| r.wall),
     ];
     for (name, f) in stages {

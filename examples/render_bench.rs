@@ -111,7 +111,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let gif = report.gif.as_ref().expect("rendered");
         let gif_mb = std::fs::metadata(gif)?.len() as f64 / 1e6;
         let psnr = gif_psnr(gif, &report.dir.join("frames"))?;
-        let encode_ms = (report.times.png_s + report.times.gif_s) * 1e3 / frames;
+        let encode_s: f64 = ["png_s", "gif_s"]
+            .iter()
+            .filter_map(|k| report.times.outputs.get(*k))
+            .sum();
+        let encode_ms = encode_s * 1e3 / frames;
         let name = model.as_deref().map_or("built-in UR5e".to_string(), |m| {
             std::path::Path::new(m)
                 .file_name()

@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use color_quant::NeuQuant;
 use tempfile::NamedTempFile;
 
+use super::sink::{FrameSink, Preview};
 use crate::Error;
 
 const TRANSPARENT: u8 = 255;
@@ -151,12 +152,6 @@ impl GifWriter {
         }
     }
 
-    /// Learns the palette from `training` as well as from the first frame.
-    pub fn with_palette_training(mut self, training: PaletteTraining) -> GifWriter {
-        self.training = training;
-        self
-    }
-
     fn error(&self, e: impl std::fmt::Display) -> Error {
         Error::Output(format!("cannot write {}: {e}", self.path.display()))
     }
@@ -231,6 +226,75 @@ impl GifWriter {
         tmp.flush().map_err(|e| self.error(e))?;
         tmp.persist(&self.path).map_err(|e| self.error(e.error))?;
         Ok(())
+    }
+}
+
+/// The run's GIF as a [`FrameSink`]: the frames [`schedule`] keeps, each with its delay, in
+/// one palette learnt before the first frame ([`PaletteTraining`]).
+pub struct GifSink {
+    writer: GifWriter,
+    /// Per frame: its delay (cs), for the frames the GIF keeps.
+    delays: Vec<Option<u16>>,
+}
+
+impl GifSink {
+    /// The GIF at `path` of `frames` frames of `width`×`height`, rendered at `fps` over a run of
+    /// `duration` (s).
+    pub fn new(
+        path: &Path,
+        (width, height): (u32, u32),
+        frames: usize,
+        fps: f64,
+        duration: f64,
+    ) -> Result<GifSink, Error> {
+        let mut delays = vec![None; frames];
+        for (k, delay) in schedule(frames, fps, duration) {
+            delays[k] = Some(delay);
+        }
+        Ok(GifSink {
+            writer: GifWriter::new(path, width, height)?,
+            delays,
+        })
+    }
+}
+
+impl FrameSink for GifSink {
+    fn name(&self) -> &'static str {
+        "gif"
+    }
+
+    /// The palette's training set: frames a third, two thirds and all the way through the
+    /// run, each drawn with and without its decorations and the goal marker, so that the
+    /// trail, the marker and the text get colours of their own; and frame 0's decorations
+    /// (the whole frame is added by the writer), whose marker is lit from where the goal
+    /// starts, unlike any later one.
+    fn prepare(&mut self, preview: &mut dyn Preview) -> Result<(), Error> {
+        let mut training = PaletteTraining::default();
+        let n = preview.count();
+        let mut picks = vec![0, n / 3, 2 * n / 3, n.saturating_sub(1)];
+        picks.retain(|&k| k < n);
+        picks.dedup();
+        let (mut decorated, mut plain) = (Vec::new(), Vec::new());
+        for k in picks {
+            preview.draw(k, &mut decorated, &mut plain)?;
+            if k > 0 {
+                training.add_frame(&decorated);
+            }
+            training.add_features(&decorated, &plain);
+        }
+        self.writer.training = training;
+        Ok(())
+    }
+
+    fn add(&mut self, index: usize, rgb: &[u8]) -> Result<(), Error> {
+        match self.delays.get(index).copied().flatten() {
+            Some(delay) => self.writer.add_frame(rgb, delay),
+            None => Ok(()),
+        }
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), Error> {
+        self.writer.finish()
     }
 }
 

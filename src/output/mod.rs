@@ -1,4 +1,5 @@
-//! Everything a run writes: PNG frames, the GIF, `metrics.csv`, `summary.json`, `report.html`.
+//! Everything a run writes: PNG frames, the GIF, `metrics.csv`, `summary.json`, `report.html`;
+//! the formats that take the frames are [`sink::FrameSink`]s.
 //!
 //! Every file is written to a temporary file in its destination folder and renamed into place
 //! once complete, so an interrupted or failed run never leaves a truncated file under a final
@@ -8,6 +9,7 @@ pub mod gif;
 pub mod mp4;
 pub mod plot;
 pub mod report;
+pub mod sink;
 pub mod summary;
 
 use std::io::{BufWriter, Write};

@@ -3,37 +3,29 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::{Arc, Mutex};
 
+use super::sink::FrameSink;
 use crate::Error;
 
-/// An `ffmpeg` process encoding frames; the file appears under its name on [`finish`].
+/// An `ffmpeg` process encoding frames; the file appears under its name on
+/// [`FrameSink::finish`].
 ///
-/// The frames go in through its [`Mp4Feed`], which another thread may own: the process stays
-/// with its creator, which can stop it at any moment (an interrupt) even while the feeding
-/// thread is blocked writing to an encoder that no longer reads.
-///
-/// [`finish`]: Mp4Writer::finish
+/// The sink feeds the process on its own thread; the process can be stopped from any other
+/// at any moment ([`FrameSink::stopper`], an interrupt), even while that thread is blocked
+/// writing to an encoder that no longer reads.
 pub struct Mp4Writer {
     path: PathBuf,
     partial: PathBuf,
-    /// The encoder, until [`Mp4Writer::finish`] or [`Mp4Writer::stop`] waits for it.
-    child: Option<Child>,
-}
-
-/// The pipe that takes an [`Mp4Writer`]'s frames.
-pub struct Mp4Feed {
-    path: PathBuf,
-    stdin: ChildStdin,
+    /// The encoder, until [`FrameSink::finish`] waits for it or a stop kills it.
+    child: Arc<Mutex<Option<Child>>>,
+    /// Its input, until [`FrameSink::finish`] closes it.
+    stdin: Option<ChildStdin>,
 }
 
 impl Mp4Writer {
     /// Starts `ffmpeg` for `width`×`height` RGB frames at `fps` frames per second.
-    pub fn new(
-        path: &Path,
-        width: u32,
-        height: u32,
-        fps: f64,
-    ) -> Result<(Mp4Writer, Mp4Feed), Error> {
+    pub fn new(path: &Path, width: u32, height: u32, fps: f64) -> Result<Mp4Writer, Error> {
         let dir = path
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
@@ -78,34 +70,52 @@ impl Mp4Writer {
                 ))
             })?;
         let stdin = child.stdin.take().expect("stdin was piped");
-        let feed = Mp4Feed {
-            path: path.to_path_buf(),
-            stdin,
-        };
-        let writer = Mp4Writer {
+        Ok(Mp4Writer {
             path: path.to_path_buf(),
             partial,
-            child: Some(child),
+            child: Arc::new(Mutex::new(Some(child))),
+            stdin: Some(stdin),
+        })
+    }
+}
+
+/// Kills the encoder (if it still runs) and removes its unfinished file.
+fn stop(child: &Mutex<Option<Child>>, partial: &Path) {
+    let taken = child.lock().map(|mut c| c.take()).unwrap_or(None);
+    if let Some(mut child) = taken {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let _ = std::fs::remove_file(partial);
+}
+
+impl FrameSink for Mp4Writer {
+    fn name(&self) -> &'static str {
+        "mp4"
+    }
+
+    fn add(&mut self, _index: usize, rgb: &[u8]) -> Result<(), Error> {
+        let stdin = self.stdin.as_mut().expect("open until finish");
+        stdin.write_all(rgb).map_err(|e| {
+            Error::Output(format!(
+                "ffmpeg stopped taking frames for {}: {e}",
+                self.path.display()
+            ))
+        })
+    }
+
+    /// Closes the input, waits for `ffmpeg` and moves the file under its name.
+    fn finish(mut self: Box<Self>) -> Result<(), Error> {
+        drop(self.stdin.take());
+        let child = self.child.lock().map(|mut c| c.take()).unwrap_or(None);
+        let Some(child) = child else {
+            return Err(Error::Output(format!(
+                "ffmpeg for {} was stopped",
+                self.path.display()
+            )));
         };
-        Ok((writer, feed))
-    }
-
-    /// Kills the encoder and removes its unfinished file; a thread blocked feeding it then
-    /// gets an error. Done by [`Drop`] too.
-    pub fn stop(&mut self) {
-        if let Some(mut child) = self.child.take() {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-        let _ = std::fs::remove_file(&self.partial);
-    }
-
-    /// Closes `feed`, waits for `ffmpeg` and moves the file under its name.
-    pub fn finish(mut self, feed: Mp4Feed) -> Result<(), Error> {
-        drop(feed);
-        let child = self.child.take().expect("running until finish");
-        let output = child.wait_with_output();
-        let output = output
+        let output = child
+            .wait_with_output()
             .map_err(|e| Error::Output(format!("ffmpeg for {}: {e}", self.path.display())))?;
         if !output.status.success() {
             let why = String::from_utf8_lossy(&output.stderr);
@@ -123,23 +133,18 @@ impl Mp4Writer {
         std::fs::rename(&self.partial, &self.path)
             .map_err(|e| Error::Output(format!("cannot write {}: {e}", self.path.display())))
     }
-}
 
-impl Mp4Feed {
-    /// Sends one RGB frame (top row first).
-    pub fn add_frame(&mut self, rgb: &[u8]) -> Result<(), Error> {
-        self.stdin.write_all(rgb).map_err(|e| {
-            Error::Output(format!(
-                "ffmpeg stopped taking frames for {}: {e}",
-                self.path.display()
-            ))
-        })
+    fn stopper(&self) -> Option<Box<dyn FnOnce() + Send>> {
+        let (child, partial) = (self.child.clone(), self.partial.clone());
+        Some(Box::new(move || stop(&child, &partial)))
     }
 }
 
 impl Drop for Mp4Writer {
     fn drop(&mut self) {
         // Unfinished (an error elsewhere, an interrupt): stop ffmpeg, leave nothing behind.
-        self.stop();
+        // After a finish the process is gone and its file renamed: nothing left to do.
+        drop(self.stdin.take());
+        stop(&self.child, &self.partial);
     }
 }

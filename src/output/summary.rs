@@ -18,12 +18,11 @@ pub struct StageTimes {
     pub simulate_s: f64,
     /// Rendering and read-back: the busiest GL context's time drawing.
     pub render_s: f64,
-    /// PNG encoding and writing, on its own thread.
-    pub png_s: f64,
-    /// GIF encoding and writing, on its own thread.
-    pub gif_s: f64,
-    /// MP4 encoding through ffmpeg, on its own thread; 0 without `--mp4`.
-    pub mp4_s: f64,
+    /// Each output format that took the frames, on its own thread, by its sink's name:
+    /// `png_s`, `gif_s` and, with `--mp4`, `mp4_s` (preparing, taking the frames and
+    /// finishing).
+    #[serde(flatten)]
+    pub outputs: std::collections::BTreeMap<String, f64>,
     /// `report.html`: its charts and the page; 0 with `--no-report`.
     pub report_s: f64,
     /// The whole run.

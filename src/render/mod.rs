@@ -1,5 +1,5 @@
 //! Rendering a run's frames: a camera that frames the whole motion, the render loop that
-//! draws on several GL contexts and feeds the PNG, GIF and MP4 encoders on their own threads
+//! draws on several GL contexts and hands the frames to each output format's sink on its own thread
 //! ([`render_frames`]), and still figures of poses.
 
 mod contexts;
@@ -39,19 +39,13 @@ pub struct CameraSpec {
     pub lookat: Option<[f64; 3]>,
 }
 
-/// What the render loop draws and where its encoders write.
+/// How the render loop draws a run's frames.
 #[derive(Debug, Clone)]
 pub struct RenderJob<'a> {
-    /// The run folder; frames go to `frames/` inside it.
+    /// The run folder (where the PNG frames are, for an interrupted run's message).
     pub dir: &'a Path,
-    /// The GIF's final path.
-    pub gif: &'a Path,
-    /// The MP4's final path, when one is wanted.
-    pub mp4: Option<&'a Path>,
     /// Frame rate of the frames (Hz of simulated time).
     pub fps: f64,
-    /// Run length (s), for the GIF's delays.
-    pub duration: f64,
     /// Draw time and error on the frames.
     pub overlay: bool,
     /// Draw the progress bar (on a terminal, when not quiet).
@@ -64,17 +58,13 @@ pub struct RenderJob<'a> {
     pub threads: usize,
 }
 
-/// Wall time of the render loop's stages (s): rendering on this thread, each encoder on its own.
-#[derive(Debug, Clone, Copy, Default)]
+/// Wall time of the render loop's stages (s): rendering on this thread, each sink on its own.
+#[derive(Debug, Clone, Default)]
 pub struct RenderTimes {
     /// Rendering and read-back: the busiest GL context's time drawing.
     pub render_s: f64,
-    /// PNG encoding and writing.
-    pub png_s: f64,
-    /// GIF encoding and writing.
-    pub gif_s: f64,
-    /// MP4 encoding through ffmpeg; 0 without one.
-    pub mp4_s: f64,
+    /// Each sink's, by its name: preparing, taking the frames and finishing.
+    pub sinks: Vec<(&'static str, f64)>,
 }
 
 /// A free camera that keeps every body and the goal in view for the whole run, at the model's

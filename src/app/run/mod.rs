@@ -10,6 +10,7 @@ use crate::output::plot::{JointAxis, JointSeries, PlotSeries};
 use crate::output::report::{self as page, Animation, ModelInfo};
 use crate::output::summary::{file_name, StageTimes, Summary};
 use crate::output::{self, MetricsCsv};
+use crate::output::{gif::GifSink, mp4::Mp4Writer, sink::FrameSink, sink::PngFrames};
 use crate::render::{frame_the_motion, render_frames, RenderJob, RenderTimes};
 use crate::sim::{self, FrameState, Metrics, Observer, Tick};
 use crate::{Error, Stop};
@@ -88,9 +89,9 @@ pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
         Some(renderer) => match render(cfg, &prepared, dir.path(), renderer, &simulated, stop) {
             Ok((rendered, render_times)) => {
                 times.render_s = render_times.render_s;
-                times.png_s = render_times.png_s;
-                times.gif_s = render_times.gif_s;
-                times.mp4_s = render_times.mp4_s;
+                times.outputs = (render_times.sinks.iter())
+                    .map(|(name, s)| (format!("{name}_s"), *s))
+                    .collect();
                 Some(rendered)
             }
             Err(e @ Error::Interrupted(_)) => {
@@ -287,21 +288,33 @@ fn render(
         .mp4
         .then(|| dir.join(format!("{}.mp4", cfg.trajectory.name)));
     let params = &prepared.params;
+    let duration = sim::simulated_duration(params.duration, prepared.model.timestep())
+        + simulated.metrics.approach.duration_s;
+    // The formats the frames go to, each a sink of its own.
+    let size = renderer.size();
+    let mut sinks: Vec<Box<dyn FrameSink>> = vec![
+        Box::new(PngFrames::new(dir, size.0, size.1)?),
+        Box::new(GifSink::new(
+            &gif,
+            size,
+            frames.len(),
+            params.fps,
+            duration,
+        )?),
+    ];
+    if let Some(mp4) = &mp4 {
+        sinks.push(Box::new(Mp4Writer::new(mp4, size.0, size.1, params.fps)?));
+    }
     let job = RenderJob {
         dir,
-        gif: &gif,
-        mp4: mp4.as_deref(),
         fps: params.fps,
-        duration: sim::simulated_duration(params.duration, prepared.model.timestep())
-            + simulated.metrics.approach.duration_s,
         overlay: cfg.overlay,
         progress: !cfg.quiet,
         stop,
         camera: &camera,
         threads: cfg.render_threads,
     };
-    let mut times = RenderTimes::default();
-    let backend = render_frames(&job, renderer, &prepared.ees, frames, &mut times)?;
+    let (backend, times) = render_frames(&job, renderer, &prepared.ees, frames, sinks)?;
     Ok((
         Rendered {
             gif,
@@ -543,9 +556,12 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
                 crate::world::kept_apart(p.distance, margin) * 1e3
             );
         }
+        let outputs: String = (t.outputs.iter())
+            .map(|(key, s)| format!("{} {s:.3} s, ", key.trim_end_matches("_s")))
+            .collect();
         eprintln!(
-            "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, png {:.3} s, gif {:.3} s, report {:.3} s, total {:.3} s",
-            t.load_s, t.simulate_s, t.render_s, t.png_s, t.gif_s, t.report_s, t.total_s
+            "simrun: load {:.3} s, simulate {:.3} s, render {:.3} s, {outputs}report {:.3} s, total {:.3} s",
+            t.load_s, t.simulate_s, t.render_s, t.report_s, t.total_s
         );
         if let Some(mb) = peak_memory_mb() {
             eprintln!("simrun: peak memory {mb:.1} MB");

@@ -351,15 +351,16 @@ fn model_tables(model: &ModelInfo) -> Markup {
 
 /// The wall time per stage.
 fn stage_table(t: &StageTimes) -> Markup {
-    let rows = [
-        ("load and check the model", t.load_s),
-        ("simulate", t.simulate_s),
-        ("render (GL and read-back)", t.render_s),
-        ("PNG frames (own thread)", t.png_s),
-        ("GIF (own thread)", t.gif_s),
-        ("MP4 (own thread)", t.mp4_s),
-        ("the run, to this page", t.total_s),
+    let mut rows = vec![
+        ("load and check the model".to_string(), t.load_s),
+        ("simulate".to_string(), t.simulate_s),
+        ("render (GL and read-back)".to_string(), t.render_s),
     ];
+    for (key, s) in &t.outputs {
+        let format = key.trim_end_matches("_s").to_uppercase();
+        rows.push((format!("{format} (own thread)"), *s));
+    }
+    rows.push(("the run, to this page".to_string(), t.total_s));
     html! {
         div.scroll { table {
             tr { th { "stage" } th.num { "wall time" } }
