@@ -7,9 +7,10 @@
 //! - [`app`]: one file per subcommand (a run, `simrun solve`, `simrun sweep`): orchestration
 //!   and printing. `main.rs` parses the command line, reads `MUJOCO_GL`, installs the Ctrl-C
 //!   [`Stop`] token and calls [`app::execute`].
-//! - [`cli`]: clap types only; the sweep's list flags come from [`sweep::PARAMS`].
 //! - [`config`]: every check and default of a run, a sweep and `simrun solve`, once: flags
 //!   in, validated configurations out.
+//! - [`cli`]: clap types only, and the run flags a report names ([`cli::Flag`]); the sweep's
+//!   list flags come from [`sweep::PARAMS`].
 //! - [`sweep`]: grids of runs ([`sweep::grid`], from one table of swept parameters), the
 //!   cells on the pool ([`sweep::runner`]), results files and merging ([`sweep::results`]), the
 //!   table, heatmaps and the contact sheet.
@@ -67,6 +68,9 @@ pub mod sim;
 pub mod sweep;
 pub mod traj;
 pub mod world;
+
+#[cfg(test)]
+mod layering;
 
 /// A request to stop, passed down to the loops that can take long (the closed loop, static
 /// IK, rendering, sweeps): they check it between ticks, attempts, frames or cells and end

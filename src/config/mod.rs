@@ -8,6 +8,7 @@ pub mod sweep;
 use std::path::PathBuf;
 
 use crate::arm::{ArmSpec, ModelSource};
+pub use crate::cli::Flag;
 use crate::cli::{ArmArgs, GlArg, RunArgs};
 use crate::ik::SolverOptions;
 use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
@@ -62,117 +63,6 @@ pub struct RunConfig {
     pub report: bool,
     /// Where the settings came from, for the report.
     pub provenance: Provenance,
-}
-
-/// A run flag whose value the report can name as given (see [`Provenance`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[allow(missing_docs)] // each is the flag of the same name
-pub enum Flag {
-    Traj,
-    Goal,
-    Quat,
-    Duration,
-    Model,
-    Body,
-    Site,
-    Solver,
-    Controller,
-    StepSize,
-    Damping,
-    RotationWeight,
-    Tol,
-    RotTol,
-    UpdatesPerTick,
-    MaxJointVel,
-    MaxJointAcc,
-    Posture,
-    PostureGain,
-    Bandwidth,
-    CollisionMargin,
-    CollisionGain,
-    NoCollision,
-    Approach,
-    Fps,
-    Size,
-    Gl,
-    Camera,
-    Overlay,
-}
-
-impl Flag {
-    /// Every flag, in the report's order.
-    pub const ALL: [Flag; 29] = [
-        Flag::Traj,
-        Flag::Goal,
-        Flag::Quat,
-        Flag::Duration,
-        Flag::Model,
-        Flag::Body,
-        Flag::Site,
-        Flag::Solver,
-        Flag::Controller,
-        Flag::StepSize,
-        Flag::Damping,
-        Flag::RotationWeight,
-        Flag::Tol,
-        Flag::RotTol,
-        Flag::UpdatesPerTick,
-        Flag::MaxJointVel,
-        Flag::MaxJointAcc,
-        Flag::Posture,
-        Flag::PostureGain,
-        Flag::Bandwidth,
-        Flag::CollisionMargin,
-        Flag::CollisionGain,
-        Flag::NoCollision,
-        Flag::Approach,
-        Flag::Fps,
-        Flag::Size,
-        Flag::Gl,
-        Flag::Camera,
-        Flag::Overlay,
-    ];
-
-    /// The flag as typed: `--step-size`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Flag::Traj => "--traj",
-            Flag::Goal => "--goal",
-            Flag::Quat => "--quat",
-            Flag::Duration => "--duration",
-            Flag::Model => "--model",
-            Flag::Body => "--body",
-            Flag::Site => "--site",
-            Flag::Solver => "--solver",
-            Flag::Controller => "--controller",
-            Flag::StepSize => "--step-size",
-            Flag::Damping => "--damping",
-            Flag::RotationWeight => "--rotation-weight",
-            Flag::Tol => "--tol",
-            Flag::RotTol => "--rot-tol",
-            Flag::UpdatesPerTick => "--updates-per-tick",
-            Flag::MaxJointVel => "--max-joint-vel",
-            Flag::MaxJointAcc => "--max-joint-acc",
-            Flag::Posture => "--posture",
-            Flag::PostureGain => "--posture-gain",
-            Flag::Bandwidth => "--bandwidth",
-            Flag::CollisionMargin => "--collision-margin",
-            Flag::CollisionGain => "--collision-gain",
-            Flag::NoCollision => "--no-collision",
-            Flag::Approach => "--approach",
-            Flag::Fps => "--fps",
-            Flag::Size => "--size",
-            Flag::Gl => "--gl",
-            Flag::Camera => "--camera",
-            Flag::Overlay => "--overlay",
-        }
-    }
-
-    /// The flag whose name (with or without the leading `--`) is `name`.
-    pub fn named(name: &str) -> Option<Flag> {
-        let name = name.trim_start_matches("--");
-        Flag::ALL.into_iter().find(|f| &f.name()[2..] == name)
-    }
 }
 
 /// Where a run's settings came from, as its report shows them.

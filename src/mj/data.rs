@@ -209,7 +209,7 @@ impl<'m> Data<'m> {
     }
 
     /// How many warnings of each kind MuJoCo has recorded in this `Data` (`mjData.warning`),
-    /// in [`WARNING_KINDS`] order.
+    /// in `WARNING_KINDS` order.
     pub fn warning_counts(&self) -> [i32; WARNING_KINDS.len()] {
         let w = &self.raw().warning;
         std::array::from_fn(|k| w[k].number)

@@ -142,7 +142,7 @@ const PATH_TICKS: usize = 6000;
 pub struct PlotData {
     /// The error chart's points, thinned (see [`PlotSeries`]).
     pub error: Vec<PlotPoint>,
-    /// The path chart's points: every tick, up to [`PATH_TICKS`].
+    /// The path chart's points: every tick, up to `PATH_TICKS`.
     pub path: Vec<PlotPoint>,
     /// Whether the run had ticks beyond `path`.
     pub path_cut: bool,
@@ -151,7 +151,7 @@ pub struct PlotData {
 }
 
 /// The points `plot.png` draws, collected as the run goes and thinned so that their number does
-/// not grow with the run's length: ticks fall into at most [`BUCKETS`] buckets of equal length,
+/// not grow with the run's length: ticks fall into at most `BUCKETS` buckets of equal length,
 /// and each bucket keeps its first and last tick and those with its lowest and highest error,
 /// so no spike is lost. A run of up to 2 × `BUCKETS` ticks keeps every tick.
 #[derive(Debug)]

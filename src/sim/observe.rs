@@ -52,7 +52,7 @@ pub struct TaskSample {
     pub rot_error: Option<f64>,
 }
 
-/// An owned copy of a [`Tick`], as [`simulate`] keeps them.
+/// An owned copy of a [`Tick`], as [`super::simulate`] keeps them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TickRecord {
     /// Simulated time (s).
@@ -125,7 +125,7 @@ impl Observer for Vec<FrameState> {
     }
 }
 
-/// Keeps every tick and frame, for [`simulate`].
+/// Keeps every tick and frame, for [`super::simulate`].
 #[derive(Debug, Default)]
 pub(super) struct Recorder {
     pub(super) ticks: Vec<TickRecord>,
@@ -173,7 +173,7 @@ impl FrameState {
     }
 }
 
-/// Result of [`simulate`]: everything the run produced, kept in memory.
+/// Result of [`super::simulate`]: everything the run produced, kept in memory.
 #[derive(Debug, Clone)]
 pub struct SimResult {
     /// One record per tick, plus one for the final state at t = duration.

@@ -128,7 +128,7 @@ impl Grid {
         self.len() == 0
     }
 
-    /// Every cell, in index order: the product of the lists, nested by [`Param::nest`] (the
+    /// Every cell, in index order: the product of the lists, nested by `Param::nest` (the
     /// last varies fastest). A value that does not apply to its cell (damping for a solver
     /// without damping) is an error naming both.
     pub fn cells(&self) -> Result<Vec<Cell>, Error> {

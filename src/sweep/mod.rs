@@ -9,7 +9,7 @@
 //! - [`grid`]: the cells of a grid and its shards;
 //! - [`runner`]: checking a sweep and running its cells on a worker pool;
 //! - [`results`]: the results files, `grid.json` and merging;
-//! - [`table`], [`heatmap`], [`contact_sheet`]: what a finished sweep shows.
+//! - [`mod@table`], [`heatmap`], [`contact_sheet`]: what a finished sweep shows.
 
 pub mod contact_sheet;
 pub mod grid;

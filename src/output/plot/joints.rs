@@ -11,7 +11,7 @@ use crate::Error;
 const JOINT_POINTS: usize = 600;
 
 /// Each chain joint's position, target and actuator force over time, for the report: every
-/// `stride`-th tick, so at most [`JOINT_POINTS`] of them however long the run, and the last.
+/// `stride`-th tick, so at most `JOINT_POINTS` of them however long the run, and the last.
 #[derive(Debug, Clone)]
 pub struct JointSeries {
     stride: usize,

@@ -12,7 +12,7 @@ pub struct SweepRow {
     pub index: usize,
     /// Its value of each column parameter, as text.
     pub params: Vec<String>,
-    /// Its figures, in [`SWEEP_FIGURES`] order: `None` where undefined (never reached,
+    /// Its figures, in `SWEEP_FIGURES` order: `None` where undefined (never reached,
     /// unstable).
     pub figures: [Option<f64>; 6],
     /// A joint range or force limit was reached.

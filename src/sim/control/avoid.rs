@@ -153,7 +153,7 @@ pub fn most_violated(
 ///
 /// A pair with room `r = d − keep` may close at no more than the smaller of `gain · r` (the
 /// targets' own rule) and the speed from which half the arm's braking along the pair's
-/// gradient still stops it within `r` ([`super::rates::braking_speed`]); a pair closing
+/// gradient still stops it within `r` (`rates::braking_speed`); a pair closing
 /// faster than that, or at the kept distance, is braked as hard as the box allows. The
 /// change is the least in joint space (the QP of [`Qp`], identity metric). Returns the
 /// pair that bound, or `None` with `accel` untouched.

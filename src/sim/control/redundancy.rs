@@ -13,7 +13,7 @@ pub const END_MARGIN: f64 = 0.3;
 
 /// Adds to `dq` the nullspace motion of one update at `q` with task Jacobian `jac`: the
 /// posture pull (when the law has one), then the push back from the range ends `joint_ranges`
-/// (on a redundant arm near one). Both are capped by [`nullspace_posture`]'s one rule.
+/// (on a redundant arm near one). Both are capped by `nullspace_posture`'s one rule.
 pub fn add_nullspace_motion(
     dq: &mut DVector<f64>,
     jac: &DMatrix<f64>,
