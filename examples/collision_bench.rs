@@ -137,7 +137,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// Issue 24's cost bar: a tick of the two-arm scene with both hands as tasks (12 joints, two
+/// The cost of a tick of the two-arm scene with both hands as tasks (12 joints, two
 /// tasks, the pairs between the arms as collision rows) against single-arm ticks.
 fn two_arm_table(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
     let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));

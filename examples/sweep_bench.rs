@@ -157,7 +157,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     friction_cost(repeats.max(15))
 }
 
-/// A tick's cost on the test arm with dry friction on every joint (issue 25), with the
+/// A tick's cost on the test arm with dry friction on every joint, with the
 /// friction feed-forward and without (the fastest of `repeats` runs of the circle each): the
 /// feed-forward asks MuJoCo for the acceleration before the step (`mj_fwdActuation`,
 /// `mj_fwdAcceleration`).

@@ -2,7 +2,7 @@
 //! against the joint ranges, 7-DoF arms, grippers off the chain, free objects in the scene,
 //! and the built-in trajectories placed for arms other than the built-in UR5e.
 
-mod common;
+use crate::common;
 
 use simrun::arm::{Arm, ArmSpec, ModelSource, BUILTIN_MODEL};
 use simrun::kin::EndEffector;
@@ -440,11 +440,11 @@ fn menagerie_arms_run_the_built_in_trajectories() {
             circle.rms_error_after_1s.unwrap() * 1e3,
             fixed.hit_joint_limit || circle.hit_joint_limit
         ));
-        // The control bar (issue 25): 0.1 mm on the circle and the fixed goal, the friction
+        // The control bar: 0.1 mm on the circle and the fixed goal, the friction
         // arms too (the xArm7's frictionloss 1 N·m left 1.06 mm before its feed-forward).
         let ok = fixed.final_error <= 1e-4 && circle.rms_error_after_1s.unwrap() <= 1e-4;
         assert!(ok, "{}", report.join("\n"));
-        // The other built-in paths (issue 23's Fit bar): the pose circle within 2 mm and
+        // The other built-in paths (the fit bar): the pose circle within 2 mm and
         // 1 mrad RMS (the SO-ARM100 holds it with five joints: 211 mm before the fit turned
         // its orientation, 19 mm before the singularity rule counted only its five
         // directions), the square reached.
@@ -561,7 +561,7 @@ fn tight_force_ranges_saturate_and_too_little_holds_the_arm_back() {
     );
 }
 
-/// Issue 22 item 12: an arm of two joints moves its end effector in a plane; its
+/// An arm of two joints moves its end effector in a plane; its
 /// manipulability is that of its own two-dimensional task, not the 0 of a 3-row determinant.
 #[test]
 fn a_planar_arm_has_a_manipulability_above_zero() {
@@ -598,7 +598,7 @@ fn a_planar_arm_has_a_manipulability_above_zero() {
     );
 }
 
-/// Issue 22 item 12: a run shorter than 1 s has no figures after 1 s: null, and a note says why.
+/// A run shorter than 1 s has no figures after 1 s: null, and a note says why.
 #[test]
 fn a_run_shorter_than_a_second_has_no_figures_after_one_second() {
     let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
@@ -618,7 +618,7 @@ fn a_run_shorter_than_a_second_has_no_figures_after_one_second() {
     );
 }
 
-/// Issue 23 item 5: an arm without a `home` keyframe starts stretched (at q = 0, as robosuite
+/// An arm without a `home` keyframe starts stretched (at q = 0, as robosuite
 /// starts its arms), and the placement rule then puts the built-in goals beyond its reach
 /// (the iiwa) or where the loop's own route from the stretched pose meets the path on a branch
 /// that the rate limits cannot keep up with (the UR10e: 34.9 mm RMS when the local branch was
@@ -728,7 +728,7 @@ const TEST_ARMS: [(&str, &str, Option<&str>); 11] = [
     ("ur5e_obstacle.xml", "wrist_3_link", Some("attachment_site")),
 ];
 
-/// Issue 23's Fit bar on the arms in tests/models: the built-in fixed goal, circle, pose
+/// The fit bar on the arms in tests/models: the built-in fixed goal, circle, pose
 /// circle and square, placed on each, have a branch along the whole path (inside the ranges,
 /// continuous, clear: the plan finds one), and the runs reach them: fixed ≤ 1 mm, circle
 /// ≤ 2 mm RMS after 1 s. On the scene with a post the placed circle runs through the post,
@@ -776,7 +776,7 @@ fn built_in_paths_fit_every_test_arm() {
     eprintln!("{}", report.join("\n"));
 }
 
-/// Issue 25: the force dry friction (`frictionloss`) takes is fed forward as MuJoCo's soft
+/// The force dry friction (`frictionloss`) takes is fed forward as MuJoCo's soft
 /// constraint takes it, so an arm with friction tracks as it would without. On the test arms
 /// with 1 N·m of friction on every joint (servos and torque motors alike, and the light arm
 /// whose friction force is set mostly by the servos' acceleration) the circle tracks within
@@ -906,7 +906,7 @@ fn a_qpos0_outside_a_joint_range_starts_at_the_range_end() {
     assert_eq!(fixed.status, simrun::sim::Status::Reached);
 }
 
-/// Issue 25's bar on every single arm in tests/models, with friction or without, servos or
+/// The friction bar on every single arm in tests/models, with friction or without, servos or
 /// torque motors: the built-in circle tracked within 0.1 mm RMS after 1 s and the fixed goal
 /// held within 0.1 mm. (The scene with a post on the circle is left out: the arm is stopped at
 /// the post by design, world.rs checks it.)

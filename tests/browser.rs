@@ -2,13 +2,11 @@
 //! failed request, their animation plays, every picture has a size, nothing scrolls sideways
 //! at a phone's 390 px or a desktop's 1280 px, and the sweep table sorts on a click.
 
-#[path = "common/browser.rs"]
-mod browser;
-mod common;
+use crate::common;
 
 use std::path::Path;
 
-use browser::{assert_animates, check_report, Browser};
+use common::browser::{self, assert_animates, check_report, Browser};
 use common::{assert_success, simrun, workdir};
 
 /// Both widths the reports are checked at.
@@ -293,7 +291,7 @@ fn the_sweep_report_names_each_failed_cell_with_its_error() {
     assert_eq!(cells, 2);
 }
 
-/// Issue 22 item 11: with a trajectory given as a path, the heatmaps' panel titles neither
+/// With a trajectory given as a path, the heatmaps' panel titles neither
 /// overlap nor run past their picture; every text of every heatmap is checked, as the browser
 /// lays it out.
 #[test]

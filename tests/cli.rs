@@ -1,6 +1,6 @@
 //! End-to-end tests of the command line: help, output folders, bad input.
 
-mod common;
+use crate::common;
 
 use common::{assert_success, simrun, simrun_env, workdir};
 

@@ -1,6 +1,6 @@
 //! Long-running and fault cases: resources freed, identical reruns, full disks, odd models.
 
-mod common;
+use crate::common;
 
 use common::{simrun, workdir};
 use simrun::arm::BUILTIN_MODEL;
@@ -25,11 +25,9 @@ fn create_render_drop() {
     assert_eq!(rgb.len(), 320 * 240 * 3);
 }
 
-/// Cycles, then prints resident memory after each batch. Run in a child process by the test
-/// below, which reads the figures; run on its own (as `--ignored` does) it only renders.
-#[test]
-#[ignore = "a helper: model_data_scene_and_gl_context_are_freed runs it in a child process"]
-fn create_render_drop_cycles_child() {
+/// The child process of the test below (run with [`CYCLES_CHILD`] set): cycles, then prints
+/// resident memory after each batch.
+fn create_render_drop_cycles() {
     for _ in 0..5 {
         create_render_drop();
     }
@@ -50,19 +48,25 @@ fn create_render_drop_cycles_child() {
     );
 }
 
+/// Set in the child process the test below starts: it then only cycles and prints.
+const CYCLES_CHILD: &str = "SIMRUN_TEST_CYCLES_CHILD";
+
 #[test]
 fn model_data_scene_and_gl_context_are_freed() {
+    if std::env::var_os(CYCLES_CHILD).is_some() {
+        return create_render_drop_cycles();
+    }
     // glibc keeps freed memory in per-thread arenas and trims lazily, which makes raw resident
     // memory wander by tens of MB; in a child with one arena and eager trimming it is steady.
     let out = std::process::Command::new(std::env::current_exe().unwrap())
         .args([
-            "--ignored",
             "--exact",
-            "create_render_drop_cycles_child",
+            "hardening::model_data_scene_and_gl_context_are_freed",
             "--nocapture",
             "--test-threads",
             "1",
         ])
+        .env(CYCLES_CHILD, "1")
         .env("MALLOC_ARENA_MAX", "1")
         .env("MALLOC_MMAP_THRESHOLD_", "65536")
         .env("MALLOC_TRIM_THRESHOLD_", "65536")

@@ -1,7 +1,7 @@
-//! Every number and status means what it says (issue 22): each test here failed on the code
-//! before its fix.
+//! Every number and status means what it says: each test here failed on a version of the
+//! code that reported a figure or status the run did not earn.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! The IK solvers on the real MuJoCo model: convergence checked by MuJoCo's own forward
 //! kinematics, unreachable targets, singular starts, limits, determinism, and the CLI.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -927,7 +927,7 @@ fn goal_at_puts_the_goal_where_the_blog_test_coordinate_puts_the_end_effector() 
     );
 }
 
-/// Issue 22 item 12: at an exact elbow singularity (the elbow at 0, stretched) elbow up and
+/// At an exact elbow singularity (the elbow at 0, stretched) elbow up and
 /// elbow down are one configuration: listed once, and the singularity named.
 #[test]
 fn closed_form_lists_a_stretched_elbow_once_and_names_it() {

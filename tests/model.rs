@@ -1,7 +1,7 @@
 //! The default model's kinematics against the facts it was built from, the Jacobian against
 //! finite differences, and the default model against the public Menagerie UR5e.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 

@@ -1,7 +1,7 @@
 //! What people look at: the GIF's fidelity and size, the MP4, the plot, the goal marker,
 //! the camera and overlay options.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! own collision (`mj_collision`, and on current MuJoCo `mj_geomDistance`) on the joint
 //! positions logged in metrics.csv at every tick, never simrun's own measurement.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

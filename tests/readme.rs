@@ -4,7 +4,7 @@
 //! run here from the repository (as the README says to), without frames or a report, which
 //! change no figure.
 
-mod common;
+use crate::common;
 
 /// One quoted command: its line in the README, its arguments and the pieces it quotes.
 struct Quoted {

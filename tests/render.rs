@@ -1,7 +1,7 @@
 //! Rendering end to end: the real binary on real MuJoCo and Mesa (EGL and OSMesa), frames,
 //! GIF and summary on disk. These tests need GL and fail without it: `.ci/run` installs it.
 
-mod common;
+use crate::common;
 
 use std::fs::File;
 use std::path::Path;

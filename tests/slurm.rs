@@ -2,7 +2,7 @@
 //! merged, equal cell by cell to a local run of the same grid. Needs root and Debian's
 //! slurm-wlm and munge (.ci/install-deps installs them); fails, not skips, without them.
 
-mod common;
+use crate::common;
 
 use common::{assert_success, repo, simrun, workdir};
 

@@ -1,7 +1,7 @@
 //! Parameter sweeps through the real binary: equality with single runs, parallel = serial,
 //! resume, shards and merge, bad input.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 
@@ -589,7 +589,7 @@ fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
     }
 }
 
-/// Issue 23: `--approach` is swept like any other parameter. On the pose circle from the
+/// `--approach` is swept like any other parameter. On the pose circle from the
 /// blog's start (the trap: a local step drives wrist 1 to its range end), the plan cell moves
 /// onto a branch first and tracks; the direct cell stays held off the path.
 #[test]

@@ -1,8 +1,8 @@
-//! Several end effectors at once (issue 24): the tasks of a trajectory file are terms of one
+//! Several end effectors at once: the tasks of a trajectory file are terms of one
 //! cost over the union of their chains, and the pairs between the chains are kept apart like
 //! any other. Scenes of our own: `models/two_ur5e.xml` and `tests/models/torso_two_arms.xml`.
 
-mod common;
+use crate::common;
 
 use nalgebra::DMatrix;
 use simrun::ik::{Kinematics, Pose, TaskRows};

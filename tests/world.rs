@@ -1,8 +1,8 @@
-//! The arm among the world's geometry (issue 23): scenes of our own, made of primitives, in
+//! The arm among the world's geometry: scenes of our own, made of primitives, in
 //! which the collision avoidance must keep the arm out of an obstacle, a table and its own
 //! links, with MuJoCo's own collision detection as the judge on the logged joint positions.
 
-mod common;
+use crate::common;
 
 use simrun::ik::Kinematics;
 use simrun::kin::EndEffector;
@@ -233,7 +233,7 @@ fn a_redundant_arm_sent_into_its_own_head_stops_at_the_margin() {
 
 /// The same goal beside the head with the plan: the local branch would press the wrist into
 /// the head, so the run first moves in joint space to a solution clear of it, and reaches the
-/// goal without touching (the issue's Sawyer case: collision-free solutions exist).
+/// goal without touching (a Sawyer-like case: collision-free solutions exist).
 #[test]
 fn a_redundant_arm_goes_round_its_own_head_to_a_solution_clear_of_it() {
     let (model, ee, traj, start) = head_case();

@@ -650,7 +650,7 @@ mod tests {
         inked.windows(2).filter(|p| p[1] && !p[0]).count() + usize::from(inked[0])
     }
 
-    /// Issue 22 item 11: labels keep their glyphs where the font puts them. plotters alone
+    /// Labels keep their glyphs where the font puts them. plotters alone
     /// draws each glyph's ink at the pen, without its left bearing, so a narrow glyph sits
     /// against the one before it and leaves a gap after ("0. 05"); drawn glyph by glyph at
     /// their bearings, every glyph of these numbers stands apart.

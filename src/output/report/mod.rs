@@ -128,7 +128,7 @@ pub fn command_line(args: &[String], mujoco_gl: Option<&str>) -> String {
 mod tests {
     use super::*;
 
-    /// Issue 22 item 12: a small angle is shown in a unit that shows it (an orientation RMS
+    /// A small angle is shown in a unit that shows it (an orientation RMS
     /// of 1.1e-5 rad read "0.0000 rad").
     #[test]
     fn angles_are_shown_in_a_unit_that_shows_them() {
