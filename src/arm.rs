@@ -156,16 +156,15 @@ impl Arm {
         Self::steering(model, ees, &[body], spec.model == ModelSource::Builtin)
     }
 
-    /// [`Arm::load`] for `traj`: a trajectory of several tasks names its end effectors
-    /// itself (then `spec`'s body and site are not used), and the arm is the union of their
-    /// chains.
+    /// [`Arm::load`] for `traj`: the end effector of each task, `spec`'s body or site for a
+    /// task that names none, and the arm the union of their chains.
     pub fn load_for(spec: &ArmSpec, traj: &Trajectory) -> Result<Arm, Error> {
-        if traj.tasks.is_empty() {
+        if !traj.names_frames() {
             return Self::load(spec);
         }
         let model = spec.model.load()?;
-        let ees = EndEffector::of_tasks(&model, traj)?;
-        let bases = EndEffector::bases_of_tasks(&model, traj)?;
+        let ees = EndEffector::of_tasks(&model, traj, None)?;
+        let bases = EndEffector::bases_of_tasks(&model, traj, None)?;
         let mut bodies: Vec<_> = ees.iter().map(|e| e.body(&model)).collect();
         bodies.extend(bases.iter().flatten().map(|e| e.body(&model)));
         Self::steering(
@@ -329,7 +328,7 @@ impl Arm {
     pub fn setup(&self, traj: &Trajectory) -> Result<Setup, Error> {
         if traj.builtin && !self.builtin {
             let (start, start_from) = self.start_pose(None, "")?;
-            let moves = !traj.given.path || (traj.orientation.is_some() && !traj.given.orientation);
+            let moves = !traj.given.path || (traj.holds_orientation() && !traj.given.orientation);
             let (placement, fitted) = match moves {
                 false => (None, None),
                 true => {
@@ -405,7 +404,7 @@ impl Arm {
                 clearance,
                 &data,
                 placed,
-                period(&placed.path),
+                placed.first().path().map_or(0.0, GoalPath::period),
                 crate::ik::SolveOptions::default().rotation_weight,
                 rates.clone(),
                 names.clone(),
@@ -420,7 +419,7 @@ impl Arm {
         // A held orientation may be one the arm holds only the other way round about the
         // tool's axis (its wrist roll cannot turn a full half turn, say): turned first, where
         // the rule put the path.
-        let turns: &[f64] = match traj.orientation.is_some() && !traj.given.orientation {
+        let turns: &[f64] = match traj.holds_orientation() && !traj.given.orientation {
             true => &TOOL_TURNS,
             false => &TOOL_TURNS[..1],
         };
@@ -461,7 +460,7 @@ impl Arm {
                 reachable.push(sampler.pose(&q).position);
             }
         }
-        let anchor = anchor(&placed.path);
+        let anchor = placed.first().path().map_or(placement.to, GoalPath::anchor);
         reachable.sort_by(|a, b| (a - anchor).norm().total_cmp(&(b - anchor).norm()));
         for size in FIT_SIZES {
             for point in reachable.iter().take(FIT_CANDIDATES) {
@@ -491,28 +490,6 @@ impl Arm {
             }
         }
         Ok((placement, None))
-    }
-}
-
-/// The point a path is moved by: a fixed goal, a circle's centre, the waypoints' mean.
-fn anchor(path: &GoalPath) -> Vector3<f64> {
-    match path {
-        GoalPath::Fixed { position } => Vector3::from(*position),
-        GoalPath::Circle { center, .. } => Vector3::from(*center),
-        GoalPath::Waypoints { points, .. } => {
-            let sum: Vector3<f64> = points.iter().map(|p| Vector3::new(p[1], p[2], p[3])).sum();
-            sum / points.len().max(1) as f64
-        }
-    }
-}
-
-/// How much of a path shows all of it (s): a circle's period, the last waypoint's time, none
-/// for a fixed goal.
-fn period(path: &GoalPath) -> f64 {
-    match path {
-        GoalPath::Fixed { .. } => 0.0,
-        GoalPath::Circle { frequency, .. } => 1.0 / frequency,
-        GoalPath::Waypoints { points, .. } => points.last().map_or(0.0, |p| p[0]),
     }
 }
 

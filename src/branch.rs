@@ -20,7 +20,7 @@ use crate::ik::{self, Kinematics, Pose, SolveOptions, Target};
 use crate::kin::ArmKinematics;
 use crate::linalg::smallest_singular_value;
 use crate::mj::{Data, GeomId};
-use crate::traj::{GoalPath, Trajectory};
+use crate::traj::Trajectory;
 use crate::world::{Clearance, PairReport};
 
 /// Path time (s) between the points a branch is followed at.
@@ -367,7 +367,7 @@ impl<'f, 'w> Follower<'f, 'w> {
     ) -> Result<(Vec<Vec<f64>>, f64), Break> {
         let mut q = q0.to_vec();
         let mut previous_t = 0.0;
-        let rows = if self.traj.orientation.is_some() {
+        let rows = if self.traj.first().orientation.is_some() {
             6
         } else {
             3
@@ -542,7 +542,7 @@ fn path_outside(
 /// The path times a branch is checked at: every [`SAMPLE_SPACING`] and the end (the start
 /// alone for a fixed goal).
 fn sample_times(traj: &Trajectory, duration: f64) -> Vec<f64> {
-    if matches!(traj.path, GoalPath::Fixed { .. }) {
+    if traj.first().stands_still() {
         return vec![0.0];
     }
     let n = (duration / SAMPLE_SPACING).ceil().max(1.0) as usize;

@@ -39,19 +39,35 @@ impl EndEffector {
         }
     }
 
-    /// The frames `traj`'s tasks steer, found in `model`: one end effector per task, none
-    /// steered by two tasks of its own (a relative task may share its frame with one).
-    pub fn of_tasks(model: &Model, traj: &Trajectory) -> Result<Vec<EndEffector>, Error> {
+    /// The frames `traj`'s tasks steer, found in `model`: one end effector per task (`run`,
+    /// the run's own, for a task that names none), none steered by two tasks of its own (a
+    /// relative task may share its frame with one).
+    pub fn of_tasks(
+        model: &Model,
+        traj: &Trajectory,
+        run: Option<EndEffector>,
+    ) -> Result<Vec<EndEffector>, Error> {
         let mut found = Vec::new();
         for task in &traj.tasks {
-            let e = EndEffector::of_frame(model, &task.frame)?;
-            let twice = task.relative_to.is_none()
-                && (found.iter().zip(&traj.tasks)).any(|(f, t)| *f == e && t.relative_to.is_none());
+            let e = match (&task.frame, run) {
+                (Some(frame), _) => EndEffector::of_frame(model, frame)?,
+                (None, Some(run)) => run,
+                (None, None) => {
+                    return Err(Error::Trajectory(format!(
+                        "trajectory {} steers the run's end effector, and none was given",
+                        traj.name
+                    )))
+                }
+            };
+            let world = task.relative_to().is_none();
+            let twice = world
+                && (found.iter().zip(&traj.tasks))
+                    .any(|(f, t)| *f == e && t.relative_to().is_none());
             if twice {
                 return Err(Error::Trajectory(format!(
                     "trajectory {} has two tasks for {}: give each end effector one task",
                     traj.name,
-                    task.frame.describe()
+                    Self::task_frame(model, task, e)
                 )));
             }
             found.push(e);
@@ -59,18 +75,29 @@ impl EndEffector {
         Ok(found)
     }
 
-    /// Per task of `traj`: the frame a relative task holds its own relative to, found in
-    /// `model`; `None` for the others.
+    /// How a task's frame is named in messages: as the task names it, else as `own`, the end
+    /// effector it steers.
+    fn task_frame(model: &Model, task: &crate::traj::Task, own: EndEffector) -> String {
+        match &task.frame {
+            Some(frame) => frame.describe(),
+            None => own.describe(model),
+        }
+    }
+
+    /// Per task of `traj` (`run` as in [`EndEffector::of_tasks`]): the frame a relative task
+    /// holds its own relative to, found in `model`; `None` for the others.
     pub fn bases_of_tasks(
         model: &Model,
         traj: &Trajectory,
+        run: Option<EndEffector>,
     ) -> Result<Vec<Option<EndEffector>>, Error> {
-        let ees = EndEffector::of_tasks(model, traj)?;
+        let ees = EndEffector::of_tasks(model, traj, run)?;
         (traj.tasks.iter().zip(ees))
-            .map(|(task, own)| match &task.relative_to {
+            .map(|(task, own)| match task.relative_to() {
                 None => Ok(None),
                 Some(frame) => {
                     let base = EndEffector::of_frame(model, frame)?;
+                    let named = Self::task_frame(model, task, own);
                     if base == own {
                         return Err(Error::Trajectory(format!(
                             "trajectory {}: a relative task holds {} relative to itself",
@@ -84,17 +111,15 @@ impl EndEffector {
                     let weld = |e: EndEffector| model.body_weld(e.body(model));
                     if weld(base) == crate::mj::BodyId(0) {
                         return Err(Error::Trajectory(format!(
-                            "trajectory {}: a relative task holds {} relative to {}, which is fixed in the world; give the goal as a fixed path (kind = \"fixed\", position in world coordinates)",
+                            "trajectory {}: a relative task holds {named} relative to {}, which is fixed in the world; give the goal as a fixed path (kind = \"fixed\", position in world coordinates)",
                             traj.name,
-                            task.frame.describe(),
                             frame.describe()
                         )));
                     }
                     if weld(base) == weld(own) {
                         return Err(Error::Trajectory(format!(
-                            "trajectory {}: a relative task holds {} relative to {}, which moves rigidly with it, so no motion changes the offset",
+                            "trajectory {}: a relative task holds {named} relative to {}, which moves rigidly with it, so no motion changes the offset",
                             traj.name,
-                            task.frame.describe(),
                             frame.describe()
                         )));
                     }

@@ -76,17 +76,18 @@ pub enum Interpolation {
     Cubic,
 }
 
-/// A trajectory with the start configuration and run length it suggests.
+/// A trajectory with the start configuration and run length it suggests: the tasks it sets,
+/// one per end effector it steers.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     /// Short name: the builtin name or the file stem.
     pub name: String,
     /// One-line description, if the file gives one.
     pub description: Option<String>,
-    /// The goal path.
-    pub path: GoalPath,
-    /// End-effector orientation held along the path (a pose target); `None` for position only.
-    pub orientation: Option<UnitQuaternion<f64>>,
+    /// What the run steers, in order, never empty: a built-in trajectory or a file's `[path]`
+    /// is one task on the run's end effector (`--site`, `--body`); a file's `[[task]]` tables
+    /// are one task each, on the frame each names.
+    pub tasks: Vec<Task>,
     /// Joint angles at t = 0 (rad); `None` means the model's reference pose.
     pub start: Option<Vec<f64>>,
     /// Suggested run length (s).
@@ -94,33 +95,90 @@ pub struct Trajectory {
     /// Whether it is one of the built-in trajectories, found by name (`fixed`, `circle`,
     /// `square`): written for the built-in UR5e, and placed for other arms ([`Placement`]).
     pub builtin: bool,
-    /// The parts the user gave on the command line (`--goal`, `--quat`): in world
-    /// coordinates on every model, so placement leaves them as given.
+    /// The parts of the first task the user gave on the command line (`--goal`, `--quat`):
+    /// in world coordinates on every model, so placement leaves them as given.
     pub given: Given,
-    /// The tasks of a trajectory that steers several end effectors at once (`[[task]]` in a
-    /// file), in order; `path` and `orientation` are then the first task's. Empty for a
-    /// trajectory of one end effector (`[path]`), the one the run's `--site` or `--body`
-    /// names.
-    pub tasks: Vec<Task>,
 }
 
-/// One end effector's part of a trajectory that steers several: which frame, its own path
-/// and held orientation, and its weight in the one cost all tasks share.
+/// One end effector's part of a trajectory: which frame, where it goes, the orientation it
+/// holds and its weight in the one cost all tasks share.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Task {
-    /// The frame it steers.
-    pub frame: Frame,
-    /// Its goal path (m, s).
-    pub path: GoalPath,
+    /// The frame it steers; `None` for the run's own end effector (`--site`, `--body`).
+    pub frame: Option<Frame>,
+    /// Where the frame goes.
+    pub goal: TaskGoal,
     /// The orientation it holds, for a pose task (world axes; a relative task's, in its
-    /// `relative_to` frame's axes).
+    /// other frame's axes).
     pub orientation: Option<UnitQuaternion<f64>>,
     /// Its weight wᵢ in the cost Σ wᵢ‖eᵢ‖² (1 by default).
     pub weight: f64,
-    /// For a relative task (`kind = "relative"`): the frame its own is held relative to.
-    /// Then `path` is fixed at the offset (m, world axes): the goal is the offset of `frame`
-    /// from this one, `p_frame − p_other`, wherever both are.
-    pub relative_to: Option<Frame>,
+}
+
+/// Where a task's frame goes: the kinds of task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskGoal {
+    /// Along a path in the world.
+    World(GoalPath),
+    /// Held at an offset from another frame of the model (`kind = "relative"`): the goal is
+    /// `p_frame − p_to = offset` (m, world axes), wherever both are.
+    Relative {
+        /// The other frame.
+        to: Frame,
+        /// The offset (m, world axes).
+        offset: [f64; 3],
+    },
+}
+
+impl Task {
+    /// A task on the run's own end effector along `path`, holding `orientation`, weight 1.
+    pub fn on_run_end_effector(path: GoalPath, orientation: Option<UnitQuaternion<f64>>) -> Task {
+        Task {
+            frame: None,
+            goal: TaskGoal::World(path),
+            orientation,
+            weight: 1.0,
+        }
+    }
+
+    /// Its path in the world; `None` for a relative task.
+    pub fn path(&self) -> Option<&GoalPath> {
+        match &self.goal {
+            TaskGoal::World(path) => Some(path),
+            TaskGoal::Relative { .. } => None,
+        }
+    }
+
+    /// The frame it is held relative to, for a relative task.
+    pub fn relative_to(&self) -> Option<&Frame> {
+        match &self.goal {
+            TaskGoal::World(_) => None,
+            TaskGoal::Relative { to, .. } => Some(to),
+        }
+    }
+
+    /// Its goal's motion at time `t` (s): on its path in the world, or its offset, at rest,
+    /// from the other frame.
+    pub fn motion(&self, t: f64) -> GoalMotion {
+        match &self.goal {
+            TaskGoal::World(path) => path.motion(t),
+            TaskGoal::Relative { offset, .. } => GoalMotion::at_rest(Vector3::from(*offset)),
+        }
+    }
+
+    /// Its IK target at time `t` (s): [`Task::motion`]'s position and the orientation.
+    pub fn target(&self, t: f64) -> Target {
+        Target {
+            position: self.motion(t).position,
+            orientation: self.orientation,
+        }
+    }
+
+    /// Whether its goal stands still: a fixed path, or an offset from another frame (which
+    /// moves only as that frame does).
+    pub fn stands_still(&self) -> bool {
+        self.path().is_none_or(GoalPath::stands_still)
+    }
 }
 
 /// A frame of the model a task names.
@@ -186,6 +244,22 @@ impl std::fmt::Display for GoalPath {
     }
 }
 
+impl std::fmt::Display for TaskGoal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TaskGoal::World(path) => path.fmt(f),
+            TaskGoal::Relative { to, offset } => write!(
+                f,
+                "held at ({:.4}, {:.4}, {:.4}) m from {}",
+                offset[0],
+                offset[1],
+                offset[2],
+                to.describe()
+            ),
+        }
+    }
+}
+
 /// How a built-in trajectory, written for the built-in UR5e, is carried over to another arm:
 /// every point `g` becomes `to + scale · Rz(yaw) · (g − from)`, where `from` and `to` are the
 /// two arms' first joint anchors, `scale` the ratio of their reaches (anchor to end effector
@@ -243,8 +317,44 @@ impl Trajectory {
     /// held orientation turned with it; no start pose (the arm starts from its own). What
     /// the user gave ([`Given`]) stays as given, in world coordinates.
     pub fn placed(&self, placement: &Placement) -> Trajectory {
-        let path = match &self.path {
-            path if self.given.path => path.clone(),
+        let tasks = self.tasks.iter().enumerate().map(|(i, task)| {
+            // What the user gave is the first task's.
+            let given = match i {
+                0 => self.given,
+                _ => Given::default(),
+            };
+            Task {
+                goal: match &task.goal {
+                    TaskGoal::World(path) if !given.path => TaskGoal::World(path.placed(placement)),
+                    goal => goal.clone(),
+                },
+                orientation: match given.orientation {
+                    true => task.orientation,
+                    false => task.orientation.map(|q| {
+                        let tool = UnitQuaternion::from_axis_angle(
+                            &Vector3::z_axis(),
+                            placement.tool_turn,
+                        );
+                        placement.turn() * q * tool
+                    }),
+                },
+                ..task.clone()
+            }
+        });
+        Trajectory {
+            tasks: tasks.collect(),
+            start: None,
+            // Placed: its points are now this arm's, used as written.
+            builtin: false,
+            ..self.clone()
+        }
+    }
+}
+
+impl GoalPath {
+    /// The same path carried over by `placement`: positions moved, lengths scaled.
+    pub fn placed(&self, placement: &Placement) -> GoalPath {
+        match self {
             GoalPath::Fixed { position } => GoalPath::Fixed {
                 position: placement.point(*position),
             },
@@ -270,31 +380,47 @@ impl Trajectory {
                     })
                     .collect(),
             },
-        };
-        Trajectory {
-            path,
-            orientation: match self.given.orientation {
-                true => self.orientation,
-                false => self.orientation.map(|q| {
-                    let tool =
-                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), placement.tool_turn);
-                    placement.turn() * q * tool
-                }),
-            },
-            start: None,
-            // Placed: its points are now this arm's, used as written.
-            builtin: false,
-            ..self.clone()
+        }
+    }
+
+    /// Whether the goal stands still on it (a fixed point).
+    pub fn stands_still(&self) -> bool {
+        matches!(self, GoalPath::Fixed { .. })
+    }
+
+    /// The point it is moved by when placed: a fixed goal, a circle's centre, the waypoints'
+    /// mean.
+    pub fn anchor(&self) -> Vector3<f64> {
+        match self {
+            GoalPath::Fixed { position } => Vector3::from(*position),
+            GoalPath::Circle { center, .. } => Vector3::from(*center),
+            GoalPath::Waypoints { points, .. } => {
+                let sum: Vector3<f64> = points.iter().map(|p| Vector3::new(p[1], p[2], p[3])).sum();
+                sum / points.len().max(1) as f64
+            }
+        }
+    }
+
+    /// How much of it shows all of it (s): a circle's period, the last waypoint's time, none
+    /// for a fixed goal.
+    pub fn period(&self) -> f64 {
+        match self {
+            GoalPath::Fixed { .. } => 0.0,
+            GoalPath::Circle { frequency, .. } => 1.0 / frequency,
+            GoalPath::Waypoints { points, .. } => points.last().map_or(0.0, |p| p[0]),
         }
     }
 }
 
 impl Trajectory {
-    /// Replaces a fixed trajectory's goal, in world coordinates. Fails for paths that are
-    /// not fixed.
+    /// Replaces the goal of a fixed trajectory of one task, in world coordinates. Fails for
+    /// one that is not a fixed goal.
     pub fn set_fixed_goal(&mut self, goal: [f64; 3]) -> Result<(), Error> {
-        match &mut self.path {
-            GoalPath::Fixed { position } => {
+        match self.tasks.as_mut_slice() {
+            [Task {
+                goal: TaskGoal::World(GoalPath::Fixed { position }),
+                ..
+            }] => {
                 *position = goal;
                 self.given.path = true;
                 Ok(())
@@ -306,56 +432,44 @@ impl Trajectory {
         }
     }
 
-    /// Holds `orientation` along the path, in world coordinates.
+    /// Holds `orientation` along the first task's path, in world coordinates.
     pub fn set_orientation(&mut self, orientation: UnitQuaternion<f64>) {
-        self.orientation = Some(orientation);
+        self.tasks[0].orientation = Some(orientation);
         self.given.orientation = true;
     }
 
-    /// The IK target at time `t` (s): [`Trajectory::goal`] and the orientation, if any.
-    pub fn target(&self, t: f64) -> Target {
-        Target {
-            position: self.goal(t),
-            orientation: self.orientation,
-        }
+    /// The first task: the one the goal marker, the plots and the placement follow.
+    pub fn first(&self) -> &Task {
+        &self.tasks[0]
     }
 
-    /// Goal position (m) at time `t` (s).
+    /// The first task's IK target at time `t` (s).
+    pub fn target(&self, t: f64) -> Target {
+        self.first().target(t)
+    }
+
+    /// The first task's goal position (m) at time `t` (s).
     pub fn goal(&self, t: f64) -> Vector3<f64> {
         self.motion(t).position
     }
 
-    /// The goal's position, velocity and acceleration at time `t` (s), from the path's own
-    /// derivatives: exact for a circle and for waypoints joined by a cubic; a linear waypoint
-    /// path moves at constant velocity along each segment (its corners are velocity steps,
-    /// which the controller's limits smooth).
+    /// The first task's goal position, velocity and acceleration at time `t` (s), from the
+    /// path's own derivatives: exact for a circle and for waypoints joined by a cubic; a
+    /// linear waypoint path moves at constant velocity along each segment (its corners are
+    /// velocity steps, which the controller's limits smooth).
     pub fn motion(&self, t: f64) -> GoalMotion {
-        self.path.motion(t)
+        self.first().motion(t)
     }
 
-    /// How many end effectors it steers: its tasks, or one.
-    pub fn task_count(&self) -> usize {
-        self.tasks.len().max(1)
+    /// Whether its tasks name the frames they steer (a file's `[[task]]` tables); else it is
+    /// one task on the run's end effector.
+    pub fn names_frames(&self) -> bool {
+        self.tasks.iter().any(|t| t.frame.is_some())
     }
 
-    /// Task `i`'s IK target at time `t` (s); task 0 of a trajectory of one is
-    /// [`Trajectory::target`].
-    pub fn task_target(&self, i: usize, t: f64) -> Target {
-        match self.tasks.get(i) {
-            Some(task) => Target {
-                position: task.path.motion(t).position,
-                orientation: task.orientation,
-            },
-            None => self.target(t),
-        }
-    }
-
-    /// Task `i`'s goal motion at time `t` (s), as [`Trajectory::motion`].
-    pub fn task_motion(&self, i: usize, t: f64) -> GoalMotion {
-        match self.tasks.get(i) {
-            Some(task) => task.path.motion(t),
-            None => self.motion(t),
-        }
+    /// Whether any task holds an orientation.
+    pub fn holds_orientation(&self) -> bool {
+        self.tasks.iter().any(|t| t.orientation.is_some())
     }
 }
 
@@ -465,11 +579,50 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_trajectory_is_a_list_of_tasks() {
+        // A built-in path is one task on the run's end effector, weight 1.
+        let circle = Trajectory::find("circle").unwrap();
+        assert_eq!(circle.tasks.len(), 1);
+        assert_eq!(circle.first().frame, None);
+        assert_eq!(circle.first().weight, 1.0);
+        assert!(!circle.names_frames() && !circle.holds_orientation());
+        assert!(matches!(
+            circle.first().path(),
+            Some(GoalPath::Circle { .. })
+        ));
+        // Tasks name their frames; a relative one holds its offset from the other frame,
+        // standing still there.
+        let text = "[[task]]\nsite = \"a\"\n[task.path]\nkind = \"circle\"\ncenter = [0.4, 0, 0.4]\nradius = 0.1\nfrequency = 1\n\
+                    [[task]]\nbody = \"b\"\nweight = 2\n[task.path]\nkind = \"relative\"\nframe = \"a\"\noffset = [0, -0.5, 0]\norientation = [1, 0, 0, 0]\n";
+        let two = Trajectory::parse(text, "two", "two.toml").unwrap();
+        assert!(two.names_frames() && two.holds_orientation());
+        assert_eq!(two.tasks[0].frame, Some(Frame::Site("a".into())));
+        assert!(!two.tasks[0].stands_still());
+        let held = &two.tasks[1];
+        assert_eq!(held.frame, Some(Frame::Body("b".into())));
+        assert_eq!(held.weight, 2.0);
+        assert_eq!(held.relative_to(), Some(&Frame::Any("a".into())));
+        assert_eq!(held.path(), None);
+        assert!(held.stands_still());
+        assert_eq!(
+            held.motion(1.3),
+            GoalMotion::at_rest(Vector3::new(0.0, -0.5, 0.0))
+        );
+        // --goal replaces a fixed goal of one task, and nothing else.
+        let mut fixed = Trajectory::find("fixed").unwrap();
+        fixed.set_fixed_goal([0.1, 0.2, 0.3]).unwrap();
+        assert_eq!(fixed.goal(0.0), Vector3::new(0.1, 0.2, 0.3));
+        let mut two = two;
+        let e = two.set_fixed_goal([0.1, 0.2, 0.3]).unwrap_err().to_string();
+        assert!(e.contains("--goal applies to a fixed trajectory"), "{e}");
+    }
+
+    #[test]
     fn cubic_waypoints_pass_through_every_point_with_continuous_velocity() {
         let text = "[path]\nkind = \"waypoints\"\ninterpolation = \"cubic\"\npoints = [[0, 0.5, 0, 0.5], [1, 0.6, 0.1, 0.5], [2.5, 0.4, 0.1, 0.6], [3, 0.4, -0.1, 0.5]]\n";
         let traj = Trajectory::parse(text, "cubic", "test").unwrap();
-        let GoalPath::Waypoints { points, .. } = &traj.path else {
-            panic!("{:?}", traj.path)
+        let Some(GoalPath::Waypoints { points, .. }) = traj.first().path() else {
+            panic!("{:?}", traj.tasks)
         };
         for p in points {
             let m = traj.motion(p[0]);
@@ -500,11 +653,11 @@ mod tests {
         // Linear is the default; a misspelt interpolation is an error at its line.
         let linear = Trajectory::find("square").unwrap();
         assert!(matches!(
-            linear.path,
-            GoalPath::Waypoints {
+            linear.first().path(),
+            Some(GoalPath::Waypoints {
                 interpolation: Interpolation::Linear,
                 ..
-            }
+            })
         ));
         let bad = text.replace("\"cubic\"", "\"spline\"");
         let e = Trajectory::parse(&bad, "bad", "bad.toml")

@@ -27,7 +27,7 @@ fn trajectory(name: &str) -> Trajectory {
 /// A run of `traj`'s tasks from the model's home keyframe.
 fn run(model: &Model, traj: &Trajectory) -> SimResult {
     let start = model.key_qpos(model.key("home").expect("a home keyframe"));
-    let first = EndEffector::of_tasks(model, traj).expect("the tasks' frames")[0];
+    let first = EndEffector::of_tasks(model, traj, None).expect("the tasks' frames")[0];
     simulate(model, traj, first, &start, &LoopParams::default()).expect("the run completes")
 }
 
@@ -130,7 +130,7 @@ fn two_hands_sent_to_one_point_stop_at_the_margin_and_the_status_names_the_pair(
             task.name
         );
     }
-    let bodies: Vec<_> = EndEffector::of_tasks(&model, &traj)
+    let bodies: Vec<_> = EndEffector::of_tasks(&model, &traj, None)
         .unwrap()
         .iter()
         .map(|e| e.body(&model))
@@ -291,7 +291,7 @@ position = [0.32926264, -0.30288765, 0.38614079]
 fn a_relative_task_holds_the_offset_while_both_hands_move() {
     let model = two_ur5e();
     let traj = trajectory("hands_in_step.toml");
-    assert!(traj.tasks[1].relative_to.is_some());
+    assert!(traj.tasks[1].relative_to().is_some());
     let result = run(&model, &traj);
     let held = &result.metrics.tasks[1];
     assert!(held
@@ -322,7 +322,7 @@ fn a_relative_task_holds_the_offset_while_both_hands_move() {
     let mut data = Data::new(&model);
     data.qpos_mut().copy_from_slice(&start);
     data.kinematics();
-    let [left, right] = [0, 1].map(|i| EndEffector::of_tasks(&model, &traj).unwrap()[i]);
+    let [left, right] = [0, 1].map(|i| EndEffector::of_tasks(&model, &traj, None).unwrap()[i]);
     let turn = left.pose(&data).orientation.inverse() * right.pose(&data).orientation;
     let text = std::fs::read_to_string(common::repo().join("trajectories/hands_in_step.toml"))
         .unwrap()
@@ -395,12 +395,12 @@ fn task_files_that_are_wrong_are_one_line_errors_at_their_line() {
     let model = torso();
     let unknown =
         "[[task]]\nsite = \"nowhere\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n";
-    let e = EndEffector::of_tasks(&model, &Trajectory::parse(unknown, "t", "t").unwrap())
+    let e = EndEffector::of_tasks(&model, &Trajectory::parse(unknown, "t", "t").unwrap(), None)
         .unwrap_err()
         .to_string();
     assert!(e.contains("nowhere") && e.contains("l_tip"), "{e}");
     let twice = "[[task]]\nsite = \"l_tip\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n[[task]]\nsite = \"l_tip\"\n[task.path]\nkind = \"fixed\"\nposition = [0, 0, 0]\n";
-    let e = EndEffector::of_tasks(&model, &Trajectory::parse(twice, "t", "t").unwrap())
+    let e = EndEffector::of_tasks(&model, &Trajectory::parse(twice, "t", "t").unwrap(), None)
         .unwrap_err()
         .to_string();
     assert!(e.contains("two tasks for site l_tip"), "{e}");

@@ -121,7 +121,7 @@ impl RunConfig {
             })?;
         }
         let mut trajectory = Trajectory::find(&cli.traj)?;
-        if !trajectory.tasks.is_empty() {
+        if trajectory.names_frames() {
             let steering = [
                 (Flag::Site, "--site"),
                 (Flag::Body, "--body"),

@@ -174,18 +174,19 @@ impl TaskParameters {
 
 impl From<&crate::traj::Task> for TaskParameters {
     fn from(task: &crate::traj::Task) -> TaskParameters {
-        use crate::traj::Frame;
+        use crate::traj::{Frame, TaskGoal};
         let (site, body) = match &task.frame {
-            Frame::Site(s) => (Some(s.clone()), None),
-            Frame::Body(b) | Frame::Any(b) => (None, Some(b.clone())),
+            Some(Frame::Site(s)) => (Some(s.clone()), None),
+            Some(Frame::Body(b) | Frame::Any(b)) => (None, Some(b.clone())),
+            None => (None, None),
         };
-        let path = match (&task.relative_to, &task.path) {
-            (Some(frame), GoalPath::Fixed { position }) => TaskPath::Relative {
+        let path = match &task.goal {
+            TaskGoal::Relative { to, offset } => TaskPath::Relative {
                 kind: "relative",
-                frame: frame.name().to_string(),
-                offset: *position,
+                frame: to.name().to_string(),
+                offset: *offset,
             },
-            _ => TaskPath::World(task.path.clone()),
+            TaskGoal::World(path) => TaskPath::World(path.clone()),
         };
         TaskParameters {
             site,

@@ -25,7 +25,7 @@ use super::rehearsal::{OnPath, Rehearsal};
 use crate::branch::{finite_or, format_q, Follower};
 use crate::kin::ArmKinematics;
 use crate::mj::Data;
-use crate::traj::{GoalPath, Trajectory};
+use crate::traj::Trajectory;
 use crate::world::Clearance;
 
 /// How a run gets onto its path.
@@ -330,7 +330,7 @@ impl Planning<'_, '_> {
         match local {
             Ok((q, on_path)) => {
                 report.branch_found = true;
-                let moving = !matches!(self.traj.path, GoalPath::Fixed { .. });
+                let moving = !self.traj.first().stands_still();
                 // When the step would get there: late on a moving path, or never, trapped at
                 // a range end that static IK's branch keeps clear of.
                 let late = match on_path {

@@ -75,11 +75,8 @@ pub fn simulate_with(
     observer: &mut dyn Observer,
     stop: &Stop,
 ) -> Result<Metrics, Error> {
-    let ees = end_effectors(model, traj, ee)?;
-    let bases = match traj.tasks.is_empty() {
-        true => vec![None],
-        false => EndEffector::bases_of_tasks(model, traj)?,
-    };
+    let ees = EndEffector::of_tasks(model, traj, Some(ee))?;
+    let bases = EndEffector::bases_of_tasks(model, traj, Some(ee))?;
     let bodies: Vec<_> = (ees.iter().chain(bases.iter().flatten()))
         .map(|e| e.body(model))
         .collect();
@@ -131,19 +128,6 @@ pub fn simulate_with(
     metrics.approach = run.plan;
     metrics.tasks = tasks;
     Ok(metrics)
-}
-
-/// The end effectors a run steers: each task's frame, found in `model`, for a trajectory of
-/// several tasks; `ee` for one of one.
-pub fn end_effectors(
-    model: &Model,
-    traj: &Trajectory,
-    ee: EndEffector,
-) -> Result<Vec<EndEffector>, Error> {
-    match traj.tasks.is_empty() {
-        true => Ok(vec![ee]),
-        false => EndEffector::of_tasks(model, traj),
-    }
 }
 
 /// Whether a run's final goals are within reach ([`ClosedLoop::reach`]).
@@ -262,7 +246,7 @@ impl<'a> ClosedLoop<'a> {
     fn sense(&mut self, t: f64) {
         let t_path = self.path_time(t);
         for (i, goal) in self.goals.iter_mut().enumerate() {
-            *goal = self.traj.task_target(i, t_path);
+            *goal = self.traj.tasks[i].target(t_path);
         }
         if let Some(i) = self.mocap {
             self.data.set_mocap_pos(i, &self.goals[0].position);
@@ -369,7 +353,7 @@ impl<'a> ClosedLoop<'a> {
         };
         let t_path = self.path_time(t);
         for (i, motion) in self.motions.iter_mut().enumerate() {
-            *motion = self.traj.task_motion(i, t_path);
+            *motion = self.traj.tasks[i].motion(t_path);
         }
         // The pairs as the targets would have them: the simulated arm's, moved on to the
         // targets along each pair's gradient. With avoidance off the loop runs as if alone
@@ -645,7 +629,7 @@ impl<'a> ClosedLoop<'a> {
             Some(r) => format!("{} and {:.1}°", mm(e), r.to_degrees()),
             None => mm(e),
         };
-        if self.traj.tasks.is_empty() {
+        if let ([_], [None]) = (self.ees.as_slice(), self.bases.as_slice()) {
             let closest = self.closest(0, t)?;
             return Ok(Reach {
                 closest,
@@ -667,7 +651,7 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         let missed: Vec<usize> = (0..tasks.len()).filter(|&i| !within(tasks[i])).collect();
-        let name = |i: usize| self.traj.tasks[i].frame.name().to_string();
+        let name = |i: usize| self.task_name(i);
         let because = match missed.as_slice() {
             [] => None,
             _ => {
@@ -708,8 +692,8 @@ impl<'a> ClosedLoop<'a> {
     /// cost, its weights included, with restarts.
     fn closest_together(&self, t: f64) -> Result<Vec<(f64, Option<f64>)>, Error> {
         let t_path = self.path_time(t);
-        let goals: Vec<Target> = (0..self.ees.len())
-            .map(|i| self.traj.task_target(i, t_path))
+        let goals: Vec<Target> = (self.traj.tasks.iter())
+            .map(|task| task.target(t_path))
             .collect();
         let mut kin = self.kin.clone();
         let solver = crate::ik::SolverOptions::for_static_ik(crate::ik::SolverKind::Lm).build();
@@ -742,7 +726,7 @@ impl<'a> ClosedLoop<'a> {
     /// alone (a relative task's: both frames'): (position error m, rotation error rad).
     fn closest(&self, i: usize, t: f64) -> Result<(f64, Option<f64>), Error> {
         let (ee, base) = (self.ees[i], self.bases[i]);
-        let goal = self.traj.task_target(i, self.path_time(t));
+        let goal = self.traj.tasks[i].target(self.path_time(t));
         let mut kin = ArmKinematics::relative(self.model, &[ee], &[base])?;
         let bodies: Vec<_> = std::iter::once(ee)
             .chain(base)
@@ -765,6 +749,14 @@ impl<'a> ClosedLoop<'a> {
         Ok(found.errors[0])
     }
 
+    /// Task `i`'s name in reports: the frame it names, else its end effector's.
+    fn task_name(&self, i: usize) -> String {
+        match &self.traj.tasks[i].frame {
+            Some(frame) => frame.name().to_string(),
+            None => self.ees[i].describe(self.model),
+        }
+    }
+
     /// Each task's own figures, for a trajectory of several: judged as a run is, at its own
     /// final goal, with what held the arm (`ending`) shared by all.
     fn task_metrics(&mut self, t: f64, ending: &Ending) -> Result<Vec<TaskMetrics>, Error> {
@@ -785,9 +777,8 @@ impl<'a> ClosedLoop<'a> {
                 closest_pairs: ending.closest_pairs.clone(),
                 pairs: ending.pairs.clone(),
             };
-            let frame = &self.traj.tasks[i].frame;
             tasks.push(TaskMetrics {
-                name: frame.name().to_string(),
+                name: self.task_name(i),
                 end_effector: match self.bases[i] {
                     Some(base) => format!(
                         "{} relative to {}",
@@ -905,18 +896,19 @@ impl FrameSampler {
             }
             let w = ((t_frame - t) / dt).clamp(0.0, 1.0);
             let qpos = now.iter().zip(next).map(|(a, b)| a + (b - a) * w).collect();
+            // A relative task's goal moves with its other frame: this tick's.
+            let goals: Vec<_> = (traj.tasks.iter().enumerate())
+                .map(|(i, task)| match task.relative_to() {
+                    Some(_) => samples[i].goal,
+                    None => task.motion((t_frame - self.lead).max(0.0)).position,
+                })
+                .collect();
             observer.frame(FrameState {
                 index: self.done,
                 t: t_frame,
                 qpos,
-                goal: traj.goal((t_frame - self.lead).max(0.0)),
-                // A relative task's goal moves with its other frame: this tick's.
-                goals: (traj.tasks.iter().enumerate())
-                    .map(|(i, task)| match task.relative_to {
-                        Some(_) => samples[i].goal,
-                        None => task.path.motion((t_frame - self.lead).max(0.0)).position,
-                    })
-                    .collect(),
+                goal: goals[0],
+                goals,
             })?;
             self.done += 1;
         }

@@ -154,7 +154,8 @@ pub struct FrameState {
     pub qpos: Vec<f64>,
     /// Goal at `t` (m): the first task's.
     pub goal: Vector3<f64>,
-    /// Every task's goal at `t` (m), for a trajectory of several tasks; empty for one.
+    /// Every task's goal at `t` (m), in order (empty for a picture of poses, which shows
+    /// `goal` alone).
     pub goals: Vec<Vector3<f64>>,
 }
 

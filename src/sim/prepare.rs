@@ -263,22 +263,16 @@ fn chain_posture(
     })
 }
 
-/// The rows of each of `traj`'s tasks: one task of weight 1 for a trajectory of one, else
-/// each task's own, with its weight as [`balanced_weights`] sets it.
+/// The rows of each of `traj`'s tasks, with its weight as [`balanced_weights`] sets it.
 fn task_rows(traj: &Trajectory, kin: &ArmKinematics) -> Vec<TaskRows> {
-    match traj.tasks.as_slice() {
-        [] => vec![TaskRows::one(traj.orientation.is_some())],
-        tasks => {
-            let given: Vec<f64> = tasks.iter().map(|t| t.weight).collect();
-            let joints: Vec<Vec<usize>> = (0..tasks.len()).map(|i| kin.task_joints(i)).collect();
-            (tasks.iter().zip(balanced_weights(&given, &joints)))
-                .map(|(t, weight)| TaskRows {
-                    rotation: t.orientation.is_some(),
-                    weight,
-                })
-                .collect()
-        }
-    }
+    let given: Vec<f64> = traj.tasks.iter().map(|t| t.weight).collect();
+    let joints: Vec<Vec<usize>> = (0..given.len()).map(|i| kin.task_joints(i)).collect();
+    (traj.tasks.iter().zip(balanced_weights(&given, &joints)))
+        .map(|(t, weight)| TaskRows {
+            rotation: t.orientation.is_some(),
+            weight,
+        })
+        .collect()
 }
 
 /// The weights the loop uses: weights trade between tasks that share joints, so each group of
@@ -314,9 +308,9 @@ fn balanced_weights(given: &[f64], joints: &[Vec<usize>]) -> Vec<f64> {
         .collect()
 }
 
-/// Task rows of `traj`: 6 for a pose path, 3 for a position path.
+/// Task rows of `traj`'s first task: 6 for a pose path, 3 for a position path.
 fn kin_rows(traj: &Trajectory) -> usize {
-    if traj.orientation.is_some() {
+    if traj.first().orientation.is_some() {
         6
     } else {
         3

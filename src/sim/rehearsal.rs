@@ -58,7 +58,7 @@ impl Rehearsal<'_> {
             return Ok(OnPath::NotJudged);
         }
         let mut kin = kin.clone();
-        let pose_path = traj.orientation.is_some();
+        let pose_path = traj.first().orientation.is_some();
         let mut jacobian = DMatrix::zeros(if pose_path { 6 } else { 3 }, start.len());
         let mut target = DVector::from_column_slice(start);
         let mut measured = target.clone();

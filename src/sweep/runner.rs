@@ -65,12 +65,21 @@ pub fn input_digests(cfg: &SweepConfig, prepared: &Prepared) -> BTreeMap<String,
     inputs.insert("end effector".into(), hex(ee.as_bytes()));
     for (name, setup) in &prepared.trajectories {
         let t = &setup.trajectory;
-        let text = serde_json::json!({
-            "path": t.path,
-            "orientation": t.orientation.map(|q| crate::kin::wxyz(&q)),
-            "start": setup.start,
-            "duration": t.duration,
-        })
+        let text = match t.tasks.as_slice() {
+            [task] if task.frame.is_none() => serde_json::json!({
+                "path": task.path(),
+                "orientation": task.orientation.map(|q| crate::kin::wxyz(&q)),
+                "start": setup.start,
+                "duration": t.duration,
+            }),
+            tasks => serde_json::json!({
+                "tasks": (tasks.iter())
+                    .map(crate::output::summary::TaskParameters::from)
+                    .collect::<Vec<_>>(),
+                "start": setup.start,
+                "duration": t.duration,
+            }),
+        }
         .to_string();
         inputs.insert(format!("trajectory {name}"), hex(text.as_bytes()));
     }
@@ -111,7 +120,7 @@ impl Prepared {
         let first = &found.first().expect("a grid has a cell").1;
         let frames = |t: &Trajectory| -> Vec<_> {
             (t.tasks.iter())
-                .map(|k| (k.frame.clone(), k.relative_to.clone()))
+                .map(|k| (k.frame.clone(), k.relative_to().cloned()))
                 .collect()
         };
         if let Some((name, _)) = found.iter().find(|(_, t)| frames(t) != frames(first)) {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::{Frame, Given, GoalPath, Interpolation, Task, Trajectory, BUILTIN};
+use super::{Frame, Given, GoalPath, Interpolation, Task, TaskGoal, Trajectory, BUILTIN};
 use crate::limits::{self, Bounds};
 use crate::Error;
 
@@ -134,11 +134,11 @@ impl Trajectory {
                 None => Error::Trajectory(format!("{origin}: {what}")),
             }
         })?;
-        let (path, orientation, tasks) = match (file.path, file.task) {
+        let tasks = match (file.path, file.task) {
             (Some(path), None) => {
                 let (path, orientation) =
                     path_and_orientation(path).map_err(|At(span, what)| located(span, &what))?;
-                (path, orientation, Vec::new())
+                vec![Task::on_run_end_effector(path, orientation)]
             }
             (None, Some(tasks)) => {
                 let span = tasks.span();
@@ -148,10 +148,10 @@ impl Trajectory {
                     .map(task_from_table)
                     .collect::<Result<Vec<_>, At>>()
                     .map_err(|At(span, what)| located(span, &what))?;
-                let Some(first) = tasks.first() else {
+                if tasks.is_empty() {
                     return Err(located(span, "[[task]] needs at least one task"));
-                };
-                (first.path.clone(), first.orientation, tasks)
+                }
+                tasks
             }
             (Some(path), Some(_)) => {
                 return Err(located(
@@ -178,13 +178,11 @@ impl Trajectory {
         Ok(Trajectory {
             name: name.to_string(),
             description: file.description,
-            path,
-            orientation,
+            tasks,
             start: file.start.map(Spanned::into_inner),
             duration: file.duration.map(Spanned::into_inner),
             builtin: false,
             given: Given::default(),
-            tasks,
         })
     }
 }
@@ -245,31 +243,26 @@ fn task_from_table(t: TaskTable) -> Result<Task, At> {
         None => 1.0,
     };
     if t.path.get_ref().kind.get_ref() == "relative" {
-        let (path, relative_to, orientation) = relative_path(t.path.into_inner())?;
+        let (goal, orientation) = relative_goal(t.path.into_inner())?;
         return Ok(Task {
-            frame,
-            path,
+            frame: Some(frame),
+            goal,
             orientation,
             weight,
-            relative_to: Some(relative_to),
         });
     }
     let (path, orientation) = path_and_orientation(t.path)?;
     Ok(Task {
-        frame,
-        path,
+        frame: Some(frame),
+        goal: TaskGoal::World(path),
         orientation,
         weight,
-        relative_to: None,
     })
 }
 
 /// A task's `kind = "relative"` path: `frame` (a site, else a body, of the model), `offset`
-/// (m) and, optionally, `orientation` (in the frame's axes); the offset is held as a fixed
-/// goal.
-fn relative_path(
-    t: PathTable,
-) -> Result<(GoalPath, Frame, Option<nalgebra::UnitQuaternion<f64>>), At> {
+/// (m) and, optionally, `orientation` (in the frame's axes).
+fn relative_goal(t: PathTable) -> Result<(TaskGoal, Option<nalgebra::UnitQuaternion<f64>>), At> {
     let orientation = orientation_of(&t)?;
     let kind_span = t.kind.span();
     let extra = [
@@ -297,13 +290,11 @@ fn relative_path(
     for &x in offset.get_ref() {
         checked(limits::COORDINATE.named("offset"), x, offset.span())?;
     }
-    Ok((
-        GoalPath::Fixed {
-            position: offset.into_inner(),
-        },
-        Frame::Any(frame.into_inner()),
-        orientation,
-    ))
+    let goal = TaskGoal::Relative {
+        to: Frame::Any(frame.into_inner()),
+        offset: offset.into_inner(),
+    };
+    Ok((goal, orientation))
 }
 
 fn path_from_table(t: PathTable) -> Result<GoalPath, At> {

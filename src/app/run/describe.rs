@@ -21,11 +21,20 @@ pub(super) fn parameters(
     rendered: Option<&super::Rendered>,
 ) -> Parameters {
     let trajectory = &setup.trajectory;
-    let one = trajectory.tasks.is_empty();
+    // One task on the run's end effector is written as its path, held orientation and the
+    // run's --body or --site; tasks that name their frames as a list of tasks.
+    let own = match trajectory.tasks.as_slice() {
+        [task] if task.frame.is_none() => Some(task),
+        _ => None,
+    };
+    let one = own.is_some();
     Parameters {
         trajectory: trajectory.name.clone(),
-        path: one.then(|| trajectory.path.clone()),
-        tasks: trajectory.tasks.iter().map(Into::into).collect(),
+        path: own.and_then(|t| t.path()).cloned(),
+        tasks: match own {
+            Some(_) => Vec::new(),
+            None => trajectory.tasks.iter().map(Into::into).collect(),
+        },
         placement: setup.placement.as_ref().map(|p| Placed {
             fitted: setup.fitted.clone(),
             ..p.into()
@@ -34,7 +43,9 @@ pub(super) fn parameters(
         body: (one && cfg.arm.site.is_none()).then(|| cfg.arm.body.clone()),
         site: cfg.arm.site.clone().filter(|_| one),
         solver: params.solver.kind(),
-        orientation: (trajectory.orientation.filter(|_| one)).map(|q| crate::kin::wxyz(&q)),
+        orientation: own
+            .and_then(|t| t.orientation)
+            .map(|q| crate::kin::wxyz(&q)),
         rotation_weight: params.rotation_weight,
         max_joint_vel: rates.velocity.clone(),
         max_joint_acc: rates.acceleration.clone(),
@@ -49,9 +60,7 @@ pub(super) fn parameters(
         step_size: params.solver.step_size(),
         damping: params.solver.damping(),
         tol: params.tol,
-        rot_tol: (trajectory.orientation.is_some()
-            || trajectory.tasks.iter().any(|t| t.orientation.is_some()))
-        .then_some(params.rot_tol),
+        rot_tol: trajectory.holds_orientation().then_some(params.rot_tol),
         updates_per_tick: params.updates_per_tick,
         bandwidth: (motors || params.options.computed_torque)
             .then(|| params.effective_bandwidth(timestep_s)),

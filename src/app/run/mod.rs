@@ -143,7 +143,7 @@ fn prepare(cfg: &RunConfig) -> Result<Prepared, Error> {
                 cfg.trajectory.name,
                 p.scale,
                 p.yaw.to_degrees(),
-                setup.trajectory.path
+                setup.trajectory.first().goal
             );
         }
         if let Some(note) = &setup.fitted {
