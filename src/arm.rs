@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 
 use nalgebra::Vector3;
 
-use crate::branch::Follower;
+use crate::branch::{ChainJoints, Follower};
 use crate::drive::JointDrive;
 use crate::ik::Kinematics;
 use crate::kin::{ArmKinematics, EndEffector};
@@ -393,11 +393,11 @@ impl Arm {
                 .map(|s| if s.hinge { hinge } else { slide })
                 .collect()
         };
-        let rates = (
-            default(crate::limits::DEFAULT_MAX_JOINT_VEL),
-            default(crate::limits::DEFAULT_MAX_JOINT_ACC),
-        );
-        let names: Vec<String> = self.servos.iter().map(|s| s.joint.clone()).collect();
+        let joints = ChainJoints {
+            speed: default(crate::limits::DEFAULT_MAX_JOINT_VEL),
+            accel: default(crate::limits::DEFAULT_MAX_JOINT_ACC),
+            names: self.servos.iter().map(|s| s.joint.clone()).collect(),
+        };
         let follows = |placed: &Trajectory, clearance: &mut Clearance<'_>| {
             Follower::new(
                 &kin,
@@ -406,8 +406,7 @@ impl Arm {
                 placed,
                 placed.first().path().map_or(0.0, GoalPath::period),
                 crate::ik::SolveOptions::default().rotation_weight,
-                rates.clone(),
-                names.clone(),
+                joints.clone(),
             )
             .has_branch(&q0)
         };

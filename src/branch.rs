@@ -21,7 +21,10 @@ use crate::kin::ArmKinematics;
 use crate::linalg::smallest_singular_value;
 use crate::mj::{Data, GeomId};
 use crate::traj::Trajectory;
-use crate::world::{Clearance, PairReport};
+use crate::world::Clearance;
+
+mod breaks;
+pub use breaks::Break;
 
 /// Path time (s) between the points a branch is followed at.
 pub const SAMPLE_SPACING: f64 = 0.01;
@@ -33,94 +36,6 @@ const SAME: f64 = 1e-3;
 const MOVE_CHECK: f64 = 0.01;
 /// Iterations of the static solve from the start pose (the local solution).
 const LOCAL_ITERATIONS: usize = 200;
-
-/// Where a followed branch leaves the conditions.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Break {
-    /// Static IK did not converge at path time `t`: the branch ran into a range end (or out
-    /// of reach) there.
-    Unsolved {
-        /// Path time (s).
-        t: f64,
-        /// Position error left (m).
-        error: f64,
-        /// The chain joint at its range end then, if one was.
-        joint_at_range: Option<String>,
-    },
-    /// A joint moved further than its speed allows between two points: the branch flips.
-    Jump {
-        /// Path time (s).
-        t: f64,
-        /// The chain joint.
-        joint: String,
-        /// Its step (rad or m).
-        step: f64,
-    },
-    /// A joint would accelerate harder than its limit allows between two points.
-    TooFast {
-        /// Path time (s).
-        t: f64,
-        /// The chain joint.
-        joint: String,
-        /// Its acceleration (rad/s² or m/s²).
-        accel: f64,
-    },
-    /// A pair of the arm overlaps, or comes nearer than the loop lets it
-    /// ([`Clearance::too_close`]).
-    Overlap {
-        /// Path time (s).
-        t: f64,
-        /// The pair.
-        pair: PairReport,
-    },
-}
-
-impl std::fmt::Display for Break {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Break::Unsolved {
-                t,
-                error,
-                joint_at_range: Some(j),
-            } => write!(
-                f,
-                "at t = {t:.2} s joint {j} is at its range end, {:.2} mm from the path",
-                error * 1e3
-            ),
-            Break::Unsolved { t, error, .. } => write!(
-                f,
-                "at t = {t:.2} s static IK stays {:.2} mm from the path",
-                error * 1e3
-            ),
-            Break::Jump { t, joint, step } => {
-                write!(
-                    f,
-                    "at t = {t:.2} s joint {joint} jumps {step:.3} between points"
-                )
-            }
-            Break::TooFast { t, joint, accel } => write!(
-                f,
-                "at t = {t:.2} s joint {joint} would accelerate at {accel:.1}, beyond its limit"
-            ),
-            Break::Overlap { t, pair } => {
-                let [a, b] = [0, 1].map(|i| format!("{} ({})", pair.geoms[i], pair.bodies[i]));
-                match pair.distance < 0.0 {
-                    true => write!(
-                        f,
-                        "at t = {t:.2} s {a} and {b} overlap by {:.2} mm",
-                        -pair.distance * 1e3
-                    ),
-                    false => write!(
-                        f,
-                        "at t = {t:.2} s {a} and {b} come within the collision margin, {:.2} mm apart",
-                        pair.distance * 1e3
-                    ),
-                }
-            }
-        }
-    }
-}
 
 /// The kinematics without the wrap of full-turn hinges, inside `limits`: a followed branch
 /// must move as the arm does, continuously.
@@ -161,6 +76,17 @@ pub struct Survey {
     pub breaks: Vec<String>,
 }
 
+/// The chain joints a branch is followed on, in chain order.
+#[derive(Debug, Clone)]
+pub struct ChainJoints {
+    /// Each one's speed limit (rad/s or m/s).
+    pub speed: Vec<f64>,
+    /// Each one's acceleration limit (rad/s² or m/s²).
+    pub accel: Vec<f64>,
+    /// Each one's name.
+    pub names: Vec<String>,
+}
+
 /// Follows branches of one path on one arm.
 pub struct Follower<'f, 'w> {
     kin: ArmKinematics,
@@ -181,10 +107,9 @@ pub struct Follower<'f, 'w> {
 
 impl<'f, 'w> Follower<'f, 'w> {
     /// A follower of `traj` over `duration` (s) for the arm `kin`, with the world as `state`
-    /// has it measured by `clearance`; `rates` are each chain joint's speed and acceleration
-    /// limits (a branch must keep them), `names` their names (for the reports),
-    /// `rotation_weight` the metres per radian of a pose path.
-    #[allow(clippy::too_many_arguments)]
+    /// has it measured by `clearance`; `joints` are the chain joints' speed and acceleration
+    /// limits (a branch must keep them) and names (for the reports), `rotation_weight` the
+    /// metres per radian of a pose path.
     pub fn new(
         kin: &ArmKinematics,
         clearance: &'f mut Clearance<'w>,
@@ -192,9 +117,13 @@ impl<'f, 'w> Follower<'f, 'w> {
         traj: &'f Trajectory,
         duration: f64,
         rotation_weight: f64,
-        (speed, accel): (Vec<f64>, Vec<f64>),
-        names: Vec<String>,
+        joints: ChainJoints,
     ) -> Follower<'f, 'w> {
+        let ChainJoints {
+            speed,
+            accel,
+            names,
+        } = joints;
         let limits = kin.limits().to_vec();
         let hinges = kin.periodic().to_vec();
         let lifted = limits

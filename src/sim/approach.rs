@@ -22,7 +22,7 @@
 use super::control::{RateLimits, SINGULAR_BELOW};
 use super::metrics::SETTLED_AFTER;
 use super::rehearsal::{OnPath, Rehearsal};
-use crate::branch::{finite_or, format_q, Follower};
+use crate::branch::{finite_or, format_q, ChainJoints, Follower};
 use crate::kin::ArmKinematics;
 use crate::mj::Data;
 use crate::traj::Trajectory;
@@ -304,7 +304,11 @@ impl Planning<'_, '_> {
             mode: ApproachMode::Plan,
             ..PlanReport::direct()
         };
-        let rates = (self.rates.velocity.clone(), self.rates.acceleration.clone());
+        let joints = ChainJoints {
+            speed: self.rates.velocity.clone(),
+            accel: self.rates.acceleration.clone(),
+            names: self.joint_names,
+        };
         let mut follower = Follower::new(
             self.kin,
             self.clearance,
@@ -312,8 +316,7 @@ impl Planning<'_, '_> {
             self.traj,
             self.duration,
             self.rotation_weight,
-            rates,
-            self.joint_names,
+            joints,
         );
         // The local branch needs nothing else when the local step keeps to it: taking it is
         // what `direct` does. When the step would get onto the path late or never, a move to
@@ -364,53 +367,63 @@ impl Planning<'_, '_> {
             }
             Err(why) => report.local_break = Some(why),
         }
-        let mut survey = follower.survey(false);
-        report.solutions = survey.solutions;
-        report.followed += survey.followed;
-        report.breaks = std::mem::take(&mut survey.breaks);
-        for k in &survey.kept {
-            if k.sigma < SINGULAR_BELOW {
-                report.breaks.push(format!(
-                    "branch from ({}) passes {:.1} mm from a singularity (σ < {SINGULAR_BELOW} m), so the loop's step damps there",
-                    format_q(&k.start),
-                    k.sigma * 1e3
-                ));
-            }
+        branch_of_survey(&mut follower, self.start, &self.move_rates, report)
+    }
+}
+
+/// The approach to a branch the survey finds, when the local one does not do: the nearest in
+/// travel time of those with a move there that keeps the collision margin.
+fn branch_of_survey(
+    follower: &mut Follower<'_, '_>,
+    start: &[f64],
+    move_rates: &RateLimits,
+    mut report: PlanReport,
+) -> Plan {
+    let mut survey = follower.survey(false);
+    report.solutions = survey.solutions;
+    report.followed += survey.followed;
+    report.breaks = std::mem::take(&mut survey.breaks);
+    for k in &survey.kept {
+        if k.sigma < SINGULAR_BELOW {
+            report.breaks.push(format!(
+                "branch from ({}) passes {:.1} mm from a singularity (σ < {SINGULAR_BELOW} m), so the loop's step damps there",
+                format_q(&k.start),
+                k.sigma * 1e3
+            ));
         }
-        // The nearest in travel time, preferring those that stay clear of the singularities
-        // where the loop's step adds damping (and lags).
-        let travel = |q: &[f64]| {
-            JointMove::through(&[self.start.to_vec(), q.to_vec()], &self.move_rates).duration()
+    }
+    // The nearest in travel time, preferring those that stay clear of the singularities
+    // where the loop's step adds damping (and lags).
+    let travel =
+        |q: &[f64]| JointMove::through(&[start.to_vec(), q.to_vec()], move_rates).duration();
+    let mut kept: Vec<(bool, f64, Vec<f64>)> = survey
+        .kept
+        .into_iter()
+        .map(|k| (k.sigma < SINGULAR_BELOW, travel(&k.start), k.start))
+        .collect();
+    kept.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    for (_, _, branch) in kept.iter().take(MOST_FOLLOWED) {
+        let Some(route) = route(follower, start, branch, move_rates) else {
+            report.breaks.push(format!(
+                "branch from ({}): no move there that keeps the collision margin found",
+                format_q(branch)
+            ));
+            continue;
         };
-        let mut kept: Vec<(bool, f64, Vec<f64>)> = survey
-            .kept
-            .into_iter()
-            .map(|k| (k.sigma < SINGULAR_BELOW, travel(&k.start), k.start))
-            .collect();
-        kept.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-        for (_, _, start) in kept.iter().take(MOST_FOLLOWED) {
-            let Some(route) = route(&mut follower, self.start, start, &self.move_rates) else {
-                report.breaks.push(format!(
-                    "branch from ({}): no move there that keeps the collision margin found",
-                    format_q(start)
-                ));
-                continue;
-            };
-            let approach = JointMove::through(&route, &self.move_rates);
-            report.branch_found = true;
-            report.local = false;
-            report.via = approach.has_via();
-            report.duration_s = approach.duration();
-            report.branch_start = Some(start.clone());
-            return Plan {
-                approach: Some(approach),
-                report,
-            };
-        }
-        Plan {
-            approach: None,
+        let approach = JointMove::through(&route, move_rates);
+        report.branch_found = true;
+        report.local = false;
+        report.via = approach.has_via();
+        report.duration_s = approach.duration();
+        report.branch_start = Some(branch.clone());
+        return Plan {
+            approach: Some(approach),
             report,
-        }
+        };
+    }
+    Plan {
+        approach: None,
+        report,
     }
 }
 

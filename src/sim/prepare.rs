@@ -1,7 +1,7 @@
 //! Getting a run ready: the inputs checked, the arm placed at its start, the targets and the
 //! actuators initialised, and the approach planned.
 
-use nalgebra::DVector;
+use nalgebra::{DVector, Vector3};
 
 use super::approach::{self, ApproachMode, PlanReport};
 use super::control::actuation::servo_command;
@@ -9,14 +9,94 @@ use super::control::{clamp_to_ranges, JointLoop, TargetUpdater, UpdateLaw};
 use super::metrics::MetricsAccumulator;
 use super::params::{rate_limits, simulated_duration, tick_count, LoopParams, Posture};
 use super::rehearsal::Rehearsal;
-use super::{ClosedLoop, RateLimits};
+use super::{
+    Actuation, Approach, ClosedLoop, Controller, Monitor, Plant, RateLimits, TaskSample, TaskState,
+    Tasks,
+};
 use crate::drive::{arm_tree, chain_drives, JointDrive};
-use crate::ik::{Kinematics, TaskRows};
+use crate::ik::{Kinematics, Pose, Target, TaskRows};
 use crate::kin::{ArmKinematics, EndEffector};
 use crate::mj::{Data, Model};
-use crate::traj::Trajectory;
+use crate::traj::{GoalMotion, Trajectory};
 use crate::world::{Clearance, Surroundings};
 use crate::Error;
+
+impl<'a> Tasks<'a> {
+    /// The tasks of `traj`, steering `ees`, each relative to its entry of `bases`; with
+    /// `summaries`, each sums up its own figures (with those parameters' tolerances).
+    fn new(
+        traj: &'a Trajectory,
+        (ees, bases): (Vec<EndEffector>, Vec<Option<EndEffector>>),
+        summaries: Option<&LoopParams>,
+    ) -> Tasks<'a> {
+        let n = traj.tasks.len();
+        let each = (traj.tasks.iter().zip(ees.into_iter().zip(bases)))
+            .map(|(task, (ee, base))| TaskState {
+                task,
+                ee,
+                base,
+                measured: Pose::default(),
+                base_measured: None,
+                summary: summaries.map(|p| MetricsAccumulator::new(p.tol, p.rot_tol)),
+            })
+            .collect();
+        let sample = TaskSample {
+            ee: Vector3::zeros(),
+            goal: Vector3::zeros(),
+            error: 0.0,
+            rot_error: None,
+        };
+        Tasks {
+            each,
+            targets: vec![Target::position(Vector3::zeros()); n],
+            motions: vec![GoalMotion::at_rest(Vector3::zeros()); n],
+            samples: vec![sample; n],
+        }
+    }
+}
+
+impl Controller {
+    /// The controller of the chain joints `drives` for `params`: the update on `kin` with the
+    /// task rows `rows`, from the targets `target`, and the joint loop within the rate limits.
+    fn new(
+        model: &Model,
+        params: &LoopParams,
+        drives: &[JointDrive],
+        (mut kin, rows): (ArmKinematics, Vec<TaskRows>),
+        target: DVector<f64>,
+        posture: Option<Posture>,
+    ) -> Result<Controller, Error> {
+        let (n, nv, dt) = (drives.len(), model.nv(), model.timestep());
+        let rates = rate_limits(drives, params)?;
+        let joint_loop = JointLoop::new(
+            params.options,
+            params.effective_bandwidth(dt),
+            dt,
+            drives,
+            model.integrator(),
+        )
+        .limiting(&rates);
+        let task_dim = task_dimension(&mut kin, &rows, params.rotation_weight);
+        let mut updater = TargetUpdater::for_tasks(&params.solver, rows, n);
+        updater.set_task_dimension(task_dim);
+        Ok(Controller {
+            kin,
+            updater,
+            actuation: Actuation {
+                joint_loop,
+                accel: vec![0.0; nv],
+                torque: vec![0.0; nv],
+            },
+            rates,
+            posture,
+            target,
+            bias: vec![0.0; nv],
+            friction: vec![0.0; n],
+            has_friction: drives.iter().any(|d| d.friction.loss > 0.0),
+            near_targets: Vec::new(),
+        })
+    }
+}
 
 impl<'a> ClosedLoop<'a> {
     /// Checks the inputs, places the arm at `start` and initialises the targets and the
@@ -50,9 +130,9 @@ impl<'a> ClosedLoop<'a> {
                 params.duration
             )));
         }
-        let mut kin = ArmKinematics::relative(model, &ees, &bases)?;
-        let tasks = task_rows(traj, &kin);
-        let several = tasks.len() > 1;
+        let kin = ArmKinematics::relative(model, &ees, &bases)?;
+        let rows = task_rows(traj, &kin);
+        let several = rows.len() > 1;
         let mut data = Data::new(model);
         data.qpos_mut().copy_from_slice(start);
         if let Some(home) = model.key("home") {
@@ -65,161 +145,99 @@ impl<'a> ClosedLoop<'a> {
                 data.ctrl_mut()[d.actuator.0] = servo_command(d, target[k], 0.0);
             }
         }
-        let rates = rate_limits(&drives, params)?;
-        let joint_loop = JointLoop::new(
-            params.options,
-            params.effective_bandwidth(dt),
-            dt,
-            &drives,
-            model.integrator(),
-        )
-        .limiting(&rates);
         let warnings_at_start = data.warning_counts();
-        let task_dim = task_dimension(&mut kin, &tasks, params.rotation_weight);
-        let mut updater = TargetUpdater::for_tasks(&params.solver, tasks.clone(), n);
-        updater.set_task_dimension(task_dim);
         let mut clearance = Clearance::new(world, &kin, &drives);
         data.kinematics(); // where the rest of the scene is, for the start pose's overlaps
         let start_overlaps = clearance.ignore_overlaps(&data, target.as_slice());
         // The approach plans one end effector's path in the world; several, or one held
         // relative to another frame, start where they are.
-        let plan = match several || bases.iter().any(Option::is_some) {
-            true => approach::Plan {
-                approach: None,
-                report: PlanReport::direct(),
-            },
-            false => plan_approach(
-                params,
-                &kin,
-                &mut clearance,
-                &data,
-                traj,
-                &rates,
-                target.as_slice(),
-                &drives,
-                posture.as_ref(),
-                updater.task_dimension(),
-            ),
-        };
-        // The move takes whole ticks: the path starts at the first tick after it.
-        let approach_ticks = plan
-            .approach
-            .as_ref()
-            .map_or(0, |m| (m.duration() / dt).ceil() as usize);
-        let lead = approach_ticks as f64 * dt;
-        let mut report = plan.report;
-        if plan.approach.is_some() {
-            report.duration_s = lead;
-        }
-        Ok(ClosedLoop {
-            plan: report,
-            approach: plan.approach,
-            approach_ticks,
-            lead,
-            approach_motion: (DVector::zeros(n), DVector::zeros(n)),
-            clearance,
-            near_targets: Vec::new(),
-            nearest_now: None,
-            blocked_now: None,
-            closest: Vec::new(),
-            start_overlaps,
-            measures: params.avoidance.is_some() && !world.pairs().is_empty(),
-            model,
-            traj,
-            goals: vec![crate::ik::Target::position(nalgebra::Vector3::zeros()); ees.len()],
-            motions: vec![crate::traj::GoalMotion::at_rest(nalgebra::Vector3::zeros()); ees.len()],
-            measured: vec![crate::ik::Pose::default(); ees.len()],
-            samples: vec![
-                super::TaskSample {
-                    ee: nalgebra::Vector3::zeros(),
-                    goal: nalgebra::Vector3::zeros(),
-                    error: 0.0,
-                    rot_error: None,
-                };
-                ees.len()
-            ],
-            task_summaries: match several {
-                true => (0..ees.len())
-                    .map(|_| MetricsAccumulator::new(params.tol, params.rot_tol))
-                    .collect(),
-                false => Vec::new(),
-            },
-            ees,
-            base_measured: vec![None; bases.len()],
-            bases,
-            params,
-            updater,
-            joint_loop,
-            rates,
-            posture,
-            mocap: model.body("goal").and_then(|b| model.mocap_index(b)),
-            target,
-            accel: vec![0.0; model.nv()],
-            torque: vec![0.0; model.nv()],
-            bias: vec![0.0; model.nv()],
-            friction: vec![0.0; n],
-            has_friction: drives.iter().any(|d| d.friction.loss > 0.0),
-            q_now: vec![0.0; n],
-            ctrl_now: vec![0.0; n],
-            force_now: vec![0.0; n],
-            qvel_now: vec![0.0; n],
-            qpos_now: vec![0.0; nq],
-            at_range_now: None,
-            last_held: None,
-            at_force_now: None,
-            summary: MetricsAccumulator::new(params.tol, params.rot_tol),
-            drives,
-            kin,
+        let planned = !several && bases.iter().all(Option::is_none);
+        let tasks = Tasks::new(traj, (ees, bases), several.then_some(params));
+        let control = Controller::new(model, params, &drives, (kin, rows), target, posture)?;
+        let plant = Plant {
             data,
+            drives,
+            q: vec![0.0; n],
+            qvel: vec![0.0; n],
+            ctrl: vec![0.0; n],
+            force: vec![0.0; n],
+            qpos: vec![0.0; nq],
+            goal_marker: model.body("goal").and_then(|b| model.mocap_index(b)),
             warnings_at_start,
-        })
-    }
-}
-
-/// The approach `params` asks for, planned from the chain's `start` (see [`approach`]).
-#[allow(clippy::too_many_arguments)]
-fn plan_approach(
-    params: &LoopParams,
-    kin: &ArmKinematics,
-    clearance: &mut Clearance<'_>,
-    state: &Data<'_>,
-    traj: &Trajectory,
-    rates: &RateLimits,
-    start: &[f64],
-    drives: &[JointDrive],
-    posture: Option<&Posture>,
-    task_dim: usize,
-) -> approach::Plan {
-    if params.approach == ApproachMode::Direct {
-        return approach::Plan {
-            approach: None,
-            report: PlanReport::direct(),
         };
-    }
-    let dt = state.model().timestep();
-    let mut updater = TargetUpdater::new(&params.solver, kin_rows(traj), start.len());
-    updater.set_task_dimension(task_dim);
-    approach::Planning {
-        kin,
-        clearance,
-        state,
-        traj,
-        duration: simulated_duration(params.duration, dt),
-        rotation_weight: params.rotation_weight,
-        rates,
-        move_rates: move_rates(state.model(), rates, drives),
-        start,
-        joint_names: drives.iter().map(|d| d.joint.clone()).collect(),
-        rehearsal: Rehearsal {
-            law: UpdateLaw {
-                posture,
-                ..params.law(rates, dt)
+        let mut run = ClosedLoop {
+            model,
+            params,
+            tasks,
+            control,
+            monitor: Monitor {
+                summary: MetricsAccumulator::new(params.tol, params.rot_tol),
+                clearance,
+                measures: params.avoidance.is_some() && !world.pairs().is_empty(),
+                start_overlaps,
+                nearest_now: None,
+                blocked_now: None,
+                closest: Vec::new(),
+                at_range_now: None,
+                at_force_now: None,
+                last_held: None,
             },
-            updater,
-            ticks: tick_count(params.duration, dt),
-        },
+            approach: Approach {
+                plan: PlanReport::direct(),
+                motion: None,
+                ticks: 0,
+                lead: 0.0,
+                velocity: DVector::zeros(n),
+                acceleration: DVector::zeros(n),
+            },
+            plant,
+        };
+        if planned && params.approach != ApproachMode::Direct {
+            run.plan_approach(traj);
+        }
+        Ok(run)
     }
-    .plan()
+
+    /// Plans the approach the run's parameters ask for, from the targets at the start (see
+    /// [`approach`]): the move onto the path's branch, when one is made, takes whole ticks,
+    /// and the path starts at the first tick after it.
+    fn plan_approach(&mut self, traj: &Trajectory) {
+        let (params, control, plant) = (self.params, &self.control, &self.plant);
+        let dt = self.model.timestep();
+        let start = control.target.as_slice();
+        let mut updater = TargetUpdater::new(&params.solver, kin_rows(traj), start.len());
+        updater.set_task_dimension(control.updater.task_dimension());
+        let plan = approach::Planning {
+            kin: &control.kin,
+            clearance: &mut self.monitor.clearance,
+            state: &plant.data,
+            traj,
+            duration: simulated_duration(params.duration, dt),
+            rotation_weight: params.rotation_weight,
+            rates: &control.rates,
+            move_rates: move_rates(self.model, &control.rates, &plant.drives),
+            start,
+            joint_names: plant.drives.iter().map(|d| d.joint.clone()).collect(),
+            rehearsal: Rehearsal {
+                law: UpdateLaw {
+                    posture: control.posture.as_ref(),
+                    ..params.law(&control.rates, dt)
+                },
+                updater,
+                ticks: tick_count(params.duration, dt),
+            },
+        }
+        .plan();
+        let approach = &mut self.approach;
+        approach.ticks =
+            (plan.approach.as_ref()).map_or(0, |m| (m.duration() / dt).ceil() as usize);
+        approach.lead = approach.ticks as f64 * dt;
+        approach.plan = plan.report;
+        if plan.approach.is_some() {
+            approach.plan.duration_s = approach.lead;
+        }
+        approach.motion = plan.approach;
+    }
 }
 
 /// Share of the acceleration a joint's actuator force range gives it that the approach's

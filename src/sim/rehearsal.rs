@@ -7,7 +7,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::control::{TargetUpdater, UpdateLaw};
+use super::control::{TargetUpdater, TaskGoals, UpdateLaw};
 use crate::ik::{rotation_error, Kinematics};
 use crate::kin::ArmKinematics;
 use crate::traj::Trajectory;
@@ -84,8 +84,10 @@ impl Rehearsal<'_> {
                     &self.law,
                     &mut kin,
                     measured.as_slice(),
-                    std::slice::from_ref(&goal),
-                    std::slice::from_ref(&before),
+                    TaskGoals {
+                        targets: std::slice::from_ref(&goal),
+                        motions: std::slice::from_ref(&before),
+                    },
                     &[],
                     &mut target,
                 )

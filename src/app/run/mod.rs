@@ -12,12 +12,14 @@ use crate::output::summary::{file_name, StageTimes, Summary};
 use crate::output::{self, MetricsCsv};
 use crate::output::{gif::GifSink, mp4::Mp4Writer, sink::FrameSink, sink::PngFrames};
 use crate::render::{frame_the_motion, render_frames, RenderJob, RenderTimes};
-use crate::sim::{self, FrameState, Metrics, Observer, Tick};
+use crate::sim::{self, FrameState, Metrics};
 use crate::{Error, Stop};
 
 mod describe;
+mod observer;
 
 use describe::{joint_axes, model_info, parameter_rows, parameters};
+use observer::RunObserver;
 
 /// What a run produced.
 #[derive(Debug)]
@@ -425,78 +427,6 @@ fn animation(summary: &Summary) -> Option<Animation> {
         }),
         (Some(gif), None) => Some(Animation::Gif(gif.clone())),
         _ => None,
-    }
-}
-
-/// Where a run's ticks and frames go: `metrics.csv` row by row, the thinned plot series, and
-/// the frame states when rendering.
-struct RunObserver {
-    csv: MetricsCsv,
-    plot: PlotSeries,
-    joints: JointSeries,
-    frames: Option<Vec<FrameState>>,
-    /// `-v` and `-q`, for what the plan found.
-    verbose: bool,
-    quiet: bool,
-}
-
-/// Branch breaks `-v` lists before it says how many more there were.
-const BREAKS_LISTED: usize = 8;
-
-impl Observer for RunObserver {
-    fn planned(&mut self, plan: &sim::PlanReport) -> Result<(), Error> {
-        if self.quiet || plan.mode == sim::ApproachMode::Direct {
-            return Ok(());
-        }
-        if !plan.branch_found {
-            eprintln!(
-                "simrun: warning: no branch of the path stays inside the joint ranges and keeps the collision margin ({} start solutions, {} followed); tracking from the start pose{}",
-                plan.solutions,
-                plan.followed,
-                if self.verbose { "" } else { " (-v says where each breaks)" }
-            );
-        }
-        if !self.verbose {
-            return Ok(());
-        }
-        if let Some(why) = &plan.local_break {
-            eprintln!("simrun: approach: the local step's branch breaks {why}");
-        }
-        for why in plan.breaks.iter().take(BREAKS_LISTED) {
-            eprintln!("simrun: approach: {why}");
-        }
-        if plan.breaks.len() > BREAKS_LISTED {
-            eprintln!(
-                "simrun: approach: … and {} more",
-                plan.breaks.len() - BREAKS_LISTED
-            );
-        }
-        match (&plan.branch_start, plan.branch_found) {
-            (Some(q), _) => eprintln!(
-                "simrun: approach: {:.3} s in joint space{} to ({}), then the path",
-                plan.duration_s,
-                if plan.via { " through a via configuration" } else { "" },
-                q.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", ")
-            ),
-            (None, true) => eprintln!(
-                "simrun: approach: the local step's branch stays in range and clear along the whole path; tracking from the start pose"
-            ),
-            (None, false) => {}
-        }
-        Ok(())
-    }
-
-    fn tick(&mut self, tick: &Tick<'_>) -> Result<(), Error> {
-        self.plot.add(tick);
-        self.joints.add(tick);
-        self.csv.row(tick)
-    }
-
-    fn frame(&mut self, frame: FrameState) -> Result<(), Error> {
-        if let Some(frames) = &mut self.frames {
-            frames.push(frame);
-        }
-        Ok(())
     }
 }
 

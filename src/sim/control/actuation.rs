@@ -86,6 +86,16 @@ pub struct JointLoop {
     max_acc: Vec<f64>,
 }
 
+/// What the joints are asked for: the acceleration (all `nv`, chain dofs set) and the torque
+/// `M·accel` that gives it.
+#[derive(Debug, Clone, Copy)]
+pub struct Effort<'a> {
+    /// Joint accelerations (rad/s² or m/s²).
+    pub accel: &'a [f64],
+    /// The torques that give them (N·m or N).
+    pub torque: &'a [f64],
+}
+
 impl JointLoop {
     /// The loop at natural frequency `omega` (rad/s), critically damped, on a model stepping
     /// at `dt` with `integrator`.
@@ -227,19 +237,18 @@ impl JointLoop {
         }
     }
 
-    /// Each chain actuator's input into `ctrl` (all `nu`), given `torque = M·accel` (all `nv`)
-    /// for the `accel` of [`JointLoop::acceleration`].
-    #[allow(clippy::too_many_arguments)]
+    /// Each chain actuator's input into `ctrl` (all `nu`), for the `effort` of
+    /// [`JointLoop::acceleration`].
     pub fn commands(
         &self,
         drives: &[JointDrive],
         state: JointState<'_>,
         target: &[f64],
         update: &TargetUpdate<'_>,
-        accel: &[f64],
-        torque: &[f64],
+        effort: Effort<'_>,
         ctrl: &mut [f64],
     ) {
+        let Effort { accel, torque } = effort;
         for (k, d) in drives.iter().enumerate() {
             let (q, qd) = (state.qpos[d.qpos_adr], state.qvel[d.dof_adr]);
             let tau = torque[d.dof_adr] + self.dt * self.implicit[k] * accel[d.dof_adr];

@@ -24,6 +24,18 @@ pub struct JointMotion<'a> {
     pub acceleration: &'a mut DVector<f64>,
 }
 
+/// The tasks linearised at the targets: what the goals' motion is mapped through.
+pub struct Linearised<'a> {
+    /// The tasks' rows, in the order they are stacked.
+    pub tasks: &'a [TaskRows],
+    /// The targets (rad).
+    pub target: &'a DVector<f64>,
+    /// This tick's reachable ranges, per joint.
+    pub ranges: &'a [(f64, f64)],
+    /// The stacked Jacobian at `target`.
+    pub jacobian: &'a mut DMatrix<f64>,
+}
+
 impl FeedForward {
     /// Buffers for `rows` task rows and `nv` joints.
     pub fn new(rows: usize, nv: usize) -> FeedForward {
@@ -35,25 +47,26 @@ impl FeedForward {
         }
     }
 
-    /// Sets `out` from the goals' `motions` (one per task of `tasks`), through `jacobian`, the
-    /// stacked Jacobian at `target`
-    /// (unscaled in, rotation rows weighted out), each scaled into the rate limits as a whole.
-    /// A joint at an end of this tick's `ranges` that its velocity would take it past is held,
-    /// and the others take over. The velocity is taken half a tick back, as the integrator
-    /// steps. `extra_damping` is the singularity rule's.
-    #[allow(clippy::too_many_arguments)]
+    /// Sets `out` from the goals' `motions` (one per task), through the stacked Jacobian at
+    /// the targets (`at`: unscaled in, rotation rows weighted out), each scaled into the rate
+    /// limits as a whole. A joint at an end of this tick's ranges that its velocity would take
+    /// it past is held, and the others take over. The velocity is taken half a tick back, as
+    /// the integrator steps. `extra_damping` is the singularity rule's.
     pub fn goal_motion(
         &mut self,
         law: &UpdateLaw<'_>,
         kin: &mut dyn Kinematics,
-        tasks: &[TaskRows],
+        at: Linearised<'_>,
         motions: &[GoalMotion],
-        target: &DVector<f64>,
-        ranges: &[(f64, f64)],
-        jacobian: &mut DMatrix<f64>,
         extra_damping: f64,
         out: JointMotion<'_>,
     ) {
+        let Linearised {
+            tasks,
+            target,
+            ranges,
+            jacobian,
+        } = at;
         let JointMotion {
             velocity,
             acceleration,

@@ -26,5 +26,5 @@ pub use avoid::Avoidance;
 pub use options::{LoopOptions, Preset, UnknownPreset, UpdateLaw};
 pub use rates::{clamp_to_ranges, Bound, RateLimits};
 pub use target::{
-    singularity_damping, TargetUpdate, TargetUpdater, SINGULAR_BELOW, SINGULAR_DAMPING,
+    singularity_damping, TargetUpdate, TargetUpdater, TaskGoals, SINGULAR_BELOW, SINGULAR_DAMPING,
 };

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::avoid::{keep_clear, most_violated, StepBox};
-use super::feedforward::{FeedForward, JointMotion};
+use super::feedforward::{FeedForward, JointMotion, Linearised};
 use super::rates::{clamp_to_ranges, limit_step, reachable_ranges, Bound};
 use super::redundancy::{add_nullspace_motion, hold_at_limits, StepSystem};
 use super::UpdateLaw;
@@ -76,6 +76,16 @@ pub struct TargetUpdater {
     poses: Vec<Pose>,
 }
 
+/// What the tasks ask of one update: each task's goal and the goal's motion, in the order the
+/// tasks are stacked.
+#[derive(Debug, Clone, Copy)]
+pub struct TaskGoals<'a> {
+    /// Each task's goal.
+    pub targets: &'a [Target],
+    /// Each goal's position, velocity and acceleration.
+    pub motions: &'a [GoalMotion],
+}
+
 impl TargetUpdater {
     /// An updater for `nv` joints and `rows` task rows (3 for position goals, 6 for poses).
     pub fn new(solver: &SolverOptions, rows: usize, nv: usize) -> TargetUpdater {
@@ -119,26 +129,24 @@ impl TargetUpdater {
         self.task_dim = dim;
     }
 
-    /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward `goals`
-    /// (one per task), moving as `motions` say, with the arm measured at `measured` (rad). Targets stay within
+    /// Moves `target` (joint targets, rad; in: last tick's, out: this tick's) toward the
+    /// `goals` of the tasks, with the arm measured at `measured` (rad). Targets stay within
     /// `kin`'s joint ranges and `law.rates`, and with `law.avoidance` clear of the pairs
     /// `near` (measured at the targets `target` holds on entry); the returned
     /// [`TargetUpdate`] gives their motion, for feed-forward.
-    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         law: &UpdateLaw<'_>,
         kin: &mut dyn Kinematics,
         measured: &[f64],
-        goals: &[Target],
-        motions: &[GoalMotion],
+        goals: TaskGoals<'_>,
         near: &[Proximity],
         target: &mut DVector<f64>,
     ) -> Result<TargetUpdate<'_>, IkError> {
-        debug_assert_eq!(goals.len(), self.tasks.len());
+        debug_assert_eq!(goals.targets.len(), self.tasks.len());
         self.previous.copy_from(target);
         reachable_ranges(kin.limits(), target, law.rates, law.dt, &mut self.ranges);
-        let extra_damping = self.solve(law, kin, measured, goals, target)?;
+        let extra_damping = self.solve(law, kin, measured, goals.targets, target)?;
         // Where the targets would go, and how they would move there: the goal's own velocity
         // and acceleration mapped through the Jacobian at the new targets when they follow the
         // goal (kinematic targets).
@@ -153,11 +161,13 @@ impl TargetUpdater {
             self.feedforward.goal_motion(
                 law,
                 kin,
-                &self.tasks,
-                motions,
-                target,
-                &self.ranges,
-                &mut self.jacobian,
+                Linearised {
+                    tasks: &self.tasks,
+                    target,
+                    ranges: &self.ranges,
+                    jacobian: &mut self.jacobian,
+                },
+                goals.motions,
                 extra_damping,
                 JointMotion {
                     velocity: &mut self.velocity,

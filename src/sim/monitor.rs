@@ -1,0 +1,85 @@
+//! What a run watches and sums up as it goes: the pairs near the simulated arm, its joints
+//! at their range ends, and the summary figures.
+
+use super::metrics::MetricsAccumulator;
+use super::{Plant, RateLimits};
+use crate::drive::JointDrive;
+use crate::mj::GeomId;
+use crate::world::Clearance;
+
+/// How close (rad or m) a joint or its target must be to a range end for the run's status to
+/// call the arm held there.
+const HELD_MARGIN: f64 = 1e-3;
+
+/// What the run watches and sums up: the pairs near the simulated arm, measured on it every
+/// tick, what held it at its joints and actuators, and the summary figures.
+pub(super) struct Monitor<'a> {
+    pub(super) summary: MetricsAccumulator,
+    pub(super) clearance: Clearance<'a>,
+    /// Whether the loop measures its pairs each tick (avoidance on, and the arm has pairs).
+    pub(super) measures: bool,
+    /// The pairs that overlap in the start pose, with their distance then.
+    pub(super) start_overlaps: Vec<([GeomId; 2], f64)>,
+    /// This tick's nearest pair, and the pair that held the step back (geoms, distance).
+    pub(super) nearest_now: Option<([GeomId; 2], f64)>,
+    pub(super) blocked_now: Option<([GeomId; 2], f64)>,
+    /// Each pair that came near: the nearest it came over the run, and when.
+    pub(super) closest: Vec<([GeomId; 2], f64, f64)>,
+    /// The chain joint at its range end, and the chain actuator at its force limit, in the
+    /// latest tick.
+    pub(super) at_range_now: Option<usize>,
+    pub(super) at_force_now: Option<usize>,
+    /// The chain joint last held at its range end, and when (s).
+    pub(super) last_held: Option<(usize, f64)>,
+}
+
+impl Monitor<'_> {
+    /// Measures the pairs near the simulated arm where it is now (every tick, the approach's
+    /// and the last included): what the tick reports, and what the controller keeps clear.
+    pub(super) fn measure(&mut self, plant: &Plant<'_>, rates: &RateLimits, t: f64) {
+        if !self.measures {
+            self.nearest_now = None;
+            return;
+        }
+        // What the arm can reach before its joints stop from their speeds: each joint
+        // braking at its acceleration limit takes |q̇|/a_max.
+        let horizon = (plant.qvel.iter().zip(&rates.acceleration))
+            .map(|(v, a)| v.abs() / a)
+            .fold(0.0, f64::max);
+        let near = self
+            .clearance
+            .measure_moving(&plant.data, &plant.q, &plant.qvel, horizon);
+        self.nearest_now = near.first().map(|p| (p.geoms, p.distance));
+        for p in near {
+            match self.closest.iter_mut().find(|c| c.0 == p.geoms) {
+                Some(c) if p.distance < c.1 => (c.1, c.2) = (p.distance, t),
+                Some(_) => {}
+                None => self.closest.push((p.geoms, p.distance, t)),
+            }
+        }
+    }
+
+    /// Notes the chain joints at their range ends, or whose targets are held there.
+    pub(super) fn note_ranges(&mut self, plant: &Plant<'_>, target: &[f64], t: f64) {
+        // A limit is hit when a joint reaches its range, or when the controller had to hold
+        // its target at the range's end (the servo then keeps the joint a hair inside).
+        let at_range = |(d, (q, t)): (&JointDrive, (&f64, &f64))| {
+            d.range.is_some_and(|(lo, hi)| {
+                *q <= lo + 1e-6 || *q >= hi - 1e-6 || *t <= lo + 1e-9 || *t >= hi - 1e-9
+            })
+        };
+        let joints = || plant.drives.iter().zip(plant.q.iter().zip(target));
+        self.summary.hit_joint_limit |= joints().any(at_range);
+        // Held at a range end: the joint or its target within a milliradian (or a
+        // millimetre) of it, where the soft joint limit and the braking before it keep them.
+        let held = |(d, (q, t)): (&JointDrive, (&f64, &f64))| {
+            d.range.is_some_and(|(lo, hi)| {
+                q.min(*t) <= lo + HELD_MARGIN || q.max(*t) >= hi - HELD_MARGIN
+            })
+        };
+        self.at_range_now = joints().position(held);
+        if let Some(k) = self.at_range_now {
+            self.last_held = Some((k, t));
+        }
+    }
+}
