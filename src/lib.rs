@@ -36,14 +36,29 @@
 //! - [`limits`]: the range of every numeric option.
 //! - [`mj`]: the safe wrapper over MuJoCo and headless GL (the only `unsafe` code).
 //!
-//! ```no_run
-//! use simrun::mj::{Data, Model};
-//! let model = Model::from_xml_string(simrun::arm::BUILTIN_MODEL, "ur5e.xml")?;
-//! let mut data = Data::new(&model);
-//! data.reset_to_key(model.key("home").unwrap());
-//! data.forward();
-//! let ee = data.body_pos(model.body("wrist_3_link").unwrap());
-//! println!("end effector at {ee:?}");
+//! A closed loop from Rust: the built-in UR5e's wrist sent to the built-in fixed goal from the
+//! trajectory's start, two seconds of simulated time, every tick kept.
+//!
+//! ```
+//! use simrun::arm::BUILTIN_MODEL;
+//! use simrun::kin::EndEffector;
+//! use simrun::mj::Model;
+//! use simrun::sim::{simulate, LoopParams, Status};
+//! use simrun::traj::Trajectory;
+//!
+//! let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?;
+//! let wrist = EndEffector::find(&model, "wrist_3_link", None)?;
+//! let fixed = Trajectory::find("fixed")?;
+//! let params = LoopParams {
+//!     duration: 2.0,
+//!     ..LoopParams::default()
+//! };
+//! let run = simulate(&model, &fixed, wrist, fixed.start.as_deref().unwrap(), &params)?;
+//! // Measured on the simulated arm after the last step.
+//! assert_eq!(run.metrics.status, Status::Reached);
+//! assert!(run.metrics.final_error < 1e-4, "{} m off", run.metrics.final_error);
+//! // 2 s at the model's 2 ms timestep, and the state at the end.
+//! assert_eq!(run.ticks.len(), 1001);
 //! # Ok::<(), simrun::Error>(())
 //! ```
 #![deny(unsafe_code)]
@@ -164,24 +179,6 @@ fn plural(kind: &str) -> String {
 }
 
 impl Error {
-    /// Process exit code: 2 for bad input, 3 for a missing system capability (GL, ffmpeg for
-    /// `--mp4`, a library/header mismatch), 4 for output failures, 5 for a diverging simulation,
-    /// 6 for a merged sweep with cells missing, 130 when interrupted.
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            Error::Config(_)
-            | Error::Ik(_)
-            | Error::Model(_)
-            | Error::Trajectory(_)
-            | Error::NotFound { .. } => 2,
-            Error::Gl(_) | Error::Setup(_) => 3,
-            Error::Output(_) => 4,
-            Error::Unstable(_) => 5,
-            Error::Incomplete(_) => 6,
-            Error::Interrupted(_) => 130,
-        }
-    }
-
     /// An output that cannot be written: the path and the reason, once.
     pub fn output(path: &std::path::Path, e: impl std::fmt::Display) -> Error {
         Error::Output(format!("cannot write {}: {e}", path.display()))

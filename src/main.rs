@@ -47,7 +47,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("simrun: {e}");
-            ExitCode::from(e.exit_code() as u8)
+            ExitCode::from(simrun::app::exit_code(&e))
         }
     }
 }

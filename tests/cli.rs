@@ -57,10 +57,8 @@ fn concurrent_runs_get_folders_of_their_own() {
     let dir = workdir();
     let children: Vec<_> = (0..4)
         .map(|_| {
-            std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+            common::command(dir.path())
                 .args(["--no-render", "-q", "--duration", "0.1"])
-                .current_dir(dir.path())
-                .env_remove("MUJOCO_GL")
                 .stdout(std::process::Stdio::piped())
                 .stderr(std::process::Stdio::piped())
                 .spawn()

@@ -228,9 +228,8 @@ fn a_full_disk_is_an_error_that_leaves_no_partial_file() {
 fn sigint_and_sigterm_while_rendering_stop_promptly_and_keep_finished_frames() {
     for signal in ["-INT", "-TERM"] {
         let dir = workdir();
-        let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+        let child = common::command(dir.path())
             .args(["--traj", "circle", "--out", "run"])
-            .current_dir(dir.path())
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
             .spawn()
@@ -316,9 +315,8 @@ fn ctrl_c_to_the_process_group_during_an_mp4_run_keeps_the_frames() {
     for (encoder, path, wanted) in cases {
         let what = format!("{encoder}, {wanted} frames");
         let dir = workdir();
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+        let mut child = common::command(dir.path())
             .args(["--traj", "circle", "--mp4", "--out", "run"])
-            .current_dir(dir.path())
             .env("PATH", path)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
@@ -712,10 +710,8 @@ fn an_output_folder_that_is_not_writable_is_a_clear_error() {
 
 /// Runs simrun with `args` and samples its resident memory (KiB) every 50 ms until it exits.
 fn resident_samples(dir: &std::path::Path, args: &[&str]) -> Vec<u64> {
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+    let mut child = common::command(dir)
         .args(args)
-        .current_dir(dir)
-        .env_remove("MUJOCO_GL")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -783,11 +779,10 @@ fn a_ten_minute_simulated_run_keeps_memory_flat() {
     );
     // Keeping every tick cost ~450 bytes per tick: 68 MB over the second half of this run.
     assert!(growth < 4096, "resident memory grew {growth} KiB");
-    let rows = std::fs::read_to_string(dir.path().join("long/metrics.csv"))
-        .unwrap()
-        .lines()
-        .count();
-    assert_eq!(rows, 300_002, "header + 300,001 ticks");
+    let rows = common::MetricsTable::read(&dir.path().join("long"))
+        .rows
+        .len();
+    assert_eq!(rows, 300_001, "a row per tick, 300,001 ticks");
 }
 
 #[test]
@@ -839,9 +834,8 @@ fn sigint_and_sigterm_stop_a_long_solve_with_its_finished_lines() {
         .collect();
     std::fs::write(dir.path().join("targets.csv"), targets).unwrap();
     for signal in ["-INT", "-TERM"] {
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+        let mut child = common::command(dir.path())
             .args(["solve", "--targets", "targets.csv"])
-            .current_dir(dir.path())
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()

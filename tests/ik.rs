@@ -319,10 +319,7 @@ fn closed_loop_runs_with_each_solver_and_with_pose_targets() {
             ],
         );
         assert_success(&out, solver);
-        let s: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.path().join(solver).join("summary.json")).unwrap(),
-        )
-        .unwrap();
+        let s: serde_json::Value = common::summary(&dir.path().join(solver));
         let rms = s["metrics"]["rms_error_after_1s"].as_f64().unwrap() * 1e3;
         assert!(rms <= bound_mm, "{solver}: circle RMS {rms} mm");
         assert_eq!(s["parameters"]["solver"], solver);
@@ -341,28 +338,12 @@ fn closed_loop_runs_with_each_solver_and_with_pose_targets() {
         ],
     );
     assert_success(&out, "--quat");
-    let csv = std::fs::read_to_string(dir.path().join("pose/metrics.csv")).unwrap();
-    assert!(csv
-        .lines()
-        .next()
-        .unwrap()
-        .ends_with(",error,rot_error,clearance"));
-    let last: Vec<f64> = csv
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .map(|v| v.parse().unwrap())
-        .collect();
-    let column = |name: &str| {
-        csv.lines()
-            .next()
-            .unwrap()
-            .split(',')
-            .position(|h| h == name)
-            .unwrap()
-    };
-    let (error, rot_error) = (last[column("error")], last[column("rot_error")]);
+    let table = common::MetricsTable::read(&dir.path().join("pose"));
+    assert!(table
+        .header
+        .ends_with(&["error", "rot_error", "clearance"].map(String::from)));
+    let last = table.last();
+    let (error, rot_error) = (last["error"], last["rot_error"]);
     assert!(
         error < 1e-3 && rot_error < 1e-2,
         "final position {error} m, rotation {rot_error} rad"

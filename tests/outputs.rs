@@ -107,8 +107,7 @@ fn gif_is_small_real_time_and_faithful_and_mp4_and_plot_are_written() {
         .filter(|p| p[2] > 200 && p[0] < 60 && p[1] < 60)
         .count();
     assert!(red > 2000 && blue > 500, "red {red}, blue {blue} pixels");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = common::summary(&run);
     assert_eq!(summary["mp4"], "circle.mp4");
     assert!(std::fs::read_dir(&run).unwrap().all(|e| !e
         .unwrap()
@@ -334,9 +333,7 @@ fn counts_agree_with_what_was_written_when_the_duration_is_not_a_whole_tick() {
         .unwrap()
         .count();
     assert_eq!(frames, 60);
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("run/summary.json")).unwrap())
-            .unwrap();
+    let summary: serde_json::Value = common::summary(&dir.path().join("run"));
     assert_eq!(summary["frames"], 60);
     assert!((summary["parameters"]["duration_s"].as_f64().unwrap() - 1.0).abs() < 1e-12);
     let (canvases, delays, _, _) = gif_canvases(&dir.path().join("run/circle.gif"));
@@ -475,9 +472,7 @@ fn the_report_names_where_each_value_came_from_and_links_only_files_beside_it() 
             "{link} does not exist"
         );
     }
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("run/summary.json")).unwrap())
-            .unwrap();
+    let summary: serde_json::Value = common::summary(&dir.path().join("run"));
     assert!(summary["wall_time"]["report_s"].as_f64().unwrap() > 0.0);
 
     let out = simrun(

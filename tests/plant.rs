@@ -7,34 +7,11 @@ use crate::common;
 
 use std::path::Path;
 
-use common::{assert_success, repo, simrun, workdir};
+use common::{assert_success, repo, simrun, summary, workdir, MetricsTable};
 use simrun::mj::{Data, GeomId, GeomShape, Model};
 
 /// The collision margin the runs keep by default (m).
 const MARGIN: f64 = 0.005;
-
-/// `summary.json` of the run in `dir`.
-fn summary(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
-    serde_json::from_str(&text).expect("summary.json is JSON")
-}
-
-/// Each row of metrics.csv in `dir`: its time and joint positions (the q columns).
-fn logged_q(dir: &Path) -> Vec<(f64, Vec<f64>)> {
-    let text = std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics.csv");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
-    let q_cols: Vec<usize> = (header.iter().enumerate())
-        .filter(|(_, h)| h.starts_with('q') && h[1..].parse::<usize>().is_ok())
-        .map(|(i, _)| i)
-        .collect();
-    lines
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            (v[0], q_cols.iter().map(|&i| v[i]).collect())
-        })
-        .collect()
-}
 
 /// What MuJoCo's collision says of a run, over every logged tick.
 #[derive(Debug)]
@@ -58,7 +35,7 @@ struct Judged {
 fn judge(model_path: &Path, dir: &Path) -> Judged {
     let mut model = Model::from_xml_path(model_path).expect("the scene loads");
     model.set_geom_margins(0.05);
-    let rows = logged_q(dir);
+    let rows = MetricsTable::read(dir).times_and_q();
     let mut data = Data::new(&model);
     assert_eq!(
         rows[0].1.len(),
@@ -346,15 +323,7 @@ fn a_shoulder_too_weak_for_gravity_holds_the_arm_back_and_names_its_actuator() {
         "{line}"
     );
     // The logged forces: the shoulder's reaches its range and never passes it.
-    let text = std::fs::read_to_string(dir.path().join("weak/metrics.csv")).unwrap();
-    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-    let col = header
-        .iter()
-        .position(|h| *h == "force1")
-        .expect("a force column per joint");
-    let forces: Vec<f64> = (text.lines().skip(1))
-        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
-        .collect();
+    let forces = MetricsTable::read(&dir.path().join("weak")).column("force1");
     let widest = forces.iter().fold(0.0f64, |m, f| m.max(f.abs()));
     assert!(
         (30.0 - 1e-6..=30.0 + 1e-9).contains(&widest),

@@ -109,8 +109,7 @@ fn circle_run_writes_frames_gif_metrics_and_summary() {
     assert!(rms <= 2e-3, "RMS from metrics.csv {rms}");
 
     // summary.json agrees with metrics.csv and reports the stages.
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = common::summary(&run);
     let reported = summary["metrics"]["rms_error_after_1s"].as_f64().unwrap();
     assert!((reported - rms).abs() < 1e-12);
     assert_eq!(summary["parameters"]["controller"], "default");
@@ -178,9 +177,7 @@ fn one_two_and_three_gl_contexts_write_the_same_frames_gif_and_mp4() {
             out.to_str().unwrap(),
         ];
         assert_success(&simrun(dir.path(), &args), &format!("{threads} contexts"));
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-                .unwrap();
+        let summary: serde_json::Value = common::summary(&out);
         assert_eq!(
             summary["parameters"]["render_threads"],
             threads.parse::<u64>().unwrap()
@@ -222,9 +219,7 @@ fn aa_none_draws_without_multisampling() {
             out.to_str().unwrap(),
         ];
         assert_success(&simrun(dir.path(), &args), aa);
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-                .unwrap();
+        let summary: serde_json::Value = common::summary(&out);
         let samples = if aa == "none" { 0 } else { 2 };
         assert_eq!(summary["parameters"]["multisamples"], samples, "{aa}");
         frames.push(decode_png(&out.join("frames/00000.png")));
@@ -260,8 +255,7 @@ fn without_a_gpu_the_run_says_software_and_require_gpu_refuses() {
         out.to_str().unwrap(),
     ];
     assert_success(&simrun(dir.path(), &args), "plain run");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = common::summary(&out);
     let renderer = summary["parameters"]["gl_renderer"]
         .as_str()
         .unwrap()

@@ -91,10 +91,7 @@ fn a_cell_equals_a_single_run_with_the_same_parameters() {
         args.extend_from_slice(run_opts);
         assert_success(&simrun(dir.path(), &args), "single run");
         let cell = &rows(&dir.path().join("s"))[0];
-        let single: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.path().join("r/summary.json")).unwrap(),
-        )
-        .unwrap();
+        let single = common::summary(&dir.path().join("r"));
         for key in [
             "final_error",
             "rms_error_after_1s",
@@ -369,9 +366,8 @@ fn an_interrupted_sweep_keeps_finished_rows_and_resumes() {
         "--out",
         "s",
     ];
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_simrun"))
+    let child = common::command(dir.path())
         .args(args)
-        .current_dir(dir.path())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -575,10 +571,7 @@ fn a_rendered_cells_report_gives_the_command_that_repeats_it() {
         args.extend(["--no-render", "--out", &out_dir, "-q"]);
         let again = simrun(dir.path(), &args);
         assert_success(&again, command);
-        let summary: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(dir.path().join(&out_dir).join("summary.json")).unwrap(),
-        )
-        .unwrap();
+        let summary = common::summary(&dir.path().join(&out_dir));
         // The same loop, bit for bit.
         for metric in ["final_error", "rms_error_after_1s", "max_error_after_1s"] {
             assert_eq!(

@@ -428,10 +428,7 @@ fn the_two_arm_run_writes_each_tasks_figures_and_columns() {
         ],
     );
     common::assert_success(&out, "two-arm run");
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("two/summary.json")).unwrap(),
-    )
-    .unwrap();
+    let summary: serde_json::Value = common::summary(&dir.path().join("two"));
     let tasks = summary["tasks"].as_array().expect("tasks in summary.json");
     assert_eq!(tasks.len(), 2);
     assert_eq!(tasks[1]["name"], "right/attachment_site");
@@ -819,10 +816,7 @@ fn one_relative_task_is_described_and_planned_as_relative() {
     common::assert_success(&out, "one relative task");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("no branch"), "{stderr}");
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("held/summary.json")).unwrap(),
-    )
-    .unwrap();
+    let summary: serde_json::Value = common::summary(&dir.path().join("held"));
     let p = &summary["parameters"];
     assert!(
         p["path"].is_null() && p["body"].is_null() && p["site"].is_null(),

@@ -10,8 +10,6 @@ use crate::kin::ArmKinematics;
 use crate::output::report::{self as page, CompareRow};
 use crate::{Error, Stop};
 
-/// The solvers compared, in the order of the panels.
-const SOLVERS: [SolverKind; 3] = [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd];
 /// Each solve is repeated for at least this long, so its time is not one clock tick.
 const TIMING: Duration = Duration::from_millis(50);
 
@@ -86,7 +84,8 @@ fn solve_each(
 ) -> Result<Vec<CompareRow>, Error> {
     let mut kin = ArmKinematics::new(&arm.model, arm.ee)?;
     let mut rows = Vec::new();
-    for kind in SOLVERS {
+    // Every solver, in the order of the panels.
+    for kind in SolverKind::ALL {
         let solver = SolverOptions::for_static_ik(kind).build();
         let solve = |kin: &mut ArmKinematics| {
             ik::solve_until(kin, solver.as_ref(), target, start, opts, stop).map_err(Error::from)

@@ -44,6 +44,24 @@ pub fn execute(cli: &Cli, ctx: &Context) -> Result<(), Error> {
     }
 }
 
+/// The process's exit code for `error`: 2 for bad input, 3 for a missing system capability
+/// (GL, ffmpeg for `--mp4`, a library/header mismatch), 4 for output failures, 5 for a
+/// diverging simulation, 6 for a merged sweep with cells missing, 130 when interrupted.
+pub fn exit_code(error: &Error) -> u8 {
+    match error {
+        Error::Config(_)
+        | Error::Ik(_)
+        | Error::Model(_)
+        | Error::Trajectory(_)
+        | Error::NotFound { .. } => 2,
+        Error::Gl(_) | Error::Setup(_) => 3,
+        Error::Output(_) => 4,
+        Error::Unstable(_) => 5,
+        Error::Incomplete(_) => 6,
+        Error::Interrupted(_) => 130,
+    }
+}
+
 /// This process's command line, for a report to show how to repeat it; `MUJOCO_GL` in front
 /// when it chose the backend.
 fn invocation(mujoco_gl: Option<&str>) -> String {

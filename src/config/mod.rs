@@ -366,10 +366,16 @@ mod tests {
     #[test]
     fn sizes() {
         assert_eq!(parse_size("640x480").unwrap(), (640, 480));
-        assert!(parse_size("0x480").is_err());
-        assert!(parse_size("100000x100000").is_err());
-        assert!(parse_size("640").is_err());
-        assert!(parse_size("-1x5").is_err());
+        let why = |text: &str| parse_size(text).unwrap_err().to_string();
+        for text in ["0x480", "100000x100000"] {
+            assert!(
+                why(text).contains("each side must be 1 to 4096 pixels"),
+                "{text}"
+            );
+        }
+        for text in ["640", "-1x5"] {
+            assert!(why(text).contains("must look like 640x480"), "{text}");
+        }
     }
 
     #[test]
@@ -378,9 +384,10 @@ mod tests {
             parse_vec3("--goal", "0.4, 0.2,0.5").unwrap(),
             [0.4, 0.2, 0.5]
         );
-        assert!(parse_vec3("--goal", "1,2").is_err());
-        assert!(parse_vec3("--goal", "1,nan,2").is_err());
-        assert!(parse_vec3("--goal", "1,inf,2").is_err());
-        assert!(parse_vec3("--goal", "1,a,2").is_err());
+        let why = |text: &str| parse_vec3("--goal", text).unwrap_err().to_string();
+        assert!(why("1,2").contains("--goal needs three comma-separated numbers"));
+        assert!(why("1,nan,2").contains("--goal must be a finite number, got nan"));
+        assert!(why("1,inf,2").contains("--goal must be a finite number, got inf"));
+        assert!(why("1,a,2").contains("\"a\" is not a number"));
     }
 }

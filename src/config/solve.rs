@@ -248,6 +248,9 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("zero length"), "{e}");
-        assert!(parse_targets("# nothing\n", "t.csv").is_err());
+        let e = parse_targets("# nothing\n", "t.csv")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "t.csv: no targets");
     }
 }

@@ -35,8 +35,8 @@ impl Gd {
 }
 
 impl Solver for Gd {
-    fn name(&self) -> &'static str {
-        "gd"
+    fn kind(&self) -> super::SolverKind {
+        super::SolverKind::Gd
     }
 
     fn converges_fast(&self) -> bool {

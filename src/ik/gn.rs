@@ -41,8 +41,8 @@ impl Gn {
 }
 
 impl Solver for Gn {
-    fn name(&self) -> &'static str {
-        "gn"
+    fn kind(&self) -> super::SolverKind {
+        super::SolverKind::Gn
     }
 
     fn step(

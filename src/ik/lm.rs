@@ -41,8 +41,8 @@ impl Lm {
 }
 
 impl Solver for Lm {
-    fn name(&self) -> &'static str {
-        "lm"
+    fn kind(&self) -> super::SolverKind {
+        super::SolverKind::Lm
     }
 
     fn step(

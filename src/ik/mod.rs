@@ -43,8 +43,13 @@ pub enum IkError {
 
 /// One update rule: `Δq` from `J` and `e`.
 pub trait Solver: Send + Sync {
+    /// Which solver it is.
+    fn kind(&self) -> SolverKind;
+
     /// Short name: `lm`, `gn` or `gd`.
-    fn name(&self) -> &'static str;
+    fn name(&self) -> &'static str {
+        self.kind().name()
+    }
 
     /// Whether the steps converge fast (superlinearly) near a solution, so that an attempt
     /// whose residual creeps is heading for a local minimum and is better restarted.
@@ -77,26 +82,41 @@ pub enum SolverKind {
     Gd,
 }
 
+/// Every solver's name (what users type) and what `--help` says of it, in the order `--help`
+/// lists them: the one table of them.
+const SOLVER_TABLE: [(SolverKind, &str, &str); 3] = [
+    (
+        SolverKind::Lm,
+        "lm",
+        "Levenberg-Marquardt (damped least squares)",
+    ),
+    (SolverKind::Gn, "gn", "Gauss-Newton (pseudo-inverse)"),
+    (
+        SolverKind::Gd,
+        "gd",
+        "gradient descent (Jacobian transpose)",
+    ),
+];
+
 impl SolverKind {
     /// Every solver, in the order `--help` lists them.
-    pub const ALL: [SolverKind; 3] = [SolverKind::Lm, SolverKind::Gn, SolverKind::Gd];
+    pub const ALL: [SolverKind; 3] = [SOLVER_TABLE[0].0, SOLVER_TABLE[1].0, SOLVER_TABLE[2].0];
+
+    /// Its row of the table.
+    fn row(self) -> &'static (SolverKind, &'static str, &'static str) {
+        (SOLVER_TABLE.iter())
+            .find(|row| row.0 == self)
+            .expect("every solver has a row")
+    }
 
     /// What `--help` says of the solver.
     pub fn help(self) -> &'static str {
-        match self {
-            SolverKind::Lm => "Levenberg-Marquardt (damped least squares)",
-            SolverKind::Gn => "Gauss-Newton (pseudo-inverse)",
-            SolverKind::Gd => "gradient descent (Jacobian transpose)",
-        }
+        self.row().2
     }
 
     /// The name users type: `lm`, `gn` or `gd`.
     pub fn name(self) -> &'static str {
-        match self {
-            SolverKind::Lm => "lm",
-            SolverKind::Gn => "gn",
-            SolverKind::Gd => "gd",
-        }
+        self.row().1
     }
 }
 
@@ -112,7 +132,10 @@ impl std::str::FromStr for SolverKind {
         SolverKind::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| IkError::Invalid(format!("unknown solver {s:?} (lm, gn, gd)")))
+            .ok_or_else(|| {
+                let names: Vec<&str> = SolverKind::ALL.iter().map(|k| k.name()).collect();
+                IkError::Invalid(format!("unknown solver {s:?} ({})", names.join(", ")))
+            })
     }
 }
 
@@ -154,7 +177,11 @@ impl SolverOptions {
             })),
             (SolverKind::Gd, None) => Ok(SolverOptions::Gd(GdOptions { step_size })),
             (kind, Some(_)) => Err(IkError::Invalid(format!(
-                "--damping applies to the lm solver only, not {kind} (Gauss-Newton with damping is Levenberg-Marquardt: use --solver lm)"
+                "--damping applies to the lm solver only, not {kind} ({}: use --solver lm)",
+                match kind {
+                    SolverKind::Gd => "gradient descent takes a step size, no damping",
+                    _ => "Gauss-Newton with damping is Levenberg-Marquardt",
+                }
             ))),
         }
     }
@@ -504,10 +531,15 @@ mod tests {
             Some(LmOptions::default().damping)
         );
         for kind in [SolverKind::Gn, SolverKind::Gd] {
-            assert!(SolverOptions::new(kind, 0.5, Some(0.1)).is_err());
+            let lm_only = format!("--damping applies to the lm solver only, not {kind}");
+            let e = SolverOptions::new(kind, 0.5, Some(0.1))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&lm_only), "{e}");
             let o = SolverOptions::new(kind, 0.25, None).unwrap();
             assert_eq!((o.kind(), o.step_size(), o.damping()), (kind, 0.25, None));
-            assert!(o.with_damping(0.1).is_err());
+            let e = o.with_damping(0.1).unwrap_err().to_string();
+            assert!(e.contains(&lm_only), "{e}");
         }
         let lm = SolverOptions::default()
             .with_step_size(0.1)
@@ -522,8 +554,12 @@ mod tests {
         assert!((q.angle()).abs() < 1e-12);
         let q = quaternion_wxyz([0.0, 0.0, 0.0, 1.0]).unwrap(); // 180° about z
         assert!((q.angle() - std::f64::consts::PI).abs() < 1e-12);
-        assert!(quaternion_wxyz([0.0; 4]).is_err());
-        assert!(quaternion_wxyz([f64::NAN, 0.0, 0.0, 1.0]).is_err());
+        let e = quaternion_wxyz([0.0; 4]).unwrap_err().to_string();
+        assert!(e.contains("zero length"), "{e}");
+        let e = quaternion_wxyz([f64::NAN, 0.0, 0.0, 1.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("non-finite"), "{e}");
     }
 
     #[test]

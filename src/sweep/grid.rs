@@ -280,7 +280,8 @@ mod tests {
     #[test]
     fn every_list_is_checked_by_its_bounds() {
         let step = &PARAMS[param("step-size").unwrap()];
-        assert!(step.parse_list("0.5,3").is_err());
+        let e = step.parse_list("0.5,3").unwrap_err().to_string();
+        assert!(e.contains("--step-size must be at most 2, got 3"), "{e}");
         let upd = &PARAMS[param("updates-per-tick").unwrap()];
         assert!(upd
             .parse_list("1.5")
@@ -293,7 +294,8 @@ mod tests {
             vec![Value::Absent, Value::Number(0.01)]
         );
         let solver = &PARAMS[param("solver").unwrap()];
-        assert!(solver.parse_list("lm,xx").is_err());
+        let e = solver.parse_list("lm,xx").unwrap_err().to_string();
+        assert!(e.contains("unknown solver \"xx\" (lm, gn, gd)"), "{e}");
     }
 
     #[test]
@@ -377,7 +379,11 @@ mod tests {
             assert!(seen.iter().all(|&x| x == 1), "{n} shards");
         }
         for bad in ["5/4", "4/4", "0/0", "-1/4", "1", "a/b", "1/2/3"] {
-            assert!(Shard::parse(bad).is_err(), "{bad}");
+            let e = Shard::parse(bad).unwrap_err().to_string();
+            assert!(
+                e.contains("--shard must be K/N with 0 ≤ K < N"),
+                "{bad}: {e}"
+            );
         }
     }
 
@@ -405,11 +411,19 @@ mod tests {
         ]))
         .unwrap();
         assert_eq!(s, Some(Shard { index: 2, count: 4 }));
-        assert!(Shard::from_slurm(env(&[
+        let e = Shard::from_slurm(env(&[
             ("SLURM_ARRAY_TASK_ID", "4"),
-            ("SLURM_ARRAY_TASK_COUNT", "4")
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
         ]))
-        .is_err());
-        assert!(Shard::from_slurm(env(&[("SLURM_ARRAY_TASK_ID", "1")])).is_err());
+        .unwrap_err()
+        .to_string();
+        assert_eq!(e, "Slurm array task 4 (min 0) is not one of 4 tasks");
+        let e = Shard::from_slurm(env(&[("SLURM_ARRAY_TASK_ID", "1")]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("SLURM_ARRAY_TASK_COUNT=\"\" is not a task number"),
+            "{e}"
+        );
     }
 }

@@ -591,6 +591,11 @@ mod tests {
         let damping = &PARAMS[param("damping").unwrap()];
         let e = damping.parse_list("0.1,0.1").unwrap_err().to_string();
         assert!(e.contains("--damping lists 0.1 twice"), "{e}");
-        assert!(damping.parse_list("0.1:0.2:3,0.15").is_err());
+        // A range's value listed again.
+        let e = damping
+            .parse_list("0.1:0.2:3,0.15")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--damping lists 0.15 twice"), "{e}");
     }
 }

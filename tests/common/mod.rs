@@ -28,6 +28,16 @@ pub fn menagerie_scene() -> PathBuf {
     shared_reference("menagerie_ur5e/scene_blog_era_mj22.xml")
 }
 
+/// The one way the tests start the binary: `simrun` in `cwd`, without the caller's
+/// `MUJOCO_GL`, with backtraces on (a panic then shows where).
+pub fn command(cwd: &Path) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_simrun"));
+    cmd.current_dir(cwd)
+        .env_remove("MUJOCO_GL")
+        .env("RUST_BACKTRACE", "1");
+    cmd
+}
+
 /// Runs the real binary with `args` in `cwd`.
 pub fn simrun(cwd: &Path, args: &[&str]) -> Output {
     simrun_env(cwd, args, &[])
@@ -35,15 +45,83 @@ pub fn simrun(cwd: &Path, args: &[&str]) -> Output {
 
 /// Runs the real binary with `args` and extra environment variables.
 pub fn simrun_env(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_simrun"));
-    cmd.args(args)
-        .current_dir(cwd)
-        .env_remove("MUJOCO_GL")
-        .env("RUST_BACKTRACE", "1");
+    let mut cmd = command(cwd);
+    cmd.args(args);
     for (k, v) in env {
         cmd.env(k, v);
     }
     cmd.output().expect("simrun runs")
+}
+
+/// `summary.json` of the run folder `dir`.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{} is not JSON: {e}", path.display()))
+}
+
+/// `metrics.csv` of a run folder: its columns' names and one row of numbers per tick.
+pub struct MetricsTable {
+    /// The columns' names, in order.
+    pub header: Vec<String>,
+    /// One row per tick (and the final state), every value parsed.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl MetricsTable {
+    /// `metrics.csv` of the run folder `dir`.
+    pub fn read(dir: &Path) -> MetricsTable {
+        let path = dir.join("metrics.csv");
+        let text =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut lines = text.lines();
+        let header: Vec<String> = (lines.next().expect("metrics.csv has a header"))
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| {
+                let row: Vec<f64> = l.split(',').map(|v| v.parse().unwrap()).collect();
+                assert_eq!(row.len(), header.len(), "a row of metrics.csv: {l}");
+                row
+            })
+            .collect();
+        MetricsTable { header, rows }
+    }
+
+    /// The column named `name`'s index.
+    pub fn index(&self, name: &str) -> usize {
+        (self.header.iter().position(|h| h == name))
+            .unwrap_or_else(|| panic!("metrics.csv has no column {name}: {:?}", self.header))
+    }
+
+    /// The column named `name`, every row's.
+    pub fn column(&self, name: &str) -> Vec<f64> {
+        let i = self.index(name);
+        self.rows.iter().map(|r| r[i]).collect()
+    }
+
+    /// The last row, by column name.
+    pub fn last(&self) -> std::collections::HashMap<String, f64> {
+        let last = self.rows.last().expect("metrics.csv has rows");
+        self.header
+            .iter()
+            .cloned()
+            .zip(last.iter().copied())
+            .collect()
+    }
+
+    /// Each row's time and joint positions (the `q0`, `q1`, … columns).
+    pub fn times_and_q(&self) -> Vec<(f64, Vec<f64>)> {
+        let q: Vec<usize> = (self.header.iter().enumerate())
+            .filter(|(_, h)| h.starts_with('q') && h[1..].parse::<usize>().is_ok())
+            .map(|(i, _)| i)
+            .collect();
+        let t = self.index("t");
+        (self.rows.iter())
+            .map(|r| (r[t], q.iter().map(|&i| r[i]).collect()))
+            .collect()
+    }
 }
 
 /// Panics with the command's output unless it succeeded.

@@ -5,28 +5,9 @@ use crate::common;
 
 use std::path::Path;
 
-use common::{assert_success, repo, simrun, workdir};
+use common::{assert_success, repo, simrun, summary, workdir, MetricsTable};
 
-/// `summary.json` of the run in `dir`.
-fn summary(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
-    serde_json::from_str(&text).expect("summary.json is JSON")
-}
-
-/// The last row of `metrics.csv` in `dir`, by column name.
-fn last_row(dir: &Path) -> std::collections::HashMap<String, f64> {
-    let text = std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics.csv");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let last = lines.last().unwrap();
-    header
-        .iter()
-        .zip(last.split(','))
-        .map(|(h, v)| (h.to_string(), v.parse().unwrap()))
-        .collect()
-}
-
-/// Item 1: on a model other than the built-in one, `--goal` and `--quat` are world
+/// On a model other than the built-in one, `--goal` and `--quat` are world
 /// coordinates; only the built-in named path is placed, and the summary says where to.
 #[test]
 fn a_goal_given_on_the_command_line_is_world_coordinates_on_every_model() {
@@ -61,7 +42,7 @@ fn a_goal_given_on_the_command_line_is_world_coordinates_on_every_model() {
         "{}",
         s["parameters"]
     );
-    let row = last_row(&dir.path().join("given"));
+    let row = MetricsTable::read(&dir.path().join("given")).last();
     let reached = [row["ee_x"], row["ee_y"], row["ee_z"]];
     for (got, want) in reached.iter().zip([0.3, 0.2, 0.6]) {
         assert!(
@@ -101,7 +82,7 @@ fn a_goal_given_on_the_command_line_is_world_coordinates_on_every_model() {
     );
 }
 
-/// Item 12: `parameters.body` names the body only when the body was steered.
+/// `parameters.body` names the body only when the body was steered.
 #[test]
 fn the_summary_names_the_site_that_was_steered_not_the_default_body() {
     let dir = workdir();
@@ -124,7 +105,7 @@ fn the_summary_names_the_site_that_was_steered_not_the_default_body() {
     assert_eq!(p["site"], "attachment_site");
 }
 
-/// Item 2: `--goal-at Q --quat` solves the pose — at the position of Q, turned to `--quat` —
+/// `--goal-at Q --quat` solves the pose — at the position of Q, turned to `--quat` —
 /// in `--json`, `--all-solutions` and `--compare` alike.
 #[test]
 fn goal_at_with_quat_solves_the_pose() {
@@ -183,7 +164,7 @@ fn refused(cwd: &Path, args: &[&str]) -> String {
     stderr
 }
 
-/// Item 5: a bandwidth above what the model's timestep holds is refused, not clamped.
+/// A bandwidth above what the model's timestep holds is refused, not clamped.
 #[test]
 fn a_bandwidth_the_timestep_cannot_hold_is_refused_not_clamped() {
     let dir = workdir();
@@ -212,7 +193,7 @@ fn a_bandwidth_the_timestep_cannot_hold_is_refused_not_clamped() {
     );
 }
 
-/// Item 8: a trajectory file's numbers meet the same ranges as the flags, and the message
+/// A trajectory file's numbers meet the same ranges as the flags, and the message
 /// names the limit with the number written compactly.
 #[test]
 fn trajectory_files_meet_the_flags_ranges() {
@@ -247,7 +228,7 @@ fn trajectory_files_meet_the_flags_ranges() {
     }
 }
 
-/// Item 9: `--max-iters` caps an attempt, its continuation included.
+/// `--max-iters` caps an attempt, its continuation included.
 #[test]
 fn max_iters_is_a_cap() {
     let dir = workdir();
@@ -302,7 +283,7 @@ fn run_status(args: &[&str]) -> serde_json::Value {
     summary(&dir.path().join("r"))["metrics"].clone()
 }
 
-/// Item 4: reached, on the way, unreachable and held back are told apart, the holder named;
+/// Reached, on the way, unreachable and held back are told apart, the holder named;
 /// for a pose goal the time to tolerance counts the orientation too.
 #[test]
 fn the_status_tells_slow_from_unreachable_from_held_back() {
@@ -366,7 +347,7 @@ fn render_links(page: &str) -> Vec<(String, String)> {
         .collect()
 }
 
-/// Item 3: a rendered cell is found by its key, so a grid changed between runs into the same
+/// A rendered cell is found by its key, so a grid changed between runs into the same
 /// folder links each row to its own cell's rendering; what no longer matches is dropped.
 #[test]
 fn a_sweep_report_links_each_row_to_its_own_rendering_after_the_grid_changes() {
@@ -432,7 +413,7 @@ fn a_sweep_report_links_each_row_to_its_own_rendering_after_the_grid_changes() {
     );
 }
 
-/// Item 10: a shard refuses `--render` (and `--contact-sheet`), naming `merge`, and `sweep
+/// A shard refuses `--render` (and `--contact-sheet`), naming `merge`, and `sweep
 /// merge` renders the best cell, tiles the sheet and writes the report.
 #[test]
 fn sweep_merge_renders_the_best_cell_and_the_sheet_of_a_sharded_sweep() {
@@ -482,7 +463,7 @@ fn sweep_merge_renders_the_best_cell_and_the_sheet_of_a_sharded_sweep() {
     assert!(page.contains("contact-sheet.gif"));
 }
 
-/// Item 7: the measured joints keep the speed and acceleration limits within 2%; the summary
+/// The measured joints keep the speed and acceleration limits within 2%; the summary
 /// reports their maxima beside the limits (finite differences of `metrics.csv`'s q, which now
 /// also has the targets), and `limit_ticks.acceleration` counts only ticks where the
 /// acceleration limit bound.
@@ -511,22 +492,15 @@ fn the_measured_joint_speeds_are_reported_beside_the_limits() {
         "cruising at the speed limit is not an acceleration limit: {pan}"
     );
     // The measured maxima, recomputed from metrics.csv.
-    let text = std::fs::read_to_string(dir.path().join("r/metrics.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert!(
-        header.contains(&"target0") && header.contains(&"target5"),
-        "{header:?}"
-    );
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
-    let q0 = header.iter().position(|h| *h == "q0").unwrap();
+    let table = MetricsTable::read(&dir.path().join("r"));
+    table.index("target0");
+    table.index("target5");
+    let (t, q0) = (table.column("t"), table.column("q0"));
     let mut fastest = 0.0f64;
-    for w in rows.windows(2) {
-        let h = w[1][0] - w[0][0];
+    for k in 1..t.len() {
+        let h = t[k] - t[k - 1];
         if h > 0.0 {
-            fastest = fastest.max(((w[1][q0] - w[0][q0]) / h).abs());
+            fastest = fastest.max(((q0[k] - q0[k - 1]) / h).abs());
         }
     }
     let reported = m["measured_max_joint_vel"][0].as_f64().unwrap();
@@ -564,11 +538,11 @@ fn final_q(args: &[&str]) -> Vec<f64> {
     let dir = workdir();
     let all = [args, &["--no-render", "--no-report", "--out", "r"]].concat();
     assert_success(&simrun(dir.path(), &all), &format!("{args:?}"));
-    let row = last_row(&dir.path().join("r"));
+    let row = MetricsTable::read(&dir.path().join("r")).last();
     (0..6).map(|k| row[&format!("q{k}")]).collect()
 }
 
-/// Item 6: the posture gain acts (three gains, three postures, the stronger pull ending
+/// The posture gain acts (three gains, three postures, the stronger pull ending
 /// nearer home), and a full-turn joint is pulled toward home's nearest equivalent angle.
 #[test]
 fn the_posture_gain_acts_and_full_turn_joints_take_the_nearest_way_home() {
