@@ -56,8 +56,8 @@ impl ModelSource {
     /// Loads the model.
     pub fn load(&self) -> Result<Model, Error> {
         match self {
-            ModelSource::Builtin => Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml"),
-            ModelSource::File(path) => Model::from_xml_path(path),
+            ModelSource::Builtin => Ok(Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml")?),
+            ModelSource::File(path) => Ok(Model::from_xml_path(path)?),
         }
     }
 
@@ -435,30 +435,7 @@ impl Arm {
                 return Ok((turned, Some(note)));
             }
         }
-        // The arm's own workspace: where its end effector gets inside the ranges, clear.
-        let mut sampler = kin.clone();
-        let limits = kin.limits().to_vec();
-        let mut reachable: Vec<Vector3<f64>> = Vec::new();
-        for k in 0..WORKSPACE_SAMPLES {
-            let q: Vec<f64> = (limits.iter().enumerate())
-                .map(|(j, &(lo, hi))| {
-                    let f = (0.5 + 0.618_033_988_75 * (k as f64 + 1.0) * (1.0 + 0.414 * j as f64))
-                        .fract();
-                    let (lo, hi) = match lo.is_finite() && hi.is_finite() {
-                        true => (lo, hi),
-                        false => (-std::f64::consts::PI, std::f64::consts::PI),
-                    };
-                    lo + (hi - lo) * f
-                })
-                .collect();
-            let clear = clearance
-                .measure(&data, &q)
-                .first()
-                .is_none_or(|p| p.distance >= 0.0);
-            if clear {
-                reachable.push(sampler.pose(&q).position);
-            }
-        }
+        let mut reachable = workspace(&kin, &mut clearance, &data);
         let anchor = placed.first().path().map_or(placement.to, GoalPath::anchor);
         reachable.sort_by(|a, b| (a - anchor).norm().total_cmp(&(b - anchor).norm()));
         for size in FIT_SIZES {
@@ -490,6 +467,40 @@ impl Arm {
         }
         Ok((placement, None))
     }
+}
+
+/// The arm's own workspace: where its end effector gets inside the ranges, clear of the
+/// world ([`WORKSPACE_SAMPLES`] configurations, spread over the ranges by a low-discrepancy
+/// sequence).
+fn workspace(
+    kin: &ArmKinematics,
+    clearance: &mut Clearance<'_>,
+    data: &Data<'_>,
+) -> Vec<Vector3<f64>> {
+    let mut sampler = kin.clone();
+    let limits = kin.limits().to_vec();
+    let mut reachable: Vec<Vector3<f64>> = Vec::new();
+    for k in 0..WORKSPACE_SAMPLES {
+        let q: Vec<f64> = (limits.iter().enumerate())
+            .map(|(j, &(lo, hi))| {
+                let f =
+                    (0.5 + 0.618_033_988_75 * (k as f64 + 1.0) * (1.0 + 0.414 * j as f64)).fract();
+                let (lo, hi) = match lo.is_finite() && hi.is_finite() {
+                    true => (lo, hi),
+                    false => (-std::f64::consts::PI, std::f64::consts::PI),
+                };
+                lo + (hi - lo) * f
+            })
+            .collect();
+        let clear = clearance
+            .measure(data, &q)
+            .first()
+            .is_none_or(|p| p.distance >= 0.0);
+        if clear {
+            reachable.push(sampler.pose(&q).position);
+        }
+    }
+    reachable
 }
 
 /// The built-in UR5e's first joint anchor and end effector (`wrist_3_link`) at its `home`

@@ -5,15 +5,21 @@
 
 use std::path::PathBuf;
 
+mod solve;
+mod sweep;
+pub use solve::SolveArgs;
+use solve::SOLVE_EXAMPLES;
+use sweep::SWEEP_EXAMPLES;
+pub use sweep::{RenderWhich, SweepArgs, SweepCommand, SweepLists};
+
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, ValueEnum};
 
-use crate::ik::{LmOptions, SolveOptions, SolverKind, SolverOptions};
+use crate::ik::{LmOptions, SolverKind, SolverOptions};
 use crate::limits;
 use crate::sim::{
     ApproachMode, LoopParams, Posture, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL,
 };
-use crate::sweep::PARAMS;
 
 /// `--solver`: the names and help of [`SolverKind`], parsed by its `FromStr`.
 fn solver_parser() -> impl TypedValueParser<Value = SolverKind> {
@@ -174,144 +180,6 @@ pub enum Command {
     Sweep(SweepArgs),
 }
 
-const SWEEP_EXAMPLES: &str = "\
-Values are lists (0.01,0.05,0.15) or ranges: START:STOP:N for N linearly spaced values,
-START:STOP:logN for N log-spaced ones (0.01:1:log10). The grid is the product of all lists.
-Re-running into the same --out skips cells already done.
-
-Examples:
-  simrun sweep --damping 0.01,0.05,0.15,0.5,1 --step-size 0.1,0.25,0.5,1 --traj fixed,circle
-  simrun sweep --damping 0.01:1:log10 --step-size 0.5 --solver lm,gn,gd --out out/solvers
-  simrun sweep --damping 0.01,0.1 --step-size 0.5,1 --out out/big --shard 0/4   # one slice
-  simrun sweep merge out/big                                                    # join the slices";
-
-/// `simrun sweep`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct SweepArgs {
-    /// `merge DIR` joins the shards of a sweep run as a job array.
-    #[command(subcommand)]
-    pub command: Option<SweepCommand>,
-
-    /// The swept parameters' lists, one flag per row of the sweep's table.
-    #[command(flatten)]
-    pub lists: SweepLists,
-
-    /// Worker threads [default: all cores].
-    #[arg(long, value_name = "N", value_parser = whole::<usize>(limits::JOBS))]
-    pub jobs: Option<usize>,
-
-    /// Run only slice K of N (0-based) [default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT when set].
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<String>,
-
-    /// Sweep folder; re-running into it resumes.
-    #[arg(long, default_value = "out/sweep", value_name = "DIR")]
-    pub out: PathBuf,
-
-    /// Afterwards, render the best cell of each trajectory (best) or every cell (all) as a GIF run; with --shard, give it to `simrun sweep merge` instead.
-    #[arg(long, value_enum, value_name = "WHICH")]
-    pub render: Option<RenderWhich>,
-
-    /// Afterwards, tile small animations of all cells (at most 64) into DIR/contact-sheet.gif, labelled with their parameters; with --shard, give it to `simrun sweep merge` instead.
-    #[arg(long)]
-    pub contact_sheet: bool,
-
-    /// Write no DIR/report.html.
-    #[arg(long)]
-    pub no_report: bool,
-
-    /// Model and end effector.
-    #[command(flatten)]
-    pub arm: ArmArgs,
-}
-
-/// The list given for each swept parameter, by its name in [`PARAMS`]; parameters
-/// without a flag are absent. The flags are made from the table, so a new swept parameter
-/// needs no change here.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct SweepLists {
-    /// `(parameter name, list text)` for each flag given.
-    pub given: Vec<(&'static str, String)>,
-}
-
-impl clap::FromArgMatches for SweepLists {
-    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
-        let given = PARAMS
-            .iter()
-            .filter_map(|p| m.get_one::<String>(p.name).map(|v| (p.name, v.clone())))
-            .collect();
-        Ok(SweepLists { given })
-    }
-
-    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
-        *self = SweepLists::from_arg_matches(m)?;
-        Ok(())
-    }
-}
-
-impl clap::Args for SweepLists {
-    fn augment_args(cmd: clap::Command) -> clap::Command {
-        PARAMS.iter().fold(cmd, |cmd, p| {
-            cmd.arg(
-                clap::Arg::new(p.name)
-                    .long(p.name)
-                    .value_name("LIST")
-                    .allow_hyphen_values(true)
-                    .help(format!("{} [default: {}]", p.help, p.default_text())),
-            )
-        })
-    }
-
-    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
-        Self::augment_args(cmd)
-    }
-}
-
-/// `simrun sweep merge`.
-#[derive(Debug, Clone, clap::Subcommand)]
-pub enum SweepCommand {
-    /// Join DIR/parts/*.csv into DIR/sweep.csv, heatmaps and table; report missing or duplicate cells.
-    Merge {
-        /// The sweep folder the shards wrote into.
-        dir: PathBuf,
-
-        /// Afterwards, render the best cell of each trajectory (best) or every cell (all) as a GIF run.
-        #[arg(long, value_enum, value_name = "WHICH")]
-        render: Option<RenderWhich>,
-
-        /// Afterwards, tile small animations of all cells (at most 64) into DIR/contact-sheet.gif.
-        #[arg(long)]
-        contact_sheet: bool,
-
-        /// Write no DIR/report.html.
-        #[arg(long)]
-        no_report: bool,
-    },
-}
-
-/// `--render`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum RenderWhich {
-    /// The best cell of each trajectory (lowest RMS error after 1 s).
-    Best,
-    /// Every cell.
-    All,
-}
-
-const SOLVE_EXAMPLES: &str = "\
-Quaternions are w,x,y,z (scalar first). A target beyond reach prints converged: false with the
-closest pose found and still exits 0.
-
-Examples:
-  simrun solve --goal 0.4,0.1,0.5
-  simrun solve --goal 0.4,0.1,0.5 --quat 0,1,0,0 --solver lm --json
-  simrun solve --goal 0.4,0.1,0.5 --init 0,-1.57,1.57,0,0,0 --max-iters 500 --tol 1e-6
-  simrun solve --targets targets.csv --seed 3   # CSV lines x,y,z[,qw,qx,qy,qz]
-  simrun solve --goal 0.49,0.13,0.59 --png solved.png   # start and solved pose, side by side
-  simrun solve --compare                        # LM, GN, GD on the blog's case: out/solve-compare/
-  simrun solve --compare --goal-at 4.712389,-1.570796,1.570796,4.712389,4.712389,0
-                                                # the goal at the blog's test coordinate";
-
 /// Which model and end effector.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ArmArgs {
@@ -326,115 +194,6 @@ pub struct ArmArgs {
     /// End-effector site instead of a body (e.g. attachment_site).
     #[arg(long, value_name = "NAME")]
     pub site: Option<String>,
-}
-
-/// `simrun solve`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct SolveArgs {
-    /// Goal position in metres (world frame).
-    #[arg(
-        long,
-        value_name = "X,Y,Z",
-        allow_hyphen_values = true,
-        required_unless_present_any = ["targets", "compare", "goal_at"],
-        conflicts_with_all = ["targets", "goal_at"]
-    )]
-    pub goal: Option<String>,
-
-    /// Goal position: where the end effector is at these joint angles (rad), e.g. the blog's test coordinate 4.712389,-1.570796,1.570796,4.712389,4.712389,0.
-    #[arg(
-        long,
-        value_name = "Q1,Q2,...",
-        allow_hyphen_values = true,
-        conflicts_with = "targets"
-    )]
-    pub goal_at: Option<String>,
-
-    /// Goal orientation as a quaternion w,x,y,z (scalar first), with --goal or --goal-at; omit for a position-only goal.
-    #[arg(long, value_name = "W,X,Y,Z", allow_hyphen_values = true)]
-    pub quat: Option<String>,
-
-    /// Many targets: a CSV file with x,y,z[,qw,qx,qy,qz] per line; prints one JSON object per line.
-    #[arg(long, value_name = "FILE")]
-    pub targets: Option<PathBuf>,
-
-    /// Solver.
-    #[arg(long, value_parser = solver_parser(), default_value_t = SolverKind::Lm)]
-    pub solver: SolverKind,
-
-    /// Start configuration, one angle per joint (rad) [default: the model's home keyframe, else zeros].
-    #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true)]
-    pub init: Option<String>,
-
-    /// Iterations per attempt.
-    #[arg(long, default_value_t = SolveOptions::default().max_iters, value_name = "N",
-          value_parser = whole::<usize>(limits::MAX_ITERS))]
-    pub max_iters: usize,
-
-    /// Tolerance on position (m) and orientation (rad) error.
-    #[arg(long, default_value_t = SolveOptions::default().tol, value_name = "T")]
-    pub tol: f64,
-
-    /// Restarts from random configurations when an attempt stalls.
-    #[arg(long, default_value_t = SolveOptions::default().restarts, value_name = "N",
-          value_parser = whole::<usize>(limits::RESTARTS))]
-    pub restarts: usize,
-
-    /// Seed for the restarts: the same seed gives bit-identical results.
-    #[arg(long, default_value_t = 0, value_name = "S", value_parser = whole::<u64>(limits::SEED))]
-    pub seed: u64,
-
-    /// Wall-time budget per target in milliseconds (results then depend on machine speed).
-    #[arg(long, value_name = "MS")]
-    pub budget_ms: Option<f64>,
-
-    /// Fraction of each step applied.
-    #[arg(long, default_value_t = SolverOptions::for_static_ik(SolverKind::Lm).step_size(), value_name = "S")]
-    pub step_size: f64,
-
-    /// LM damping (help from the code's default).
-    #[arg(long, value_name = "LAMBDA", help = format!(
-        "Levenberg-Marquardt damping λ, raised automatically after rejected steps; lm only (Gauss-Newton with damping is Levenberg-Marquardt) [default: {:e}]",
-        static_lm_damping()
-    ))]
-    pub damping: Option<f64>,
-
-    /// Metres per radian when weighing orientation error against position error.
-    #[arg(long, default_value_t = SolveOptions::default().rotation_weight, value_name = "M")]
-    pub rotation_weight: f64,
-
-    /// Print one JSON object with qpos, iterations, error, converged.
-    #[arg(long)]
-    pub json: bool,
-
-    /// Every solution, in closed form, for an arm with the UR geometry (pose goals only).
-    #[arg(long)]
-    pub all_solutions: bool,
-
-    /// Draw the start pose and the solved pose side by side, the goal marked and the final
-    /// error written on the picture, into this PNG file (one --goal; it must not exist yet).
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["targets", "all_solutions"])]
-    pub png: Option<PathBuf>,
-
-    /// Run LM, GN and GD from the same start (q = 0 unless --init) to the same goal, one attempt each with its defaults, and write a figure with a panel per solver, a table and report.html into --out [default goal: the blog's (0.49, 0.13, 0.59) on wrist_3_link].
-    #[arg(long, conflicts_with_all = ["targets", "all_solutions", "png", "solver", "damping", "step_size", "restarts", "budget_ms", "json"])]
-    pub compare: bool,
-
-    /// Folder --compare writes [default: out/solve-compare, or out/solve-compare-2, … if taken].
-    #[arg(long, value_name = "DIR", requires = "compare")]
-    pub out: Option<PathBuf>,
-
-    /// Allow --compare to write into a non-empty --out folder, replacing files of the same names.
-    #[arg(long, requires = "compare")]
-    pub overwrite: bool,
-
-    /// Write no report.html for --compare.
-    #[arg(long, requires = "compare")]
-    pub no_report: bool,
-
-    /// Model and end effector.
-    #[command(flatten)]
-    pub arm: ArmArgs,
 }
 
 /// Options of a closed-loop run.

@@ -178,6 +178,17 @@ fn plural(kind: &str) -> String {
     }
 }
 
+impl From<mj::Error> for Error {
+    fn from(e: mj::Error) -> Error {
+        match e {
+            mj::Error::Model(why) => Error::Model(why),
+            mj::Error::Gl(why) => Error::Gl(why),
+            mj::Error::Setup(why) => Error::Setup(why),
+            mj::Error::Invalid(why) => Error::Config(why),
+        }
+    }
+}
+
 impl Error {
     /// An output that cannot be written: the path and the reason, once.
     pub fn output(path: &std::path::Path, e: impl std::fmt::Display) -> Error {

@@ -162,6 +162,26 @@ pub struct SolveReport {
     pub threads: usize,
 }
 
+/// Every solution of `target` in closed form on the UR arm `closed`, as printed lines.
+fn every_solution(
+    kin: &mut ArmKinematics,
+    closed: &ur::UrArm,
+    target: &Target,
+    json: bool,
+) -> Result<String, Error> {
+    let Some(orientation) = target.orientation else {
+        return Err(Error::Config(
+            "--all-solutions needs pose goals: give --quat (or seven values a line)".into(),
+        ));
+    };
+    let pose = ik::Pose {
+        position: target.position,
+        orientation,
+    };
+    let (solutions, singular) = ur::all_solutions(kin, closed, &pose);
+    Ok(all_solutions_text(&solutions, singular, json))
+}
+
 /// Solves `targets` for `arm` with `cfg`'s solver and options and writes one result per
 /// target to `out`, in the targets' order, using every core when there are many; flushes
 /// `out` at the end.
@@ -182,30 +202,18 @@ pub fn solve_all(
         .max(1);
     let write_err = |e: std::io::Error| Error::Output(format!("cannot write to stdout: {e}"));
     // --all-solutions: the closed form, for a chain with the UR geometry only.
-    let closed_form = if cfg.all_solutions {
-        let mut probe = kin.clone();
-        Some(ur::UrArm::recognise(&mut probe).map_err(|why| {
+    let closed_form = match cfg.all_solutions {
+        true => Some(ur::UrArm::recognise(&mut kin.clone()).map_err(|why| {
             Error::Config(format!(
                 "--all-solutions needs an arm with the UR geometry (six hinges, axes 2-4 parallel, axes 5 and 6 meeting): {why}"
             ))
-        })?)
-    } else {
-        None
+        })?),
+        false => None,
     };
     // One target's printed lines.
     let solve_one = |kin: &mut ArmKinematics, target: &Target| -> Result<String, Error> {
         if let Some(closed) = &closed_form {
-            let Some(orientation) = target.orientation else {
-                return Err(Error::Config(
-                    "--all-solutions needs pose goals: give --quat (or seven values a line)".into(),
-                ));
-            };
-            let pose = ik::Pose {
-                position: target.position,
-                orientation,
-            };
-            let (solutions, singular) = ur::all_solutions(kin, closed, &pose);
-            return Ok(all_solutions_text(&solutions, singular, cfg.json));
+            return every_solution(kin, closed, target, cfg.json);
         }
         let solution = ik::solve_until(kin, solver.as_ref(), target, &start, &cfg.options, stop)?;
         Ok(if cfg.json {

@@ -86,33 +86,9 @@ impl Provenance {
 impl RunConfig {
     /// Validates `cli`. `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
     pub fn from_cli(cli: &RunArgs, mujoco_gl: Option<&str>) -> Result<RunConfig, Error> {
-        let defaults = LoopParams::default();
-        let step_size = limits::STEP_SIZE.check(cli.step_size)?;
-        let damping = cli.damping.map(|d| limits::DAMPING.check(d)).transpose()?;
-        let solver = SolverOptions::new(cli.solver, step_size, damping)
-            .map_err(|e| Error::Config(e.to_string()))?;
-        let tol = limits::TOL.check(cli.tol)?;
-        let rot_tol = limits::ROT_TOL.check(cli.rot_tol)?;
-        let updates_per_tick = limits::UPDATES_PER_TICK.check_whole(cli.updates_per_tick as f64)?;
+        let mut params = loop_params(cli)?;
         let (width, height) = parse_size(&cli.size)?;
-        let fps = limits::FPS.check(cli.fps)?;
-        let camera = CameraSpec {
-            name: cli.camera.clone(),
-            azimuth: cli.azimuth.map(|v| limits::AZIMUTH.check(v)).transpose()?,
-            elevation: cli
-                .elevation
-                .map(|v| limits::ELEVATION.check(v))
-                .transpose()?,
-            distance: cli
-                .distance
-                .map(|v| limits::DISTANCE.check(v))
-                .transpose()?,
-            lookat: cli
-                .lookat
-                .as_deref()
-                .map(|v| parse_point("--lookat", v))
-                .transpose()?,
-        };
+        let camera = camera_spec(cli)?;
         if cli.mp4 && !cli.no_render {
             find_program("ffmpeg").ok_or_else(|| {
                 Error::Setup(
@@ -120,47 +96,11 @@ impl RunConfig {
                 )
             })?;
         }
-        let mut trajectory = Trajectory::find(&cli.traj)?;
-        if trajectory.names_frames() {
-            let steering = [
-                (Flag::Site, "--site"),
-                (Flag::Body, "--body"),
-                (Flag::Goal, "--goal"),
-                (Flag::Quat, "--quat"),
-            ];
-            if let Some((_, flag)) = steering.iter().find(|(f, _)| cli.given.contains(f)) {
-                return Err(Error::Config(format!(
-                    "{flag} is for a trajectory of one end effector; {} names each task's frame and path in its [[task]] tables",
-                    trajectory.name
-                )));
-            }
-        }
-        if let Some(goal) = &cli.goal {
-            trajectory.set_fixed_goal(parse_point("--goal", goal)?)?;
-        }
-        if let Some(q) = &cli.quat {
-            trajectory.set_orientation(parse_quat("--quat", q)?);
-        }
-        let rotation_weight = limits::ROTATION_WEIGHT.check(cli.rotation_weight)?;
-        if cli.max_joint_step.is_some() {
-            return Err(Error::Config(
-                "--max-joint-step was replaced by --max-joint-vel (rad/s; the step per tick times the rate of ticks)".into(),
-            ));
-        }
-        let max_joint_vel = cli
-            .max_joint_vel
-            .as_deref()
-            .map(|v| per_joint("--max-joint-vel", v, limits::MAX_JOINT_VEL))
-            .transpose()?;
-        let max_joint_acc = cli
-            .max_joint_acc
-            .as_deref()
-            .map(|v| per_joint("--max-joint-acc", v, limits::MAX_JOINT_ACC))
-            .transpose()?;
+        let trajectory = trajectory(cli)?;
         let posture_gain = limits::POSTURE_GAIN.check(cli.posture_gain)?;
-        let duration = match cli.duration {
+        params.duration = match cli.duration {
             Some(d) => limits::DURATION.check(d)?,
-            None => trajectory.duration.unwrap_or(defaults.duration),
+            None => trajectory.duration.unwrap_or(params.duration),
         };
         let gl = gl_request(cli.gl, mujoco_gl)?;
         let render_threads = match cli.render_threads {
@@ -171,29 +111,7 @@ impl RunConfig {
             trajectory,
             arm: arm_spec(&cli.arm)?,
             posture: cli.posture.then_some(posture_gain),
-            params: LoopParams {
-                options: cli.controller.options(),
-                solver,
-                rotation_weight,
-                max_joint_vel,
-                max_joint_acc,
-                posture: None,
-                tol,
-                rot_tol,
-                updates_per_tick,
-                duration,
-                fps,
-                bandwidth: limits::BANDWIDTH.check(cli.bandwidth)?,
-                avoidance: if cli.no_collision {
-                    None
-                } else {
-                    Some(Avoidance {
-                        margin: limits::COLLISION_MARGIN.check(cli.collision_margin)?,
-                        gain: limits::COLLISION_GAIN.check(cli.collision_gain)?,
-                    })
-                },
-                approach: cli.approach,
-            },
+            params,
             width,
             height,
             mp4: cli.mp4,
@@ -216,6 +134,97 @@ impl RunConfig {
             },
         })
     }
+}
+
+/// The closed loop's parameters from a run's flags, each checked against its range; the
+/// duration is the default's until the trajectory is known.
+fn loop_params(cli: &RunArgs) -> Result<LoopParams, Error> {
+    let step_size = limits::STEP_SIZE.check(cli.step_size)?;
+    let damping = cli.damping.map(|d| limits::DAMPING.check(d)).transpose()?;
+    let solver = SolverOptions::new(cli.solver, step_size, damping)
+        .map_err(|e| Error::Config(e.to_string()))?;
+    let tol = limits::TOL.check(cli.tol)?;
+    let rot_tol = limits::ROT_TOL.check(cli.rot_tol)?;
+    let updates_per_tick = limits::UPDATES_PER_TICK.check_whole(cli.updates_per_tick as f64)?;
+    let fps = limits::FPS.check(cli.fps)?;
+    let rotation_weight = limits::ROTATION_WEIGHT.check(cli.rotation_weight)?;
+    if cli.max_joint_step.is_some() {
+        return Err(Error::Config(
+            "--max-joint-step was replaced by --max-joint-vel (rad/s; the step per tick times the rate of ticks)".into(),
+        ));
+    }
+    let max_joint_vel = (cli.max_joint_vel.as_deref())
+        .map(|v| per_joint("--max-joint-vel", v, limits::MAX_JOINT_VEL))
+        .transpose()?;
+    let max_joint_acc = (cli.max_joint_acc.as_deref())
+        .map(|v| per_joint("--max-joint-acc", v, limits::MAX_JOINT_ACC))
+        .transpose()?;
+    Ok(LoopParams {
+        options: cli.controller.options(),
+        solver,
+        rotation_weight,
+        max_joint_vel,
+        max_joint_acc,
+        posture: None,
+        tol,
+        rot_tol,
+        updates_per_tick,
+        duration: LoopParams::default().duration,
+        fps,
+        bandwidth: limits::BANDWIDTH.check(cli.bandwidth)?,
+        avoidance: match cli.no_collision {
+            true => None,
+            false => Some(Avoidance {
+                margin: limits::COLLISION_MARGIN.check(cli.collision_margin)?,
+                gain: limits::COLLISION_GAIN.check(cli.collision_gain)?,
+            }),
+        },
+        approach: cli.approach,
+    })
+}
+
+/// The camera a run's flags ask for, each value checked against its range.
+fn camera_spec(cli: &RunArgs) -> Result<CameraSpec, Error> {
+    Ok(CameraSpec {
+        name: cli.camera.clone(),
+        azimuth: cli.azimuth.map(|v| limits::AZIMUTH.check(v)).transpose()?,
+        elevation: (cli.elevation)
+            .map(|v| limits::ELEVATION.check(v))
+            .transpose()?,
+        distance: (cli.distance)
+            .map(|v| limits::DISTANCE.check(v))
+            .transpose()?,
+        lookat: (cli.lookat.as_deref())
+            .map(|v| parse_point("--lookat", v))
+            .transpose()?,
+    })
+}
+
+/// The trajectory `--traj` names, with `--goal` and `--quat` applied; a trajectory whose
+/// tasks name their frames refuses the flags that steer one end effector.
+fn trajectory(cli: &RunArgs) -> Result<Trajectory, Error> {
+    let mut trajectory = Trajectory::find(&cli.traj)?;
+    if trajectory.names_frames() {
+        let steering = [
+            (Flag::Site, "--site"),
+            (Flag::Body, "--body"),
+            (Flag::Goal, "--goal"),
+            (Flag::Quat, "--quat"),
+        ];
+        if let Some((_, flag)) = steering.iter().find(|(f, _)| cli.given.contains(f)) {
+            return Err(Error::Config(format!(
+                "{flag} is for a trajectory of one end effector; {} names each task's frame and path in its [[task]] tables",
+                trajectory.name
+            )));
+        }
+    }
+    if let Some(goal) = &cli.goal {
+        trajectory.set_fixed_goal(parse_point("--goal", goal)?)?;
+    }
+    if let Some(q) = &cli.quat {
+        trajectory.set_orientation(parse_quat("--quat", q)?);
+    }
+    Ok(trajectory)
 }
 
 /// The GL backend from `--gl`, else from the `MUJOCO_GL` variable's value, else auto.

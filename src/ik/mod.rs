@@ -9,6 +9,7 @@
 
 mod gd;
 mod gn;
+mod kinematics;
 mod lm;
 mod solve;
 pub mod ur;
@@ -17,10 +18,9 @@ use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 
 pub use gd::{Gd, GdOptions};
 pub use gn::{Gn, GnOptions};
+pub use kinematics::{Kinematics, Pose};
 pub use lm::{Lm, LmOptions};
-pub use solve::{
-    solve, solve_tasks, solve_until, Kinematics, Pose, Solution, SolveOptions, TasksSolution,
-};
+pub use solve::{solve, solve_tasks, solve_until, Solution, SolveOptions, TasksSolution};
 
 /// What went wrong in a solve.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -475,7 +475,7 @@ pub fn pseudo_inverse_step(
 /// A toy arm for unit tests of the solvers and the controller.
 #[cfg(test)]
 pub(crate) mod testing {
-    use super::solve::Kinematics;
+    use super::Kinematics;
     use super::Pose;
     use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 

@@ -10,7 +10,10 @@ use std::os::raw::{c_int, c_uint};
 
 use libloading::os::unix::{Library, RTLD_LOCAL, RTLD_NOW};
 
-use crate::Error;
+use super::Error;
+
+mod osmesa;
+use osmesa::OsMesa;
 
 /// Which GL implementation to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -165,6 +168,31 @@ struct Display {
     hardware: bool,
 }
 
+impl Display {
+    /// Of `choices`, the display with the fewest `contexts`, the first on a tie, and its
+    /// slot; the surfaceless platform when EGL offers none.
+    fn least_used(choices: &[Display], contexts: &[usize; MAX_DISPLAYS]) -> (usize, Display) {
+        let slot = (0..choices.len().max(1))
+            .min_by_key(|&k| contexts[k])
+            .unwrap_or(0);
+        let choice = choices.get(slot).copied().unwrap_or(Display {
+            platform: EGL_PLATFORM_SURFACELESS_MESA,
+            native: std::ptr::null_mut(),
+            attribs: std::ptr::null(),
+            hardware: false,
+        });
+        (slot, choice)
+    }
+
+    /// Its platform, as messages name it.
+    fn platform_name(&self) -> &'static str {
+        match self.platform {
+            EGL_PLATFORM_DEVICE_EXT => "device",
+            _ => "surfaceless",
+        }
+    }
+}
+
 /// An attribute list with no attributes (not the same as none at all; see [`Display`]).
 static NO_ATTRIBS: [isize; 1] = [EGL_NONE as isize];
 
@@ -246,6 +274,14 @@ fn egl_contexts() -> std::sync::MutexGuard<'static, [usize; MAX_DISPLAYS]> {
         .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// `eglMakeCurrent`'s signature.
+type EglMakeCurrent =
+    unsafe extern "C" fn(EglDisplay, *mut c_void, *mut c_void, EglContext) -> c_uint;
+
+/// `eglChooseConfig`'s signature.
+type EglChooseConfig =
+    unsafe extern "C" fn(EglDisplay, *const c_int, *mut EglConfig, c_int, *mut c_int) -> c_uint;
+
 struct Egl {
     display: EglDisplay,
     /// Which of [`displays`].
@@ -253,7 +289,7 @@ struct Egl {
     /// Made on a hardware device.
     hardware: bool,
     context: EglContext,
-    make_current: unsafe extern "C" fn(EglDisplay, *mut c_void, *mut c_void, EglContext) -> c_uint,
+    make_current: EglMakeCurrent,
     get_current_context: unsafe extern "C" fn() -> EglContext,
     destroy_context: unsafe extern "C" fn(EglDisplay, EglContext) -> c_uint,
     terminate: unsafe extern "C" fn(EglDisplay) -> c_uint,
@@ -309,26 +345,14 @@ impl Egl {
             let initialize: libloading::os::unix::Symbol<
                 unsafe extern "C" fn(EglDisplay, *mut c_int, *mut c_int) -> c_uint,
             > = sym(&lib, b"eglInitialize\0")?;
-            let choose_config: libloading::os::unix::Symbol<
-                unsafe extern "C" fn(
-                    EglDisplay,
-                    *const c_int,
-                    *mut EglConfig,
-                    c_int,
-                    *mut c_int,
-                ) -> c_uint,
-            > = sym(&lib, b"eglChooseConfig\0")?;
+            let choose_config: libloading::os::unix::Symbol<EglChooseConfig> =
+                sym(&lib, b"eglChooseConfig\0")?;
             let bind_api: libloading::os::unix::Symbol<unsafe extern "C" fn(c_uint) -> c_uint> =
                 sym(&lib, b"eglBindAPI\0")?;
             let create_context: libloading::os::unix::Symbol<
                 unsafe extern "C" fn(EglDisplay, EglConfig, EglContext, *const c_int) -> EglContext,
             > = sym(&lib, b"eglCreateContext\0")?;
-            let make_current: unsafe extern "C" fn(
-                EglDisplay,
-                *mut c_void,
-                *mut c_void,
-                EglContext,
-            ) -> c_uint = *sym(&lib, b"eglMakeCurrent\0")?;
+            let make_current: EglMakeCurrent = *sym(&lib, b"eglMakeCurrent\0")?;
             let destroy_context: unsafe extern "C" fn(EglDisplay, EglContext) -> c_uint =
                 *sym(&lib, b"eglDestroyContext\0")?;
             let terminate: unsafe extern "C" fn(EglDisplay) -> c_uint =
@@ -336,17 +360,7 @@ impl Egl {
             let get_current_context: unsafe extern "C" fn() -> EglContext =
                 *sym(&lib, b"eglGetCurrentContext\0")?;
             let mut contexts = egl_contexts();
-            let choices = displays(&lib);
-            // The display with the fewest contexts, the first on a tie.
-            let slot = (0..choices.len().max(1))
-                .min_by_key(|&k| contexts[k])
-                .unwrap_or(0);
-            let choice = choices.get(slot).copied().unwrap_or(Display {
-                platform: EGL_PLATFORM_SURFACELESS_MESA,
-                native: std::ptr::null_mut(),
-                attribs: std::ptr::null(),
-                hardware: false,
-            });
+            let (slot, choice) = Display::least_used(&displays(&lib), &contexts);
             // Terminates the display on an error unless other contexts still use it.
             let terminate_unused = |display| {
                 if contexts[slot] == 0 {
@@ -355,10 +369,7 @@ impl Egl {
             };
 
             let display = get_platform_display(choice.platform, choice.native, choice.attribs);
-            let platform = match choice.platform {
-                EGL_PLATFORM_DEVICE_EXT => "device",
-                _ => "surfaceless",
-            };
+            let platform = choice.platform_name();
             if display.is_null() {
                 return Err(Error::Gl(format!(
                     "EGL has no {platform} platform (Mesa's EGL is needed: install Debian's {EGL_PACKAGES})"
@@ -502,100 +513,5 @@ impl Drop for Egl {
                 (self.terminate)(self.display);
             }
         }
-    }
-}
-
-const OSMESA_RGBA: c_uint = 0x1908;
-const GL_UNSIGNED_BYTE: c_uint = 0x1401;
-
-struct OsMesa {
-    context: *mut c_void,
-    make_current: unsafe extern "C" fn(*mut c_void, *mut c_void, c_uint, c_int, c_int) -> u8,
-    get_current_context: unsafe extern "C" fn() -> *mut c_void,
-    destroy: unsafe extern "C" fn(*mut c_void),
-    /// The window buffer OSMesa draws into (MuJoCo renders to its own offscreen FBO), and
-    /// the pointer OSMesa is given, taken once: the vector itself is not touched again.
-    _buffer: Vec<u8>,
-    buffer_ptr: *mut c_void,
-    width: c_int,
-    height: c_int,
-    _lib: Library,
-}
-
-impl OsMesa {
-    fn new(width: u32, height: u32) -> Result<OsMesa, Error> {
-        // SAFETY: loading libOSMesa runs only its initialisers.
-        let lib = unsafe { Library::open(Some("libOSMesa.so.8"), RTLD_NOW | RTLD_LOCAL) }
-            .or_else(|_| unsafe { Library::open(Some("libOSMesa.so"), RTLD_NOW | RTLD_LOCAL) })
-            .map_err(|e| missing("libOSMesa.so.8", OSMESA_PACKAGES, &e))?;
-        // SAFETY: symbols are looked up with the signatures of Mesa's osmesa.h.
-        unsafe {
-            let create: libloading::os::unix::Symbol<
-                unsafe extern "C" fn(c_uint, c_int, c_int, c_int, *mut c_void) -> *mut c_void,
-            > = sym(&lib, b"OSMesaCreateContextExt\0")?;
-            let make_current: unsafe extern "C" fn(
-                *mut c_void,
-                *mut c_void,
-                c_uint,
-                c_int,
-                c_int,
-            ) -> u8 = *sym(&lib, b"OSMesaMakeCurrent\0")?;
-            let get_current_context: unsafe extern "C" fn() -> *mut c_void =
-                *sym(&lib, b"OSMesaGetCurrentContext\0")?;
-            let destroy: unsafe extern "C" fn(*mut c_void) = *sym(&lib, b"OSMesaDestroyContext\0")?;
-            let context = create(OSMESA_RGBA, 24, 8, 0, std::ptr::null_mut());
-            if context.is_null() {
-                return Err(Error::Gl("OSMesaCreateContextExt failed".into()));
-            }
-            let (width, height) = (width.max(1) as c_int, height.max(1) as c_int);
-            let mut buffer = vec![0u8; 4 * width as usize * height as usize];
-            let osmesa = OsMesa {
-                context,
-                make_current,
-                get_current_context,
-                destroy,
-                buffer_ptr: buffer.as_mut_ptr().cast(),
-                _buffer: buffer,
-                width,
-                height,
-                _lib: lib,
-            };
-            osmesa.make_current()?;
-            Ok(osmesa)
-        }
-    }
-}
-
-impl OsMesa {
-    fn describe(&self) -> String {
-        describe_current(&self._lib, b"OSMesaGetProcAddress\0")
-    }
-
-    fn make_current(&self) -> Result<(), Error> {
-        // SAFETY: the context and its window buffer (width×height RGBA bytes) are this
-        // value's; OSMesa writes into the buffer only while the value lives.
-        unsafe {
-            if (self.get_current_context)() == self.context {
-                return Ok(());
-            }
-            if (self.make_current)(
-                self.context,
-                self.buffer_ptr,
-                GL_UNSIGNED_BYTE,
-                self.width,
-                self.height,
-            ) == 0
-            {
-                return Err(Error::Gl("OSMesaMakeCurrent failed".into()));
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Drop for OsMesa {
-    fn drop(&mut self) {
-        // SAFETY: the context was created by this value and is destroyed once.
-        unsafe { (self.destroy)(self.context) }
     }
 }

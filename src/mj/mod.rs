@@ -11,6 +11,7 @@
 mod collision;
 mod compat;
 mod data;
+mod error;
 mod ffi;
 mod gl;
 mod model;
@@ -32,7 +33,7 @@ pub use render::{Camera, Decorations, Renderer};
 /// How many kinds of warning MuJoCo counts ([`Data::warning_counts`]'s length).
 pub const WARNING_KIND_COUNT: usize = compat::WARNING_KINDS.len();
 
-use crate::Error;
+pub use error::Error;
 
 /// Exit code used when MuJoCo reports a fatal internal error.
 pub const EXIT_MUJOCO_FATAL: i32 = 70;

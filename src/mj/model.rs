@@ -12,7 +12,7 @@ mod chain;
 pub use chain::{ActuatorSpec, Bias, ChainBody, ChainJoint, Gain, JointKind};
 
 use super::ffi;
-use crate::Error;
+use super::Error;
 
 /// Id of a body, valid for the model that produced it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -6,7 +6,7 @@ use super::data::Data;
 use super::ffi;
 use super::gl::{GlBackend, GlContext, GlRequest};
 use super::model::{CameraId, Model};
-use crate::Error;
+use super::Error;
 
 /// Where the picture is taken from.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,7 +80,7 @@ impl<'m> Renderer<'m> {
         super::init()?;
         let (off_w, off_h) = model.offscreen_size();
         if width == 0 || height == 0 || width > off_w || height > off_h {
-            return Err(Error::Config(format!(
+            return Err(Error::Invalid(format!(
                 "frame size {width}x{height} exceeds the model's offscreen buffer {off_w}x{off_h}: add <visual><global offwidth=\"{width}\" offheight=\"{height}\"/></visual> to the model"
             )));
         }

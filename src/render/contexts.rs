@@ -108,7 +108,7 @@ impl<'m> Contexts<'_, 'm> {
                                 {
                                     Ok(r) => r,
                                     Err(e) => {
-                                        fail(0, e);
+                                        fail(0, e.into());
                                         return Duration::ZERO;
                                     }
                                 };

@@ -188,7 +188,7 @@ impl Film<'_> {
             trails: &trails,
             overlay: text.as_deref(),
         };
-        renderer.render_decorated(data, &decor, rgb)
+        Ok(renderer.render_decorated(data, &decor, rgb)?)
     }
 }
 
@@ -219,7 +219,7 @@ impl Preview for Scene<'_, '_, '_> {
             data.set_mocap_pos(i, &Vector3::new(0.0, 0.0, -1e3));
             data.kinematics_for_render();
         }
-        self.renderer.render(data, plain)
+        Ok(self.renderer.render(data, plain)?)
     }
 }
 

@@ -238,6 +238,30 @@ impl ColourScale {
     }
 }
 
+/// A cell's colour for its value's place `f` on the colour scale (0 to 1): good (low
+/// error, early, many ticks in tol) is green, bad red; grey for a cell without a value.
+fn cell_colour(metric: &Metric, f: Option<f64>) -> RGBAColor {
+    match f {
+        Some(f) => {
+            // A fraction within tol is good high, every other metric good low.
+            let bad = match metric.name == "fraction_within_tol" {
+                true => 1.0 - f,
+                false => f,
+            };
+            HSLColor(0.33 * (1.0 - bad), 0.75, 0.55).to_rgba()
+        }
+        None => RGBAColor(180, 180, 180, 1.0),
+    }
+}
+
+/// A cell's value as written on it.
+fn cell_text(v: f64) -> String {
+    match v >= 100.0 {
+        true => format!("{v:.0}"),
+        false => format!("{v:.2}"),
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     layout: &Layout<'_>,
@@ -302,17 +326,7 @@ where
                 .position(|s| *s == r.cell.values[y_axis])
                 .unwrap_or(0);
             let value = (metric.value)(r).filter(|v| v.is_finite());
-            let colour = match value {
-                Some(v) => {
-                    // Good (low error, early, many ticks in tol) is green; bad is red.
-                    let mut f = scale(v);
-                    if metric.name == "fraction_within_tol" {
-                        f = 1.0 - f;
-                    }
-                    HSLColor(0.33 * (1.0 - f), 0.75, 0.55).to_rgba()
-                }
-                None => RGBAColor(180, 180, 180, 1.0),
-            };
+            let colour = cell_colour(metric, value.map(scale));
             let corners = [
                 (SegmentValue::Exact(x), SegmentValue::Exact(y)),
                 (SegmentValue::Exact(x + 1), SegmentValue::Exact(y + 1)),
@@ -321,13 +335,7 @@ where
             if best.is_some_and(|b| std::ptr::eq(b, *r)) {
                 chart.draw_series([Rectangle::new(corners, BLACK.stroke_width(4))])?;
             }
-            let text = value.map_or("–".to_string(), |v| {
-                if v >= 100.0 {
-                    format!("{v:.0}")
-                } else {
-                    format!("{v:.2}")
-                }
-            });
+            let text = value.map_or("–".to_string(), cell_text);
             let style = TextStyle::from(("sans-serif", 12).into_font())
                 .pos(Pos::new(HPos::Center, VPos::Center));
             chart.draw_series([Text::new(

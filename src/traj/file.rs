@@ -365,40 +365,49 @@ fn path_from_table(t: PathTable) -> Result<GoalPath, At> {
             radius: number(t.radius.expect("checked"), limits::RADIUS)?,
             frequency: number(t.frequency.expect("checked"), limits::FREQUENCY)?,
         }),
-        _ => {
-            let spanned = t.points.expect("checked");
-            let span = spanned.span();
-            let points = spanned.into_inner();
-            if points.is_empty() {
-                return Err(At(
-                    span,
-                    "points is empty: give at least one [t, x, y, z]".into(),
-                ));
-            }
-            for (i, p) in points.iter().enumerate() {
-                checked(limits::WAYPOINT_TIME, p[0], span.clone())
-                    .map_err(|At(s, what)| At(s, format!("points[{i}]: {what}")))?;
-                for &x in &p[1..] {
-                    checked(
-                        limits::COORDINATE.named("a waypoint's coordinate"),
-                        x,
-                        span.clone(),
-                    )
-                    .map_err(|At(s, what)| At(s, format!("points[{i}]: {what}")))?;
-                }
-                if i == 0 && p[0] != 0.0 {
-                    return Err(At(span, "points[0] must be at t = 0".into()));
-                }
-                if i > 0 && p[0] <= points[i - 1][0] {
-                    return Err(At(span, format!("points[{i}]: times must increase")));
-                }
-            }
-            Ok(GoalPath::Waypoints {
-                points,
-                interpolation: t.interpolation.map(Spanned::into_inner).unwrap_or_default(),
-            })
+        _ => waypoints(
+            t.points.expect("checked"),
+            t.interpolation.map(Spanned::into_inner).unwrap_or_default(),
+        ),
+    }
+}
+
+/// A waypoint path's points, checked: at least one, the first at t = 0, times increasing,
+/// every number inside its range.
+fn waypoints(
+    spanned: Spanned<Vec<[f64; 4]>>,
+    interpolation: Interpolation,
+) -> Result<GoalPath, At> {
+    let span = spanned.span();
+    let points = spanned.into_inner();
+    if points.is_empty() {
+        return Err(At(
+            span,
+            "points is empty: give at least one [t, x, y, z]".into(),
+        ));
+    }
+    for (i, p) in points.iter().enumerate() {
+        checked(limits::WAYPOINT_TIME, p[0], span.clone())
+            .map_err(|At(s, what)| At(s, format!("points[{i}]: {what}")))?;
+        for &x in &p[1..] {
+            checked(
+                limits::COORDINATE.named("a waypoint's coordinate"),
+                x,
+                span.clone(),
+            )
+            .map_err(|At(s, what)| At(s, format!("points[{i}]: {what}")))?;
+        }
+        if i == 0 && p[0] != 0.0 {
+            return Err(At(span, "points[0] must be at t = 0".into()));
+        }
+        if i > 0 && p[0] <= points[i - 1][0] {
+            return Err(At(span, format!("points[{i}]: times must increase")));
         }
     }
+    Ok(GoalPath::Waypoints {
+        points,
+        interpolation,
+    })
 }
 
 /// `v` if `bounds` accept it, else the refusal at `span`: a trajectory file's numbers are
