@@ -269,6 +269,13 @@ pub struct RunArgs {
     #[arg(long, value_parser = approach_parser(), default_value = "plan")]
     pub approach: ApproachMode,
 
+    /// Where a built-in trajectory goes on a model other than the built-in UR5e: auto carries
+    /// it over from the UR5e by the placement rule and moves it where the arm follows it the
+    /// whole way; none keeps it as written, in world coordinates, with its start pose, as its
+    /// file in trajectories/ would be.
+    #[arg(long, value_enum, default_value = "auto", value_name = "HOW")]
+    pub place: Place,
+
     /// Metres per radian when weighing orientation error against position error.
     #[arg(long, default_value_t = LoopParams::default().rotation_weight, value_name = "M")]
     pub rotation_weight: f64,
@@ -421,6 +428,15 @@ impl AntiAlias {
     }
 }
 
+/// `--place`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Place {
+    /// By the placement rule, moved into the arm's workspace where it must be.
+    Auto,
+    /// As written.
+    None,
+}
+
 /// `--gl`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum GlArg {
@@ -460,6 +476,7 @@ pub enum Flag {
     CollisionGain,
     NoCollision,
     Approach,
+    Place,
     Fps,
     Size,
     Gl,
@@ -467,73 +484,58 @@ pub enum Flag {
     Overlay,
 }
 
+/// Every flag and its name as typed, in the report's order: the one list of them.
+const FLAGS: [(Flag, &str); 30] = [
+    (Flag::Traj, "--traj"),
+    (Flag::Goal, "--goal"),
+    (Flag::Quat, "--quat"),
+    (Flag::Duration, "--duration"),
+    (Flag::Model, "--model"),
+    (Flag::Body, "--body"),
+    (Flag::Site, "--site"),
+    (Flag::Solver, "--solver"),
+    (Flag::Controller, "--controller"),
+    (Flag::StepSize, "--step-size"),
+    (Flag::Damping, "--damping"),
+    (Flag::RotationWeight, "--rotation-weight"),
+    (Flag::Tol, "--tol"),
+    (Flag::RotTol, "--rot-tol"),
+    (Flag::UpdatesPerTick, "--updates-per-tick"),
+    (Flag::MaxJointVel, "--max-joint-vel"),
+    (Flag::MaxJointAcc, "--max-joint-acc"),
+    (Flag::Posture, "--posture"),
+    (Flag::PostureGain, "--posture-gain"),
+    (Flag::Bandwidth, "--bandwidth"),
+    (Flag::CollisionMargin, "--collision-margin"),
+    (Flag::CollisionGain, "--collision-gain"),
+    (Flag::NoCollision, "--no-collision"),
+    (Flag::Approach, "--approach"),
+    (Flag::Place, "--place"),
+    (Flag::Fps, "--fps"),
+    (Flag::Size, "--size"),
+    (Flag::Gl, "--gl"),
+    (Flag::Camera, "--camera"),
+    (Flag::Overlay, "--overlay"),
+];
+
 impl Flag {
     /// Every flag, in the report's order.
-    pub const ALL: [Flag; 29] = [
-        Flag::Traj,
-        Flag::Goal,
-        Flag::Quat,
-        Flag::Duration,
-        Flag::Model,
-        Flag::Body,
-        Flag::Site,
-        Flag::Solver,
-        Flag::Controller,
-        Flag::StepSize,
-        Flag::Damping,
-        Flag::RotationWeight,
-        Flag::Tol,
-        Flag::RotTol,
-        Flag::UpdatesPerTick,
-        Flag::MaxJointVel,
-        Flag::MaxJointAcc,
-        Flag::Posture,
-        Flag::PostureGain,
-        Flag::Bandwidth,
-        Flag::CollisionMargin,
-        Flag::CollisionGain,
-        Flag::NoCollision,
-        Flag::Approach,
-        Flag::Fps,
-        Flag::Size,
-        Flag::Gl,
-        Flag::Camera,
-        Flag::Overlay,
-    ];
+    pub const ALL: [Flag; 30] = {
+        let mut all = [Flag::Traj; 30];
+        let mut i = 0;
+        while i < all.len() {
+            all[i] = FLAGS[i].0;
+            i += 1;
+        }
+        all
+    };
 
     /// The flag as typed: `--step-size`.
     pub fn name(self) -> &'static str {
-        match self {
-            Flag::Traj => "--traj",
-            Flag::Goal => "--goal",
-            Flag::Quat => "--quat",
-            Flag::Duration => "--duration",
-            Flag::Model => "--model",
-            Flag::Body => "--body",
-            Flag::Site => "--site",
-            Flag::Solver => "--solver",
-            Flag::Controller => "--controller",
-            Flag::StepSize => "--step-size",
-            Flag::Damping => "--damping",
-            Flag::RotationWeight => "--rotation-weight",
-            Flag::Tol => "--tol",
-            Flag::RotTol => "--rot-tol",
-            Flag::UpdatesPerTick => "--updates-per-tick",
-            Flag::MaxJointVel => "--max-joint-vel",
-            Flag::MaxJointAcc => "--max-joint-acc",
-            Flag::Posture => "--posture",
-            Flag::PostureGain => "--posture-gain",
-            Flag::Bandwidth => "--bandwidth",
-            Flag::CollisionMargin => "--collision-margin",
-            Flag::CollisionGain => "--collision-gain",
-            Flag::NoCollision => "--no-collision",
-            Flag::Approach => "--approach",
-            Flag::Fps => "--fps",
-            Flag::Size => "--size",
-            Flag::Gl => "--gl",
-            Flag::Camera => "--camera",
-            Flag::Overlay => "--overlay",
-        }
+        (FLAGS.iter())
+            .find(|(f, _)| *f == self)
+            .map(|(_, name)| *name)
+            .expect("every flag has a name")
     }
 
     /// The flag whose name (with or without the leading `--`) is `name`.

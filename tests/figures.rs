@@ -82,6 +82,66 @@ fn a_goal_given_on_the_command_line_is_world_coordinates_on_every_model() {
     );
 }
 
+/// `--place none` keeps a built-in path where it is written: on the UR5e beside a post the
+/// placement rule moves the circle off the post, and with `--place none` the run follows
+/// the circle as its file gives it, start pose included, tick for tick as the file's run.
+#[test]
+fn place_none_keeps_a_built_in_path_where_it_is() {
+    let dir = workdir();
+    let model = repo().join("tests/models/ur5e_obstacle.xml");
+    let model = model.to_str().unwrap();
+    let circle_file = repo().join("trajectories/circle.toml");
+    let run = |traj: &str, extra: &[&str], out: &str| {
+        let mut args = vec![
+            "--model",
+            model,
+            "--traj",
+            traj,
+            "--duration",
+            "1",
+            "--no-render",
+            "--out",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        let result = simrun(dir.path(), &args);
+        assert_success(&result, out);
+        summary(&dir.path().join(out))
+    };
+    let placed = run("circle", &[], "placed");
+    let fitted = &placed["parameters"]["placement"]["fitted"];
+    assert!(
+        fitted.as_str().is_some_and(|f| f.contains("moved")),
+        "{}",
+        placed["parameters"]
+    );
+    let kept = run("circle", &["--place", "none"], "kept");
+    assert!(
+        kept["parameters"]["placement"].is_null(),
+        "{}",
+        kept["parameters"]
+    );
+    let written = serde_json::json!({"kind": "circle", "center": [0.5, 0.0, 0.5], "radius": 0.1, "frequency": 0.5});
+    assert_eq!(kept["parameters"]["path"], written);
+    let file = run(circle_file.to_str().unwrap(), &[], "file");
+    assert_eq!(
+        kept["metrics"], file["metrics"],
+        "--place none is the file's run"
+    );
+    assert_eq!(
+        MetricsTable::read(&dir.path().join("kept")).rows,
+        MetricsTable::read(&dir.path().join("file")).rows
+    );
+    // The report names how the path was placed.
+    let page = std::fs::read_to_string(dir.path().join("kept/report.html")).unwrap();
+    assert!(
+        page.contains("as written, in world coordinates"),
+        "report row"
+    );
+    let page = std::fs::read_to_string(dir.path().join("placed/report.html")).unwrap();
+    assert!(page.contains("carried over from the UR5e"), "report row");
+}
+
 /// `parameters.body` names the body only when the body was steered.
 #[test]
 fn the_summary_names_the_site_that_was_steered_not_the_default_body() {

@@ -13,6 +13,9 @@ use simrun::mj::{Data, GeomId, GeomShape, Model};
 /// The collision margin the runs keep by default (m).
 const MARGIN: f64 = 0.005;
 
+/// A pair of geoms by name, and their distance (m).
+type NamedPair = ([String; 2], f64);
+
 /// What MuJoCo's collision says of a run, over every logged tick.
 #[derive(Debug)]
 struct Judged {
@@ -24,6 +27,9 @@ struct Judged {
     nearest: (f64, [String; 2], f64),
     /// Ticks judged.
     ticks: usize,
+    /// Each tick's time (s, the run's clock) and the pairs MuJoCo's collision finds within
+    /// the window then, by geom name, with their distance (exact where `exact`).
+    per_tick: Vec<(f64, Vec<NamedPair>)>,
     /// Whether the distances are exact (current MuJoCo's `mj_geomDistance`).
     exact: bool,
 }
@@ -33,8 +39,9 @@ struct Judged {
 /// geom's margin set so), pairs already in contact at the start left out (the model's own
 /// overlaps and touches, which the run leaves alone).
 fn judge(model_path: &Path, dir: &Path) -> Judged {
+    let window = 0.05;
     let mut model = Model::from_xml_path(model_path).expect("the scene loads");
-    model.set_geom_margins(0.05);
+    model.set_geom_margins(window);
     let rows = MetricsTable::read(dir).times_and_q();
     let mut data = Data::new(&model);
     assert_eq!(
@@ -48,8 +55,10 @@ fn judge(model_path: &Path, dir: &Path) -> Judged {
         nearest: (f64::INFINITY, [String::new(), String::new()], 0.0),
         ticks: 0,
         exact: false,
+        per_tick: Vec::with_capacity(rows.len()),
     };
     for (i, (t, q)) in rows.iter().enumerate() {
+        judged.per_tick.push((*t, Vec::new()));
         data.qpos_mut().copy_from_slice(q);
         data.collide();
         let contacts: Vec<_> = data.contacts().collect();
@@ -62,7 +71,10 @@ fn judge(model_path: &Path, dir: &Path) -> Judged {
         for c in contacts.iter().filter(|c| !at_start.contains(&c.geoms)) {
             // Current MuJoCo measures the pair exactly; 2.2 has only the contact's own
             // distance.
-            let exact = data.geom_distance(c.geoms, 0.05);
+            let exact = data.geom_distance(c.geoms, window);
+            let tick = judged.per_tick.last_mut().expect("this tick's");
+            let names = c.geoms.map(|g| model.geom_name(g));
+            tick.1.push((names, exact.map_or(c.distance, |(d, _)| d)));
             judged.exact = exact.is_some();
             let d = exact.map_or(c.distance, |(d, _)| d);
             // 2.2's contact distance is exact for its dedicated pairs (planes, spheres,
@@ -111,7 +123,12 @@ fn run_and_judge(
     assert_success(&run, out);
     let dir = cwd.join(out);
     let judged = judge(model, &dir);
-    eprintln!("{out}: {judged:?}");
+    eprintln!(
+        "{out}: deepest {:.3} mm, nearest {:?}, {} ticks",
+        judged.deepest * 1e3,
+        judged.nearest,
+        judged.ticks
+    );
     (judged, summary(&dir))
 }
 
@@ -247,6 +264,106 @@ fn a_ball_and_a_post_beside_the_circle_file_keep_the_simulated_arm_away() {
         &["--traj", circle, "--quat", "0,1,0,0"],
     );
     assert_kept_out("post, the circle held pointing down", &judged, &s);
+}
+
+/// The time a pair held the arm back is said, and measured on the simulated arm: on the
+/// circle file past the post (the arm cannot go through it and waits behind it), the run
+/// names the post and how long each of the arm's links was held at it; MuJoCo's own
+/// distances on the logged joint positions show the arm near the post for at least that
+/// long, and near each named pair when it first held the arm. Where nothing held it, the
+/// arm tracks: the RMS over those ticks is below the whole run's.
+#[test]
+fn the_time_a_pair_held_the_arm_back_is_said_and_is_the_simulated_arms() {
+    let dir = workdir();
+    let post = repo().join("tests/models/ur5e_obstacle.xml");
+    let circle = repo().join("trajectories/circle.toml");
+    let (judged, s) = run_and_judge(
+        dir.path(),
+        &post,
+        "post",
+        &["--traj", circle.to_str().unwrap()],
+    );
+    assert_kept_out("post on the circle", &judged, &s);
+    let m = &s["metrics"];
+    let blocked = m["blocked_s"].as_f64().unwrap();
+    let each = m["blocked_time"].as_array().unwrap();
+    assert!(blocked > 0.5, "held back {blocked} s");
+    assert!(!each.is_empty() && each.len() <= 5, "{each:?}");
+    let listed: f64 = each.iter().map(|b| b["seconds"].as_f64().unwrap()).sum();
+    assert!(listed <= blocked + 1e-9, "{listed} s listed of {blocked} s");
+    for b in each {
+        assert_eq!(b["bodies"][1], "world", "{b}");
+        assert_eq!(b["geoms"][1], "obstacle", "{b}");
+    }
+    let seconds: Vec<f64> = each
+        .iter()
+        .map(|b| b["seconds"].as_f64().unwrap())
+        .collect();
+    assert!(
+        seconds.windows(2).all(|w| w[0] >= w[1]),
+        "longest first: {seconds:?}"
+    );
+    // Independently, where MuJoCo measures distances exactly (current MuJoCo's
+    // mj_geomDistance; 2.2's estimates for the wrist's cylinders are centimetres off): the
+    // arm is held back only at the margin, so each named pair is within it (and 2 mm) when
+    // it first held the arm, and the time held is at most the time some link was that near
+    // the post.
+    if judged.exact {
+        let at_margin = MARGIN + 0.002;
+        for b in each {
+            let from = b["from_t"].as_f64().unwrap();
+            let named = [0, 1].map(|i| b["geoms"][i].as_str().unwrap().to_string());
+            let (t, pairs) = (judged.per_tick.iter())
+                .min_by(|a, c| (a.0 - from).abs().total_cmp(&(c.0 - from).abs()))
+                .unwrap();
+            let d = (pairs.iter().find(|(p, _)| *p == named)).map_or(f64::INFINITY, |p| p.1);
+            assert!(d <= at_margin, "{b}: at t = {t} MuJoCo measures {d} m");
+        }
+        let near = (judged.per_tick.iter())
+            .filter(|(_, pairs)| (pairs.iter()).any(|(p, d)| p[1] == "obstacle" && *d <= at_margin))
+            .count() as f64
+            * 0.002;
+        assert!(
+            blocked <= near + 1e-9,
+            "held back {blocked} s, at the post's margin {near} s"
+        );
+    }
+    let (all, clear) = (
+        m["rms_error_after_1s"].as_f64().unwrap(),
+        m["rms_error_clear_after_1s"].as_f64().unwrap(),
+    );
+    assert!(clear < all, "clear {clear} m, all {all} m");
+    // A run in free space is held by nothing: the clear RMS is the run's.
+    let free = simrun(
+        dir.path(),
+        &["--traj", "circle", "--no-render", "--out", "free"],
+    );
+    assert_success(&free, "free");
+    let m = &summary(&dir.path().join("free"))["metrics"];
+    assert_eq!(m["blocked_s"], 0.0);
+    assert_eq!(m["rms_error_clear_after_1s"], m["rms_error_after_1s"]);
+    // The run's line says it, last.
+    let stdout = String::from_utf8_lossy(
+        &simrun(
+            dir.path(),
+            &[
+                "--model",
+                post.to_str().unwrap(),
+                "--traj",
+                circle.to_str().unwrap(),
+                "--no-render",
+                "--no-report",
+                "--out",
+                "again",
+            ],
+        )
+        .stdout,
+    )
+    .to_string();
+    assert!(
+        stdout.contains(&format!("held back by pairs {blocked:.2} s (longest ")),
+        "{stdout}"
+    );
 }
 
 #[test]

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use crate::arm::{ArmSpec, ModelSource};
 pub use crate::cli::Flag;
-use crate::cli::{ArmArgs, GlArg, RunArgs};
+use crate::cli::{ArmArgs, GlArg, Place, RunArgs};
 use crate::ik::SolverOptions;
 use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
 use crate::mj::GlRequest;
@@ -204,6 +204,10 @@ fn camera_spec(cli: &RunArgs) -> Result<CameraSpec, Error> {
 /// tasks name their frames refuses the flags that steer one end effector.
 fn trajectory(cli: &RunArgs) -> Result<Trajectory, Error> {
     let mut trajectory = Trajectory::find(&cli.traj)?;
+    if cli.place == Place::None {
+        // As written: what its file in trajectories/ would be.
+        trajectory.builtin = false;
+    }
     if trajectory.names_frames() {
         let steering = [
             (Flag::Site, "--site"),

@@ -21,6 +21,19 @@ pub struct WatchedPairs {
     pub inside_margin: Vec<PairReport>,
 }
 
+/// How long one pair held the simulated arm back over a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BlockedTime {
+    /// The arm's geom, then the other.
+    pub geoms: [String; 2],
+    /// Their bodies.
+    pub bodies: [String; 2],
+    /// Simulated time it held the arm back (s).
+    pub seconds: f64,
+    /// When it first did (s, on the path's clock).
+    pub from_t: f64,
+}
+
 /// Summary figures of a run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Metrics {
@@ -76,6 +89,16 @@ pub struct Metrics {
     pub closest_pairs: Vec<PairReport>,
     /// Ticks in which a pair held the step back (the constrained step was solved).
     pub blocked_ticks: usize,
+    /// Simulated time (s, on the path's clock) in which a pair held the simulated arm back at
+    /// the collision margin (within 1 mm of it, measured on the arm): its own braking kept
+    /// it from the pair, or the pair held its targets.
+    pub blocked_s: f64,
+    /// The pairs that held the arm back, longest first (up to five): how long each did, and
+    /// from when.
+    pub blocked_time: Vec<BlockedTime>,
+    /// RMS of the error over ticks with t ≥ 1 s in which no pair held the arm back (m): how
+    /// the arm tracks where its way is clear. `None` without such ticks.
+    pub rms_error_clear_after_1s: Option<f64>,
     /// How many pairs of geoms the collision avoidance watched (0 with it off).
     pub collision_pairs: usize,
     /// The pairs that overlapped in the start pose, which the avoidance leaves alone (no
@@ -209,6 +232,8 @@ pub(crate) struct MetricsAccumulator {
     acceleration_bound: Vec<usize>,
     min_manipulability: f64,
     blocked_ticks: usize,
+    /// Over the ticks with t ≥ 1 s in which no pair held the arm back: Σe² and their count.
+    clear_late: (f64, usize),
     final_rot_error: Option<f64>,
     /// Last tick's time, positions and velocities (finite differences), and the largest
     /// |velocity| and |acceleration| so far, per chain joint.
@@ -234,6 +259,7 @@ impl MetricsAccumulator {
             acceleration_bound: Vec::new(),
             min_manipulability: f64::INFINITY,
             blocked_ticks: 0,
+            clear_late: (0.0, 0),
             final_rot_error: None,
             last: None,
             max_vel: Vec::new(),
@@ -286,6 +312,14 @@ impl MetricsAccumulator {
         if let (Some(r), true) = (tick.rot_error, late) {
             self.rot_late.0 += r * r;
             self.rot_late.1 += 1;
+        }
+    }
+
+    /// Adds `tick`, in which no pair held the arm back, to the figures of the clear ticks.
+    pub(crate) fn add_clear(&mut self, tick: &Tick<'_>) {
+        if tick.t >= SETTLED_AFTER - 1e-9 {
+            self.clear_late.0 += tick.error * tick.error;
+            self.clear_late.1 += 1;
         }
     }
 
@@ -381,6 +415,10 @@ impl MetricsAccumulator {
             closest_pair: ending.closest_pairs.first().cloned(),
             closest_pairs: ending.closest_pairs,
             blocked_ticks: self.blocked_ticks,
+            blocked_s: 0.0,
+            blocked_time: Vec::new(),
+            rms_error_clear_after_1s: (self.clear_late.1 > 0)
+                .then(|| (self.clear_late.0 / self.clear_late.1 as f64).sqrt()),
             collision_pairs: ending.pairs.count,
             start_overlaps: ending.pairs.overlapping,
             start_inside_margin: ending.pairs.inside_margin,

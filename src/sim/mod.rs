@@ -20,7 +20,7 @@ use control::Avoidance;
 pub use control::{
     Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, TaskGoals, UpdateLaw,
 };
-pub use metrics::{JointLimitTicks, Metrics, Status, TaskMetrics};
+pub use metrics::{BlockedTime, JointLimitTicks, Metrics, Status, TaskMetrics};
 pub use observe::{FrameState, Observer, SimResult, TaskSample, Tick, TickRecord};
 pub use params::{
     frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint, Posture,
@@ -127,10 +127,15 @@ pub fn simulate_with(
     }
     let t_end = n_ticks as f64 * dt;
     let ending = run.ending(t_end)?;
-    let tasks = run.task_metrics(t_end, &ending)?;
+    let mut tasks = run.task_metrics(t_end, &ending)?;
+    let (blocked_s, blocked_time) = run.monitor.blocked_time(dt);
+    for task in &mut tasks {
+        (task.metrics.blocked_s, task.metrics.blocked_time) = (blocked_s, blocked_time.clone());
+    }
     let mut metrics = run.monitor.summary.finish(&run.plant.drives, ending);
     metrics.approach = run.approach.plan;
     metrics.tasks = tasks;
+    (metrics.blocked_s, metrics.blocked_time) = (blocked_s, blocked_time);
     Ok(metrics)
 }
 
@@ -434,15 +439,24 @@ impl<'a> ClosedLoop<'a> {
                 ..tick
             };
             monitor.summary.add(&path_tick);
+            let margin = self.params.avoidance.map_or(0.0, |a| a.margin);
+            let clear = !monitor.note_held(margin, path_tick.t);
+            if clear {
+                monitor.summary.add_clear(&path_tick);
+            }
             for (state, sample) in tasks.each.iter_mut().zip(&tasks.samples) {
                 if let Some(summary) = &mut state.summary {
-                    summary.add(&Tick {
+                    let own = Tick {
                         ee: sample.ee,
                         goal: sample.goal,
                         error: sample.error,
                         rot_error: sample.rot_error,
                         ..path_tick
-                    });
+                    };
+                    summary.add(&own);
+                    if clear {
+                        summary.add_clear(&own);
+                    }
                 }
             }
         }

@@ -1,7 +1,7 @@
 //! What a run watches and sums up as it goes: the pairs near the simulated arm, its joints
 //! at their range ends, and the summary figures.
 
-use super::metrics::MetricsAccumulator;
+use super::metrics::{BlockedTime, MetricsAccumulator};
 use super::{Plant, RateLimits};
 use crate::drive::JointDrive;
 use crate::mj::GeomId;
@@ -10,6 +10,13 @@ use crate::world::Clearance;
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
 /// call the arm held there.
 const HELD_MARGIN: f64 = 1e-3;
+
+/// How far (m) beyond the collision margin a pair that holds the arm back may be for the
+/// arm to count as held at it.
+const HELD_BAND: f64 = 1e-3;
+
+/// How many of the pairs that held the arm back a run's summary names.
+const BLOCKED_LISTED: usize = 5;
 
 /// What the run watches and sums up: the pairs near the simulated arm, measured on it every
 /// tick, what held it at its joints and actuators, and the summary figures.
@@ -31,6 +38,9 @@ pub(super) struct Monitor<'a> {
     pub(super) at_force_now: Option<usize>,
     /// The chain joint last held at its range end, and when (s).
     pub(super) last_held: Option<(usize, f64)>,
+    /// Each pair that held the arm back on the path: for how many ticks, and from when (s,
+    /// on the path's clock).
+    pub(super) blocked_time: Vec<([GeomId; 2], usize, f64)>,
 }
 
 impl Monitor<'_> {
@@ -57,6 +67,41 @@ impl Monitor<'_> {
                 None => self.closest.push((p.geoms, p.distance, t)),
             }
         }
+    }
+
+    /// Whether a pair holds the arm back at the collision `margin` now (within
+    /// [`HELD_BAND`] of it: pressed against what is in its way, not only slowed on its way
+    /// there); if so, adds this tick of the path, at `t` on its clock, to that pair's time.
+    pub(super) fn note_held(&mut self, margin: f64, t: f64) -> bool {
+        let Some((geoms, _)) = self.blocked_now.filter(|b| b.1 <= margin + HELD_BAND) else {
+            return false;
+        };
+        match self.blocked_time.iter_mut().find(|b| b.0 == geoms) {
+            Some(b) => b.1 += 1,
+            None => self.blocked_time.push((geoms, 1, t)),
+        }
+        true
+    }
+
+    /// The time each pair held the arm back, ticks of `dt` (s), longest first (up to
+    /// [`BLOCKED_LISTED`]); and the total.
+    pub(super) fn blocked_time(&self, dt: f64) -> (f64, Vec<BlockedTime>) {
+        let total = self.blocked_time.iter().map(|b| b.1).sum::<usize>() as f64 * dt;
+        let mut each = self.blocked_time.clone();
+        each.sort_by(|a, b| b.1.cmp(&a.1).then(a.2.total_cmp(&b.2)));
+        let world = self.clearance.world();
+        let listed = (each.iter().take(BLOCKED_LISTED))
+            .map(|&(geoms, ticks, from_t)| {
+                let [a, b] = geoms.map(|g| world.describe(g));
+                BlockedTime {
+                    geoms: [a.0, b.0],
+                    bodies: [a.1, b.1],
+                    seconds: ticks as f64 * dt,
+                    from_t,
+                }
+            })
+            .collect();
+        (total, listed)
     }
 
     /// Notes the chain joints at their range ends, or whose targets are held there.

@@ -181,6 +181,7 @@ impl<'a> ClosedLoop<'a> {
                 at_range_now: None,
                 at_force_now: None,
                 last_held: None,
+                blocked_time: Vec::new(),
             },
             approach: Approach {
                 plan: PlanReport::direct(),

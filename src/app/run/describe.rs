@@ -206,8 +206,24 @@ fn list(v: &[f64]) -> String {
 
 /// The goal and the arm.
 fn goal_rows(s: &Sources<'_>, p: &crate::output::summary::Parameters) -> Vec<Parameter> {
-    vec![
-        row("trajectory", p.trajectory.clone(), s.from(Flag::Traj)),
+    let mut rows = vec![row("trajectory", p.trajectory.clone(), s.from(Flag::Traj))];
+    // A built-in path placed on another arm, or kept where it is by --place none.
+    if p.placement.is_some() || s.given.given(Flag::Place) {
+        let how = match &p.placement {
+            Some(placed) => format!(
+                "carried over from the UR5e: scale {:.3}, turned {:.1}°{}",
+                placed.scale,
+                placed.yaw_rad.to_degrees(),
+                placed
+                    .fitted
+                    .as_ref()
+                    .map_or(String::new(), |f| format!("; {f}"))
+            ),
+            None => "as written, in world coordinates".into(),
+        };
+        rows.push(row("placement", how, s.from(Flag::Place)));
+    }
+    rows.extend([
         match p.path.as_ref() {
             Some(path) => row(
                 "goal path",
@@ -247,7 +263,8 @@ fn goal_rows(s: &Sources<'_>, p: &crate::output::summary::Parameters) -> Vec<Par
             p.site.clone().unwrap_or("none".into()),
             s.from(Flag::Site),
         ),
-    ]
+    ]);
+    rows
 }
 
 /// The controller and the solver.

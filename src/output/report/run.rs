@@ -283,6 +283,18 @@ fn metrics_table(s: &Summary) -> Markup {
             tr { td { "final error" } td { (mm(m.final_error)) } }
             tr { td { "RMS error after 1 s" } td { (after_1s(m.rms_error_after_1s)) } }
             tr { td { "max error after 1 s" } td { (after_1s(m.max_error_after_1s)) } }
+            @if m.blocked_s > 0.0 {
+                tr { td { "RMS error after 1 s where no pair held the arm back" } td {
+                    (after_1s(m.rms_error_clear_after_1s))
+                } }
+                tr { td { "time a pair held the arm back" } td {
+                    (format!("{:.2} s", m.blocked_s))
+                    @for b in &m.blocked_time {
+                        br; (format!("{} of {} and {} of {}: {:.2} s from t = {:.2} s",
+                            b.geoms[0], b.bodies[0], b.geoms[1], b.bodies[1], b.seconds, b.from_t))
+                    }
+                } }
+            }
             @for note in &m.notes { tr { td { "note" } td { (note) } } }
             @if let Some(rot) = m.rms_rot_error_after_1s {
                 tr { td { "RMS orientation error after 1 s" } td { (angle(rot)) } }
