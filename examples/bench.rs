@@ -5,7 +5,6 @@
 
 use std::time::Instant;
 
-use clap::Parser;
 use simrun::cli::Cli;
 use simrun::config::RunConfig;
 
@@ -20,17 +19,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut frames = 0;
     for i in 0..runs {
         let out = scratch.path().join(format!("run{i}"));
-        let cli = Cli::parse_from([
-            "simrun",
-            "--traj",
-            "circle",
-            "-q",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        let cfg = RunConfig::from_cli(&cli.run, std::env::var("MUJOCO_GL").ok().as_deref())?;
+        let cli = Cli::parse_with(
+            simrun::cli::command(),
+            [
+                "simrun",
+                "--traj",
+                "circle",
+                "-q",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        )?;
+        let cfg = RunConfig::try_from(&cli.run)?;
         let t = Instant::now();
-        let report = simrun::app::run::run(&cfg, &simrun::Stop::never())?;
+        let report = simrun::app::run::run(&cfg, &simrun::app::Context::default())?;
         let wall = t.elapsed().as_secs_f64();
         let gif_bytes = std::fs::metadata(report.gif.as_ref().expect("rendered"))?.len();
         frames = report.frames;

@@ -16,7 +16,6 @@
 
 use std::time::Instant;
 
-use clap::Parser;
 use simrun::cli::Cli;
 use simrun::config::RunConfig;
 use simrun::kin::EndEffector;
@@ -72,10 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let out = scratch.path().join(format!("{w}x{h}-{}", model.is_some()));
         argv.extend(["--out".into(), out.display().to_string()]);
-        let cfg = RunConfig::from_cli(
-            &Cli::parse_from(&argv).run,
-            std::env::var("MUJOCO_GL").ok().as_deref(),
-        )?;
+        let cfg = RunConfig::try_from(&Cli::parse_with(simrun::cli::command(), &argv)?.run)?;
 
         // Floor and run alternate three times; medians keep the ratio steady on a busy machine.
         let (mut floors, mut runs, mut last) = (Vec::new(), Vec::new(), None);
@@ -100,7 +96,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
             let _ = std::fs::remove_dir_all(&out);
             let t = Instant::now();
-            let report = simrun::app::run::run(&cfg, &simrun::Stop::never())?;
+            let report = simrun::app::run::run(&cfg, &simrun::app::Context::default())?;
             floors.push(floor_ms);
             runs.push(t.elapsed().as_secs_f64());
             last = Some(report);
@@ -166,9 +162,8 @@ fn circle(out: &std::path::Path, extra: &[&str]) -> Result<RunConfig, Box<dyn st
     let out = out.display().to_string();
     argv.push(&out);
     argv.extend(extra);
-    Ok(RunConfig::from_cli(
-        &Cli::parse_from(&argv).run,
-        std::env::var("MUJOCO_GL").ok().as_deref(),
+    Ok(RunConfig::try_from(
+        &Cli::parse_with(simrun::cli::command(), &argv)?.run,
     )?)
 }
 
@@ -185,7 +180,7 @@ fn contexts_table(scratch: &std::path::Path) -> Result<(), Box<dyn std::error::E
             let _ = std::fs::remove_dir_all(&out);
             let cfg = circle(&out, &["--render-threads", &n.to_string()])?;
             let t = Instant::now();
-            let report = simrun::app::run::run(&cfg, &simrun::Stop::never())?;
+            let report = simrun::app::run::run(&cfg, &simrun::app::Context::default())?;
             walls[k].push(t.elapsed().as_secs_f64());
             renders[k].push(report.times.render_s);
             frames = report.frames;

@@ -66,6 +66,59 @@ Examples:
                                            a Menagerie arm (the current-MuJoCo build)
   MUJOCO_GL=osmesa simrun --traj circle    render with OSMesa instead of EGL";
 
+/// simrun's command line: [`Cli`]'s, with the range of every flag that [`limits::FLAGS`]
+/// bounds written at the end of its help, from the same row its values are checked against.
+pub fn command() -> clap::Command {
+    use clap::CommandFactory;
+    with_ranges(Cli::command())
+}
+
+/// `command` and its subcommands with each bounded flag's range in its help.
+fn with_ranges(command: clap::Command) -> clap::Command {
+    let names: Vec<String> = (command.get_subcommands())
+        .map(|c| c.get_name().to_string())
+        .collect();
+    let command = command.mut_args(|arg| {
+        let bounds = arg
+            .get_long()
+            .and_then(|l| limits::Bounds::of_flag(&format!("--{l}")));
+        let Some(bounds) = bounds else {
+            return arg;
+        };
+        // A list names each of its values (`V[,V...]`, a sweep's `LIST`).
+        let value = match arg
+            .get_value_names()
+            .and_then(|v| v.first())
+            .map(|v| v.as_str())
+        {
+            Some("LIST") | None => "each value".to_string(),
+            Some(v) if v.contains('[') => format!("each {}", v.split('[').next().unwrap_or(v)),
+            Some(v) => v.to_string(),
+        };
+        let range = format!("[range: {}]", bounds.range(&value));
+        // Before a default the text gives, as clap writes its own defaults after.
+        let with = |help: &clap::builder::StyledStr| {
+            let help = help.to_string();
+            match help.rfind(" [default: ") {
+                Some(i) if help.ends_with(']') => format!("{} {range}{}", &help[..i], &help[i..]),
+                _ => format!("{help} {range}"),
+            }
+        };
+        let long = arg.get_long_help().map(with);
+        let arg = match arg.get_help().map(with) {
+            Some(help) => arg.help(help),
+            None => arg.help(range.clone()),
+        };
+        match long {
+            Some(long) => arg.long_help(long),
+            None => arg,
+        }
+    });
+    names
+        .iter()
+        .fold(command, |c, name| c.mut_subcommand(name, with_ranges))
+}
+
 /// The command line as clap should read it: a value that is a negative number in any
 /// notation (`-1e-9`, `-.5`, `-inf`, a list `-1,2`) is joined to the long flag before it
 /// (`--collision-margin=-1e-9`), so that clap takes it as that flag's value, and the flag's
@@ -152,18 +205,50 @@ pub struct Cli {
 }
 
 impl Cli {
-    /// The parsed command line, with each run's [`RunArgs::given`] filled in.
+    /// Parses `args` (the program's name first) with `command`, simrun's own or one with a
+    /// version line added: negative values are joined to their flags
+    /// ([`join_negative_values`]) and what clap leaves out is filled in ([`Cli::from_matches`]).
+    pub fn parse_with<I, T>(command: clap::Command, args: I) -> Result<Cli, clap::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: Into<std::ffi::OsString>,
+    {
+        let m = command.try_get_matches_from(join_negative_values(args))?;
+        Cli::from_matches(&m)
+    }
+
+    /// The parsed command line, with what clap leaves out filled in: the flags a run was
+    /// given ([`RunArgs::given`]), whether the GL backend came from `MUJOCO_GL`, and a sweep's
+    /// Slurm array variables ([`SweepArgs::slurm`]). Environment variables are read here, at
+    /// the edge, so that a configuration is made from its arguments alone.
     pub fn from_matches(m: &clap::ArgMatches) -> Result<Cli, clap::Error> {
         use clap::FromArgMatches;
         let mut cli = Cli::from_arg_matches(m)?;
-        if m.subcommand().is_none() {
-            cli.run.given = m
-                .ids()
-                .filter(|id| {
-                    m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
-                })
-                .filter_map(|id| Flag::named(&id.as_str().replace('_', "-")))
-                .collect();
+        match (&mut cli.command, m.subcommand()) {
+            (None, _) => {
+                cli.run.given = m
+                    .ids()
+                    .filter(|id| {
+                        m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
+                    })
+                    .filter_map(|id| Flag::named(&id.as_str().replace('_', "-")))
+                    .collect();
+                cli.run.gl.note_source(m);
+            }
+            (Some(Command::Solve(args)), Some((_, sub))) => args.gl.note_source(sub),
+            (Some(Command::Sweep(args)), Some((_, sub))) => {
+                args.gl.note_source(sub);
+                if let (Some(SweepCommand::Merge { gl, .. }), Some((_, merge))) =
+                    (&mut args.command, sub.subcommand())
+                {
+                    gl.note_source(merge);
+                }
+                args.slurm = crate::sweep::SLURM_VARIABLES
+                    .iter()
+                    .filter_map(|&name| std::env::var(name).ok().map(|v| (name, v)))
+                    .collect();
+            }
+            _ => {}
         }
         Ok(cli)
     }
@@ -245,7 +330,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub posture: bool,
 
-    /// Rate of the --posture pull, 1/s: its speed per radian from home (0 to 100).
+    /// Rate of the --posture pull, 1/s: its speed per radian from home.
     #[arg(long, default_value_t = Posture::DEFAULT_GAIN, value_name = "K", requires = "posture")]
     pub posture_gain: f64,
 
@@ -286,7 +371,7 @@ pub struct RunArgs {
 
     /// LM damping (help from the code's default).
     #[arg(long, value_name = "LAMBDA", help = format!(
-        "Levenberg-Marquardt damping λ (m², ≥ 0); lm only: Gauss-Newton with damping is Levenberg-Marquardt, so gn and gd refuse it [default: {}]",
+        "Levenberg-Marquardt damping λ (m²); lm only: Gauss-Newton with damping is Levenberg-Marquardt, so gn and gd refuse it [default: {}]",
         LmOptions::default().damping
     ))]
     pub damping: Option<f64>,
@@ -354,9 +439,9 @@ pub struct RunArgs {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub lookat: Option<String>,
 
-    /// Headless OpenGL backend [env: MUJOCO_GL; default: auto = EGL, then OSMesa].
-    #[arg(long, value_enum, value_name = "BACKEND")]
-    pub gl: Option<GlArg>,
+    /// Headless OpenGL backend.
+    #[command(flatten)]
+    pub gl: GlArgs,
 
     /// GL contexts drawing frames at once, each on its own thread; the output is the same for
     /// any number [default: what measures fastest for this machine's cores].
@@ -437,15 +522,26 @@ pub enum Place {
     None,
 }
 
-/// `--gl`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum GlArg {
-    /// EGL, then OSMesa.
-    Auto,
-    /// EGL, Mesa surfaceless platform.
-    Egl,
-    /// OSMesa software rendering.
-    Osmesa,
+/// `--gl`, or the `MUJOCO_GL` environment variable that stands for it: the headless GL
+/// backend of whatever a command renders. The name is checked by [`crate::config`], which
+/// can then say where a name it refuses came from.
+#[derive(Debug, Clone, Default, PartialEq, Eq, clap::Args)]
+pub struct GlArgs {
+    /// Headless OpenGL backend: auto (EGL, then OSMesa), egl (Mesa's surfaceless platform) or osmesa (software) [default: auto].
+    #[arg(long = "gl", id = "gl", env = "MUJOCO_GL", value_name = "BACKEND")]
+    pub backend: Option<String>,
+
+    /// Whether [`GlArgs::backend`] came from `MUJOCO_GL` rather than `--gl`; filled by
+    /// [`Cli::from_matches`].
+    #[arg(skip)]
+    pub from_env: bool,
+}
+
+impl GlArgs {
+    /// Records whether `--gl`'s value in `m` came from the environment.
+    fn note_source(&mut self, m: &clap::ArgMatches) {
+        self.from_env = m.value_source("gl") == Some(clap::parser::ValueSource::EnvVariable);
+    }
 }
 
 /// A run flag whose value the report can name as given (see [`crate::config::Provenance`]).
@@ -580,6 +676,45 @@ mod tests {
         let mut given = cli.run.given.clone();
         given.sort_by_key(|f| f.name());
         assert_eq!(given, [Flag::MaxJointVel, Flag::StepSize]);
+    }
+
+    /// The long help of `--flag` in `command`, or in its subcommand named by `path`.
+    fn help_of(command: &clap::Command, path: &[&str], flag: &str) -> Option<String> {
+        let command = (path.iter()).try_fold(command, |c, name| c.find_subcommand(name))?;
+        let arg = command
+            .get_arguments()
+            .find(|a| a.get_long() == Some(flag))?;
+        Some(arg.get_long_help().or(arg.get_help())?.to_string())
+    }
+
+    #[test]
+    fn every_bounded_flag_shows_the_range_it_is_checked_against() {
+        let command = super::command();
+        for bounds in limits::FLAGS {
+            let long = &bounds.flag[2..];
+            let helps: Vec<String> = [&[][..], &["solve"], &["sweep"]]
+                .iter()
+                .filter_map(|path| help_of(&command, path, long))
+                .collect();
+            assert!(!helps.is_empty(), "{} is no flag", bounds.flag);
+            for help in helps {
+                let low = if bounds.above_min { "<" } else { "≤" };
+                let shown = format!("[range: {} {low} ", limits::show(bounds.min));
+                let top = format!(" ≤ {}]", limits::show(bounds.max));
+                assert!(
+                    help.contains(&shown) && help.contains(&top),
+                    "{}: {help}",
+                    bounds.flag
+                );
+            }
+        }
+        let step = help_of(&command, &[], "step-size").unwrap();
+        assert!(step.ends_with("[range: 0 < S ≤ 2]"), "{step}");
+        let sweep = help_of(&command, &["sweep"], "damping").unwrap();
+        assert!(
+            sweep.contains("[range: 0 ≤ each value ≤ 1000] [default: 0.15]"),
+            "{sweep}"
+        );
     }
 
     #[test]

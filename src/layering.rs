@@ -4,11 +4,13 @@
 
 use std::path::{Path, PathBuf};
 
-/// The modules in `lib.rs`'s order, top first: its list of `//! - [`NAME`]` lines.
+/// The modules in `lib.rs`'s order, top first: its list of `//! - [`NAME`]` lines (a module
+/// the crate keeps to itself is written `` `NAME` ``, not linked).
 fn order(lib: &str) -> Vec<String> {
     lib.lines()
-        .filter_map(|l| l.strip_prefix("//! - [`"))
-        .filter_map(|l| l.split_once("`]"))
+        .filter_map(|l| l.strip_prefix("//! - "))
+        .filter_map(|l| l.strip_prefix("[`").or(l.strip_prefix('`')))
+        .filter_map(|l| l.split_once('`'))
         .map(|(name, _)| name.to_string())
         .collect()
 }

@@ -5,10 +5,11 @@
 //! top of the dependency order to the bottom (a module uses only those below it):
 //!
 //! - [`app`]: one file per subcommand (a run, `simrun solve`, `simrun sweep`): orchestration
-//!   and printing. `main.rs` parses the command line, reads `MUJOCO_GL`, installs the Ctrl-C
-//!   [`Stop`] token and calls [`app::execute`].
+//!   and printing, each `run(&XConfig, &Context)`. `main.rs` parses the command line (with
+//!   `MUJOCO_GL`, which stands for `--gl`), installs the Ctrl-C [`Stop`] token and calls
+//!   [`app::execute`].
 //! - [`config`]: every check and default of a run, a sweep and `simrun solve`, once: flags
-//!   in, validated configurations out.
+//!   in, validated configurations out (`XConfig::try_from(&XArgs)`).
 //! - [`cli`]: clap types only, and the run flags a report names ([`cli::Flag`]); the sweep's
 //!   list flags come from [`sweep::PARAMS`].
 //! - [`sweep`]: grids of runs ([`sweep::grid`], from one table of swept parameters), the
@@ -22,17 +23,19 @@
 //!   concern ([`sim::control`]: target update, feed-forward, rate limits, redundancy,
 //!   actuation) and the run's metrics ([`sim::metrics`]).
 //! - [`arm`]: the model, its end effector and its start pose: one copy of each rule.
-//! - [`branch`]: branches of solutions along a path (inside the ranges, continuous, clear):
-//!   what the approach chooses among and the placement of built-in trajectories asks for.
+//! - `branch` (inside the crate): branches of solutions along a path (inside the ranges,
+//!   continuous, clear): what the approach chooses among and the placement of built-in
+//!   trajectories asks for.
 //! - [`world`]: the arm among the world's geometry: the pairs near it each tick.
 //! - [`kin`]: the end effector's chain kinematics for the solvers; with several end
 //!   effectors (a trajectory's tasks), the tree of their chains, the tasks' rows stacked.
 //! - [`drive`]: which actuator drives each chain joint, and how (servo or motor).
 //! - [`traj`]: goal trajectories, built in and from TOML files.
 //! - [`ik`]: IK solvers (LM, Gauss-Newton, gradient descent), pure math on nalgebra types.
-//! - [`pool`]: the one worker pool (rayon's), for a sweep's cells and `solve --targets`.
-//! - [`linalg`]: the damped least-squares solve and the singular-value figures `ik` and the
-//!   controller share.
+//! - `pool` (inside the crate): the one worker pool (rayon's), for a sweep's cells and
+//!   `solve --targets`.
+//! - `linalg` (inside the crate): the damped least-squares solve and the singular-value
+//!   figures `ik` and the controller share.
 //! - [`limits`]: the range of every numeric option.
 //! - [`mj`]: the safe wrapper over MuJoCo and headless GL (the only `unsafe` code).
 //!
@@ -66,18 +69,18 @@
 
 pub mod app;
 pub mod arm;
-pub mod branch;
+pub(crate) mod branch;
 pub mod cli;
 pub mod config;
 pub mod drive;
 pub mod ik;
 pub mod kin;
 pub mod limits;
-pub mod linalg;
+pub(crate) mod linalg;
 #[allow(unsafe_code)]
 pub mod mj;
 pub mod output;
-pub mod pool;
+pub(crate) mod pool;
 pub mod render;
 pub mod sim;
 pub mod sweep;
@@ -130,6 +133,9 @@ pub enum Error {
     /// A flag or value is invalid.
     #[error("{0}")]
     Config(String),
+    /// A number is outside the range its option takes ([`limits::Bounds`]).
+    #[error(transparent)]
+    OutOfRange(#[from] limits::OutOfRange),
     /// A static IK solve was given bad input (a start, goal or option it cannot use).
     #[error(transparent)]
     Ik(#[from] ik::IkError),
@@ -148,9 +154,9 @@ pub enum Error {
     /// An output file cannot be written.
     #[error("{0}")]
     Output(String),
-    /// The simulation diverged.
-    #[error("{0}")]
-    Unstable(String),
+    /// The closed loop broke down: the simulation diverged or the IK step failed.
+    #[error(transparent)]
+    Unstable(#[from] sim::LoopError),
     /// A merged sweep lacks cells: its shards have not all run (exit code 6).
     #[error("{0}")]
     Incomplete(String),

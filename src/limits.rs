@@ -38,26 +38,24 @@ impl Bounds {
     }
 
     /// `v` if it is a whole number within bounds, else an error naming the option and range.
-    pub fn check_whole(&self, v: f64) -> Result<u32, Error> {
+    pub fn check_whole(&self, v: f64) -> Result<u32, OutOfRange> {
         self.check_count(v).map(|n| n as u32)
     }
 
     /// [`Bounds::check_whole`] for counts beyond `u32` (a seed).
-    pub fn check_count(&self, v: f64) -> Result<u64, Error> {
+    pub fn check_count(&self, v: f64) -> Result<u64, OutOfRange> {
         if v.fract() == 0.0 && self.check(v).is_ok() {
             return Ok(v as u64);
         }
-        Err(Error::Config(format!(
-            "{} must be whole numbers {} to {}, got {}",
-            self.flag,
-            show(self.min),
-            show(self.max),
-            show(v)
-        )))
+        Err(OutOfRange {
+            bounds: *self,
+            value: v,
+            whole: true,
+        })
     }
 
     /// `v` if it is within bounds, else an error that names the option and the range.
-    pub fn check(&self, v: f64) -> Result<f64, Error> {
+    pub fn check(&self, v: f64) -> Result<f64, OutOfRange> {
         let low_ok = if self.above_min {
             v > self.min
         } else {
@@ -66,7 +64,11 @@ impl Bounds {
         if v.is_finite() && low_ok && v <= self.max {
             return Ok(v);
         }
-        Err(Error::Config(self.refusal(v)))
+        Err(OutOfRange {
+            bounds: *self,
+            value: v,
+            whole: false,
+        })
     }
 
     /// Why `v` is refused, naming the limit it passes: `--duration must be at most 3600, got
@@ -87,6 +89,36 @@ impl Bounds {
         match self.above_min {
             true => format!("{flag} must be above {}, got {got}", show(self.min)),
             false => format!("{flag} must be at least {}, got {got}", show(self.min)),
+        }
+    }
+}
+
+/// A value outside an option's range: the option and its range ([`OutOfRange::bounds`]),
+/// and what was given.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{}", self.describe())]
+#[non_exhaustive]
+pub struct OutOfRange {
+    /// The option and the values it takes.
+    pub bounds: Bounds,
+    /// The value given.
+    pub value: f64,
+    /// Whether the option takes whole numbers only.
+    pub whole: bool,
+}
+
+impl OutOfRange {
+    fn describe(&self) -> String {
+        let b = &self.bounds;
+        match self.whole {
+            true => format!(
+                "{} must be whole numbers {} to {}, got {}",
+                b.flag,
+                show(b.min),
+                show(b.max),
+                show(self.value)
+            ),
+            false => b.refusal(self.value),
         }
     }
 }
@@ -156,6 +188,47 @@ pub const JOBS: Bounds = Bounds::new("--jobs", 1.0, false, 1024.0);
 pub const SEED: Bounds = Bounds::new("--seed", 0.0, false, 9007199254740992.0);
 /// `simrun solve`'s restarts: whole numbers.
 pub const RESTARTS: Bounds = Bounds::new("--restarts", 0.0, false, 1e5);
+
+/// Every flag's bounds, for the flag's help to show its range: one row per flag of a run,
+/// `simrun solve` and `simrun sweep` whose values are checked against a row above.
+pub const FLAGS: [Bounds; 23] = [
+    STEP_SIZE,
+    DAMPING,
+    TOL,
+    ROT_TOL,
+    ROTATION_WEIGHT,
+    MAX_JOINT_VEL,
+    MAX_JOINT_ACC,
+    POSTURE_GAIN,
+    COLLISION_MARGIN,
+    COLLISION_GAIN,
+    DURATION,
+    FPS,
+    AZIMUTH,
+    ELEVATION,
+    DISTANCE,
+    BUDGET_MS,
+    BANDWIDTH,
+    UPDATES_PER_TICK,
+    RENDER_THREADS,
+    MAX_ITERS,
+    JOBS,
+    SEED,
+    RESTARTS,
+];
+
+impl Bounds {
+    /// The bounds of flag `name` (`--step-size`), if it has a row in [`FLAGS`].
+    pub fn of_flag(name: &str) -> Option<Bounds> {
+        FLAGS.into_iter().find(|b| b.flag == name)
+    }
+
+    /// The range as a flag's help shows it, for a value called `value`: `0 < S ≤ 2`.
+    pub fn range(&self, value: &str) -> String {
+        let low = if self.above_min { "<" } else { "≤" };
+        format!("{} {low} {value} ≤ {}", show(self.min), show(self.max))
+    }
+}
 
 /// A number as an error message shows it: short, also when huge or tiny (`1e300`, not 301
 /// digits).

@@ -1,6 +1,5 @@
 use std::process::ExitCode;
 
-use clap::CommandFactory;
 use simrun::cli::Cli;
 
 fn main() -> ExitCode {
@@ -10,16 +9,23 @@ fn main() -> ExitCode {
         env!("CARGO_PKG_VERSION"),
         simrun::mj::version_text(simrun::mj::library_version())
     );
-    let parsed = Cli::command()
-        .version(&*Box::leak(version.into_boxed_str())) // once per process
-        .try_get_matches_from(simrun::cli::join_negative_values(std::env::args_os()))
-        .and_then(|m| Cli::from_matches(&m));
+    let command = simrun::cli::command().version(&*Box::leak(version.into_boxed_str())); // once per process
+    let parsed = Cli::parse_with(command, std::env::args_os());
     let cli = match parsed {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() => {
             // --help and --version
             let _ = e.print();
             return ExitCode::SUCCESS;
+        }
+        Err(e)
+            if e.kind() == clap::error::ErrorKind::ValueValidation
+                && std::error::Error::source(&e).is_some() =>
+        {
+            // A flag's own parser refused its value and said why, naming the flag.
+            let why = std::error::Error::source(&e).map(ToString::to_string);
+            eprintln!("simrun: {}", why.unwrap_or_default());
+            return ExitCode::from(2);
         }
         Err(e) => {
             // clap's message spans lines (the missing argument, a tip, the usage); keep the
@@ -39,7 +45,9 @@ fn main() -> ExitCode {
         }
     };
     let ctx = simrun::app::Context {
-        mujoco_gl: std::env::var("MUJOCO_GL").ok(),
+        args: (std::env::args_os())
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect(),
         stop: simrun::interrupt::install(),
     };
     let result = simrun::app::execute(&cli, &ctx);

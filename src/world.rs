@@ -577,20 +577,6 @@ pub struct PairReport {
     pub t: f64,
 }
 
-impl PairReport {
-    /// `A of body and B of body (d mm apart)`, as the run's line names a blocking pair.
-    pub fn describe(&self) -> String {
-        format!(
-            "{} of {} and {} of {} ({:.2} mm apart)",
-            self.geoms[0],
-            self.bodies[0],
-            self.geoms[1],
-            self.bodies[1],
-            self.distance * 1e3
-        )
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

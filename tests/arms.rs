@@ -554,7 +554,9 @@ fn tight_force_ranges_saturate_and_too_little_holds_the_arm_back() {
     let starved = run(15.0);
     assert!(starved.hit_force_limit, "{starved:?}");
     assert_eq!(starved.status, simrun::sim::Status::HeldBack, "{starved:?}");
-    let by = starved.held_back_by.as_deref().unwrap_or("");
+    let by = (starved.held_back_by.as_ref())
+        .map(ToString::to_string)
+        .unwrap_or_default();
     assert!(
         by.contains("at its force limit (forcerange -15 to 15"),
         "{by}"

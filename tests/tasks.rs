@@ -701,7 +701,9 @@ offset = [0.0, -0.6, 0.0]
         let traj = Trajectory::parse(text, "t", "test").unwrap();
         let result = run(&model, &traj);
         let m = &result.metrics;
-        let why = m.unreachable_because.clone().unwrap_or_default();
+        let why = (m.unreachable_because.as_ref())
+            .map(ToString::to_string)
+            .unwrap_or_default();
         eprintln!("{}: {why}", names.join(" + "));
         assert_eq!(m.status, Status::Unreachable, "{why}");
         assert!(

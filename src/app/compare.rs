@@ -3,6 +3,7 @@
 
 use std::time::{Duration, Instant};
 
+use crate::app::Context;
 use crate::arm::Arm;
 use crate::config::solve::{Compare, SolveConfig};
 use crate::ik::{self, SolveOptions, SolverKind, SolverOptions, Target};
@@ -20,8 +21,9 @@ pub fn compare(
     c: &Compare,
     arm: &mut Arm,
     target: &Target,
-    stop: &Stop,
+    ctx: &Context,
 ) -> Result<(), Error> {
+    let stop = &ctx.stop;
     let started = Instant::now();
     let zeros = vec![0.0; arm.servos.len()];
     let given = cfg.init.as_deref().unwrap_or(&zeros);
@@ -62,7 +64,7 @@ pub fn compare(
                 ("solve and time the solvers", solve_s),
                 ("render the figure", figure_s),
             ],
-            command_line: &c.command_line,
+            command_line: &ctx.command_line(c.mujoco_gl.as_deref()),
         });
         page::write(&dir.path().join("report.html"), &html)?;
     }

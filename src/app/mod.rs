@@ -9,35 +9,38 @@ pub mod sweep;
 
 use crate::cli::{Cli, Command};
 use crate::config::solve::SolveConfig;
+use crate::config::sweep::SweepJob;
 use crate::config::RunConfig;
 use crate::{Error, Stop};
 
-/// What the process gives a command besides its arguments: read once, in `main`.
+/// What the process gives a command besides its configuration: read once, in `main`.
 #[derive(Debug, Clone, Default)]
 pub struct Context {
-    /// The `MUJOCO_GL` environment variable's value, when set.
-    pub mujoco_gl: Option<String>,
+    /// The process's command line as typed, for a report to show how to repeat it.
+    pub args: Vec<String>,
     /// Ctrl-C and SIGTERM.
     pub stop: Stop,
 }
 
-/// What `simrun` does with its parsed command line.
+impl Context {
+    /// The command line as one shell line, with `MUJOCO_GL` set in front when it chose the
+    /// backend.
+    pub fn command_line(&self, mujoco_gl: Option<&str>) -> String {
+        crate::output::report::command_line(&self.args, mujoco_gl)
+    }
+}
+
+/// What `simrun` does with its parsed command line: each subcommand's configuration is
+/// made from its arguments (`XConfig::try_from(&args)`), then run with the context.
 pub fn execute(cli: &Cli, ctx: &Context) -> Result<(), Error> {
     crate::mj::init()?;
-    let mujoco_gl = ctx.mujoco_gl.as_deref();
     match &cli.command {
-        Some(Command::Solve(args)) => {
-            let mut cfg = SolveConfig::from_args(args, mujoco_gl)?;
-            if let Some(compare) = &mut cfg.compare {
-                compare.command_line = invocation(mujoco_gl);
-            }
-            solve::main(&cfg, &ctx.stop)
-        }
-        Some(Command::Sweep(args)) => sweep::main(args, ctx),
+        Some(Command::Solve(args)) => solve::run(&SolveConfig::try_from(args)?, ctx),
+        Some(Command::Sweep(args)) => sweep::run(&SweepJob::try_from(args)?, ctx),
         None => {
-            let mut cfg = RunConfig::from_cli(&cli.run, mujoco_gl)?;
-            cfg.provenance.command_line = invocation(cfg.provenance.mujoco_gl.as_deref());
-            let report = run::run(&cfg, &ctx.stop)?;
+            let mut cfg = RunConfig::try_from(&cli.run)?;
+            cfg.provenance.command_line = ctx.command_line(cfg.provenance.mujoco_gl.as_deref());
+            let report = run::run(&cfg, ctx)?;
             run::print_report(&cfg, &report);
             Ok(())
         }
@@ -50,6 +53,7 @@ pub fn execute(cli: &Cli, ctx: &Context) -> Result<(), Error> {
 pub fn exit_code(error: &Error) -> u8 {
     match error {
         Error::Config(_)
+        | Error::OutOfRange(_)
         | Error::Ik(_)
         | Error::Model(_)
         | Error::Trajectory(_)
@@ -60,13 +64,4 @@ pub fn exit_code(error: &Error) -> u8 {
         Error::Incomplete(_) => 6,
         Error::Interrupted(_) => 130,
     }
-}
-
-/// This process's command line, for a report to show how to repeat it; `MUJOCO_GL` in front
-/// when it chose the backend.
-fn invocation(mujoco_gl: Option<&str>) -> String {
-    let args: Vec<String> = std::env::args_os()
-        .map(|a| a.to_string_lossy().into_owned())
-        .collect();
-    crate::output::report::command_line(&args, mujoco_gl)
 }

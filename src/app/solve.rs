@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use serde_json::json;
 
+use crate::app::Context;
 use crate::arm::Arm;
 use crate::config::solve::{read_targets, SolveConfig, Targets};
 use crate::ik::{self, ur, Solution, Target};
@@ -27,7 +28,8 @@ const BLOCK: usize = 64;
 
 /// Runs `simrun solve`, printing to stdout; with a targets file, then the solves per second
 /// from reading the file to the last line written, on stderr.
-pub fn main(cfg: &SolveConfig, stop: &Stop) -> Result<(), Error> {
+pub fn run(cfg: &SolveConfig, ctx: &Context) -> Result<(), Error> {
+    let stop = &ctx.stop;
     let mut arm = Arm::load(&cfg.arm)?;
     let read_from = Instant::now();
     let targets = match &cfg.targets {
@@ -36,7 +38,7 @@ pub fn main(cfg: &SolveConfig, stop: &Stop) -> Result<(), Error> {
         Targets::At { q, orientation } => Cow::Owned(vec![target_at(&arm, q, *orientation)?]),
     };
     if let Some(compare) = &cfg.compare {
-        return super::compare::compare(cfg, compare, &mut arm, &targets[0], stop);
+        return super::compare::compare(cfg, compare, &mut arm, &targets[0], ctx);
     }
     if let Some((path, gl)) = &cfg.png {
         if matches!(cfg.targets, Targets::File(_)) {

@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use crate::app::Context;
-use crate::cli::{RenderWhich, SweepArgs, SweepCommand};
-use crate::config::sweep::sweep_config;
+use crate::cli::RenderWhich;
+use crate::config::sweep::{Afterwards, SweepJob};
 use crate::config::{Flag, RunConfig};
 use crate::render::CameraSpec;
 use crate::sim::LoopParams;
@@ -13,52 +13,14 @@ use crate::sweep::results::{best_per_trajectory, merge, write_json_rows, write_r
 use crate::sweep::{contact_sheet, heatmap, run_sweep, table, Prepared, SweepConfig};
 use crate::Error;
 
-/// What to make once the whole grid's rows are in: renders, the contact sheet, the report.
-struct Afterwards {
-    render: Option<RenderWhich>,
-    contact_sheet: bool,
-    report: bool,
-}
-
 /// Runs `simrun sweep` (or `simrun sweep merge`), printing the table to stdout.
-pub fn main(args: &SweepArgs, ctx: &Context) -> Result<(), Error> {
-    if let Some(SweepCommand::Merge {
-        dir,
-        render,
-        contact_sheet,
-        no_report,
-    }) = &args.command
-    {
-        let after = Afterwards {
-            render: *render,
-            contact_sheet: *contact_sheet,
-            report: !no_report,
-        };
-        return merge_and_finish(dir, &after, ctx);
-    }
-    let cfg = sweep_config(args, |k| std::env::var(k).ok())?;
-    let after = Afterwards {
-        render: args.render,
-        contact_sheet: args.contact_sheet,
-        report: !args.no_report,
+pub fn run(job: &SweepJob, ctx: &Context) -> Result<(), Error> {
+    let (cfg, after) = match job {
+        SweepJob::Merge { dir, after } => return merge_and_finish(dir, after, ctx),
+        SweepJob::Grid { cfg, after } => (cfg, after),
     };
-    if let Some(s) = cfg.shard {
-        let refused = match (&after.render, after.contact_sheet) {
-            (Some(_), _) => Some("--render"),
-            (None, true) => Some("--contact-sheet"),
-            (None, false) => None,
-        };
-        if let Some(flag) = refused {
-            return Err(Error::Config(format!(
-                "{flag} needs the whole grid, and shard {}/{} runs a slice of it: give it to `simrun sweep merge {}` once every shard has run",
-                s.index,
-                s.count,
-                cfg.dir.display()
-            )));
-        }
-    }
     check_sheet(&cfg.grid, after.contact_sheet)?;
-    let report = run_sweep(&cfg, &ctx.stop)?;
+    let report = run_sweep(cfg, &ctx.stop)?;
     // Ctrl-C or SIGTERM stopped handing out cells; the ones in flight finished.
     if ctx.stop.requested() {
         return Err(Error::Interrupted(format!(
@@ -95,7 +57,7 @@ pub fn main(args: &SweepArgs, ctx: &Context) -> Result<(), Error> {
                 cfg.jobs,
                 rate
             );
-            afterwards(&cfg, &report.rows, &after, ctx)?;
+            afterwards(cfg, &report.rows, after, ctx)?;
         }
     }
     Ok(())
@@ -166,10 +128,10 @@ fn afterwards(
 ) -> Result<(), Error> {
     drop_stale(&cfg.dir, rows)?;
     if let Some(which) = after.render {
-        render_cells(cfg, rows, which, ctx)?;
+        render_cells(cfg, rows, which, after, ctx)?;
     }
     if after.contact_sheet {
-        let path = write_sheet(cfg, rows, ctx)?;
+        let path = write_sheet(cfg, rows, after, ctx)?;
         println!("contact sheet: {}", path.display());
     }
     if after.report {
@@ -333,7 +295,12 @@ fn write_page(
 }
 
 /// Re-simulates the finite cells and tiles them into `DIR/contact-sheet.gif`.
-fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf, Error> {
+fn write_sheet(
+    cfg: &SweepConfig,
+    rows: &[Row],
+    after: &Afterwards,
+    ctx: &Context,
+) -> Result<PathBuf, Error> {
     let mut prepared = Prepared::new(cfg, &ctx.stop)?;
     let (tw, th) = contact_sheet::TILE;
     prepared.arm.model.ensure_offscreen_size(tw, th);
@@ -345,7 +312,7 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf
     }
     let fps = LoopParams::default().fps;
     let path = cfg.dir.join("contact-sheet.gif");
-    let gl = crate::config::gl_request(None, ctx.mujoco_gl.as_deref())?;
+    let gl = after.gl;
     contact_sheet::write_contact_sheet(
         &path,
         &prepared.arm.model,
@@ -369,11 +336,10 @@ fn write_sheet(cfg: &SweepConfig, rows: &[Row], ctx: &Context) -> Result<PathBuf
 fn cell_provenance(
     cfg: &SweepConfig,
     cell: &crate::sweep::Cell,
-    ctx: &Context,
+    mujoco_gl: Option<&str>,
 ) -> crate::config::Provenance {
     use crate::output::report::shell_quote;
     use crate::sweep::{Value, PARAMS};
-    let mujoco_gl = ctx.mujoco_gl.clone();
     let mut args = vec!["simrun".to_string()];
     let mut given = Vec::new();
     if let crate::arm::ModelSource::File(path) = &cfg.arm.model {
@@ -402,10 +368,10 @@ fn cell_provenance(
         given.extend(Flag::named(p.name));
     }
     args.push("--overlay".into());
-    let line = crate::output::report::command_line(&args, mujoco_gl.as_deref());
+    let line = crate::output::report::command_line(&args, mujoco_gl);
     crate::config::Provenance {
         given,
-        mujoco_gl,
+        mujoco_gl: mujoco_gl.map(str::to_string),
         command_line: format!(
             "{line}  # cell {} of the sweep in {}",
             cell.index,
@@ -418,6 +384,7 @@ fn render_cells(
     cfg: &SweepConfig,
     rows: &[Row],
     which: RenderWhich,
+    after: &Afterwards,
     ctx: &Context,
 ) -> Result<(), Error> {
     let chosen: Vec<&Row> = match which {
@@ -425,7 +392,7 @@ fn render_cells(
         RenderWhich::All => rows.iter().collect(),
     };
     let prepared = Prepared::new(cfg, &ctx.stop)?;
-    let gl = crate::config::gl_request(None, ctx.mujoco_gl.as_deref())?;
+    let gl = after.gl;
     for row in chosen {
         let c = &row.cell;
         let (traj, _, mut params) = prepared.setup(c)?;
@@ -450,9 +417,9 @@ fn render_cells(
             verbose: false,
             quiet: true,
             report: true,
-            provenance: cell_provenance(cfg, c, ctx),
+            provenance: cell_provenance(cfg, c, after.mujoco_gl.as_deref()),
         };
-        let report = crate::app::run::run(&run_cfg, &ctx.stop)?;
+        let report = crate::app::run::run(&run_cfg, ctx)?;
         println!(
             "rendered {} -> {}",
             c.label(&cfg.grid),

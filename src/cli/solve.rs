@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use super::{solver_parser, static_lm_damping, whole, ArmArgs};
+use super::{solver_parser, static_lm_damping, whole, ArmArgs, GlArgs};
 use crate::ik::{SolveOptions, SolverKind, SolverOptions};
 use crate::limits;
 
@@ -128,4 +128,8 @@ pub struct SolveArgs {
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,
+
+    /// The GL backend of `--png` and `--compare`.
+    #[command(flatten)]
+    pub gl: GlArgs,
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::ValueEnum;
 
-use super::{whole, ArmArgs};
+use super::{whole, ArmArgs, GlArgs};
 use crate::limits;
 use crate::sweep::PARAMS;
 
@@ -58,6 +58,15 @@ pub struct SweepArgs {
     /// Model and end effector.
     #[command(flatten)]
     pub arm: ArmArgs,
+
+    /// The GL backend of `--render` and `--contact-sheet`.
+    #[command(flatten)]
+    pub gl: GlArgs,
+
+    /// The Slurm array variables that were set ([`crate::sweep::SLURM_VARIABLES`]), which
+    /// give the shard when `--shard` is not; filled by [`super::Cli::from_matches`].
+    #[arg(skip)]
+    pub slurm: Vec<(&'static str, String)>,
 }
 
 /// The list given for each swept parameter, by its name in [`PARAMS`]; parameters
@@ -121,6 +130,10 @@ pub enum SweepCommand {
         /// Write no DIR/report.html.
         #[arg(long)]
         no_report: bool,
+
+        /// The GL backend of `--render` and `--contact-sheet`.
+        #[command(flatten)]
+        gl: GlArgs,
     },
 }
 

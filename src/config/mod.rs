@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use crate::arm::{ArmSpec, ModelSource};
 pub use crate::cli::Flag;
-use crate::cli::{ArmArgs, GlArg, Place, RunArgs};
+use crate::cli::{ArmArgs, GlArgs, Place, RunArgs};
 use crate::ik::SolverOptions;
 use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
 use crate::mj::GlRequest;
@@ -83,9 +83,11 @@ impl Provenance {
     }
 }
 
-impl RunConfig {
-    /// Validates `cli`. `mujoco_gl` is the value of the `MUJOCO_GL` environment variable.
-    pub fn from_cli(cli: &RunArgs, mujoco_gl: Option<&str>) -> Result<RunConfig, Error> {
+impl TryFrom<&RunArgs> for RunConfig {
+    type Error = Error;
+
+    /// Validates a run's flags.
+    fn try_from(cli: &RunArgs) -> Result<RunConfig, Error> {
         let mut params = loop_params(cli)?;
         let (width, height) = parse_size(&cli.size)?;
         let camera = camera_spec(cli)?;
@@ -102,7 +104,7 @@ impl RunConfig {
             Some(d) => limits::DURATION.check(d)?,
             None => trajectory.duration.unwrap_or(params.duration),
         };
-        let gl = gl_request(cli.gl, mujoco_gl)?;
+        let gl = gl_request(&cli.gl)?;
         let render_threads = match cli.render_threads {
             Some(n) => limits::RENDER_THREADS.check_whole(n as f64)? as usize,
             None => crate::render::default_threads(),
@@ -129,7 +131,7 @@ impl RunConfig {
             report: !cli.no_report,
             provenance: Provenance {
                 given: cli.given.clone(),
-                mujoco_gl: mujoco_gl.map(str::to_string),
+                mujoco_gl: mujoco_gl(&cli.gl),
                 command_line: String::new(),
             },
         })
@@ -231,24 +233,29 @@ fn trajectory(cli: &RunArgs) -> Result<Trajectory, Error> {
     Ok(trajectory)
 }
 
-/// The GL backend from `--gl`, else from the `MUJOCO_GL` variable's value, else auto.
-pub fn gl_request(flag: Option<GlArg>, mujoco_gl: Option<&str>) -> Result<GlRequest, Error> {
-    Ok(match flag {
-        Some(GlArg::Auto) => GlRequest::Auto,
-        Some(GlArg::Egl) => GlRequest::Egl,
-        Some(GlArg::Osmesa) => GlRequest::OsMesa,
-        None => match mujoco_gl.map(str::trim).filter(|v| !v.is_empty()) {
-            None => GlRequest::Auto,
-            Some(v) if v.eq_ignore_ascii_case("egl") => GlRequest::Egl,
-            Some(v) if v.eq_ignore_ascii_case("osmesa") => GlRequest::OsMesa,
-            Some(v) if v.eq_ignore_ascii_case("auto") => GlRequest::Auto,
-            Some(v) => {
-                return Err(Error::Config(format!(
-                    "MUJOCO_GL={v} is not supported: simrun renders headlessly with egl or osmesa"
-                )))
-            }
-        },
+/// The GL backend `--gl` or `MUJOCO_GL` names (any case; unset or empty is auto).
+pub fn gl_request(gl: &GlArgs) -> Result<GlRequest, Error> {
+    Ok(match gl.backend.as_deref().map(str::trim).unwrap_or("") {
+        "" => GlRequest::Auto,
+        v if v.eq_ignore_ascii_case("auto") => GlRequest::Auto,
+        v if v.eq_ignore_ascii_case("egl") => GlRequest::Egl,
+        v if v.eq_ignore_ascii_case("osmesa") => GlRequest::OsMesa,
+        v if gl.from_env => {
+            return Err(Error::Config(format!(
+                "MUJOCO_GL={v} is not supported: simrun renders headlessly with egl or osmesa"
+            )))
+        }
+        v => {
+            return Err(Error::Config(format!(
+                "--gl {v:?} is not a headless backend: use auto, egl or osmesa"
+            )))
+        }
     })
+}
+
+/// `MUJOCO_GL`'s value when it is what chose the backend, for a report's command line.
+pub fn mujoco_gl(gl: &GlArgs) -> Option<String> {
+    gl.from_env.then(|| gl.backend.clone()).flatten()
 }
 
 /// The first executable called `name` on `PATH`.
@@ -315,7 +322,7 @@ pub fn parse_joints(flag: &'static str, text: &str) -> Result<Vec<f64>, Error> {
     let bounds = limits::JOINT_POSITION.named(flag);
     limits::numbers(flag, text)?
         .into_iter()
-        .map(|v| bounds.check(v))
+        .map(|v| Ok(bounds.check(v)?))
         .collect()
 }
 
@@ -374,6 +381,62 @@ mod tests {
         for flag in Flag::ALL {
             assert_eq!(Flag::named(flag.name()), Some(flag));
         }
+    }
+
+    /// A run's flags, parsed as `simrun` parses them.
+    fn run_args(flags: &[&str]) -> RunArgs {
+        let args = std::iter::once("simrun").chain(flags.iter().copied());
+        crate::cli::Cli::parse_with(crate::cli::command(), args)
+            .expect("flags parse")
+            .run
+    }
+
+    #[test]
+    fn the_gl_backend_is_named_in_any_case_and_a_refusal_says_where_the_name_came_from() {
+        let gl = |backend: Option<&str>, from_env: bool| GlArgs {
+            backend: backend.map(str::to_string),
+            from_env,
+        };
+        assert_eq!(gl_request(&gl(None, false)).unwrap(), GlRequest::Auto);
+        assert_eq!(gl_request(&gl(Some(""), true)).unwrap(), GlRequest::Auto);
+        assert_eq!(
+            gl_request(&gl(Some(" EGL "), true)).unwrap(),
+            GlRequest::Egl
+        );
+        assert_eq!(
+            gl_request(&gl(Some("OSMesa"), false)).unwrap(),
+            GlRequest::OsMesa
+        );
+        let from_env = gl_request(&gl(Some("glfw"), true)).unwrap_err().to_string();
+        assert!(
+            from_env.contains("MUJOCO_GL=glfw is not supported"),
+            "{from_env}"
+        );
+        let from_flag = gl_request(&gl(Some("glfw"), false))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            from_flag.contains("--gl \"glfw\" is not a headless backend"),
+            "{from_flag}"
+        );
+        // Only a backend the environment chose goes in front of a report's command line.
+        assert_eq!(mujoco_gl(&gl(Some("egl"), true)).as_deref(), Some("egl"));
+        assert_eq!(mujoco_gl(&gl(Some("egl"), false)), None);
+        let cfg = RunConfig::try_from(&run_args(&["--gl", "osmesa"])).unwrap();
+        assert_eq!(
+            (cfg.gl, cfg.provenance.mujoco_gl),
+            (GlRequest::OsMesa, None)
+        );
+    }
+
+    #[test]
+    fn a_run_config_is_made_from_its_flags_alone() {
+        let cfg = RunConfig::try_from(&run_args(&["--step-size", "0.25", "--no-render"])).unwrap();
+        assert_eq!(cfg.params.solver.step_size(), 0.25);
+        assert!(!cfg.render);
+        assert!(cfg.provenance.given(Flag::StepSize));
+        let e = RunConfig::try_from(&run_args(&["--step-size", "3"])).unwrap_err();
+        assert_eq!(e.to_string(), "--step-size must be at most 2, got 3");
     }
 
     #[test]

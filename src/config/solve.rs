@@ -51,8 +51,8 @@ pub struct Compare {
     pub report: bool,
     /// How to render the figure.
     pub gl: crate::mj::GlRequest,
-    /// The command line that reproduces it, for the page.
-    pub command_line: String,
+    /// `MUJOCO_GL`'s value when it chose the backend, for the page's command line.
+    pub mujoco_gl: Option<String>,
 }
 
 /// The goals of a solve.
@@ -73,10 +73,11 @@ pub enum Targets {
     },
 }
 
-impl SolveConfig {
-    /// Validates `args`.
-    /// `mujoco_gl` is the `MUJOCO_GL` environment variable's value.
-    pub fn from_args(args: &SolveArgs, mujoco_gl: Option<&str>) -> Result<SolveConfig, Error> {
+impl TryFrom<&SolveArgs> for SolveConfig {
+    type Error = Error;
+
+    /// Validates `simrun solve`'s flags.
+    fn try_from(args: &SolveArgs) -> Result<SolveConfig, Error> {
         let arm = super::arm_spec(&args.arm)?;
         let defaults = SolverOptions::for_static_ik(args.solver);
         let step_size = limits::STEP_SIZE.check(args.step_size)?;
@@ -155,8 +156,8 @@ impl SolveConfig {
                         out: args.out.clone(),
                         overwrite: args.overwrite,
                         report: !args.no_report,
-                        gl: super::gl_request(None, mujoco_gl)?,
-                        command_line: String::new(),
+                        gl: super::gl_request(&args.gl)?,
+                        mujoco_gl: super::mujoco_gl(&args.gl),
                     })
                 })
                 .transpose()?,
@@ -169,7 +170,7 @@ impl SolveConfig {
                             path.display()
                         )));
                     }
-                    let gl = super::gl_request(None, mujoco_gl)?;
+                    let gl = super::gl_request(&args.gl)?;
                     Some((path.clone(), gl))
                 }
             },

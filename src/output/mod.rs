@@ -11,6 +11,7 @@ pub mod plot;
 pub mod report;
 pub mod sink;
 pub mod summary;
+pub mod words;
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 //! run into a range end further along the path (the trap of the pose circle on a UR5e, whose
 //! wrist 1 heads for +2π). Before the run the planner:
 //! 1. follows the branch static IK reaches from the start pose (the local one) along the whole
-//!    path ([`crate::branch`]), and rehearses the loop's own step from the start pose on the
+//!    path (`branch`), and rehearses the loop's own step from the start pose on the
 //!    kinematics alone ([`super::rehearsal`]); when the branch is kept and the step keeps to
 //!    the path once on it (the rate limits or a range end can hold it back on another branch
 //!    than static IK's), the loop tracks directly, as with `--approach direct`, unless the

@@ -1,7 +1,7 @@
 //! How a run ended: whether its goals were within reach, judged by static IK from where the
 //! arm ended, what held it, and each task's own figures.
 
-use super::metrics::{Ending, TaskMetrics, WatchedPairs};
+use super::metrics::{Ending, HeldBack, Offset, TaskMetrics, Unreachable, WatchedPairs};
 use super::{ClosedLoop, TaskState};
 use crate::ik::Target;
 use crate::kin::ArmKinematics;
@@ -15,17 +15,8 @@ struct Reach {
     closest: (f64, Option<f64>),
     /// Each task's, for a trajectory of tasks; empty for one end effector.
     tasks: Vec<(f64, Option<f64>)>,
-    /// Why the goals are out of reach, in words, when they are.
-    because: Option<String>,
-}
-
-/// `a`, `a and b`, `a, b and c`.
-fn and_list(items: &[String]) -> String {
-    match items {
-        [] => String::new(),
-        [one] => one.clone(),
-        [init @ .., last] => format!("{} and {last}", init.join(", ")),
-    }
+    /// Why the goals are out of reach, when they are.
+    because: Option<Unreachable>,
 }
 
 /// How recently (s) a joint must have been held at its range end for the run's status to call
@@ -98,18 +89,16 @@ impl ClosedLoop<'_> {
             .filter(|h| t - h.1 <= HELD_WINDOW)
             .map(|h| h.0));
         let held_by = match (held_joint, self.monitor.at_force_now) {
-            (Some(k), _) => Some(format!(
-                "joint {} at its range end",
-                self.plant.drives[k].joint
-            )),
+            (Some(k), _) => Some(HeldBack::RangeEnd {
+                joint: self.plant.drives[k].joint.clone(),
+            }),
             (None, Some(k)) => {
                 let d = &self.plant.drives[k];
-                let (lo, hi) = d.force_range.unwrap_or((f64::NAN, f64::NAN));
-                Some(format!(
-                    "actuator {} at its force limit (forcerange {lo} to {hi}, gear {})",
-                    self.model.actuator_name(d.actuator),
-                    d.gear
-                ))
+                Some(HeldBack::ForceLimit {
+                    actuator: self.model.actuator_name(d.actuator),
+                    force_range: d.force_range.unwrap_or((f64::NAN, f64::NAN)),
+                    gear: d.gear,
+                })
             }
             (None, None) => None,
         };
@@ -132,22 +121,13 @@ impl ClosedLoop<'_> {
         let within = |(e, r): (f64, Option<f64>)| {
             e <= self.params.tol && r.is_none_or(|r| r <= self.params.rot_tol)
         };
-        let mm = |e: f64| format!("{:.1} mm", e * 1e3);
-        let off = |(e, r): (f64, Option<f64>)| match r {
-            Some(r) => format!("{} and {:.1}°", mm(e), r.to_degrees()),
-            None => mm(e),
-        };
+        let offset = |(position, angle): (f64, Option<f64>)| Offset { position, angle };
         if let [TaskState { base: None, .. }] = self.tasks.each.as_slice() {
             let closest = self.closest(0, t)?;
             return Ok(Reach {
                 closest,
                 tasks: Vec::new(),
-                because: (!within(closest)).then(|| {
-                    format!(
-                        "the closest static IK gets inside the joint ranges is {} off",
-                        off(closest)
-                    )
-                }),
+                because: (!within(closest)).then(|| Unreachable::Closest(offset(closest))),
             });
         }
         let tasks = self.closest_together(t)?;
@@ -159,7 +139,6 @@ impl ClosedLoop<'_> {
             }
         }
         let missed: Vec<usize> = (0..tasks.len()).filter(|&i| !within(tasks[i])).collect();
-        let name = |i: usize| self.task_name(i);
         let because = match missed.as_slice() {
             [] => None,
             _ => {
@@ -167,24 +146,16 @@ impl ClosedLoop<'_> {
                 for &i in &missed {
                     let own = self.closest(i, t)?;
                     if !within(own) {
-                        alone.push(format!(
-                            "{} is out of reach on its own ({} off at best)",
-                            name(i),
-                            off(own)
-                        ));
+                        alone.push((self.task_name(i), offset(own)));
                     }
                 }
                 Some(match alone.is_empty() {
-                    false => alone.join("; "),
-                    true => {
-                        let names: Vec<String> = missed.iter().map(|&i| name(i)).collect();
-                        let offs: Vec<String> = missed.iter().map(|&i| off(tasks[i])).collect();
-                        format!(
-                            "{} cannot be met together (each can on its own): one static solve of every task leaves {} off",
-                            and_list(&names),
-                            and_list(&offs)
-                        )
-                    }
+                    false => Unreachable::Alone(alone),
+                    true => Unreachable::Together(
+                        (missed.iter())
+                            .map(|&i| (self.task_name(i), offset(tasks[i])))
+                            .collect(),
+                    ),
                 })
             }
         };

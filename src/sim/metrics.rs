@@ -70,12 +70,13 @@ pub struct Metrics {
     pub min_manipulability: f64,
     /// How the run ended ([`Status`]).
     pub status: Status,
-    /// What held the arm back, for `held_back`: `joint NAME at its range end` or `actuator
-    /// NAME at its force limit`.
-    pub held_back_by: Option<String>,
+    /// What held the arm back, for `held_back`: a joint at its range end or an actuator at
+    /// its force limit. summary.json writes it in words.
+    pub held_back_by: Option<HeldBack>,
     /// Why the final goal is out of reach, for `unreachable`: how close static IK gets; for
-    /// several tasks, which cannot be met, and whether each can on its own.
-    pub unreachable_because: Option<String>,
+    /// several tasks, which cannot be met, and whether each can on its own. summary.json
+    /// writes it in words.
+    pub unreachable_because: Option<Unreachable>,
     /// What held the arm back, for `blocked`: the pair kept at the collision margin (or, with
     /// avoidance off, in contact) at the end, with their distance then.
     pub blocked_by: Option<PairReport>,
@@ -129,10 +130,65 @@ pub struct Metrics {
     pub tasks: Vec<TaskMetrics>,
 }
 
+/// What held the arm back at the end of a run whose status is `held_back`.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum HeldBack {
+    /// A chain joint sat at the end of its range (or left it only briefly).
+    RangeEnd {
+        /// The joint's name.
+        joint: String,
+    },
+    /// A chain actuator was at its force limit.
+    ForceLimit {
+        /// The actuator's name.
+        actuator: String,
+        /// Its `forcerange` (N or N·m at the actuator).
+        force_range: (f64, f64),
+        /// Its gear.
+        gear: f64,
+    },
+}
+
+/// How far from its goal a task can get at best: position (m) and, for a held orientation,
+/// rotation (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Offset {
+    /// Position error (m).
+    pub position: f64,
+    /// Orientation error (rad), for a held orientation.
+    pub angle: Option<f64>,
+}
+
+/// Why the final goals are out of reach, for a run whose status is `unreachable`.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Unreachable {
+    /// One task: the closest static IK gets to it inside the joint ranges.
+    Closest(Offset),
+    /// Several tasks, some out of reach on their own: each such task by name, with the
+    /// closest it gets alone.
+    Alone(Vec<(String, Offset)>),
+    /// Several tasks, each within reach on its own but not together: the ones missed by name,
+    /// with what one static solve of every task leaves each.
+    Together(Vec<(String, Offset)>),
+}
+
+/// What held the arm at the end of a run: a joint or actuator ([`HeldBack`], for
+/// `held_back`) or a pair of geoms ([`PairReport`], for `blocked`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HeldBy<'a> {
+    /// A joint or actuator.
+    Drive(&'a HeldBack),
+    /// A pair of geoms.
+    Pair(&'a PairReport),
+}
+
 impl Metrics {
-    /// What held the arm back or blocked it, in words, for `held_back` and `blocked`.
-    pub fn held_by(&self) -> Option<String> {
-        (self.held_back_by.clone()).or(self.blocked_by.as_ref().map(PairReport::describe))
+    /// What held the arm back or blocked it, for `held_back` and `blocked`.
+    pub fn held_by(&self) -> Option<HeldBy<'_>> {
+        (self.held_back_by.as_ref().map(HeldBy::Drive))
+            .or(self.blocked_by.as_ref().map(HeldBy::Pair))
     }
 }
 
@@ -191,9 +247,9 @@ pub(crate) struct Ending {
     /// Per task, with several: its own, from the one static solve of them all.
     pub task_closest: Vec<(f64, Option<f64>)>,
     /// Why the final goals are out of reach, when static IK finds them so.
-    pub unreachable_because: Option<String>,
-    /// `joint NAME at its range end` or `actuator NAME at its force limit`, at the last tick.
-    pub held_by: Option<String>,
+    pub unreachable_because: Option<Unreachable>,
+    /// A joint at its range end or an actuator at its force limit, at the last tick.
+    pub held_by: Option<HeldBack>,
     /// The pair that held the step back at the last tick, or the arm's pair in contact then.
     pub blocked_by: Option<PairReport>,
     /// The pairs that came nearest over the run, nearest first.

@@ -5,6 +5,7 @@
 pub mod approach;
 pub mod control;
 mod ending;
+mod error;
 mod frames;
 pub mod metrics;
 mod monitor;
@@ -20,12 +21,17 @@ use control::Avoidance;
 pub use control::{
     Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, TaskGoals, UpdateLaw,
 };
-pub use metrics::{BlockedTime, JointLimitTicks, Metrics, Status, TaskMetrics};
+pub use metrics::{
+    BlockedTime, HeldBack, HeldBy, JointLimitTicks, Metrics, Offset, Status, TaskMetrics,
+    Unreachable,
+};
 pub use observe::{FrameState, Observer, SimResult, TaskSample, Tick, TickRecord};
 pub use params::{
     frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint, Posture,
     DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL, MAX_BANDWIDTH_TIMESTEP,
 };
+
+pub use error::LoopError;
 
 use crate::drive::JointDrive;
 use crate::ik::{rotation_error, Kinematics, Pose, Target};
@@ -359,7 +365,7 @@ impl<'a> ClosedLoop<'a> {
                 &control.near_targets,
                 &mut control.target,
             )
-            .map_err(|e| Error::Unstable(format!("IK step failed at t = {t:.3} s: {e}")))?;
+            .map_err(|source| LoopError::IkStep { t, source })?;
         let monitor = &mut self.monitor;
         monitor.summary.add_update(&update);
         for summary in tasks.each.iter_mut().filter_map(|s| s.summary.as_mut()) {
@@ -492,16 +498,11 @@ impl Plant<'_> {
         let finite = (self.qpos.iter())
             .chain(self.data.qvel())
             .all(|v| v.is_finite());
-        if warning.is_some() || !finite {
-            let why = match warning {
-                Some(w) => format!("MuJoCo warning: {w}"),
-                None => "joint state is no longer finite".to_string(),
-            };
-            return Err(Error::Unstable(format!(
-                "simulation became unstable at t = {t:.3} s: {why}"
-            )));
+        match (warning, finite) {
+            (Some(warning), _) => Err(LoopError::Warning { t, warning }.into()),
+            (None, false) => Err(LoopError::NotFinite { t }.into()),
+            (None, true) => Ok(()),
         }
-        Ok(())
     }
 }
 

@@ -176,6 +176,13 @@ pub struct Shard {
     pub count: usize,
 }
 
+/// The environment variables of a Slurm array task that say which shard a sweep runs.
+pub const SLURM_VARIABLES: [&str; 3] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_COUNT",
+];
+
 impl Shard {
     /// Parses `K/N` (0 ≤ K < N).
     pub fn parse(text: &str) -> Result<Shard, Error> {
@@ -191,7 +198,7 @@ impl Shard {
         Ok(Shard { index, count })
     }
 
-    /// The shard of a Slurm array task, from `SLURM_ARRAY_TASK_ID`, `SLURM_ARRAY_TASK_MIN`
+    /// The shard of a Slurm array task, from [`SLURM_VARIABLES`]: `SLURM_ARRAY_TASK_ID`, `SLURM_ARRAY_TASK_MIN`
     /// and `SLURM_ARRAY_TASK_COUNT` (given as a lookup so tests need no environment).
     pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, Error> {
         let Some(id) = var("SLURM_ARRAY_TASK_ID") else {

@@ -19,7 +19,7 @@ pub mod results;
 pub mod runner;
 pub mod table;
 
-pub use grid::{Cell, Grid, Shard};
+pub use grid::{Cell, Grid, Shard, SLURM_VARIABLES};
 pub use params::{parse_values, Param, Value, PARAMS};
 pub use results::{best_per_trajectory, merge, read_rows, MergeReport, Row};
 pub use runner::{run_sweep, Prepared, SweepConfig, SweepReport};

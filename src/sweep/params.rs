@@ -224,7 +224,7 @@ pub const PARAMS: [Param; 15] = [
     },
     Param {
         name: "duration",
-        help: "Run lengths (s) [default: each trajectory's own]",
+        help: "Run lengths (s); none is each trajectory's own",
         kind: Kind::OptionalNumber(limits::DURATION),
         short: "T",
         absent: "-",

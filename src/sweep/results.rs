@@ -97,7 +97,9 @@ impl Row {
                 wall_s,
                 error: None,
                 status: m.status.name().to_string(),
-                held_by: m.held_by().map(|h| h.replace(['\n', '\r'], " ")),
+                held_by: m
+                    .held_by()
+                    .map(|h| h.to_string().replace(['\n', '\r'], " ")),
             },
             Err(why) => Row {
                 cell,

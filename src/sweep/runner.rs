@@ -194,7 +194,7 @@ impl Prepared {
         let wall = t.elapsed().as_secs_f64();
         match result {
             Ok(metrics) => Ok(Row::new(cell.clone(), Ok(&metrics), wall)),
-            Err(Error::Unstable(why)) => Ok(Row::new(cell.clone(), Err(&why), wall)),
+            Err(Error::Unstable(why)) => Ok(Row::new(cell.clone(), Err(&why.to_string()), wall)),
             Err(e) => Err(e),
         }
     }

@@ -50,7 +50,8 @@ pub struct RunReport {
 /// streams `metrics.csv` into it, so memory does not grow with the run's length; a run that
 /// fails after that (an unstable simulation, a full disk) removes the folder again if it made
 /// it. Only an interrupted render keeps it, for the frames it finished.
-pub fn run(cfg: &RunConfig, stop: &Stop) -> Result<RunReport, Error> {
+pub fn run(cfg: &RunConfig, ctx: &crate::app::Context) -> Result<RunReport, Error> {
+    let stop = &ctx.stop;
     let started = Instant::now();
     let prepared = prepare(cfg)?;
     let renderer = match cfg.render {

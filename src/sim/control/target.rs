@@ -41,7 +41,7 @@ pub struct TargetUpdate<'a> {
     /// Which rate limit bound the step, if any.
     pub bound: Bound,
     /// The manipulability of the task Jacobian at the targets, over the task's own dimension
-    /// ([`manipulability_in`]).
+    /// (`manipulability_in`).
     pub manipulability: f64,
     /// The near pair (its index in the pairs the update was given) that held the step back,
     /// if one did.
