@@ -263,7 +263,7 @@ impl Arm {
     }
 
     /// The end effector as reports name it: `body B`, or `site S on body B`.
-    pub fn describe_end_effector(&self) -> String {
+    pub(crate) fn describe_end_effector(&self) -> String {
         let all: Vec<String> = (self.ees.iter().zip(&self.bases))
             .map(|(e, base)| match base {
                 Some(b) => format!(
@@ -278,7 +278,7 @@ impl Arm {
     }
 
     /// Checks that `q` has one value per chain joint.
-    pub fn check_pose(&self, q: &[f64], what: &str) -> Result<(), Error> {
+    pub(crate) fn check_pose(&self, q: &[f64], what: &str) -> Result<(), Error> {
         if q.len() != self.servos.len() {
             return Err(Error::Config(format!(
                 "{what} has {} values; the arm has {} joints ({})",

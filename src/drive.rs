@@ -46,7 +46,7 @@ pub struct JointDrive {
 impl JointDrive {
     /// The joint targets the drive can be sent: the joint range, and for a servo within its
     /// control range divided by the gear (a motor's control range bounds torque, not position).
-    pub fn target_range(&self) -> (f64, f64) {
+    pub(crate) fn target_range(&self) -> (f64, f64) {
         let (mut lo, mut hi) = self.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
         if let Some((c_lo, c_hi)) = self.ctrl_range.filter(|_| self.motor_gain.is_none()) {
             let (a, b) = (c_lo / self.gear, c_hi / self.gear);

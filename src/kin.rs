@@ -86,7 +86,7 @@ impl EndEffector {
 
     /// Per task of `traj` (`run` as in [`EndEffector::of_tasks`]): the frame a relative task
     /// holds its own relative to, found in `model`; `None` for the others.
-    pub fn bases_of_tasks(
+    pub(crate) fn bases_of_tasks(
         model: &Model,
         traj: &Trajectory,
         run: Option<EndEffector>,
@@ -319,13 +319,13 @@ impl ArmKinematics {
 
     /// The joints (columns, root first) that move chain body `body`: all before it on a
     /// chain; its ancestors' in a tree.
-    pub fn moved_by(&self, body: usize) -> &[usize] {
+    pub(crate) fn moved_by(&self, body: usize) -> &[usize] {
         &self.moved_by[body]
     }
 
     /// The joints (columns) task `i` moves: its end effector's, and a relative task's other
     /// frame's, in increasing order.
-    pub fn task_joints(&self, i: usize) -> Vec<usize> {
+    pub(crate) fn task_joints(&self, i: usize) -> Vec<usize> {
         let (tip, base) = self.task_tips[i];
         let mut joints: Vec<usize> = std::iter::once(tip)
             .chain(base)
@@ -338,7 +338,7 @@ impl ArmKinematics {
 
     /// Frame `i`'s pose at the last evaluated configuration: the tasks' end effectors in
     /// order, then the frames relative tasks refer to (those no task steers).
-    pub fn tip_pose(&self, i: usize) -> Pose {
+    pub(crate) fn tip_pose(&self, i: usize) -> Pose {
         let tip = &self.tips[i];
         let f = self.frames[tip.body];
         Pose {
@@ -349,7 +349,7 @@ impl ArmKinematics {
 
     /// The linear velocity Jacobian column of chain joint `k` at the world point `point`
     /// (on a body that joint moves), at the last evaluated configuration.
-    pub fn point_column(&self, k: usize, point: &Vector3<f64>) -> Vector3<f64> {
+    pub(crate) fn point_column(&self, k: usize, point: &Vector3<f64>) -> Vector3<f64> {
         let (_, hinge, anchor, axis) = self.axes[k];
         if hinge {
             axis.cross(&(point - anchor))
@@ -515,6 +515,6 @@ impl Kinematics for ArmKinematics {
 }
 
 /// Orientation of a pose as `w, x, y, z`.
-pub fn wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
+pub(crate) fn wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
 }

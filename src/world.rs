@@ -322,7 +322,7 @@ impl<'w> Clearance<'w> {
 
     /// The pairs [`Clearance::ignore_overlaps`] found apart but inside the margin, with their
     /// distance then; each is kept [`kept_apart`].
-    pub fn started_inside(&self) -> &[([GeomId; 2], f64)] {
+    pub(crate) fn started_inside(&self) -> &[([GeomId; 2], f64)] {
         &self.inside
     }
 

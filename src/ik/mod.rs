@@ -100,7 +100,8 @@ const SOLVER_TABLE: [(SolverKind, &str, &str); 3] = [
 
 impl SolverKind {
     /// Every solver, in the order `--help` lists them.
-    pub const ALL: [SolverKind; 3] = [SOLVER_TABLE[0].0, SOLVER_TABLE[1].0, SOLVER_TABLE[2].0];
+    pub(crate) const ALL: [SolverKind; 3] =
+        [SOLVER_TABLE[0].0, SOLVER_TABLE[1].0, SOLVER_TABLE[2].0];
 
     /// Its row of the table.
     fn row(self) -> &'static (SolverKind, &'static str, &'static str) {
@@ -226,12 +227,12 @@ impl SolverOptions {
     }
 
     /// The same solver with another kind, keeping the step size (and LM's default damping).
-    pub fn with_kind(&self, kind: SolverKind) -> SolverOptions {
+    pub(crate) fn with_kind(&self, kind: SolverKind) -> SolverOptions {
         SolverOptions::new(kind, self.step_size(), None).expect("no damping given")
     }
 
     /// The same solver with another step size.
-    pub fn with_step_size(&self, step_size: f64) -> SolverOptions {
+    pub(crate) fn with_step_size(&self, step_size: f64) -> SolverOptions {
         let mut o = *self;
         match &mut o {
             SolverOptions::Lm(o) => o.step_size = step_size,
@@ -242,7 +243,7 @@ impl SolverOptions {
     }
 
     /// The same solver with LM damping `damping`; an error for the others.
-    pub fn with_damping(&self, damping: f64) -> Result<SolverOptions, IkError> {
+    pub(crate) fn with_damping(&self, damping: f64) -> Result<SolverOptions, IkError> {
         SolverOptions::new(self.kind(), self.step_size(), Some(damping))
     }
 
@@ -427,7 +428,11 @@ pub fn linearize_tasks(
 
 /// Weights the stacked Jacobian's rows as [`linearize_tasks`] does: rotation rows by
 /// `rotation_weight`, each task's rows by √weight.
-pub fn weight_task_rows(jacobian: &mut DMatrix<f64>, tasks: &[TaskRows], rotation_weight: f64) {
+pub(crate) fn weight_task_rows(
+    jacobian: &mut DMatrix<f64>,
+    tasks: &[TaskRows],
+    rotation_weight: f64,
+) {
     let mut row = 0;
     for task in tasks {
         if task.rotation {
@@ -461,7 +466,7 @@ fn check_finite(jacobian: &DMatrix<f64>, error: &DVector<f64>) -> Result<(), IkE
 
 /// Minimum-norm least-squares `Δq = J⁺ e` by SVD, singular values below `threshold` × the
 /// largest cut. Always finite.
-pub fn pseudo_inverse_step(
+pub(crate) fn pseudo_inverse_step(
     jacobian: &DMatrix<f64>,
     error: &DVector<f64>,
     threshold: f64,
@@ -480,7 +485,7 @@ pub(crate) mod testing {
     use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 
     /// A planar two-link arm (unit links) in the xy-plane; orientation is the z rotation.
-    pub struct Planar {
+    pub(crate) struct Planar {
         /// Joint ranges (rad).
         pub limits: Vec<(f64, f64)>,
     }

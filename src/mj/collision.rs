@@ -103,7 +103,7 @@ impl Model {
     }
 
     /// A body's parent (the world is its own parent).
-    pub fn body_parent(&self, body: BodyId) -> BodyId {
+    pub(crate) fn body_parent(&self, body: BodyId) -> BodyId {
         let m = self.raw();
         assert!(body.0 < m.nbody as usize, "body id from another model");
         // SAFETY: body_parentid has nbody entries.
@@ -111,7 +111,7 @@ impl Model {
     }
 
     /// Whether a geom is a plane (unbounded: no bounding sphere).
-    pub fn geom_is_plane(&self, geom: GeomId) -> bool {
+    pub(crate) fn geom_is_plane(&self, geom: GeomId) -> bool {
         let m = self.raw();
         assert!(geom.0 < m.ngeom as usize, "geom id from another model");
         // SAFETY: geom_type has ngeom entries.
@@ -165,18 +165,18 @@ impl Model {
     }
 
     /// Whether the model's options leave contacts on (no `<flag contact="disable"/>`).
-    pub fn contacts_enabled(&self) -> bool {
+    pub(crate) fn contacts_enabled(&self) -> bool {
         self.raw().opt.disableflags & ffi::mjDSBL_CONTACT as i32 == 0
     }
 
     /// Whether MuJoCo leaves out contacts between a body and its parent (the default; not
     /// when the parent is the world).
-    pub fn filters_parent(&self) -> bool {
+    pub(crate) fn filters_parent(&self) -> bool {
         self.raw().opt.disableflags & ffi::mjDSBL_FILTERPARENT as i32 == 0
     }
 
     /// A geom's `contype` and `conaffinity` bits.
-    pub fn geom_collision_bits(&self, geom: GeomId) -> (i32, i32) {
+    pub(crate) fn geom_collision_bits(&self, geom: GeomId) -> (i32, i32) {
         let m = self.raw();
         assert!(geom.0 < m.ngeom as usize, "geom id from another model");
         // SAFETY: both arrays have ngeom entries.
@@ -185,7 +185,7 @@ impl Model {
 
     /// The radius of a geom's bounding sphere about its frame's origin (m); 0 for a plane,
     /// which is unbounded.
-    pub fn geom_rbound(&self, geom: GeomId) -> f64 {
+    pub(crate) fn geom_rbound(&self, geom: GeomId) -> f64 {
         let m = self.raw();
         assert!(geom.0 < m.ngeom as usize, "geom id from another model");
         // SAFETY: geom_rbound has ngeom entries.
@@ -193,7 +193,7 @@ impl Model {
     }
 
     /// A geom's frame in its body's frame: position (m) and orientation.
-    pub fn geom_frame(&self, geom: GeomId) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    pub(crate) fn geom_frame(&self, geom: GeomId) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let m = self.raw();
         assert!(geom.0 < m.ngeom as usize, "geom id from another model");
         // SAFETY: geom_pos holds 3 values per geom and geom_quat 4; geom < ngeom.
@@ -201,7 +201,7 @@ impl Model {
     }
 
     /// A body's frame in its parent's frame: position (m) and orientation.
-    pub fn body_frame(&self, body: BodyId) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    pub(crate) fn body_frame(&self, body: BodyId) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let m = self.raw();
         assert!(body.0 < m.nbody as usize, "body id from another model");
         // SAFETY: body_pos holds 3 values per body and body_quat 4; body < nbody.
@@ -209,7 +209,7 @@ impl Model {
     }
 
     /// The body pairs `<exclude>` leaves out.
-    pub fn excluded_body_pairs(&self) -> Vec<[BodyId; 2]> {
+    pub(crate) fn excluded_body_pairs(&self) -> Vec<[BodyId; 2]> {
         let m = self.raw();
         let n = m.nexclude as usize;
         // SAFETY: exclude_signature has nexclude entries.
@@ -221,7 +221,7 @@ impl Model {
     }
 
     /// The geom pairs `<pair>` names: collided whatever their bits say.
-    pub fn explicit_pairs(&self) -> Vec<[GeomId; 2]> {
+    pub(crate) fn explicit_pairs(&self) -> Vec<[GeomId; 2]> {
         let m = self.raw();
         let n = m.npair as usize;
         // SAFETY: pair_geom1 and pair_geom2 have npair entries.
@@ -262,7 +262,7 @@ unsafe fn frame_at(
 
 impl Data<'_> {
     /// A geom's world position (m) and orientation, as the last kinematics left them.
-    pub fn geom_pose(&self, geom: GeomId) -> (Vector3<f64>, Matrix3<f64>) {
+    pub(crate) fn geom_pose(&self, geom: GeomId) -> (Vector3<f64>, Matrix3<f64>) {
         let n = self.model().ngeom();
         assert!(geom.0 < n, "geom id from another model");
         let raw = self.raw();

@@ -67,7 +67,7 @@ impl<'m> Data<'m> {
 
     /// `out = M·v` with the joint-space mass matrix (armature included) of the current
     /// positions, as the last `step1` or `forward` computed it. Both slices hold nv values.
-    pub fn mul_mass(&self, v: &[f64], out: &mut [f64]) {
+    pub(crate) fn mul_mass(&self, v: &[f64], out: &mut [f64]) {
         let nv = self.model.nv();
         assert!(v.len() == nv && out.len() == nv, "mul_mass needs nv values");
         // SAFETY: both buffers hold nv values (checked); mj_mulM reads qM, which mj_step1 and
@@ -107,7 +107,7 @@ impl<'m> Data<'m> {
     /// MuJoCo's `qacc_smooth`, computed as [`Data::step2`] will compute it
     /// (`mj_fwdActuation`, `mj_fwdAcceleration`; both only read the state, so `step2`
     /// repeats them to the same result). Call it between [`Data::step1`] and `step2`.
-    pub fn smooth_acceleration(&mut self) -> &[f64] {
+    pub(crate) fn smooth_acceleration(&mut self) -> &[f64] {
         // SAFETY: as in step; step1 has computed what both read (transmission, velocities,
         // bias and passive forces, the factored mass matrix).
         unsafe {
@@ -174,7 +174,7 @@ impl<'m> Data<'m> {
         slice_of!(mut self, ctrl, n)
     }
     /// Joint positions and velocities to read, and the actuator controls to write, at once.
-    pub fn state_and_ctrl_mut(&mut self) -> (&[f64], &[f64], &mut [f64]) {
+    pub(crate) fn state_and_ctrl_mut(&mut self) -> (&[f64], &[f64], &mut [f64]) {
         let (nq, nv, nu) = (self.model.nq(), self.model.nv(), self.model.nu());
         let raw = self.raw_mut();
         // SAFETY: qpos, qvel and ctrl are three distinct arrays MuJoCo allocates with nq, nv
@@ -188,7 +188,7 @@ impl<'m> Data<'m> {
         }
     }
     /// Actuator forces of the last step, length nu.
-    pub fn actuator_force(&self) -> &[f64] {
+    pub(crate) fn actuator_force(&self) -> &[f64] {
         slice_of!(self, actuator_force, self.model.nu())
     }
     /// Bias forces (gravity, Coriolis, centrifugal) for the current state, length nv.
@@ -199,13 +199,8 @@ impl<'m> Data<'m> {
     /// Passive forces (joint springs and damping, fluid forces, and body gravity compensation
     /// where the build has it) for the current state, length nv. Valid after
     /// [`Data::step1`] or [`Data::forward`].
-    pub fn qfrc_passive(&self) -> &[f64] {
+    pub(crate) fn qfrc_passive(&self) -> &[f64] {
         slice_of!(self, qfrc_passive, self.model.nv())
-    }
-    /// Generalized forces applied by the user, length nv.
-    pub fn qfrc_applied_mut(&mut self) -> &mut [f64] {
-        let n = self.model.nv();
-        slice_of!(mut self, qfrc_applied, n)
     }
 
     /// How many warnings of each kind MuJoCo has recorded in this `Data` (`mjData.warning`),
@@ -225,15 +220,6 @@ impl<'m> Data<'m> {
             .rev()
             .find(|&k| w[k].number > before[k])
             .map(|k| WARNING_KINDS[k].replace("{}", &w[k].lastinfo.to_string()))
-    }
-
-    /// Number of MuJoCo warnings raised so far, over all kinds.
-    pub fn warning_count(&self) -> u64 {
-        self.raw()
-            .warning
-            .iter()
-            .map(|w| w.number.max(0) as u64)
-            .sum()
     }
 
     /// World position of a body's frame origin (m).
@@ -315,7 +301,7 @@ impl<'m> Data<'m> {
     }
 
     /// World orientation of a site.
-    pub fn site_quat(&self, site: SiteId) -> UnitQuaternion<f64> {
+    pub(crate) fn site_quat(&self, site: SiteId) -> UnitQuaternion<f64> {
         assert!(
             site.0 < self.model.raw().nsite as usize,
             "site id from another model"

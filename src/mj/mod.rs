@@ -31,7 +31,7 @@ pub use model::{
 pub use render::{Camera, Decorations, Renderer};
 
 /// How many kinds of warning MuJoCo counts ([`Data::warning_counts`]'s length).
-pub const WARNING_KIND_COUNT: usize = compat::WARNING_KINDS.len();
+pub(crate) const WARNING_KIND_COUNT: usize = compat::WARNING_KINDS.len();
 
 pub use error::Error;
 

@@ -123,7 +123,7 @@ impl Model {
     }
 
     /// Number of joints.
-    pub fn njnt(&self) -> usize {
+    pub(crate) fn njnt(&self) -> usize {
         self.raw().njnt as usize
     }
     /// Number of generalized coordinates.
@@ -139,7 +139,7 @@ impl Model {
         self.raw().nu as usize
     }
     /// Number of mocap bodies.
-    pub fn nmocap(&self) -> usize {
+    pub(crate) fn nmocap(&self) -> usize {
         self.raw().nmocap as usize
     }
     /// Physics timestep (s).
@@ -150,7 +150,7 @@ impl Model {
     /// The compiled model as MuJoCo serializes it (`mj_saveModel`): every number it simulates
     /// with, the contents of included files and meshes among them. Two models with the same
     /// bytes simulate alike.
-    pub fn to_bytes(&self) -> Vec<u8> {
+    pub(crate) fn to_bytes(&self) -> Vec<u8> {
         // SAFETY: the model is valid; mj_sizeModel only reads it.
         let size = unsafe { ffi::mj_sizeModel(self.as_ptr()) };
         let mut buffer = vec![0u8; size.max(0) as usize];
@@ -179,7 +179,7 @@ impl Model {
 
     /// The free camera's vertical field of view, azimuth and elevation (deg) from
     /// `visual.global`.
-    pub fn free_camera_angles(&self) -> (f64, f64, f64) {
+    pub(crate) fn free_camera_angles(&self) -> (f64, f64, f64) {
         let g = &self.raw().vis.global;
         (g.fovy as f64, g.azimuth as f64, g.elevation as f64)
     }
@@ -268,7 +268,7 @@ impl Model {
     }
 
     /// Names of all cameras, in id order.
-    pub fn camera_names(&self) -> Vec<String> {
+    pub(crate) fn camera_names(&self) -> Vec<String> {
         (0..self.raw().ncam as usize)
             .filter_map(|i| self.id2name(ffi::mjOBJ_CAMERA, i))
             .filter(|n| !n.is_empty())
@@ -276,7 +276,7 @@ impl Model {
     }
 
     /// A site's name, or `#id` when it has none.
-    pub fn site_name(&self, site: SiteId) -> String {
+    pub(crate) fn site_name(&self, site: SiteId) -> String {
         assert!(
             site.0 < self.raw().nsite as usize,
             "site id from another model"
@@ -286,7 +286,7 @@ impl Model {
     }
 
     /// Names of all sites, in id order (unnamed sites are skipped).
-    pub fn site_names(&self) -> Vec<String> {
+    pub(crate) fn site_names(&self) -> Vec<String> {
         (0..self.raw().nsite as usize)
             .filter_map(|i| self.id2name(ffi::mjOBJ_SITE, i))
             .filter(|n| !n.is_empty())
@@ -294,7 +294,7 @@ impl Model {
     }
 
     /// The actuator's name, or `actuator N` when it has none.
-    pub fn actuator_name(&self, actuator: ActuatorId) -> String {
+    pub(crate) fn actuator_name(&self, actuator: ActuatorId) -> String {
         self.id2name(ffi::mjOBJ_ACTUATOR, actuator.0)
             .filter(|n| !n.is_empty())
             .unwrap_or_else(|| format!("actuator {}", actuator.0))
@@ -311,7 +311,7 @@ impl Model {
     }
 
     /// Names of all bodies, in id order (unnamed bodies are skipped).
-    pub fn body_names(&self) -> Vec<String> {
+    pub(crate) fn body_names(&self) -> Vec<String> {
         (0..self.raw().nbody as usize)
             .filter_map(|i| self.id2name(ffi::mjOBJ_BODY, i))
             .filter(|n| !n.is_empty())
@@ -337,7 +337,7 @@ impl Model {
     }
 
     /// A site's frame in its body's frame: position (m) and orientation.
-    pub fn site_frame(&self, site: SiteId) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    pub(crate) fn site_frame(&self, site: SiteId) -> (Vector3<f64>, UnitQuaternion<f64>) {
         let m = self.raw();
         let n = m.nsite as usize;
         assert!(site.0 < n, "site id from another model");
@@ -366,7 +366,7 @@ impl Model {
     }
 
     /// The keyframe's controls (all `nu` values).
-    pub fn key_ctrl(&self, key: KeyId) -> Vec<f64> {
+    pub(crate) fn key_ctrl(&self, key: KeyId) -> Vec<f64> {
         let m = self.raw();
         assert!(key.0 < m.nkey as usize, "keyframe id from another model");
         let nu = self.nu();

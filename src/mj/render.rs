@@ -138,7 +138,7 @@ impl<'m> Renderer<'m> {
     }
 
     /// Sets where the next frames are taken from.
-    pub fn set_camera(&mut self, camera: &Camera) {
+    pub(crate) fn set_camera(&mut self, camera: &Camera) {
         match camera {
             Camera::ModelDefault => {
                 // SAFETY: model valid; camera is a plain struct.
@@ -195,7 +195,7 @@ impl<'m> Renderer<'m> {
     }
 
     /// [`Renderer::render`] with a goal marker, a trail and a text overlay added.
-    pub fn render_decorated(
+    pub(crate) fn render_decorated(
         &mut self,
         data: &mut Data<'m>,
         decor: &Decorations,

@@ -24,7 +24,7 @@ const UNSET: u16 = u16::MAX;
 const NEUQUANT_SAMPLING: i32 = 10;
 
 /// Shortest GIF delay browsers honour (cs); 0 and 1 cs are played as 10 cs.
-pub const MIN_DELAY_CS: f64 = 2.0;
+pub(crate) const MIN_DELAY_CS: f64 = 2.0;
 
 /// Which rendered frames go into the GIF, and for how long each shows (centiseconds).
 ///
@@ -94,14 +94,14 @@ const FEATURE_SHARE: usize = 8;
 
 impl PaletteTraining {
     /// Adds a whole frame (RGB, 3 bytes per pixel).
-    pub fn add_frame(&mut self, rgb: &[u8]) {
+    pub(crate) fn add_frame(&mut self, rgb: &[u8]) {
         self.frames
             .extend(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]));
     }
 
     /// Adds the pixels where `decorated` differs from `plain`, the same frame drawn without
     /// its decorations.
-    pub fn add_features(&mut self, decorated: &[u8], plain: &[u8]) {
+    pub(crate) fn add_features(&mut self, decorated: &[u8], plain: &[u8]) {
         assert_eq!(decorated.len(), plain.len(), "frames of one size");
         for (d, p) in decorated.chunks_exact(3).zip(plain.chunks_exact(3)) {
             if d != p {
@@ -157,7 +157,7 @@ impl GifWriter {
     }
 
     /// Appends an RGB frame (top row first) shown for `delay_cs` centiseconds.
-    pub fn add_frame(&mut self, rgb: &[u8], delay_cs: u16) -> Result<(), Error> {
+    pub(crate) fn add_frame(&mut self, rgb: &[u8], delay_cs: u16) -> Result<(), Error> {
         let pixels = self.width as usize * self.height as usize;
         assert_eq!(rgb.len(), 3 * pixels, "frame size does not match the GIF");
         if self.state.is_none() {
@@ -231,7 +231,7 @@ impl GifWriter {
 
 /// The run's GIF as a [`FrameSink`]: the frames [`schedule`] keeps, each with its delay, in
 /// one palette learnt before the first frame ([`PaletteTraining`]).
-pub struct GifSink {
+pub(crate) struct GifSink {
     writer: GifWriter,
     /// Per frame: its delay (cs), for the frames the GIF keeps.
     delays: Vec<Option<u16>>,

@@ -21,7 +21,7 @@ use crate::Error;
 
 /// Writes `path` atomically: `fill` writes into a temporary file next to it, which is renamed
 /// to `path` only when `fill` succeeds. On failure the temporary file is removed.
-pub fn write_atomic(
+pub(crate) fn write_atomic(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<(), Error> {
@@ -101,7 +101,7 @@ impl Drop for RunDir {
 /// With an explicit `--out`, the folder may exist only if it is empty or `overwrite` is set.
 /// Without one, the first free name of `out/NAME`, `out/NAME-2`, `out/NAME-3`, … is used, so
 /// running the same command twice never replaces earlier results.
-pub fn prepare_run_dir(
+pub(crate) fn prepare_run_dir(
     explicit: Option<&Path>,
     default_name: &str,
     overwrite: bool,
@@ -350,7 +350,7 @@ impl MetricsCsv {
 }
 
 /// Writes `value` as pretty JSON.
-pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Error> {
+pub(crate) fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Error> {
     write_atomic(path, |w| {
         serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
         writeln!(w)
@@ -358,7 +358,7 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), Error> {
 }
 
 /// Encodes an RGB frame as PNG (fast compression: ~1.6 ms at 640×480).
-pub fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), Error> {
+pub(crate) fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), Error> {
     use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     use image::ImageEncoder;
     write_atomic(path, |w| {

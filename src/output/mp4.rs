@@ -14,7 +14,7 @@ use crate::Error;
 /// The sink feeds the process on its own thread; the process can be stopped from any other
 /// at any moment ([`FrameSink::stopper`], an interrupt), even while that thread is blocked
 /// writing to an encoder that no longer reads.
-pub struct Mp4Writer {
+pub(crate) struct Mp4Writer {
     path: PathBuf,
     partial: PathBuf,
     /// The encoder, until [`FrameSink::finish`] waits for it or a stop kills it.

@@ -23,7 +23,7 @@ const HEIGHT: u32 = 520;
 const FONT: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 
 /// Registers the built-in plot font once.
-pub fn ensure_font() -> Result<(), Error> {
+pub(crate) fn ensure_font() -> Result<(), Error> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let usable = *REGISTERED.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
@@ -37,7 +37,7 @@ pub fn ensure_font() -> Result<(), Error> {
 
 /// The width (px) of `text` in the plot font at `size` px, as its glyphs' advances and kerning
 /// lay it out.
-pub fn text_width(text: &str, size: f64) -> f64 {
+pub(crate) fn text_width(text: &str, size: f64) -> f64 {
     use ab_glyph::{Font, ScaleFont};
     let Ok(font) = ab_glyph::FontRef::try_from_slice(FONT) else {
         return 0.6 * size * text.chars().count() as f64;
@@ -61,7 +61,7 @@ pub fn text_width(text: &str, size: f64) -> f64 {
 /// glyphs are drawn too far left, which reads as a gap after them ("0. 05", "fi xed"). Each
 /// glyph is drawn on its own here, shifted right by its bearing, so that the text is spaced as
 /// the font says.
-pub fn draw_text<DB: DrawingBackend>(
+pub(crate) fn draw_text<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     text: &str,
     at: (i32, i32),
@@ -270,7 +270,7 @@ fn svg(
 
 /// `svg` with the numbers inside its attribute values cut to two decimals: plotters writes
 /// font sizes and coordinates with up to 17 digits, a third of a large chart's bytes.
-pub fn tidy_svg(svg: &str) -> String {
+pub(crate) fn tidy_svg(svg: &str) -> String {
     let mut out = String::with_capacity(svg.len());
     let mut in_value = false;
     let mut decimals: Option<usize> = None;
@@ -299,13 +299,13 @@ pub fn tidy_svg(svg: &str) -> String {
 }
 
 /// The tracking-error chart as SVG.
-pub fn error_svg(plot: &PlotData, tol: f64) -> Result<String, Error> {
+pub(crate) fn error_svg(plot: &PlotData, tol: f64) -> Result<String, Error> {
     svg(SVG_CHART, |area| draw_error(area, plot, tol))
 }
 
 /// The nearest pair's distance over time as SVG, with the collision margin; `None` when no
 /// pair came within the margin plus [`crate::world::DETECTION`].
-pub fn clearance_svg(plot: &PlotData, margin: f64) -> Result<Option<String>, Error> {
+pub(crate) fn clearance_svg(plot: &PlotData, margin: f64) -> Result<Option<String>, Error> {
     if !plot
         .error
         .iter()
@@ -375,7 +375,7 @@ where
 }
 
 /// The paths from above as SVG.
-pub fn paths_svg(plot: &PlotData) -> Result<String, Error> {
+pub(crate) fn paths_svg(plot: &PlotData) -> Result<String, Error> {
     svg(SVG_CHART, |area| draw_paths(area, plot))
 }
 

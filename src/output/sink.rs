@@ -48,7 +48,7 @@ pub trait Preview {
 }
 
 /// The PNG frames: frame `k` as `frames/NNNNN.png` in the run folder, each written atomically.
-pub struct PngFrames {
+pub(crate) struct PngFrames {
     dir: PathBuf,
     width: u32,
     height: u32,

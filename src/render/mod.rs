@@ -20,7 +20,7 @@ use crate::Error;
 
 /// GL contexts that draw a run's frames at once unless told otherwise: one per core (measured
 /// fastest on 2 cores; see the README's Benchmarks).
-pub fn default_threads() -> usize {
+pub(crate) fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 

@@ -42,7 +42,7 @@ pub enum ApproachMode {
 
 impl ApproachMode {
     /// Both modes, in the order `--help` lists them.
-    pub const ALL: [ApproachMode; 2] = [ApproachMode::Plan, ApproachMode::Direct];
+    pub(crate) const ALL: [ApproachMode; 2] = [ApproachMode::Plan, ApproachMode::Direct];
 
     /// The name users type.
     pub fn name(self) -> &'static str {
@@ -184,7 +184,7 @@ impl JointMove {
     }
 
     /// Whether the move goes through a via configuration.
-    pub fn has_via(&self) -> bool {
+    pub(crate) fn has_via(&self) -> bool {
         self.segments.len() > 1
     }
 
@@ -271,7 +271,7 @@ pub struct Plan {
 }
 
 /// The inputs of a plan.
-pub struct Planning<'a, 'w> {
+pub(crate) struct Planning<'a, 'w> {
     /// The arm's kinematics (a copy is used).
     pub kin: &'a ArmKinematics,
     /// The loop's own clearance (already told the start pose's overlaps).

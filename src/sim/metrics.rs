@@ -11,7 +11,7 @@ pub const SETTLED_AFTER: f64 = 1.0;
 
 /// How many pairs the avoidance watched, and those the start pose set apart.
 #[derive(Debug, Clone, Default)]
-pub struct WatchedPairs {
+pub(crate) struct WatchedPairs {
     /// Pairs watched (0 with avoidance off).
     pub count: usize,
     /// Left alone for overlapping in the start pose.

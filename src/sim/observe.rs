@@ -162,7 +162,7 @@ pub struct FrameState {
 impl FrameState {
     /// The goals drawn as markers: every task's, less the first where the model's own `goal`
     /// mocap body shows it (`mocap`).
-    pub fn goal_markers(&self, mocap: bool) -> &[Vector3<f64>] {
+    pub(crate) fn goal_markers(&self, mocap: bool) -> &[Vector3<f64>] {
         let all = match self.goals.is_empty() {
             true => std::slice::from_ref(&self.goal),
             false => &self.goals,

@@ -97,7 +97,7 @@ pub use crate::limits::{DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL};
 
 impl LoopParams {
     /// The controller preset's name, or `custom` for options that match none.
-    pub fn controller_name(&self) -> &'static str {
+    pub(crate) fn controller_name(&self) -> &'static str {
         self.options.preset().map_or("custom", Preset::name)
     }
 
@@ -113,7 +113,7 @@ impl LoopParams {
     /// `MAX_BANDWIDTH_TIMESTEP / dt` the explicit loop is unstable, and simrun would run with
     /// the cap instead of the number given. Runs and sweeps check a given bandwidth here;
     /// the default is capped on a coarse timestep, and the summary records the value used.
-    pub fn check_bandwidth(bandwidth: f64, dt: f64) -> Result<(), Error> {
+    pub(crate) fn check_bandwidth(bandwidth: f64, dt: f64) -> Result<(), Error> {
         let cap = MAX_BANDWIDTH_TIMESTEP / dt;
         if bandwidth > cap {
             return Err(Error::Config(format!(

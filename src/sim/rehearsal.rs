@@ -13,15 +13,15 @@ use crate::kin::ArmKinematics;
 use crate::traj::Trajectory;
 
 /// Position error (m) within which the rehearsed step counts as on the path.
-pub const ON_PATH: f64 = 1e-3;
+pub(crate) const ON_PATH: f64 = 1e-3;
 /// Rotation error (rad) within which it counts as on the path, for a pose path.
-pub const ON_PATH_ROTATION: f64 = 0.01;
+pub(crate) const ON_PATH_ROTATION: f64 = 0.01;
 /// Time (s) the step has after a corner of a waypoint path before it must be on the path.
 const CORNER_SETTLE: f64 = 0.3;
 
 /// When the rehearsed step gets onto the path.
 #[derive(Debug, Clone, PartialEq)]
-pub enum OnPath {
+pub(crate) enum OnPath {
     /// First at this time (s).
     At(f64),
     /// Never within the run, with a chain joint held at its range end at the end (the step
@@ -34,7 +34,7 @@ pub enum OnPath {
 }
 
 /// What the rehearsal runs: the loop's update law and a fresh updater built as the loop's.
-pub struct Rehearsal<'a> {
+pub(crate) struct Rehearsal<'a> {
     /// The loop's update law, with its posture.
     pub law: UpdateLaw<'a>,
     /// An updater made as the loop's is.

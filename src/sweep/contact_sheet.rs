@@ -12,13 +12,13 @@ use crate::sim::FrameState;
 use crate::{Error, Stop};
 
 /// Most cells a sheet holds.
-pub const MAX_CELLS: usize = 64;
+pub(crate) const MAX_CELLS: usize = 64;
 /// Tile size (pixels).
-pub const TILE: (u32, u32) = (240, 180);
+pub(crate) const TILE: (u32, u32) = (240, 180);
 
 /// Renders every `(label, run)` as a tile and writes the animated sheet to `path`. All runs
 /// must have the same frame rate and length (a sweep's cells differ only in parameters).
-pub fn write_contact_sheet<'m>(
+pub(crate) fn write_contact_sheet<'m>(
     path: &Path,
     model: &'m Model,
     gl: GlRequest,

@@ -5,7 +5,7 @@ use super::params::{name, param, CellRun, Value, PARAMS};
 use crate::Error;
 
 /// Largest grid simrun expands.
-pub const MAX_CELLS: usize = 1_000_000;
+pub(crate) const MAX_CELLS: usize = 1_000_000;
 
 /// The swept values, one list per row of [`PARAMS`]; an empty list means the parameter is
 /// not swept and keeps its default.
@@ -52,7 +52,7 @@ impl Cell {
     /// The folder under `DIR/render/` that holds this cell's rendered run: the trajectory's
     /// name and a digest of the cell's key, so that a grid changed between runs never links a
     /// row to another cell's rendering.
-    pub fn render_dir_name(&self) -> String {
+    pub(crate) fn render_dir_name(&self) -> String {
         let traj: String = self
             .traj()
             .chars()
@@ -91,7 +91,7 @@ impl Cell {
     }
 
     /// `name=value` of parameter `i`, or the bare value for names.
-    pub fn label_of(&self, i: usize) -> String {
+    pub(crate) fn label_of(&self, i: usize) -> String {
         let p = &PARAMS[i];
         let text = match &self.values[i] {
             Value::Absent => p.absent.to_string(),
@@ -200,7 +200,7 @@ impl Shard {
 
     /// The shard of a Slurm array task, from [`SLURM_VARIABLES`]: `SLURM_ARRAY_TASK_ID`, `SLURM_ARRAY_TASK_MIN`
     /// and `SLURM_ARRAY_TASK_COUNT` (given as a lookup so tests need no environment).
-    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, Error> {
+    pub(crate) fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, Error> {
         let Some(id) = var("SLURM_ARRAY_TASK_ID") else {
             return Ok(None);
         };

@@ -26,7 +26,7 @@ pub struct Metric {
 }
 
 /// The metrics drawn for every sweep.
-pub const METRICS: [Metric; 4] = [
+pub(crate) const METRICS: [Metric; 4] = [
     Metric {
         name: "rms_error_after_1s",
         title: "RMS error after 1 s (mm)",
@@ -58,7 +58,7 @@ pub const METRICS: [Metric; 4] = [
 ];
 
 /// Writes `heatmap-<metric>.png` into `dir` for every metric.
-pub fn write_heatmaps(dir: &Path, rows: &[Row]) -> Result<(), Error> {
+pub(crate) fn write_heatmaps(dir: &Path, rows: &[Row]) -> Result<(), Error> {
     crate::output::plot::ensure_font()?;
     let layout = Layout::new(rows);
     let (w, h) = layout.size;
@@ -77,7 +77,7 @@ pub fn write_heatmaps(dir: &Path, rows: &[Row]) -> Result<(), Error> {
 }
 
 /// Every metric's heatmap as an SVG document, for the sweep's page.
-pub fn heatmap_svgs(rows: &[Row]) -> Result<Vec<(&'static Metric, String)>, Error> {
+pub(crate) fn heatmap_svgs(rows: &[Row]) -> Result<Vec<(&'static Metric, String)>, Error> {
     crate::output::plot::ensure_font()?;
     let layout = Layout::new(rows);
     METRICS

@@ -51,7 +51,7 @@ impl Value {
     }
 
     /// The value in JSON: a number, a string, or `null` when absent.
-    pub fn to_json(&self) -> serde_json::Value {
+    pub(crate) fn to_json(&self) -> serde_json::Value {
         match self {
             Value::Number(v) => serde_json::json!(v),
             Value::Count(v) => serde_json::json!(v),
@@ -383,14 +383,19 @@ pub const PARAMS: [Param; 15] = [
 /// whether they have the `error` column. Rows of an earlier format read with the later
 /// parameters at their defaults: before `approach` (14), and before the collision
 /// parameters (12), written with and without the error column.
-pub const FORMATS: [(usize, bool); 4] = [(15, true), (14, true), (12, true), (12, false)];
+pub(crate) const FORMATS: [(usize, bool); 4] = [
+    (15, true),
+    (14, true),
+    (EARLIER_PARAMS, true),
+    (EARLIER_PARAMS, false),
+];
 
 /// How many of [`PARAMS`] the results files before the collision parameters have.
-pub const EARLIER_PARAMS: usize = 12;
+pub(crate) const EARLIER_PARAMS: usize = 12;
 
 impl Param {
     /// The CSV column (and JSON key): the name with `_` for `-`.
-    pub fn column_name(&self) -> String {
+    pub(crate) fn column_name(&self) -> String {
         self.name.replace('-', "_")
     }
 
@@ -400,7 +405,7 @@ impl Param {
     }
 
     /// The list a sweep uses without the flag, as text.
-    pub fn default_text(&self) -> String {
+    pub(crate) fn default_text(&self) -> String {
         match self.default_list {
             Some(list) => list.to_string(),
             None => match (self.get)(&CellRun::default()) {
@@ -433,7 +438,7 @@ impl Param {
     }
 
     /// Parses one field of a results file (written by [`Value`]'s `Display`).
-    pub fn parse_field(&self, text: &str) -> Option<Value> {
+    pub(crate) fn parse_field(&self, text: &str) -> Option<Value> {
         match (self.kind, text) {
             (Kind::OptionalNumber(_), "") => Some(Value::Absent),
             (_, "") => None,
@@ -500,7 +505,7 @@ pub fn param(name: &str) -> Option<usize> {
 pub const GRID_DIGITS: usize = 12;
 
 /// `v` rounded to [`GRID_DIGITS`] significant digits.
-pub fn round_grid_value(v: f64) -> f64 {
+pub(crate) fn round_grid_value(v: f64) -> f64 {
     format!("{v:.*e}", GRID_DIGITS - 1).parse().unwrap_or(v)
 }
 

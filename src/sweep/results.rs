@@ -149,7 +149,7 @@ impl Row {
     /// Parses a line written by [`Row::to_csv`]; `None` for anything else (a partial line).
     /// Lines of the earlier formats, without the `error` column or with commas in errors
     /// written as semicolons, read too.
-    pub fn from_csv(line: &str) -> Option<Row> {
+    pub(crate) fn from_csv(line: &str) -> Option<Row> {
         let fields = csv_fields(line)?;
         let f: Vec<&str> = fields.iter().map(String::as_str).collect();
         // Rows of the current format, or of an earlier one (their missing parameters take
@@ -205,7 +205,7 @@ impl Row {
     }
 
     /// The row as `sweep.json` holds it: the index, every parameter and the outcome.
-    pub fn to_json(&self) -> serde_json::Value {
+    pub(crate) fn to_json(&self) -> serde_json::Value {
         let mut map = serde_json::Map::new();
         map.insert("index".into(), self.cell.index.into());
         for (p, v) in PARAMS.iter().zip(&self.cell.values) {
@@ -294,7 +294,7 @@ pub fn read_rows(path: &Path, repair: bool) -> Result<Vec<Row>, Error> {
 }
 
 /// An append-only results file, written a whole row at a time.
-pub struct RowWriter {
+pub(crate) struct RowWriter {
     file: Mutex<std::fs::File>,
     path: PathBuf,
 }
@@ -328,7 +328,7 @@ impl RowWriter {
 }
 
 /// Rewrites a results file in grid order (atomically).
-pub fn write_rows_sorted(path: &Path, rows: &[Row]) -> Result<(), Error> {
+pub(crate) fn write_rows_sorted(path: &Path, rows: &[Row]) -> Result<(), Error> {
     crate::output::write_atomic(path, |w| {
         writeln!(w, "{}", header())?;
         for r in rows {
@@ -339,7 +339,7 @@ pub fn write_rows_sorted(path: &Path, rows: &[Row]) -> Result<(), Error> {
 }
 
 /// `sweep.json`: every row.
-pub fn write_json_rows(path: &Path, rows: &[Row]) -> Result<(), Error> {
+pub(crate) fn write_json_rows(path: &Path, rows: &[Row]) -> Result<(), Error> {
     let value = serde_json::Value::Array(rows.iter().map(Row::to_json).collect());
     crate::output::write_json(path, &value)
 }
@@ -360,7 +360,7 @@ struct GridFile {
 /// Refuses to add to a sweep folder whose results were made with other inputs (another
 /// model's contents, end effector, trajectory content, simrun or MuJoCo version): old and new
 /// cells would mix. A folder without results yet, or without a `grid.json`, is fine.
-pub fn check_inputs(dir: &Path, inputs: &BTreeMap<String, String>) -> Result<(), Error> {
+pub(crate) fn check_inputs(dir: &Path, inputs: &BTreeMap<String, String>) -> Result<(), Error> {
     let path = dir.join("grid.json");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(());
@@ -396,7 +396,7 @@ pub fn check_inputs(dir: &Path, inputs: &BTreeMap<String, String>) -> Result<(),
 }
 
 /// Writes the sweep's definition into `dir/grid.json`.
-pub fn write_grid(
+pub(crate) fn write_grid(
     dir: &Path,
     grid: &Grid,
     arm: &ArmSpec,
@@ -433,7 +433,7 @@ pub fn write_grid(
 }
 
 /// Reads the grid and arm a sweep folder was made with.
-pub fn read_grid(dir: &Path) -> Result<(Grid, ArmSpec), Error> {
+pub(crate) fn read_grid(dir: &Path) -> Result<(Grid, ArmSpec), Error> {
     let path = dir.join("grid.json");
     let text = std::fs::read_to_string(&path).map_err(|e| {
         Error::Config(format!(

@@ -31,7 +31,7 @@ pub struct SweepConfig {
 
 impl SweepConfig {
     /// The results file of this process: `sweep.csv`, or its shard's part.
-    pub fn results_path(&self) -> PathBuf {
+    pub(crate) fn results_path(&self) -> PathBuf {
         match self.shard {
             None => self.dir.join("sweep.csv"),
             Some(s) => self
@@ -188,7 +188,7 @@ impl Prepared {
     }
 
     /// Runs one cell. An unstable run is a row with `finite = false`, not an error.
-    pub fn run_cell(&self, cell: &Cell) -> Result<Row, Error> {
+    pub(crate) fn run_cell(&self, cell: &Cell) -> Result<Row, Error> {
         let t = Instant::now();
         let result = self.simulate(cell, &mut ());
         let wall = t.elapsed().as_secs_f64();

@@ -6,7 +6,7 @@ use super::results::{best_per_trajectory, Row};
 
 /// Of the parameters without a column of their own, those whose values differ between `rows`
 /// (indices into [`PARAMS`]).
-pub fn varying_extras(rows: &[Row]) -> Vec<usize> {
+pub(crate) fn varying_extras(rows: &[Row]) -> Vec<usize> {
     (0..PARAMS.len())
         .filter(|&i| !PARAMS[i].column)
         .filter(|&i| {
@@ -18,7 +18,7 @@ pub fn varying_extras(rows: &[Row]) -> Vec<usize> {
 }
 
 /// `name=value` of each of `extras` for `cell`.
-pub fn extras_of(cell: &Cell, extras: &[usize]) -> Vec<String> {
+pub(crate) fn extras_of(cell: &Cell, extras: &[usize]) -> Vec<String> {
     extras.iter().map(|&i| cell.label_of(i)).collect()
 }
 

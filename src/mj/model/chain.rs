@@ -250,14 +250,14 @@ impl Model {
     }
 
     /// A joint's name, or `#id` when it has none.
-    pub fn joint_name(&self, joint: usize) -> String {
+    pub(crate) fn joint_name(&self, joint: usize) -> String {
         assert!(joint < self.njnt(), "joint id from another model");
         self.id2name(ffi::mjOBJ_JOINT, joint)
             .unwrap_or_else(|| format!("#{joint}"))
     }
 
     /// A joint's range, when it is limited.
-    pub fn joint_range(&self, joint: usize) -> Option<(f64, f64)> {
+    pub(crate) fn joint_range(&self, joint: usize) -> Option<(f64, f64)> {
         let m = self.raw();
         let njnt = m.njnt as usize;
         assert!(joint < njnt, "joint id from another model");
@@ -291,7 +291,7 @@ impl Model {
 
     /// A degree of freedom's inverse inertia at `qpos0` (`dof_invweight0`: the diagonal of
     /// M⁻¹ there; 1/(kg·m²) for a hinge): its acceleration per unit of force.
-    pub fn dof_inverse_inertia(&self, dof: usize) -> f64 {
+    pub(crate) fn dof_inverse_inertia(&self, dof: usize) -> f64 {
         let m = self.raw();
         assert!(dof < m.nv as usize, "dof from another model");
         // SAFETY: dof_invweight0 has nv entries; dof < nv.

@@ -102,7 +102,7 @@ fn list(v: &[f64], decimals: usize) -> String {
 }
 
 /// `text` quoted for a POSIX shell when it needs quoting.
-pub fn shell_quote(text: &str) -> String {
+pub(crate) fn shell_quote(text: &str) -> String {
     let plain = !text.is_empty()
         && text
             .chars()
@@ -115,7 +115,7 @@ pub fn shell_quote(text: &str) -> String {
 }
 
 /// The command line `args` as one shell line, with `MUJOCO_GL` set in front when it was set.
-pub fn command_line(args: &[String], mujoco_gl: Option<&str>) -> String {
+pub(crate) fn command_line(args: &[String], mujoco_gl: Option<&str>) -> String {
     let mut words: Vec<String> = Vec::new();
     if let Some(gl) = mujoco_gl {
         words.push(format!("MUJOCO_GL={}", shell_quote(gl)));

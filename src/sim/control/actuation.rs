@@ -13,7 +13,7 @@ use crate::world::Proximity;
 
 /// The servo input that holds the joint at `target` (rad or m), with `velocity` (per s) fed
 /// forward through the servo's damping: `ctrl = g·(q* + kv/kp·q̇*)`.
-pub fn servo_command(drive: &JointDrive, target: f64, velocity: f64) -> f64 {
+pub(crate) fn servo_command(drive: &JointDrive, target: f64, velocity: f64) -> f64 {
     drive.gear * (target + drive.kv / drive.kp * velocity)
 }
 
@@ -21,7 +21,7 @@ pub fn servo_command(drive: &JointDrive, target: f64, velocity: f64) -> f64 {
 /// at `q`, moving at `qd`: for a servo `ctrl = g·q + (τ/g + kv·g·q̇)/kp` (its force is
 /// `kp·(ctrl − g·q) − kv·g·q̇`, the joint feels g times that); for a motor `τ/(g·gain)`, within
 /// its control range.
-pub fn torque_command(drive: &JointDrive, torque: f64, q: f64, qd: f64) -> f64 {
+pub(crate) fn torque_command(drive: &JointDrive, torque: f64, q: f64, qd: f64) -> f64 {
     if let Some(gain) = drive.motor_gain {
         let ctrl = torque / (drive.gear * gain);
         return match drive.ctrl_range {
@@ -37,7 +37,7 @@ pub fn torque_command(drive: &JointDrive, torque: f64, q: f64, qd: f64) -> f64 {
 /// (all `nu`): `τ/(g·kp)` more for a servo, `τ/(g·gain)` for a motor, within a motor's
 /// control range (MuJoCo clamps a servo's input to its range, and every force to its
 /// force range, itself).
-pub fn add_joint_torque(drive: &JointDrive, torque: f64, ctrl: &mut [f64]) {
+pub(crate) fn add_joint_torque(drive: &JointDrive, torque: f64, ctrl: &mut [f64]) {
     let c = &mut ctrl[drive.actuator.0];
     match drive.motor_gain {
         Some(gain) => {
@@ -52,7 +52,7 @@ pub fn add_joint_torque(drive: &JointDrive, torque: f64, ctrl: &mut [f64]) {
 
 /// The damping (N·m·s/rad) the integrator treats implicitly for this joint: the joint's own,
 /// and under `implicit` integrators the servo's `kv` through the gear (g²·kv).
-pub fn implicit_damping(drive: &JointDrive, integrator: Integrator) -> f64 {
+pub(crate) fn implicit_damping(drive: &JointDrive, integrator: Integrator) -> f64 {
     match integrator {
         Integrator::Rk4 => 0.0,
         Integrator::Euler => drive.damping,
@@ -164,7 +164,7 @@ impl JointLoop {
 
     /// Whether simrun closes every one of `drives`' loops, so that the acceleration it asks
     /// for is the one the joints get (what [`JointLoop::keep_clear`] needs).
-    pub fn closes_all(&self, drives: &[JointDrive]) -> bool {
+    pub(crate) fn closes_all(&self, drives: &[JointDrive]) -> bool {
         drives.iter().all(|d| self.closes(d))
     }
 

@@ -37,14 +37,14 @@ use nalgebra::{DMatrix, DVector};
 use crate::world::Proximity;
 
 /// d_min by default (m): what mink uses, a few millimetres of clearance.
-pub const DEFAULT_MARGIN: f64 = 0.005;
+pub(crate) const DEFAULT_MARGIN: f64 = 0.005;
 /// The rate (1/s) at which the room above the margin may close, by default: a time constant
 /// of 50 ms, so a pair that comes within [`crate::world::DETECTION`] at 1 m/s is slowed in
 /// time.
 pub const DEFAULT_GAIN: f64 = 20.0;
 /// The metric's damping (m²) for solvers without one of their own (Gauss-Newton, gradient
 /// descent): enough to make `JᵀJ + λI` definite on a redundant arm.
-pub const METRIC_DAMPING: f64 = 1e-4;
+pub(crate) const METRIC_DAMPING: f64 = 1e-4;
 
 /// A pair whose distance changes by less than this (m) per radian (or metre) of every joint
 /// gets no row: no motion of the arm moves it (a link turning about its own axis above the
@@ -126,7 +126,7 @@ pub fn keep_clear(
 
 /// The pair whose row the step `step` violates most (it would close in faster than
 /// [`Avoidance::floor`] lets it), if any.
-pub fn most_violated(
+pub(crate) fn most_violated(
     step: &DVector<f64>,
     near: &[Proximity],
     avoidance: &Avoidance,

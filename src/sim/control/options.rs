@@ -21,7 +21,7 @@ pub enum Preset {
 
 impl Preset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [Preset; 2] = [Preset::Default, Preset::Blog];
+    pub(crate) const ALL: [Preset; 2] = [Preset::Default, Preset::Blog];
 
     /// The name users type: `default` or `blog`.
     pub fn name(self) -> &'static str {

@@ -43,7 +43,7 @@ pub struct Bound {
 /// there like one at its range, and the others take over its share of the task. Where braking
 /// allows the joint's full speed, its range is left as it is: the speed limit then scales the
 /// whole step instead.
-pub fn reachable_ranges(
+pub(crate) fn reachable_ranges(
     ranges: &[(f64, f64)],
     q: &DVector<f64>,
     rates: &RateLimits,
@@ -82,7 +82,7 @@ pub fn reachable_ranges(
 ///
 /// Scaling whole vectors keeps the direction of travel (and of its change): no joint is
 /// clipped on its own. Returns the joints whose limits set each scale.
-pub fn limit_step(
+pub(crate) fn limit_step(
     step: &mut DVector<f64>,
     track: &DVector<f64>,
     last: &DVector<f64>,
@@ -155,7 +155,7 @@ pub(crate) fn braking_speed(a: f64, distance: f64, dt: f64, margin: f64) -> f64 
 }
 
 /// Scales `v` as a whole so that |v_k| ≤ cap_k for every k.
-pub fn scale_into(v: &mut DVector<f64>, caps: &[f64]) {
+pub(crate) fn scale_into(v: &mut DVector<f64>, caps: &[f64]) {
     let scale = v
         .iter()
         .zip(caps)

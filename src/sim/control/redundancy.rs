@@ -14,7 +14,7 @@ pub const END_MARGIN: f64 = 0.3;
 /// Adds to `dq` the nullspace motion of one update at `q` with task Jacobian `jac`: the
 /// posture pull (when the law has one), then the push back from the range ends `joint_ranges`
 /// (on a redundant arm near one). Both are capped by `nullspace_posture`'s one rule.
-pub fn add_nullspace_motion(
+pub(crate) fn add_nullspace_motion(
     dq: &mut DVector<f64>,
     jac: &DMatrix<f64>,
     q: &DVector<f64>,
@@ -127,7 +127,7 @@ fn nullspace_posture(
 
 /// One IK step's linear system: the task Jacobian and residual at the targets, and the damping
 /// added on top of the solver's own.
-pub struct StepSystem<'a> {
+pub(crate) struct StepSystem<'a> {
     /// The solver that turns the system into a step.
     pub solver: &'a dyn Solver,
     /// Task Jacobian at the targets (rotation rows weighted).
@@ -143,7 +143,7 @@ pub struct StepSystem<'a> {
 /// of J, and the step solved again over the other joints (which, on a redundant arm, take over
 /// its share, with the same nullspace motion as a free step). Repeats until no joint is pushed
 /// out. Allocates only when a joint is pushed out.
-pub fn hold_at_limits(
+pub(crate) fn hold_at_limits(
     system: &StepSystem<'_>,
     law: &UpdateLaw<'_>,
     joint_ranges: &[(f64, f64)],

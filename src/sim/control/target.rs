@@ -94,7 +94,11 @@ impl TargetUpdater {
 
     /// An updater for `nv` joints and several end effectors' tasks, their rows stacked in one
     /// cost ([`ik::linearize_tasks`]).
-    pub fn for_tasks(solver: &SolverOptions, tasks: Vec<TaskRows>, nv: usize) -> TargetUpdater {
+    pub(crate) fn for_tasks(
+        solver: &SolverOptions,
+        tasks: Vec<TaskRows>,
+        nv: usize,
+    ) -> TargetUpdater {
         let rows = TaskRows::total(&tasks);
         TargetUpdater {
             poses: vec![Pose::default(); tasks.len()],
@@ -125,7 +129,7 @@ impl TargetUpdater {
     }
 
     /// Sets the task's own dimension, when the arm spans fewer directions than the rows.
-    pub fn set_task_dimension(&mut self, dim: usize) {
+    pub(crate) fn set_task_dimension(&mut self, dim: usize) {
         self.task_dim = dim;
     }
 
