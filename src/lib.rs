@@ -129,6 +129,7 @@ pub mod interrupt {
 
 /// Everything that can go wrong, each with a one-line message.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A flag or value is invalid.
     #[error("{0}")]

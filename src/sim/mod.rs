@@ -311,10 +311,7 @@ impl<'a> ClosedLoop<'a> {
             manipulability: f64::NAN,
             blocked_by: None,
         };
-        let guard = match (self.monitor.measures, &self.params.avoidance) {
-            (true, Some(a)) => Some((self.monitor.clearance.near(), a)),
-            _ => None,
-        };
+        let guard = self.monitor.guard(self.params.avoidance.as_ref());
         let held =
             (control.actuation).actuate(&mut self.plant, control.target.as_slice(), &update, guard);
         let near = self.monitor.clearance.near();
@@ -371,10 +368,7 @@ impl<'a> ClosedLoop<'a> {
         for summary in tasks.each.iter_mut().filter_map(|s| s.summary.as_mut()) {
             summary.add_update(&update);
         }
-        let guard = match (monitor.measures, &self.params.avoidance) {
-            (true, Some(a)) => Some((monitor.clearance.near(), a)),
-            _ => None,
-        };
+        let guard = monitor.guard(self.params.avoidance.as_ref());
         let held =
             (control.actuation).actuate(&mut self.plant, control.target.as_slice(), &update, guard);
         // The pair that held the arm back: the one its own braking kept it from, else the

@@ -1,11 +1,12 @@
 //! What a run watches and sums up as it goes: the pairs near the simulated arm, its joints
 //! at their range ends, and the summary figures.
 
+use super::control::Avoidance;
 use super::metrics::{BlockedTime, MetricsAccumulator};
 use super::{Plant, RateLimits};
 use crate::drive::JointDrive;
 use crate::mj::GeomId;
-use crate::world::Clearance;
+use crate::world::{Clearance, Proximity};
 
 /// How close (rad or m) a joint or its target must be to a range end for the run's status to
 /// call the arm held there.
@@ -44,6 +45,17 @@ pub(super) struct Monitor<'a> {
 }
 
 impl Monitor<'_> {
+    /// What the actuation keeps the arm clear of this tick: the pairs measured on it, with
+    /// the avoidance's terms; `None` with avoidance off or nothing measured.
+    pub(super) fn guard<'s, 'a>(
+        &'s self,
+        avoidance: Option<&'a Avoidance>,
+    ) -> Option<(&'s [Proximity], &'a Avoidance)> {
+        avoidance
+            .filter(|_| self.measures)
+            .map(|a| (self.clearance.near(), a))
+    }
+
     /// Measures the pairs near the simulated arm where it is now (every tick, the approach's
     /// and the last included): what the tick reports, and what the controller keeps clear.
     pub(super) fn measure(&mut self, plant: &Plant<'_>, rates: &RateLimits, t: f64) {
