@@ -50,6 +50,8 @@ fn judge(model_path: &Path, dir: &Path) -> Judged {
         "the scene's arms are all of qpos"
     );
     let mut at_start: Vec<[GeomId; 2]> = Vec::new();
+    // The pairs measured exactly at some tick.
+    let mut seen: Vec<[GeomId; 2]> = Vec::new();
     let mut judged = Judged {
         deepest: 0.0,
         nearest: (f64::INFINITY, [String::new(), String::new()], 0.0),
@@ -72,6 +74,9 @@ fn judge(model_path: &Path, dir: &Path) -> Judged {
             // Current MuJoCo measures the pair exactly; 2.2 has only the contact's own
             // distance.
             let exact = data.geom_distance(c.geoms, window);
+            if exact.is_some() && !seen.contains(&c.geoms) {
+                seen.push(c.geoms);
+            }
             let tick = judged.per_tick.last_mut().expect("this tick's");
             let names = c.geoms.map(|g| model.geom_name(g));
             tick.1.push((names, exact.map_or(c.distance, |(d, _)| d)));
@@ -99,6 +104,23 @@ fn judge(model_path: &Path, dir: &Path) -> Judged {
             }
         }
         judged.ticks += 1;
+    }
+    // MuJoCo's narrow phase may leave out a pair at some ticks (a cylinder and a box a few
+    // millimetres apart): where it measures exactly, every pair it reported at any tick is
+    // measured at every tick.
+    if judged.exact {
+        for (t, q) in &rows {
+            data.qpos_mut().copy_from_slice(q);
+            data.collide();
+            for &pair in &seen {
+                if let Some((d, _)) = data.geom_distance(pair, window) {
+                    judged.deepest = judged.deepest.max(-d);
+                    if d < judged.nearest.0 {
+                        judged.nearest = (d, pair.map(|g| model.geom_name(g)), *t);
+                    }
+                }
+            }
+        }
     }
     judged
 }
@@ -446,4 +468,138 @@ fn a_shoulder_too_weak_for_gravity_holds_the_arm_back_and_names_its_actuator() {
         (30.0 - 1e-6..=30.0 + 1e-9).contains(&widest),
         "shoulder force up to {widest}"
     );
+}
+
+/// The RMS (m) of the error after 1 s over the ticks whose goal is more than `away` from
+/// `point`, and the largest error over the others, from the run in `dir`.
+fn error_away_from(dir: &Path, point: [f64; 3], away: f64) -> (f64, f64) {
+    let table = MetricsTable::read(dir);
+    let (t, error) = (table.column("t"), table.column("error"));
+    let goal: Vec<Vec<f64>> = ["goal_x", "goal_y", "goal_z"]
+        .iter()
+        .map(|c| table.column(c))
+        .collect();
+    let (mut sum, mut n, mut near) = (0.0, 0, 0.0f64);
+    for i in (0..t.len()).filter(|&i| t[i] >= 1.0) {
+        let d = (0..3).map(|a| (goal[a][i] - point[a]).powi(2)).sum::<f64>();
+        match d.sqrt() > away {
+            true => (sum, n) = (sum + error[i] * error[i], n + 1),
+            false => near = near.max(error[i]),
+        }
+    }
+    assert!(n > 100, "{n} ticks away from {point:?}");
+    ((sum / n as f64).sqrt(), near)
+}
+
+/// A 4 cm box on the circle file's path (tests/models/ur5e_box.xml). `plan` holds the arm at
+/// the margin behind it until the goal has gone past; `--approach detour` plans the path
+/// around it before the run and tracks that: the simulated arm, judged by MuJoCo's own
+/// collision on every tick, stays out; it is held back at the margin for almost no time;
+/// away from the box and wherever the plan keeps to the path it tracks far closer; and the
+/// plan's report says how far and how long it leaves the path.
+#[test]
+fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
+    let dir = workdir();
+    let model = repo().join("tests/models/ur5e_box.xml");
+    let circle = repo().join("trajectories/circle.toml");
+    let traj = ["--traj", circle.to_str().unwrap()];
+    let (judged_plan, plan) = run_and_judge(dir.path(), &model, "plan", &traj);
+    assert_kept_out("plan", &judged_plan, &plan);
+    let detour_args = [&traj[..], &["--approach", "detour"]].concat();
+    let (judged, detour) = run_and_judge(dir.path(), &model, "detour", &detour_args);
+    assert_kept_out("detour", &judged, &detour);
+    let (p, d) = (&plan["metrics"], &detour["metrics"]);
+    assert!(p["approach"]["detour"].is_null(), "{}", p["approach"]);
+    let report = &d["approach"]["detour"];
+    assert_eq!(d["approach"]["mode"], "detour");
+    // Held at the box for over a second with plan; hardly at all with the detour.
+    let held = |m: &serde_json::Value| m["blocked_s"].as_f64().unwrap();
+    assert!(held(p) > 0.5, "plan held {} s", held(p));
+    assert!(held(d) < 0.1 * held(p), "detour held {} s", held(d));
+    // Tracking: over the run, away from the box, and where the plan keeps to the path.
+    let rms = |m: &serde_json::Value| m["rms_error_after_1s"].as_f64().unwrap();
+    assert!(rms(d) < 0.6 * rms(p), "RMS {} against {}", rms(d), rms(p));
+    let box_centre = [0.5, -0.1, 0.5];
+    let (far_plan, near_plan) = error_away_from(&dir.path().join("plan"), box_centre, 0.1);
+    let (far, near) = error_away_from(&dir.path().join("detour"), box_centre, 0.1);
+    eprintln!(
+        "more than 10 cm from the box: RMS {:.1} mm (plan {:.1} mm); nearer, worst {:.1} mm (plan {:.1} mm)",
+        far * 1e3,
+        far_plan * 1e3,
+        near * 1e3,
+        near_plan * 1e3
+    );
+    assert!(far < 0.6 * far_plan && near < 0.7 * near_plan);
+    let clear = d["rms_error_clear_after_1s"].as_f64().unwrap();
+    assert!(
+        clear < 1e-3,
+        "on the plan's path: {:.3} mm RMS",
+        clear * 1e3
+    );
+    // The plan's own account: it leaves the path around the box, within reason, and its
+    // clearance on the kinematics is what the arm kept.
+    let deviation = report["max_deviation"].as_f64().unwrap();
+    assert!((0.02..0.15).contains(&deviation), "{report}");
+    let (from, until) = (
+        report["off_path_from"].as_f64(),
+        report["off_path_until"].as_f64(),
+    );
+    assert!(from.unwrap() < until.unwrap(), "{report}");
+    assert!(report["clearance"].as_f64().unwrap() >= MARGIN, "{report}");
+    assert!(report["plan_s"].as_f64().unwrap() > 0.0, "{report}");
+    // The run ends off the path on the plan, beside the box: blocked by what it went
+    // around, as the run's own summary says.
+    assert_eq!(d["status"], "blocked", "{d}");
+    assert_eq!(d["blocked_by"]["bodies"][1], "world", "{d}");
+}
+
+/// A detour is planned only where something is in the way of a moving path: the circle in
+/// free space and a fixed goal inside the post run with `--approach detour` exactly as with
+/// `plan`, tick for tick.
+#[test]
+fn a_detour_is_planned_only_where_the_world_is_in_the_way_of_a_moving_path() {
+    let dir = workdir();
+    let post = write(
+        dir.path(),
+        "post.toml",
+        "start = [4.712389, -1.570796, 1.570796, 4.712389, 4.712389, 0.0]\n\
+         duration = 1.0\n[path]\nkind = \"fixed\"\nposition = [0.5, -0.1, 0.5]\n",
+    );
+    let obstacle = repo().join("tests/models/ur5e_obstacle.xml");
+    let cases: [(&str, Vec<&str>); 2] = [
+        ("free", vec!["--traj", "circle", "--duration", "1"]),
+        (
+            "post",
+            vec![
+                "--model",
+                obstacle.to_str().unwrap(),
+                "--traj",
+                post.to_str().unwrap(),
+            ],
+        ),
+    ];
+    for (name, args) in cases {
+        let mut tables = Vec::new();
+        for approach in ["plan", "detour"] {
+            let out = format!("{name}-{approach}");
+            let all = [
+                &args[..],
+                &[
+                    "--approach",
+                    approach,
+                    "--no-render",
+                    "--no-report",
+                    "--out",
+                    &out,
+                ],
+            ]
+            .concat();
+            let run = simrun(dir.path(), &all);
+            assert_success(&run, &out);
+            let s = summary(&dir.path().join(&out));
+            assert!(s["metrics"]["approach"]["detour"].is_null(), "{name}: {s}");
+            tables.push(std::fs::read(dir.path().join(&out).join("metrics.csv")).unwrap());
+        }
+        assert!(tables[0] == tables[1], "{name}: metrics.csv differs");
+    }
 }

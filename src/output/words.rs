@@ -4,7 +4,7 @@
 
 use std::fmt;
 
-use crate::sim::{HeldBack, HeldBy, Offset, Unreachable};
+use crate::sim::{HeldBack, HeldBy, Metrics, Offset, Unreachable};
 use crate::world::PairReport;
 
 impl fmt::Display for HeldBack {
@@ -100,6 +100,24 @@ impl serde::Serialize for HeldBack {
 impl serde::Serialize for Unreachable {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         s.collect_str(self)
+    }
+}
+
+/// `; held back by pairs 1.30 s (longest A of body and B of body, 1.12 s from t = 1.27 s)`,
+/// for a run's line, or nothing when no pair held the arm back.
+pub fn time_held(m: &Metrics) -> String {
+    match m.blocked_time.first() {
+        Some(longest) => format!(
+            "; held back by pairs {:.2} s (longest {} of {} and {} of {}, {:.2} s from t = {:.2} s)",
+            m.blocked_s,
+            longest.geoms[0],
+            longest.bodies[0],
+            longest.geoms[1],
+            longest.bodies[1],
+            longest.seconds,
+            longest.from_t
+        ),
+        None => String::new(),
     }
 }
 

@@ -38,17 +38,25 @@ pub enum ApproachMode {
     Plan,
     /// Track from the start pose with the local step alone.
     Direct,
+    /// As [`ApproachMode::Plan`], and where no branch keeps clear of the world along the
+    /// path, a detour around what is in the way, planned over the whole path.
+    Detour,
 }
 
 impl ApproachMode {
     /// Both modes, in the order `--help` lists them.
-    pub(crate) const ALL: [ApproachMode; 2] = [ApproachMode::Plan, ApproachMode::Direct];
+    pub(crate) const ALL: [ApproachMode; 3] = [
+        ApproachMode::Plan,
+        ApproachMode::Direct,
+        ApproachMode::Detour,
+    ];
 
     /// The name users type.
     pub fn name(self) -> &'static str {
         match self {
             ApproachMode::Plan => "plan",
             ApproachMode::Direct => "direct",
+            ApproachMode::Detour => "detour",
         }
     }
 }
@@ -59,7 +67,7 @@ impl std::str::FromStr for ApproachMode {
         ApproachMode::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown approach {s:?} (plan, direct)"))
+            .ok_or_else(|| format!("unknown approach {s:?} (plan, direct, detour)"))
     }
 }
 
@@ -239,6 +247,10 @@ pub struct PlanReport {
     pub followed: usize,
     /// Where the local branch breaks, when it does.
     pub local_break: Option<String>,
+    /// The detour planned around what stands on the path, when no branch keeps clear of it
+    /// (`--approach detour`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detour: Option<super::DetourReport>,
     /// Where each followed branch broke, nearest first (for `-v`).
     #[serde(skip)]
     pub breaks: Vec<String>,
@@ -257,6 +269,7 @@ impl PlanReport {
             solutions: 0,
             followed: 0,
             local_break: None,
+            detour: None,
             breaks: Vec::new(),
         }
     }

@@ -77,7 +77,7 @@ impl ClosedLoop<'_> {
         // to (the arm sagging onto the floor) is what it met, not what held it.
         let blocked_by = match self.monitor.at_force_now {
             Some(_) => None,
-            None => self.monitor.blocked_now.or(touching),
+            None => (self.monitor.blocked_now.or(touching)).or_else(|| self.detour_kept(t)),
         }
         .map(|(g, d)| world.report(g, d, t));
         let reach = self.reach(t)?;
@@ -111,6 +111,18 @@ impl ClosedLoop<'_> {
             closest_pairs,
             pairs,
         })
+    }
+
+    /// The pair nearest the arm at the end, when a detour keeps it off the path's final goal
+    /// by more than the tolerance: what the plan went around is what keeps it there.
+    fn detour_kept(&mut self, t: f64) -> Option<([GeomId; 2], f64)> {
+        let d = self.approach.detour.as_ref()?;
+        let t_path = self.approach.path_time(t);
+        (d.offset(t_path).0.norm() > self.params.tol).then_some(())?;
+        (self.monitor.clearance)
+            .measure(&self.plant.data, &self.plant.q)
+            .first()
+            .map(|p| (p.geoms, p.distance))
     }
 
     /// Whether the final goals are within reach, from where the arm ended: for one task, the

@@ -4,6 +4,7 @@
 
 pub mod approach;
 pub mod control;
+mod detour;
 mod ending;
 mod error;
 mod frames;
@@ -21,6 +22,7 @@ use control::Avoidance;
 pub use control::{
     Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, TaskGoals, UpdateLaw,
 };
+pub use detour::DetourReport;
 pub use metrics::{
     BlockedTime, HeldBack, HeldBy, JointLimitTicks, Metrics, Offset, Status, TaskMetrics,
     Unreachable,
@@ -207,6 +209,8 @@ struct Controller {
     rates: RateLimits,
     /// The posture pull in the chain's coordinates.
     posture: Option<Posture>,
+    /// The pull toward a detour's configuration, moved along it each tick.
+    detour_posture: Posture,
     /// The joint targets (chain order).
     target: DVector<f64>,
     /// Per dof: the bias forces.
@@ -237,6 +241,10 @@ struct Approach {
     /// The move's velocity and acceleration this tick.
     velocity: DVector<f64>,
     acceleration: DVector<f64>,
+    /// The detour around what stands on the path, when one was planned: the loop steers
+    /// toward the path's goal plus the plan's offset, its redundancy pulled toward the
+    /// plan's configuration ([`Controller::detour_posture`]).
+    detour: Option<detour::Detour>,
 }
 
 impl Approach {
@@ -322,11 +330,18 @@ impl<'a> ClosedLoop<'a> {
     /// the pairs near the arm, and the actuators follow the targets.
     fn track(&mut self, t: f64) -> Result<(), Error> {
         let control = &mut self.control;
+        let t_path = self.approach.path_time(t);
+        let detour = self.approach.detour.as_ref();
+        if let Some(d) = detour {
+            d.configuration(t_path, &mut control.detour_posture.target);
+        }
         let law = UpdateLaw {
-            posture: control.posture.as_ref(),
+            posture: match detour {
+                Some(_) => Some(&control.detour_posture),
+                None => control.posture.as_ref(),
+            },
             ..self.params.law(&control.rates, self.model.timestep())
         };
-        let t_path = self.approach.path_time(t);
         let tasks = &mut self.tasks;
         for (motion, state) in tasks.motions.iter_mut().zip(&tasks.each) {
             *motion = state.task.motion(t_path);
@@ -348,9 +363,18 @@ impl<'a> ClosedLoop<'a> {
                 control.near_targets.push(at_targets);
             }
         }
-        let goals = TaskGoals {
-            targets: &tasks.targets,
-            motions: &tasks.motions,
+        // A detour steers the one task by the plan's offset from its path there; every
+        // figure is still measured against the path's own goal (`tasks.targets`).
+        let steered = detour.map(|d| d.steer(t_path, &tasks.targets[0], &tasks.motions[0]));
+        let goals = match &steered {
+            Some((target, motion)) => TaskGoals {
+                targets: target,
+                motions: motion,
+            },
+            None => TaskGoals {
+                targets: &tasks.targets,
+                motions: &tasks.motions,
+            },
         };
         let update = control
             .updater
@@ -440,7 +464,11 @@ impl<'a> ClosedLoop<'a> {
             };
             monitor.summary.add(&path_tick);
             let margin = self.params.avoidance.map_or(0.0, |a| a.margin);
-            let clear = !monitor.note_held(margin, path_tick.t);
+            // A tick the plan takes the arm off the path around what is in the way is not
+            // one where the path was clear, as one where a pair held it back is not.
+            let detoured =
+                (self.approach.detour.as_ref()).is_some_and(|d| d.leaves_path(path_tick.t));
+            let clear = !monitor.note_held(margin, path_tick.t) && !detoured;
             if clear {
                 monitor.summary.add_clear(&path_tick);
             }

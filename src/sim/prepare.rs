@@ -6,6 +6,7 @@ use nalgebra::{DVector, Vector3};
 use super::approach::{self, ApproachMode, PlanReport};
 use super::control::actuation::servo_command;
 use super::control::{clamp_to_ranges, JointLoop, TargetUpdater, UpdateLaw};
+use super::detour;
 use super::metrics::MetricsAccumulator;
 use super::params::{rate_limits, simulated_duration, tick_count, LoopParams, Posture};
 use super::rehearsal::Rehearsal;
@@ -89,6 +90,10 @@ impl Controller {
             },
             rates,
             posture,
+            detour_posture: Posture {
+                target: vec![0.0; n],
+                gain: detour::PULL,
+            },
             target,
             bias: vec![0.0; nv],
             friction: vec![0.0; n],
@@ -190,6 +195,7 @@ impl<'a> ClosedLoop<'a> {
                 lead: 0.0,
                 velocity: DVector::zeros(n),
                 acceleration: DVector::zeros(n),
+                detour: None,
             },
             plant,
         };
@@ -234,10 +240,27 @@ impl<'a> ClosedLoop<'a> {
             (plan.approach.as_ref()).map_or(0, |m| (m.duration() / dt).ceil() as usize);
         approach.lead = approach.ticks as f64 * dt;
         approach.plan = plan.report;
+        approach.plan.mode = params.approach;
         if plan.approach.is_some() {
             approach.plan.duration_s = approach.lead;
         }
         approach.motion = plan.approach;
+        if params.approach == ApproachMode::Detour
+            && !approach.plan.branch_found
+            && params.avoidance.is_some()
+        {
+            approach.detour = detour::DetourPlanning {
+                kin: &control.kin,
+                clearance: &mut self.monitor.clearance,
+                state: &plant.data,
+                traj,
+                duration: simulated_duration(params.duration, dt),
+                start,
+                rates: &control.rates,
+            }
+            .plan();
+            approach.plan.detour = approach.detour.as_ref().map(|d| d.report.clone());
+        }
     }
 }
 

@@ -364,7 +364,7 @@ pub const PARAMS: [Param; 15] = [
     },
     Param {
         name: "approach",
-        help: "Approaches: plan, direct",
+        help: "Approaches: plan, direct, detour",
         kind: Kind::Approach,
         short: "",
         absent: "-",

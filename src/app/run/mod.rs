@@ -508,19 +508,7 @@ pub fn print_report(cfg: &RunConfig, report: &RunReport) {
         })
         .unwrap_or_default();
     // How long pairs held the arm back, last: the line's other parts read as before.
-    let blocked = match m.blocked_time.first() {
-        Some(longest) => format!(
-            "; held back by pairs {:.2} s (longest {} of {} and {} of {}, {:.2} s from t = {:.2} s)",
-            m.blocked_s,
-            longest.geoms[0],
-            longest.bodies[0],
-            longest.geoms[1],
-            longest.bodies[1],
-            longest.seconds,
-            longest.from_t
-        ),
-        None => String::new(),
-    };
+    let blocked = crate::output::words::time_held(m);
     println!(
         "{}: {} ticks, {} frames{gif}; final error {:.2} mm, RMS after 1 s {}, tol reached {}; {}{}{}{}{blocked}",
         report.dir.display(),

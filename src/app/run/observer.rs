@@ -26,7 +26,14 @@ impl Observer for RunObserver {
         if self.quiet || plan.mode == sim::ApproachMode::Direct {
             return Ok(());
         }
-        if !plan.branch_found {
+        if let Some(d) = &plan.detour {
+            eprintln!(
+                "simrun: no branch of the path keeps the collision margin; planned a detour around what is in the way in {:.2} s: it leaves the path by up to {:.1} mm for {:.2} s",
+                d.plan_s,
+                d.max_deviation * 1e3,
+                d.off_path_s
+            );
+        } else if !plan.branch_found {
             eprintln!(
                 "simrun: warning: no branch of the path stays inside the joint ranges and keeps the collision margin ({} start solutions, {} followed); tracking from the start pose{}",
                 plan.solutions,

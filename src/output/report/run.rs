@@ -337,6 +337,20 @@ fn approach(plan: &crate::sim::PlanReport) -> String {
             crate::branch::format_q(q)
         ),
         (_, None, true) => "none needed: the local step's branch stays inside the ranges and clear along the whole path".into(),
+        (_, None, false) if plan.detour.is_some() => {
+            let d = plan.detour.as_ref().expect("matched");
+            format!(
+                "no branch keeps clear along the whole path ({} start solutions): a detour around what is in the way, planned in {:.2} s, leaves the path by up to {:.1} mm for {:.2} s{}; tracked from the start pose",
+                plan.solutions,
+                d.plan_s,
+                d.max_deviation * 1e3,
+                d.off_path_s,
+                match (d.off_path_from, d.off_path_until) {
+                    (Some(a), Some(b)) => format!(" (between t = {a:.2} and {b:.2} s)"),
+                    _ => String::new(),
+                }
+            )
+        }
         (_, None, false) => format!(
             "no branch stays inside the ranges and clear along the whole path ({} start solutions); tracked from the start pose",
             plan.solutions
