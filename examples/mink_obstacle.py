@@ -14,10 +14,16 @@ gain scaled by dt (the units simrun's row uses), to show what that changes.
 
     python3 -m venv target/mink-venv && target/mink-venv/bin/pip install mink==1.3.0 daqp
     target/mink-venv/bin/python examples/mink_obstacle.py
+    target/mink-venv/bin/python examples/mink_obstacle.py tests/models/ur5e_box.xml box
+
+The second form runs another scene and obstacle geom; each row also gives the RMS after 1 s
+over the ticks whose goal is more than 10 cm from the obstacle's centre (the rule of
+simrun's detour figures in the README).
 """
 
 import math
 import os
+import sys
 import time
 
 import mink
@@ -25,7 +31,8 @@ import mujoco
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SCENE = os.path.join(HERE, "..", "tests", "models", "ur5e_obstacle.xml")
+SCENE = sys.argv[1] if len(sys.argv) > 1 else os.path.join(HERE, "..", "tests", "models", "ur5e_obstacle.xml")
+OBSTACLE = sys.argv[2] if len(sys.argv) > 2 else "obstacle"
 DT, DURATION, MARGIN, DETECTION = 0.002, 4.0, 0.005, 0.05
 
 
@@ -37,7 +44,7 @@ def goal(t):
 def run(gain):
     model = mujoco.MjModel.from_xml_path(SCENE)
     data = mujoco.MjData(model)
-    obstacle = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "obstacle")
+    obstacle = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, OBSTACLE)
     arm_bodies = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"]
     arm_geoms = [g for g in range(model.ngeom) if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[g]) in arm_bodies]
     configuration = mink.Configuration(model)
@@ -80,12 +87,15 @@ def run(gain):
     window = int(round(0.2 / DT))
     away = [e for i, (t, e) in enumerate(errors) if t >= 1.0 and all(clear[max(0, i - window): i + 1])]
     rms = math.sqrt(sum(e * e for e in away) / len(away)) if away else float("nan")
+    centre = model.geom_pos[obstacle]
+    far = [e for (t, e) in errors if t >= 1.0 and np.linalg.norm(goal(t) - centre) > 0.1]
+    rms_far = math.sqrt(sum(e * e for e in far) / len(far)) if far else float("nan")
     solve_s.sort()
-    return deepest, rms, len(away), min(clearances), 1e6 * solve_s[len(solve_s) // 2]
+    return deepest, rms, len(away), min(clearances), 1e6 * solve_s[len(solve_s) // 2], rms_far
 
 
-print("| mink | deepest penetration | RMS away from the post | ticks away | nearest distance | µs per solve (median) |")
-print("|---|---|---|---|---|---|")
+print("| mink | deepest penetration | RMS away from it | ticks away | nearest distance | µs per solve (median) | RMS > 10 cm from its centre |")
+print("|---|---|---|---|---|---|---|")
 for name, gain in [("gain 0.85, room / dt (as written)", 0.85), ("gain 0.85 · dt (room per tick)", 0.85 * DT)]:
-    deepest, rms, n, nearest, us = run(gain)
-    print(f"| {name} | {deepest * 1e3:.2f} mm | {rms * 1e3:.3f} mm | {n} | {nearest * 1e3:.2f} mm | {us:.0f} |")
+    deepest, rms, n, nearest, us, rms_far = run(gain)
+    print(f"| {name} | {deepest * 1e3:.2f} mm | {rms * 1e3:.3f} mm | {n} | {nearest * 1e3:.2f} mm | {us:.0f} | {rms_far * 1e3:.1f} mm |")

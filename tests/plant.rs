@@ -603,3 +603,46 @@ fn a_detour_is_planned_only_where_the_world_is_in_the_way_of_a_moving_path() {
         assert!(tables[0] == tables[1], "{name}: metrics.csv differs");
     }
 }
+
+/// The built-in circle kept where it is written (`--place none`) past the box, on the
+/// attachment site from the `home` keyframe, as mink's comparison runs it
+/// (`examples/mink_obstacle.py`): `--approach detour` leaves the path only near the box, the
+/// simulated arm judged by MuJoCo's own collision stays out, and more than 10 cm from the
+/// box it tracks within 1 mm RMS, where `plan`, held behind the box, is centimetres off.
+#[test]
+fn from_home_a_detour_keeps_to_the_path_away_from_the_box() {
+    let dir = workdir();
+    let model = repo().join("tests/models/ur5e_box.xml");
+    let base = [
+        "--traj",
+        "circle",
+        "--place",
+        "none",
+        "--site",
+        "attachment_site",
+    ];
+    let box_centre = [0.5, -0.1, 0.5];
+    let mut far = Vec::new();
+    for approach in ["plan", "detour"] {
+        let args = [&base[..], &["--approach", approach]].concat();
+        let (judged, s) = run_and_judge(dir.path(), &model, approach, &args);
+        assert_kept_out(approach, &judged, &s);
+        let (rms, near) = error_away_from(&dir.path().join(approach), box_centre, 0.1);
+        eprintln!(
+            "{approach}: more than 10 cm from the box {:.2} mm RMS, nearer worst {:.1} mm",
+            rms * 1e3,
+            near * 1e3
+        );
+        far.push(rms);
+    }
+    assert!(
+        far[0] > 0.01,
+        "plan, held behind the box: {:.2} mm",
+        far[0] * 1e3
+    );
+    assert!(
+        far[1] <= 1e-3,
+        "detour: {:.2} mm RMS away from the box",
+        far[1] * 1e3
+    );
+}
