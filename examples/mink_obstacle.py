@@ -17,8 +17,8 @@ gain scaled by dt (the units simrun's row uses), to show what that changes.
     target/mink-venv/bin/python examples/mink_obstacle.py tests/models/ur5e_box.xml box
 
 The second form runs another scene and obstacle geom; each row also gives the RMS after 1 s
-over the ticks whose goal is more than 10 cm from the obstacle's centre (the rule of
-simrun's detour figures in the README).
+over the ticks whose goal is more than 10 cm from the obstacle, a box (the rule of
+`examples/detour_bench.rs`, whose figures the README gives beside these).
 """
 
 import math
@@ -87,14 +87,14 @@ def run(gain):
     window = int(round(0.2 / DT))
     away = [e for i, (t, e) in enumerate(errors) if t >= 1.0 and all(clear[max(0, i - window): i + 1])]
     rms = math.sqrt(sum(e * e for e in away) / len(away)) if away else float("nan")
-    centre = model.geom_pos[obstacle]
-    far = [e for (t, e) in errors if t >= 1.0 and np.linalg.norm(goal(t) - centre) > 0.1]
+    centre, half = model.geom_pos[obstacle], model.geom_size[obstacle]
+    far = [e for (t, e) in errors if t >= 1.0 and np.linalg.norm(np.maximum(np.abs(goal(t) - centre) - half, 0)) > 0.1]
     rms_far = math.sqrt(sum(e * e for e in far) / len(far)) if far else float("nan")
     solve_s.sort()
     return deepest, rms, len(away), min(clearances), 1e6 * solve_s[len(solve_s) // 2], rms_far
 
 
-print("| mink | deepest penetration | RMS away from it | ticks away | nearest distance | µs per solve (median) | RMS > 10 cm from its centre |")
+print("| mink | deepest penetration | RMS away from it | ticks away | nearest distance | µs per solve (median) | RMS > 10 cm from it |")
 print("|---|---|---|---|---|---|---|")
 for name, gain in [("gain 0.85, room / dt (as written)", 0.85), ("gain 0.85 · dt (room per tick)", 0.85 * DT)]:
     deepest, rms, n, nearest, us, rms_far = run(gain)

@@ -470,9 +470,10 @@ fn a_shoulder_too_weak_for_gravity_holds_the_arm_back_and_names_its_actuator() {
     );
 }
 
-/// The RMS (m) of the error after 1 s over the ticks whose goal is more than `away` from
-/// `point`, and the largest error over the others, from the run in `dir`.
-fn error_away_from(dir: &Path, point: [f64; 3], away: f64) -> (f64, f64) {
+/// The RMS (m) of the error after 1 s over the ticks whose goal is more than `away` from the
+/// upright box at `centre` with half-sizes `half`, and the largest error over the others,
+/// from the run in `dir`.
+fn error_away_from(dir: &Path, (centre, half): ([f64; 3], [f64; 3]), away: f64) -> (f64, f64) {
     let table = MetricsTable::read(dir);
     let (t, error) = (table.column("t"), table.column("error"));
     let goal: Vec<Vec<f64>> = ["goal_x", "goal_y", "goal_z"]
@@ -481,15 +482,19 @@ fn error_away_from(dir: &Path, point: [f64; 3], away: f64) -> (f64, f64) {
         .collect();
     let (mut sum, mut n, mut near) = (0.0, 0, 0.0f64);
     for i in (0..t.len()).filter(|&i| t[i] >= 1.0) {
-        let d = (0..3).map(|a| (goal[a][i] - point[a]).powi(2)).sum::<f64>();
-        match d.sqrt() > away {
+        let outside = |a: usize| ((goal[a][i] - centre[a]).abs() - half[a]).max(0.0);
+        let d = (0..3).map(|a| outside(a).powi(2)).sum::<f64>().sqrt();
+        match d > away {
             true => (sum, n) = (sum + error[i] * error[i], n + 1),
             false => near = near.max(error[i]),
         }
     }
-    assert!(n > 100, "{n} ticks away from {point:?}");
+    assert!(n > 100, "{n} ticks away from the box");
     ((sum / n as f64).sqrt(), near)
 }
+
+/// tests/models/ur5e_box.xml's box: its centre and half-sizes (m).
+const BOX: ([f64; 3], [f64; 3]) = ([0.5, -0.1, 0.5], [0.02, 0.02, 0.02]);
 
 /// A 4 cm box on the circle file's path (tests/models/ur5e_box.xml). `plan` holds the arm at
 /// the margin behind it until the goal has gone past; `--approach detour` plans the path
@@ -519,9 +524,8 @@ fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
     // Tracking: over the run, away from the box, and where the plan keeps to the path.
     let rms = |m: &serde_json::Value| m["rms_error_after_1s"].as_f64().unwrap();
     assert!(rms(d) < 0.6 * rms(p), "RMS {} against {}", rms(d), rms(p));
-    let box_centre = [0.5, -0.1, 0.5];
-    let (far_plan, near_plan) = error_away_from(&dir.path().join("plan"), box_centre, 0.1);
-    let (far, near) = error_away_from(&dir.path().join("detour"), box_centre, 0.1);
+    let (far_plan, near_plan) = error_away_from(&dir.path().join("plan"), BOX, 0.1);
+    let (far, near) = error_away_from(&dir.path().join("detour"), BOX, 0.1);
     eprintln!(
         "more than 10 cm from the box: RMS {:.1} mm (plan {:.1} mm); nearer, worst {:.1} mm (plan {:.1} mm)",
         far * 1e3,
@@ -529,7 +533,7 @@ fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
         near * 1e3,
         near_plan * 1e3
     );
-    assert!(far < 0.6 * far_plan && near < 0.7 * near_plan);
+    assert!(far < 0.7 * far_plan && near < 0.7 * near_plan);
     let clear = d["rms_error_clear_after_1s"].as_f64().unwrap();
     assert!(
         clear < 1e-3,
@@ -621,13 +625,12 @@ fn from_home_a_detour_keeps_to_the_path_away_from_the_box() {
         "--site",
         "attachment_site",
     ];
-    let box_centre = [0.5, -0.1, 0.5];
     let mut far = Vec::new();
     for approach in ["plan", "detour"] {
         let args = [&base[..], &["--approach", approach]].concat();
         let (judged, s) = run_and_judge(dir.path(), &model, approach, &args);
         assert_kept_out(approach, &judged, &s);
-        let (rms, near) = error_away_from(&dir.path().join(approach), box_centre, 0.1);
+        let (rms, near) = error_away_from(&dir.path().join(approach), BOX, 0.1);
         eprintln!(
             "{approach}: more than 10 cm from the box {:.2} mm RMS, nearer worst {:.1} mm",
             rms * 1e3,

@@ -262,7 +262,7 @@ unsafe fn frame_at(
 
 impl Data<'_> {
     /// A geom's world position (m) and orientation, as the last kinematics left them.
-    pub(crate) fn geom_pose(&self, geom: GeomId) -> (Vector3<f64>, Matrix3<f64>) {
+    pub fn geom_pose(&self, geom: GeomId) -> (Vector3<f64>, Matrix3<f64>) {
         let n = self.model().ngeom();
         assert!(geom.0 < n, "geom id from another model");
         let raw = self.raw();
