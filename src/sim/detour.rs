@@ -199,7 +199,6 @@ impl DetourPlanning<'_, '_> {
             return None;
         }
         let mut kin = self.kin.clone();
-        let n = self.start.len();
         let count = (self.duration / STEP).ceil().max(1.0) as usize;
         let goals: Vec<Vector3<f64>> = (0..=count)
             .map(|k| {
@@ -211,13 +210,17 @@ impl DetourPlanning<'_, '_> {
         let limits: Vec<(f64, f64)> = kin.limits().to_vec();
         let reach: Vec<f64> = self.rates.velocity.iter().map(|v| 0.9 * v * STEP).collect();
         let plain = first_guess(&mut kin, self.start, &goals, &limits, &reach);
+        let plain_sampled = self.sample_all(&mut kin, &plain, &goals);
         // Nothing is in the way when the local step keeps the margin (the path may be out of
         // reach or out of range instead, which no detour mends).
-        if shortfall(&self.sample_all(&mut kin, &plain, &goals)) == 0.0 {
+        if shortfall(&plain_sampled) == 0.0 {
             return None;
         }
+        // Where the plain local step has the end effector, which the offsets are measured from.
+        let plain_at: Vec<Vector3<f64>> =
+            (plain_sampled.iter()).map(|s| s.error + s.goal).collect();
         let (_, q, sampled, rounds) =
-            self.optimise(&mut kin, plain.clone(), &goals, &limits, &reach);
+            self.optimise(&mut kin, plain, plain_sampled, &limits, &reach);
         let clearance = (sampled.iter())
             .flat_map(|s| s.pairs.iter().map(|p| p.0))
             .fold(f64::INFINITY, f64::min);
@@ -230,10 +233,6 @@ impl DetourPlanning<'_, '_> {
         // The plan's offset from where the plain local step would have the end effector,
         // once that step is on the path: none on the way onto it from the start (the loop's
         // own), nor where the path is clear.
-        let mut jacobian = DMatrix::zeros(3, n);
-        let plain_at: Vec<Vector3<f64>> = (plain.iter())
-            .map(|p| kin.evaluate(p, false, &mut jacobian).position)
-            .collect();
         let onto = (plain_at.iter().zip(&goals))
             .position(|(p, g)| (p - g).norm() <= OFF_PATH)
             .unwrap_or(0);
@@ -259,18 +258,18 @@ impl DetourPlanning<'_, '_> {
         Some(Detour { q, offset, report })
     }
 
-    /// Rounds of the optimisation from `q`: the cost, configurations and samples it ends at,
+    /// Rounds of the optimisation from `q`, sampled as `sampled`: the cost, configurations and samples it ends at,
     /// and how many rounds it took.
     fn optimise(
         &mut self,
         kin: &mut ArmKinematics,
         mut q: Vec<Vec<f64>>,
-        goals: &[Vector3<f64>],
+        mut sampled: Vec<Sampled>,
         limits: &[(f64, f64)],
         reach: &[f64],
     ) -> (f64, Vec<Vec<f64>>, Vec<Sampled>, usize) {
         let n = self.start.len();
-        let mut sampled = self.sample_all(kin, &q, goals);
+        let goals: Vec<Vector3<f64>> = sampled.iter().map(|s| s.goal).collect();
         let mut cost = merit(&q, &sampled);
         let mut trust = TRUST.0;
         let mut rounds = 0;
@@ -288,7 +287,7 @@ impl DetourPlanning<'_, '_> {
                         .collect(),
                 })
                 .collect();
-            let next = self.sample_all(kin, &candidate, goals);
+            let next = self.sample_all(kin, &candidate, &goals);
             let next_cost = merit(&candidate, &next);
             if next_cost < cost - 1e-12 {
                 let gain = (cost - next_cost) / cost.max(1e-12);
