@@ -210,9 +210,11 @@ impl Arm {
     /// the model has no `home` keyframe.
     pub fn posture_target(&self, flag: &str) -> Result<Vec<f64>, Error> {
         self.home().ok_or_else(|| {
-            Error::Config(format!(
-                "{flag} pulls toward the keyframe \"home\", which the model does not have"
-            ))
+            crate::limits::Invalid::refused(
+                flag,
+                format!("{flag} pulls toward the keyframe \"home\", which the model does not have"),
+            )
+            .into()
         })
     }
 
@@ -280,16 +282,20 @@ impl Arm {
     /// Checks that `q` has one value per chain joint.
     pub(crate) fn check_pose(&self, q: &[f64], what: &str) -> Result<(), Error> {
         if q.len() != self.servos.len() {
-            return Err(Error::Config(format!(
-                "{what} has {} values; the arm has {} joints ({})",
-                q.len(),
-                self.servos.len(),
-                self.servos
-                    .iter()
-                    .map(|s| s.joint.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )));
+            return Err(crate::limits::Invalid::refused(
+                what,
+                format!(
+                    "{what} has {} values; the arm has {} joints ({})",
+                    q.len(),
+                    self.servos.len(),
+                    self.servos
+                        .iter()
+                        .map(|s| s.joint.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+            .into());
         }
         Ok(())
     }
@@ -301,10 +307,14 @@ impl Arm {
             if let Some((lo, hi)) = s.range {
                 let v = qpos[s.qpos_adr];
                 if !(lo - 1e-9..=hi + 1e-9).contains(&v) {
-                    return Err(Error::Config(format!(
-                        "{what} puts joint {} at {v}, outside its range [{lo}, {hi}]",
-                        s.joint
-                    )));
+                    return Err(crate::limits::Invalid::refused(
+                        what,
+                        format!(
+                            "{what} puts joint {} at {v}, outside its range [{lo}, {hi}]",
+                            s.joint
+                        ),
+                    )
+                    .into());
                 }
             }
         }

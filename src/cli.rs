@@ -7,36 +7,23 @@ use std::path::PathBuf;
 
 mod parse;
 mod solve;
+mod solver;
 mod sweep;
 use parse::whole;
 pub use parse::{command, join_negative_values};
 pub use solve::SolveArgs;
 use solve::SOLVE_EXAMPLES;
+pub use solver::{SolverArgs, SolverDefaults};
 use sweep::SWEEP_EXAMPLES;
 pub use sweep::{RenderWhich, SweepArgs, SweepCommand, SweepLists};
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, ValueEnum};
 
-use crate::ik::{LmOptions, SolverKind, SolverOptions};
 use crate::limits;
 use crate::sim::{
     ApproachMode, LoopParams, Posture, Preset, DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL,
 };
-
-/// `--solver`: the names and help of [`SolverKind`], parsed by its `FromStr`.
-fn solver_parser() -> impl TypedValueParser<Value = SolverKind> {
-    PossibleValuesParser::new(SolverKind::ALL.map(|k| PossibleValue::new(k.name()).help(k.help())))
-        .try_map(|s| s.parse::<SolverKind>())
-}
-
-/// LM's damping in `simrun solve` when `--damping` is not given.
-fn static_lm_damping() -> f64 {
-    match SolverOptions::for_static_ik(SolverKind::Lm) {
-        SolverOptions::Lm(lm) => lm.damping,
-        _ => f64::NAN,
-    }
-}
 
 /// `--approach`: the names of [`ApproachMode`], parsed by its `FromStr`.
 fn approach_parser() -> impl TypedValueParser<Value = ApproachMode> {
@@ -194,9 +181,9 @@ pub struct RunArgs {
     #[arg(long, value_parser = preset_parser(), default_value_t = Preset::Default)]
     pub controller: Preset,
 
-    /// IK step of the closed loop.
-    #[arg(long, value_parser = solver_parser(), default_value_t = SolverKind::Lm)]
-    pub solver: SolverKind,
+    /// The closed loop's IK step and its options.
+    #[command(flatten)]
+    pub ik: SolverArgs,
 
     /// Joint target speed limits (help from the code's defaults).
     #[arg(long, value_name = "V[,V...]", help = format!(
@@ -250,25 +237,6 @@ pub struct RunArgs {
     /// file in trajectories/ would be.
     #[arg(long, value_enum, default_value = "auto", value_name = "HOW")]
     pub place: Place,
-
-    /// Metres per radian when weighing orientation error against position error.
-    #[arg(long, default_value_t = LoopParams::default().rotation_weight, value_name = "M")]
-    pub rotation_weight: f64,
-
-    /// Fraction of each IK step applied (0 < s ≤ 1 is sensible).
-    #[arg(long, default_value_t = LoopParams::default().solver.step_size(), value_name = "S")]
-    pub step_size: f64,
-
-    /// LM damping (help from the code's default).
-    #[arg(long, value_name = "LAMBDA", help = format!(
-        "Levenberg-Marquardt damping λ (m²); lm only: Gauss-Newton with damping is Levenberg-Marquardt, so gn and gd refuse it [default: {}]",
-        LmOptions::default().damping
-    ))]
-    pub damping: Option<f64>,
-
-    /// Error counted as reached, in metres.
-    #[arg(long, default_value_t = LoopParams::default().tol, value_name = "M")]
-    pub tol: f64,
 
     /// Orientation error counted as reached, in radians, for a held orientation (--quat or a trajectory's orientation).
     #[arg(long, default_value_t = LoopParams::default().rot_tol, value_name = "RAD")]
@@ -534,6 +502,7 @@ impl Flag {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ik::SolverKind;
     use clap::CommandFactory;
 
     /// The values clap offers for a flag.
@@ -617,8 +586,39 @@ mod tests {
         let cli =
             Cli::try_parse_from(["simrun", "--solver", "gd", "--controller", "blog"]).unwrap();
         assert_eq!(
-            (cli.run.solver, cli.run.controller),
+            (cli.run.ik.solver, cli.run.controller),
             (SolverKind::Gd, Preset::Blog)
         );
+    }
+
+    #[test]
+    fn the_solver_flags_are_one_declaration_with_each_commands_defaults() {
+        let command = super::command();
+        let (run, solve) = (SolverDefaults::run(), SolverDefaults::solve());
+        for (path, d) in [(&[][..], run), (&["solve"][..], solve)] {
+            let help = |flag| help_of(&command, path, flag).unwrap();
+            assert!(help("damping").ends_with(&format!("[default: {}]", limits::show(d.damping.0))));
+            for (flag, default) in [("step-size", d.step_size.0), ("tol", d.tol.0)] {
+                let arg = (path.iter())
+                    .try_fold(&command, |c, name| c.find_subcommand(name))
+                    .and_then(|c| c.get_arguments().find(|a| a.get_long() == Some(flag)))
+                    .unwrap();
+                assert_eq!(
+                    arg.get_default_values(),
+                    [default.to_string().as_str()],
+                    "{flag}"
+                );
+            }
+        }
+        assert_ne!(run.step_size.0, solve.step_size.0);
+        assert_ne!(run.damping.0, solve.damping.0);
+        // What the flags leave out, each command's configuration takes from the same defaults.
+        let bare = Cli::try_parse_from(["simrun", "solve", "--goal", "0.4,0.1,0.5"]).unwrap();
+        let Some(Command::Solve(args)) = &bare.command else {
+            panic!("simrun solve")
+        };
+        assert_eq!(args.ik.step_size(&solve), solve.step_size.0);
+        let given = Cli::try_parse_from(["simrun", "--step-size", "0.25"]).unwrap();
+        assert_eq!(given.run.ik.step_size(&run), 0.25);
     }
 }

@@ -131,9 +131,10 @@ pub mod interrupt {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// A flag or value is invalid.
-    #[error("{0}")]
-    Config(String),
+    /// An input is refused: a value not in its option's form, options that do not go
+    /// together, an input file simrun cannot use, an output that exists.
+    #[error(transparent)]
+    Config(#[from] limits::Invalid),
     /// A number is outside the range its option takes ([`limits::Bounds`]).
     #[error(transparent)]
     OutOfRange(#[from] limits::OutOfRange),
@@ -149,7 +150,8 @@ pub enum Error {
     /// No headless OpenGL context.
     #[error("{0}")]
     Gl(String),
-    /// The installation is inconsistent (library and header versions).
+    /// The installation is inconsistent (library and header versions), or the machine
+    /// cannot start the workers asked for.
     #[error("{0}")]
     Setup(String),
     /// An output file cannot be written.
@@ -191,7 +193,7 @@ impl From<mj::Error> for Error {
             mj::Error::Model(why) => Error::Model(why),
             mj::Error::Gl(why) => Error::Gl(why),
             mj::Error::Setup(why) => Error::Setup(why),
-            mj::Error::Invalid(why) => Error::Config(why),
+            mj::Error::Invalid(why) => Error::Config(limits::Invalid::refused("--size", why)),
         }
     }
 }

@@ -3,6 +3,9 @@
 
 use crate::Error;
 
+mod invalid;
+pub use invalid::Invalid;
+
 /// Largest frame side simrun renders (pixels).
 pub const MAX_FRAME_SIDE: u32 = 4096;
 
@@ -246,13 +249,11 @@ pub fn number(what: &str, text: &str) -> Result<f64, Error> {
     let text = text.trim();
     let v: f64 = text
         .parse()
-        .map_err(|_| Error::Config(format!("{what}: {text:?} is not a number")))?;
+        .map_err(|_| Invalid::form(what, "a number", text))?;
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(Error::Config(format!(
-            "{what} must be a finite number, got {text}"
-        )))
+        Err(Invalid::refused(what, format!("{what} must be a finite number, got {text}")).into())
     }
 }
 

@@ -20,7 +20,7 @@ impl Pool {
             .num_threads(threads.max(1))
             .thread_name(|k| format!("simrun-worker-{k}"))
             .build()
-            .map_err(|e| Error::Config(format!("cannot start worker threads: {e}")))?;
+            .map_err(|e| Error::Setup(format!("cannot start worker threads: {e}")))?;
         Ok(Pool { threads })
     }
 

@@ -425,10 +425,14 @@ impl Trajectory {
                 self.given.path = true;
                 Ok(())
             }
-            _ => Err(Error::Config(format!(
-                "--goal applies to a fixed trajectory; {} is not one",
-                self.name
-            ))),
+            _ => Err(crate::limits::Invalid::refused(
+                "--goal",
+                format!(
+                    "--goal applies to a fixed trajectory; {} is not one",
+                    self.name
+                ),
+            )
+            .into()),
         }
     }
 

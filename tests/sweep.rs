@@ -304,20 +304,23 @@ fn bad_sweep_input_is_refused_before_any_cell_runs() {
     let dir = workdir();
     let cases: &[(&[&str], &str)] = &[
         (&["--damping", ""], "--damping"),
-        (&["--damping", "0.1,,0.2"], "empty value"),
-        (&["--damping", "abc"], "not a number"),
+        (
+            &["--damping", "0.1,,0.2"],
+            "needs a value between each two commas",
+        ),
+        (
+            &["--damping", "abc"],
+            "--damping needs a number, got \"abc\"",
+        ),
         (
             &["--damping", "-0.1"],
             "--damping must be at least 0, got -0.1",
         ),
-        (
-            &["--damping", "0.01:1"],
-            "neither a number nor START:STOP:N",
-        ),
+        (&["--damping", "0.01:1"], "needs a number or START:STOP:N"),
         (&["--damping", "0:1:log5"], "log range"),
         (&["--step-size", "0"], "--step-size must be above 0, got 0"),
         (&["--max-joint-vel", "0"], "--max-joint-vel"),
-        (&["--max-joint-vel", "none,x"], "not a number"),
+        (&["--max-joint-vel", "none,x"], "needs a number"),
         (&["--posture-gain", "200"], "--posture-gain"),
         (&["--rotation-weight", "0,1"], "--rotation-weight"),
         (&["--shard", "5/4"], "--shard"),

@@ -11,6 +11,7 @@ use crate::arm::Arm;
 use crate::config::solve::{read_targets, SolveConfig, Targets};
 use crate::ik::{self, ur, Solution, Target};
 use crate::kin::ArmKinematics;
+use crate::limits::Invalid;
 use crate::pool::Pool;
 use crate::{Error, Stop};
 
@@ -42,9 +43,9 @@ pub fn run(cfg: &SolveConfig, ctx: &Context) -> Result<(), Error> {
     }
     if let Some((path, gl)) = &cfg.png {
         if matches!(cfg.targets, Targets::File(_)) {
-            return Err(Error::Config(
-                "--png draws one --goal, not a targets file".into(),
-            ));
+            return Err(
+                Invalid::refused("--png", "--png draws one --goal, not a targets file").into(),
+            );
         }
         return solve_with_figure(cfg, &mut arm, &targets[0], path, *gl);
     }
@@ -101,8 +102,7 @@ fn solve_with_figure(
         &target,
         &arm.chain_q(&start_qpos),
         &cfg.options,
-    )
-    .map_err(|e| Error::Config(e.to_string()))?;
+    )?;
     let mut solved_qpos = start_qpos.clone();
     for (servo, v) in arm.servos.iter().zip(&solution.qpos) {
         solved_qpos[servo.qpos_adr] = *v;
@@ -172,9 +172,11 @@ fn every_solution(
     json: bool,
 ) -> Result<String, Error> {
     let Some(orientation) = target.orientation else {
-        return Err(Error::Config(
-            "--all-solutions needs pose goals: give --quat (or seven values a line)".into(),
-        ));
+        return Err(Invalid::refused(
+            "--all-solutions",
+            "--all-solutions needs pose goals: give --quat (or seven values a line)",
+        )
+        .into());
     };
     let pose = ik::Pose {
         position: target.position,
@@ -206,7 +208,7 @@ pub fn solve_all(
     // --all-solutions: the closed form, for a chain with the UR geometry only.
     let closed_form = match cfg.all_solutions {
         true => Some(ur::UrArm::recognise(&mut kin.clone()).map_err(|why| {
-            Error::Config(format!(
+            Invalid::refused("--all-solutions", format!(
                 "--all-solutions needs an arm with the UR geometry (six hinges, axes 2-4 parallel, axes 5 and 6 meeting): {why}"
             ))
         })?),

@@ -7,6 +7,7 @@ use crate::app::Context;
 use crate::cli::RenderWhich;
 use crate::config::sweep::{Afterwards, SweepJob};
 use crate::config::{Flag, RunConfig};
+use crate::limits::Invalid;
 use crate::render::CameraSpec;
 use crate::sim::LoopParams;
 use crate::sweep::results::{best_per_trajectory, merge, write_json_rows, write_rows_sorted, Row};
@@ -109,10 +110,14 @@ fn check_sheet(grid: &crate::sweep::Grid, contact_sheet: bool) -> Result<(), Err
     }
     let max = contact_sheet::MAX_CELLS;
     if grid.len() > max {
-        return Err(Error::Config(format!(
-            "--contact-sheet holds at most {max} cells; this grid has {}",
-            grid.len()
-        )));
+        return Err(Invalid::refused(
+            "--contact-sheet",
+            format!(
+                "--contact-sheet holds at most {max} cells; this grid has {}",
+                grid.len()
+            ),
+        )
+        .into());
     }
     crate::output::plot::ensure_font()
 }

@@ -1,14 +1,17 @@
 //! How simrun reads its command line beyond clap's derive: each bounded flag's range in its
 //! help, negative numbers in any notation taken as values, and whole numbers in any notation.
 
-use super::Cli;
+use super::{Cli, SolverDefaults};
 use crate::limits;
 
 /// simrun's command line: [`Cli`]'s, with the range of every flag that [`limits::FLAGS`]
-/// bounds written at the end of its help, from the same row its values are checked against.
+/// bounds written at the end of its help, from the same row its values are checked against,
+/// and the solver flags' defaults of the run and of `simrun solve` ([`SolverDefaults`]).
 pub fn command() -> clap::Command {
     use clap::CommandFactory;
-    with_ranges(Cli::command())
+    let command = SolverDefaults::run().apply(Cli::command());
+    let command = command.mut_subcommand("solve", |c| SolverDefaults::solve().apply(c));
+    with_ranges(command)
 }
 
 /// `command` and its subcommands with each bounded flag's range in its help.

@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use super::{solver_parser, static_lm_damping, whole, ArmArgs, GlArgs};
-use crate::ik::{SolveOptions, SolverKind, SolverOptions};
+use super::{whole, ArmArgs, GlArgs, SolverArgs};
+use crate::ik::SolveOptions;
 use crate::limits;
 
 pub(super) const SOLVE_EXAMPLES: &str = "\
@@ -51,9 +51,9 @@ pub struct SolveArgs {
     #[arg(long, value_name = "FILE")]
     pub targets: Option<PathBuf>,
 
-    /// Solver.
-    #[arg(long, value_parser = solver_parser(), default_value_t = SolverKind::Lm)]
-    pub solver: SolverKind,
+    /// The solver and its options.
+    #[command(flatten)]
+    pub ik: SolverArgs,
 
     /// Start configuration, one angle per joint (rad) [default: the model's home keyframe, else zeros].
     #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true)]
@@ -63,10 +63,6 @@ pub struct SolveArgs {
     #[arg(long, default_value_t = SolveOptions::default().max_iters, value_name = "N",
           value_parser = whole::<usize>(limits::MAX_ITERS))]
     pub max_iters: usize,
-
-    /// Tolerance on position (m) and orientation (rad) error.
-    #[arg(long, default_value_t = SolveOptions::default().tol, value_name = "T")]
-    pub tol: f64,
 
     /// Restarts from random configurations when an attempt stalls.
     #[arg(long, default_value_t = SolveOptions::default().restarts, value_name = "N",
@@ -80,21 +76,6 @@ pub struct SolveArgs {
     /// Wall-time budget per target in milliseconds (results then depend on machine speed).
     #[arg(long, value_name = "MS")]
     pub budget_ms: Option<f64>,
-
-    /// Fraction of each step applied.
-    #[arg(long, default_value_t = SolverOptions::for_static_ik(SolverKind::Lm).step_size(), value_name = "S")]
-    pub step_size: f64,
-
-    /// LM damping (help from the code's default).
-    #[arg(long, value_name = "LAMBDA", help = format!(
-        "Levenberg-Marquardt damping λ, raised automatically after rejected steps; lm only (Gauss-Newton with damping is Levenberg-Marquardt) [default: {:e}]",
-        static_lm_damping()
-    ))]
-    pub damping: Option<f64>,
-
-    /// Metres per radian when weighing orientation error against position error.
-    #[arg(long, default_value_t = SolveOptions::default().rotation_weight, value_name = "M")]
-    pub rotation_weight: f64,
 
     /// Print one JSON object with qpos, iterations, error, converged.
     #[arg(long)]

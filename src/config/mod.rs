@@ -9,9 +9,9 @@ use std::path::PathBuf;
 
 use crate::arm::{ArmSpec, ModelSource};
 pub use crate::cli::Flag;
-use crate::cli::{ArmArgs, GlArgs, Place, RunArgs};
+use crate::cli::{ArmArgs, GlArgs, Place, RunArgs, SolverDefaults};
 use crate::ik::SolverOptions;
-use crate::limits::{self, show, COORDINATE, MAX_FRAME_SIDE};
+use crate::limits::{self, show, Invalid, COORDINATE, MAX_FRAME_SIDE};
 use crate::mj::GlRequest;
 use crate::render::CameraSpec;
 use crate::sim::control::Avoidance;
@@ -141,19 +141,22 @@ impl TryFrom<&RunArgs> for RunConfig {
 /// The closed loop's parameters from a run's flags, each checked against its range; the
 /// duration is the default's until the trajectory is known.
 fn loop_params(cli: &RunArgs) -> Result<LoopParams, Error> {
-    let step_size = limits::STEP_SIZE.check(cli.step_size)?;
-    let damping = cli.damping.map(|d| limits::DAMPING.check(d)).transpose()?;
-    let solver = SolverOptions::new(cli.solver, step_size, damping)
-        .map_err(|e| Error::Config(e.to_string()))?;
-    let tol = limits::TOL.check(cli.tol)?;
+    let (ik, defaults) = (&cli.ik, SolverDefaults::run());
+    let step_size = limits::STEP_SIZE.check(ik.step_size(&defaults))?;
+    let damping = ik.damping.map(|d| limits::DAMPING.check(d)).transpose()?;
+    let solver = SolverOptions::new(ik.solver, step_size, damping)
+        .map_err(|e| Invalid::refused("--damping", e.to_string()))?;
+    let tol = limits::TOL.check(ik.tol(&defaults))?;
     let rot_tol = limits::ROT_TOL.check(cli.rot_tol)?;
     let updates_per_tick = limits::UPDATES_PER_TICK.check_whole(cli.updates_per_tick as f64)?;
     let fps = limits::FPS.check(cli.fps)?;
-    let rotation_weight = limits::ROTATION_WEIGHT.check(cli.rotation_weight)?;
+    let rotation_weight = limits::ROTATION_WEIGHT.check(ik.rotation_weight(&defaults))?;
     if cli.max_joint_step.is_some() {
-        return Err(Error::Config(
-            "--max-joint-step was replaced by --max-joint-vel (rad/s; the step per tick times the rate of ticks)".into(),
-        ));
+        return Err(Invalid::refused(
+            "--max-joint-step",
+            "--max-joint-step was replaced by --max-joint-vel (rad/s; the step per tick times the rate of ticks)",
+        )
+        .into());
     }
     let max_joint_vel = (cli.max_joint_vel.as_deref())
         .map(|v| per_joint("--max-joint-vel", v, limits::MAX_JOINT_VEL))
@@ -218,10 +221,11 @@ fn trajectory(cli: &RunArgs) -> Result<Trajectory, Error> {
             (Flag::Quat, "--quat"),
         ];
         if let Some((_, flag)) = steering.iter().find(|(f, _)| cli.given.contains(f)) {
-            return Err(Error::Config(format!(
+            return Err(Invalid::refused(*flag, format!(
                 "{flag} is for a trajectory of one end effector; {} names each task's frame and path in its [[task]] tables",
                 trajectory.name
-            )));
+            ))
+            .into());
         }
     }
     if let Some(goal) = &cli.goal {
@@ -241,14 +245,20 @@ pub fn gl_request(gl: &GlArgs) -> Result<GlRequest, Error> {
         v if v.eq_ignore_ascii_case("egl") => GlRequest::Egl,
         v if v.eq_ignore_ascii_case("osmesa") => GlRequest::OsMesa,
         v if gl.from_env => {
-            return Err(Error::Config(format!(
-                "MUJOCO_GL={v} is not supported: simrun renders headlessly with egl or osmesa"
-            )))
+            return Err(Invalid::refused(
+                "MUJOCO_GL",
+                format!(
+                    "MUJOCO_GL={v} is not supported: simrun renders headlessly with egl or osmesa"
+                ),
+            )
+            .into())
         }
         v => {
-            return Err(Error::Config(format!(
-                "--gl {v:?} is not a headless backend: use auto, egl or osmesa"
-            )))
+            return Err(Invalid::refused(
+                "--gl",
+                format!("--gl {v:?} is not a headless backend: use auto, egl or osmesa"),
+            )
+            .into())
         }
     })
 }
@@ -274,10 +284,10 @@ pub fn find_program(name: &str) -> Option<PathBuf> {
 /// The arm that `--model`, `--body` and `--site` name; names must not be empty.
 pub fn arm_spec(arm: &ArmArgs) -> Result<ArmSpec, Error> {
     if arm.body.is_empty() {
-        return Err(Error::Config("--body needs a body name".into()));
+        return Err(Invalid::form("--body", "a body name", "").into());
     }
     if arm.site.as_deref() == Some("") {
-        return Err(Error::Config("--site needs a site name".into()));
+        return Err(Invalid::form("--site", "a site name", "").into());
     }
     Ok(ArmSpec {
         model: ModelSource::from_flag(arm.model.as_ref()),
@@ -288,14 +298,18 @@ pub fn arm_spec(arm: &ArmArgs) -> Result<ArmSpec, Error> {
 
 /// Parses `WxH`, each side 1 to [`MAX_FRAME_SIDE`].
 pub fn parse_size(text: &str) -> Result<(u32, u32), Error> {
-    let bad = || Error::Config(format!("--size must look like 640x480, got {text:?}"));
+    let bad = || Invalid::form("--size", "WxH, like 640x480", text);
     let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
     let w: u32 = w.trim().parse().map_err(|_| bad())?;
     let h: u32 = h.trim().parse().map_err(|_| bad())?;
     if w == 0 || h == 0 || w > MAX_FRAME_SIDE || h > MAX_FRAME_SIDE {
-        return Err(Error::Config(format!(
-            "--size {w}x{h} is out of range: each side must be 1 to {MAX_FRAME_SIDE} pixels"
-        )));
+        return Err(Invalid::refused(
+            "--size",
+            format!(
+                "--size {w}x{h} is out of range: each side must be 1 to {MAX_FRAME_SIDE} pixels"
+            ),
+        )
+        .into());
     }
     Ok((w, h))
 }
@@ -309,9 +323,7 @@ pub fn parse_list(
     expect: &str,
 ) -> Result<Vec<f64>, Error> {
     if count.is_some_and(|n| text.split(',').count() != n) {
-        return Err(Error::Config(format!(
-            "{flag} needs {expect}, got {text:?}"
-        )));
+        return Err(Invalid::form(flag, expect, text).into());
     }
     limits::numbers(flag, text)
 }
@@ -349,11 +361,15 @@ pub fn parse_vec3(flag: &str, text: &str) -> Result<[f64; 3], Error> {
 pub fn parse_point(flag: &str, text: &str) -> Result<[f64; 3], Error> {
     let v = parse_vec3(flag, text)?;
     match v.iter().find(|c| COORDINATE.check(**c).is_err()) {
-        Some(c) => Err(Error::Config(format!(
-            "{flag} coordinates must be within ±{} m, got {}",
-            show(COORDINATE.max),
-            show(*c)
-        ))),
+        Some(c) => Err(Invalid::refused(
+            flag,
+            format!(
+                "{flag} coordinates must be within ±{} m, got {}",
+                show(COORDINATE.max),
+                show(*c)
+            ),
+        )
+        .into()),
         None => Ok(v),
     }
 }
@@ -362,7 +378,7 @@ pub fn parse_point(flag: &str, text: &str) -> Result<[f64; 3], Error> {
 pub fn parse_quat(flag: &str, text: &str) -> Result<nalgebra::UnitQuaternion<f64>, Error> {
     let v = parse_list(flag, text, Some(4), "a quaternion w,x,y,z (scalar first)")?;
     crate::ik::quaternion_wxyz([v[0], v[1], v[2], v[3]])
-        .map_err(|e| Error::Config(format!("{flag}: {e}")))
+        .map_err(|e| Invalid::refused(flag, format!("{flag}: {e}")).into())
 }
 
 #[cfg(test)]
@@ -450,7 +466,10 @@ mod tests {
             );
         }
         for text in ["640", "-1x5"] {
-            assert!(why(text).contains("must look like 640x480"), "{text}");
+            assert!(
+                why(text).contains("--size needs WxH, like 640x480"),
+                "{text}"
+            );
         }
     }
 
@@ -464,6 +483,26 @@ mod tests {
         assert!(why("1,2").contains("--goal needs three comma-separated numbers"));
         assert!(why("1,nan,2").contains("--goal must be a finite number, got nan"));
         assert!(why("1,inf,2").contains("--goal must be a finite number, got inf"));
-        assert!(why("1,a,2").contains("\"a\" is not a number"));
+        assert!(why("1,a,2").contains("--goal needs a number, got \"a\""));
+    }
+
+    #[test]
+    fn a_refused_input_names_its_option_as_a_value() {
+        let option = |e: Error| match e {
+            Error::Config(invalid) => invalid.option().map(str::to_string),
+            other => panic!("not a refused input: {other}"),
+        };
+        let form = parse_size("640").unwrap_err();
+        assert!(matches!(&form, Error::Config(Invalid::Form { given, .. }) if given == "640"));
+        assert_eq!(option(form).as_deref(), Some("--size"));
+        let e = RunConfig::try_from(&run_args(&["--solver", "gn", "--damping", "0.1"]));
+        assert_eq!(option(e.unwrap_err()).as_deref(), Some("--damping"));
+        let e = RunConfig::try_from(&run_args(&["--max-joint-step", "0.1"]));
+        assert_eq!(option(e.unwrap_err()).as_deref(), Some("--max-joint-step"));
+        let e = gl_request(&GlArgs {
+            backend: Some("glfw".into()),
+            from_env: true,
+        });
+        assert_eq!(option(e.unwrap_err()).as_deref(), Some("MUJOCO_GL"));
     }
 }

@@ -4,11 +4,11 @@ use std::path::Path;
 use std::time::Duration;
 
 use crate::arm::ArmSpec;
-use crate::cli::SolveArgs;
+use crate::cli::{SolveArgs, SolverDefaults};
 use nalgebra::UnitQuaternion;
 
 use crate::ik::{SolveOptions, SolverOptions, Target};
-use crate::limits;
+use crate::limits::{self, Invalid};
 use crate::Error;
 
 /// Largest targets file read.
@@ -79,22 +79,23 @@ impl TryFrom<&SolveArgs> for SolveConfig {
     /// Validates `simrun solve`'s flags.
     fn try_from(args: &SolveArgs) -> Result<SolveConfig, Error> {
         let arm = super::arm_spec(&args.arm)?;
-        let defaults = SolverOptions::for_static_ik(args.solver);
-        let step_size = limits::STEP_SIZE.check(args.step_size)?;
-        let damping = args
+        let (ik, given) = (&args.ik, SolverDefaults::solve());
+        let defaults = SolverOptions::for_static_ik(ik.solver);
+        let step_size = limits::STEP_SIZE.check(ik.step_size(&given))?;
+        let damping = ik
             .damping
             .map(|d| limits::DAMPING.check(d))
             .transpose()?
             .or(defaults.damping());
-        let solver = match args.damping {
-            Some(_) => SolverOptions::new(args.solver, step_size, damping),
+        let solver = match ik.damping {
+            Some(_) => SolverOptions::new(ik.solver, step_size, damping),
             None => Ok(defaults.with_step_size(step_size)),
         }
-        .map_err(|e| Error::Config(e.to_string()))?;
+        .map_err(|e| Invalid::refused("--damping", e.to_string()))?;
         let options = SolveOptions {
             max_iters: limits::MAX_ITERS.check_whole(args.max_iters as f64)? as usize,
-            tol: limits::TOL.check(args.tol)?,
-            rotation_weight: limits::ROTATION_WEIGHT.check(args.rotation_weight)?,
+            tol: limits::TOL.check(ik.tol(&given))?,
+            rotation_weight: limits::ROTATION_WEIGHT.check(ik.rotation_weight(&given))?,
             restarts: limits::RESTARTS.check_whole(args.restarts as f64)? as usize,
             seed: args.seed,
             time_budget: args
@@ -120,9 +121,11 @@ impl TryFrom<&SolveArgs> for SolveConfig {
         let targets = match (&args.goal, &args.targets, &args.goal_at) {
             (Some(goal), _, _) => given(super::parse_point("--goal", goal)?),
             (None, Some(_), _) if orientation.is_some() => {
-                return Err(Error::Config(
-                    "--quat applies to --goal or --goal-at; a --targets file gives an orientation per line".into(),
-                ))
+                return Err(Invalid::refused(
+                    "--quat",
+                    "--quat applies to --goal or --goal-at; a --targets file gives an orientation per line",
+                )
+                .into())
             }
             (None, Some(file), _) => Targets::File(file.clone()),
             (None, None, Some(q)) => Targets::At {
@@ -131,9 +134,11 @@ impl TryFrom<&SolveArgs> for SolveConfig {
             },
             (None, None, None) if args.compare => given(BLOG_GOAL),
             (None, None, None) => {
-                return Err(Error::Config(
-                    "give --goal x,y,z, --goal-at Q1,Q2,... or --targets FILE".into(),
-                ))
+                return Err(Invalid::refused(
+                    "--goal",
+                    "give --goal x,y,z, --goal-at Q1,Q2,... or --targets FILE",
+                )
+                .into())
             }
         };
         let init = args
@@ -165,10 +170,11 @@ impl TryFrom<&SolveArgs> for SolveConfig {
                 None => None,
                 Some(path) => {
                     if path.exists() {
-                        return Err(Error::Config(format!(
-                            "--png {} exists: choose another name or remove it",
-                            path.display()
-                        )));
+                        return Err(Invalid::Exists {
+                            option: "--png".into(),
+                            path: path.clone(),
+                        }
+                        .into());
                     }
                     let gl = super::gl_request(&args.gl)?;
                     Some((path.clone(), gl))
@@ -181,15 +187,17 @@ impl TryFrom<&SolveArgs> for SolveConfig {
 /// Reads `x,y,z[,qw,qx,qy,qz]` per line; blank lines and `#` comments are skipped.
 pub fn read_targets(path: &Path) -> Result<Vec<Target>, Error> {
     let shown = path.display();
-    let meta = std::fs::metadata(path)
-        .map_err(|e| Error::Config(format!("cannot read targets {shown}: {e}")))?;
+    let unreadable =
+        |e: std::io::Error| Invalid::file(path, format!("cannot read targets {shown}: {e}"));
+    let meta = std::fs::metadata(path).map_err(unreadable)?;
     if !meta.is_file() || meta.len() > MAX_TARGETS_BYTES {
-        return Err(Error::Config(format!(
-            "targets {shown} must be a file of at most {MAX_TARGETS_BYTES} bytes"
-        )));
+        return Err(Invalid::file(
+            path,
+            format!("targets {shown} must be a file of at most {MAX_TARGETS_BYTES} bytes"),
+        )
+        .into());
     }
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::Config(format!("cannot read targets {shown}: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(unreadable)?;
     parse_targets(&text, &shown.to_string())
 }
 
@@ -201,7 +209,9 @@ pub fn parse_targets(text: &str, origin: &str) -> Result<Vec<Target>, Error> {
         if line.is_empty() {
             continue;
         }
-        let at = |what: String| Error::Config(format!("{origin}:{}: {what}", i + 1));
+        let at = |what: String| {
+            Error::from(Invalid::file(origin, format!("{origin}:{}: {what}", i + 1)))
+        };
         let values = crate::limits::numbers("a target", line).map_err(|e| at(e.to_string()))?;
         let target = match values.as_slice() {
             [x, y, z] => Target::new([*x, *y, *z], None),
@@ -217,7 +227,7 @@ pub fn parse_targets(text: &str, origin: &str) -> Result<Vec<Target>, Error> {
         targets.push(target);
     }
     if targets.is_empty() {
-        return Err(Error::Config(format!("{origin}: no targets")));
+        return Err(Invalid::file(origin, format!("{origin}: no targets")).into());
     }
     Ok(targets)
 }

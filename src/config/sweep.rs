@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use crate::cli::{RenderWhich, SweepArgs, SweepCommand};
+use crate::limits::Invalid;
 use crate::mj::GlRequest;
 use crate::sweep::params::param;
 use crate::sweep::{Grid, Shard, SweepConfig, PARAMS};
@@ -83,12 +84,13 @@ impl TryFrom<&SweepArgs> for SweepJob {
                 (None, false) => None,
             };
             if let Some(flag) = refused {
-                return Err(Error::Config(format!(
+                return Err(Invalid::refused(flag, format!(
                     "{flag} needs the whole grid, and shard {}/{} runs a slice of it: give it to `simrun sweep merge {}` once every shard has run",
                     s.index,
                     s.count,
                     cfg.dir.display()
-                )));
+                ))
+                .into());
             }
         }
         Ok(SweepJob::Grid { cfg, after })
@@ -106,7 +108,8 @@ impl TryFrom<&SweepArgs> for SweepConfig {
             let i = param(name).expect("flags come from the table");
             let values = PARAMS[i].parse_list(text)?;
             if values.is_empty() {
-                return Err(Error::Config(format!("{} has no values", PARAMS[i].flag())));
+                let flag = PARAMS[i].flag();
+                return Err(Invalid::form(flag, "one or more values", text).into());
             }
             grid.lists[i] = values;
         }

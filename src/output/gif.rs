@@ -146,9 +146,11 @@ impl GifWriter {
                 training: PaletteTraining::default(),
                 state: None,
             }),
-            _ => Err(Error::Config(format!(
-                "GIF frames are at most 65535 pixels wide and high, not {width}x{height}"
-            ))),
+            _ => Err(crate::limits::Invalid::refused(
+                "--size",
+                format!("GIF frames are at most 65535 pixels wide and high, not {width}x{height}"),
+            )
+            .into()),
         }
     }
 

@@ -82,10 +82,11 @@ impl PerJoint {
         match self {
             PerJoint::All(v) => Ok(vec![*v; n]),
             PerJoint::Each(v) if v.len() == n => Ok(v.clone()),
-            PerJoint::Each(v) => Err(Error::Config(format!(
+            PerJoint::Each(v) => Err(crate::limits::Invalid::refused(what, format!(
                 "{what} gives {} values; the arm has {n} joints (give one value for all, or one per joint)",
                 v.len()
-            ))),
+            ))
+            .into()),
         }
     }
 }
@@ -116,12 +117,13 @@ impl LoopParams {
     pub(crate) fn check_bandwidth(bandwidth: f64, dt: f64) -> Result<(), Error> {
         let cap = MAX_BANDWIDTH_TIMESTEP / dt;
         if bandwidth > cap {
-            return Err(Error::Config(format!(
+            return Err(crate::limits::Invalid::refused("--bandwidth", format!(
                 "--bandwidth {} is above what this model's timestep allows: at most {} rad/s ({MAX_BANDWIDTH_TIMESTEP} / {} s)",
                 crate::limits::show(bandwidth),
                 crate::limits::show(cap),
                 crate::limits::show(dt)
-            )));
+            ))
+            .into());
         }
         Ok(())
     }
@@ -185,7 +187,11 @@ pub fn rate_limits(servos: &[JointDrive], params: &LoopParams) -> Result<RateLim
         ("--max-joint-acc", &acceleration),
     ] {
         if let Some(v) = values.iter().find(|v| v.is_nan() || **v <= 0.0) {
-            return Err(Error::Config(format!("{what} {v} must be above 0")));
+            return Err(crate::limits::Invalid::refused(
+                what,
+                format!("{what} {v} must be above 0"),
+            )
+            .into());
         }
     }
     Ok(RateLimits {

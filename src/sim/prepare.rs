@@ -122,18 +122,26 @@ impl<'a> ClosedLoop<'a> {
         let n = drives.len();
         let nq = model.nq();
         if start.len() != nq {
-            return Err(Error::Config(format!(
-                "start pose has {} values, the model has {nq} joint positions",
-                start.len()
-            )));
+            return Err(crate::limits::Invalid::refused(
+                "start",
+                format!(
+                    "start pose has {} values, the model has {nq} joint positions",
+                    start.len()
+                ),
+            )
+            .into());
         }
         let posture = chain_posture(params.posture.as_ref(), &drives, nq)?;
         let dt = model.timestep();
         if tick_count(params.duration, dt) == 0 {
-            return Err(Error::Config(format!(
-                "duration {} s is shorter than one timestep ({dt} s)",
-                params.duration
-            )));
+            return Err(crate::limits::Invalid::refused(
+                "--duration",
+                format!(
+                    "duration {} s is shorter than one timestep ({dt} s)",
+                    params.duration
+                ),
+            )
+            .into());
         }
         let kin = ArmKinematics::relative(model, &ees, &bases)?;
         let rows = task_rows(traj, &kin);
@@ -292,10 +300,14 @@ fn chain_posture(
 ) -> Result<Option<Posture>, Error> {
     Ok(match posture {
         Some(p) if p.target.len() != nq => {
-            return Err(Error::Config(format!(
-                "posture has {} values, the model has {nq} joint positions",
-                p.target.len()
-            )))
+            return Err(crate::limits::Invalid::refused(
+                "--posture",
+                format!(
+                    "posture has {} values, the model has {nq} joint positions",
+                    p.target.len()
+                ),
+            )
+            .into())
         }
         Some(p) => Some(Posture {
             target: drives.iter().map(|d| p.target[d.qpos_adr]).collect(),

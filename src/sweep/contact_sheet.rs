@@ -28,10 +28,14 @@ pub(crate) fn write_contact_sheet<'m>(
     stop: &Stop,
 ) -> Result<(), Error> {
     if cells.is_empty() || cells.len() > MAX_CELLS {
-        return Err(Error::Config(format!(
-            "a contact sheet holds 1 to {MAX_CELLS} cells, not {}",
-            cells.len()
-        )));
+        return Err(crate::limits::Invalid::refused(
+            "--contact-sheet",
+            format!(
+                "a contact sheet holds 1 to {MAX_CELLS} cells, not {}",
+                cells.len()
+            ),
+        )
+        .into());
     }
     crate::output::plot::ensure_font()?;
     let cols = (cells.len() as f64).sqrt().ceil() as usize;

@@ -2,6 +2,7 @@
 //! their product, and shards of that product for job arrays.
 
 use super::params::{name, param, CellRun, Value, PARAMS};
+use crate::limits::Invalid;
 use crate::Error;
 
 /// Largest grid simrun expands.
@@ -85,7 +86,7 @@ impl Cell {
     pub fn run(&self) -> Result<CellRun, Error> {
         let mut run = CellRun::default();
         for (p, v) in PARAMS.iter().zip(&self.values) {
-            (p.set)(&mut run, v).map_err(Error::Config)?;
+            (p.set)(&mut run, v).map_err(|why| Invalid::refused(p.flag(), why))?;
         }
         Ok(run)
     }
@@ -146,8 +147,9 @@ impl Grid {
             }
             for (i, value) in chosen.iter().enumerate() {
                 if let Some(v) = value {
+                    let flag = PARAMS[i].flag();
                     (PARAMS[i].set)(&mut run, v)
-                        .map_err(|e| Error::Config(format!("{} {v}: {e}", PARAMS[i].flag())))?;
+                        .map_err(|e| Invalid::refused(&flag, format!("{flag} {v}: {e}")))?;
                 }
             }
             cells.push(Cell {
@@ -187,13 +189,17 @@ impl Shard {
     /// Parses `K/N` (0 ≤ K < N).
     pub fn parse(text: &str) -> Result<Shard, Error> {
         let bad = || {
-            Error::Config(format!("--shard must be K/N with 0 ≤ K < N (0-based, like Slurm array task ids), got {text:?}"))
+            Invalid::form(
+                "--shard",
+                "K/N with 0 ≤ K < N (0-based, like Slurm array task ids)",
+                text,
+            )
         };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
         let index: usize = k.trim().parse().map_err(|_| bad())?;
         let count: usize = n.trim().parse().map_err(|_| bad())?;
         if count == 0 || index >= count {
-            return Err(bad());
+            return Err(bad().into());
         }
         Ok(Shard { index, count })
     }
@@ -204,14 +210,12 @@ impl Shard {
         let Some(id) = var("SLURM_ARRAY_TASK_ID") else {
             return Ok(None);
         };
-        let num = |name: &str, v: Option<String>| -> Result<usize, Error> {
-            v.as_deref().unwrap_or("").trim().parse().map_err(|_| {
-                Error::Config(format!(
-                    "{name}={:?} is not a task number",
-                    v.unwrap_or_default()
-                ))
-            })
-        };
+        let num =
+            |name: &str, v: Option<String>| -> Result<usize, Error> {
+                v.as_deref().unwrap_or("").trim().parse().map_err(|_| {
+                    Invalid::form(name, "a task number", &v.unwrap_or_default()).into()
+                })
+            };
         let id = num("SLURM_ARRAY_TASK_ID", Some(id))?;
         let min = match var("SLURM_ARRAY_TASK_MIN") {
             Some(v) => num("SLURM_ARRAY_TASK_MIN", Some(v))?,
@@ -224,9 +228,11 @@ impl Shard {
         ))
         .map(Some)
         .map_err(|_| {
-            Error::Config(format!(
-                "Slurm array task {id} (min {min}) is not one of {count} tasks"
-            ))
+            Invalid::refused(
+                "SLURM_ARRAY_TASK_ID",
+                format!("Slurm array task {id} (min {min}) is not one of {count} tasks"),
+            )
+            .into()
         })
     }
 
@@ -387,10 +393,7 @@ mod tests {
         }
         for bad in ["5/4", "4/4", "0/0", "-1/4", "1", "a/b", "1/2/3"] {
             let e = Shard::parse(bad).unwrap_err().to_string();
-            assert!(
-                e.contains("--shard must be K/N with 0 ≤ K < N"),
-                "{bad}: {e}"
-            );
+            assert!(e.contains("--shard needs K/N with 0 ≤ K < N"), "{bad}: {e}");
         }
     }
 
@@ -429,7 +432,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("SLURM_ARRAY_TASK_COUNT=\"\" is not a task number"),
+            e.contains("SLURM_ARRAY_TASK_COUNT needs a task number, got \"\""),
             "{e}"
         );
     }

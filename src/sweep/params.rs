@@ -9,7 +9,7 @@
 use std::fmt;
 
 use crate::ik::SolverKind;
-use crate::limits::{self, Bounds};
+use crate::limits::{self, Bounds, Invalid};
 use crate::sim::{ApproachMode, LoopParams, PerJoint, Preset};
 use crate::Error;
 
@@ -421,15 +421,15 @@ impl Param {
         let mut values = Vec::new();
         for item in text.split(',').map(str::trim) {
             if item.is_empty() {
-                return Err(Error::Config(format!(
-                    "{flag} has an empty value in {text:?}"
-                )));
+                return Err(Invalid::form(&flag, "a value between each two commas", text).into());
             }
             for v in self.parse_item(&flag, item)? {
                 if values.contains(&v) {
-                    return Err(Error::Config(format!(
-                        "{flag} lists {v} twice: each value makes one cell, give it once"
-                    )));
+                    return Err(Invalid::refused(
+                        &flag,
+                        format!("{flag} lists {v} twice: each value makes one cell, give it once"),
+                    )
+                    .into());
                 }
                 values.push(v);
             }
@@ -463,19 +463,19 @@ impl Param {
             Kind::Solver => {
                 let kind: SolverKind = item
                     .parse()
-                    .map_err(|e| Error::Config(format!("{flag}: {e}")))?;
+                    .map_err(|e| Invalid::refused(flag, format!("{flag}: {e}")))?;
                 vec![Value::Name(kind.name().to_string())]
             }
             Kind::Controller => {
                 let c: Preset = item
                     .parse()
-                    .map_err(|e| Error::Config(format!("{flag}: {e}")))?;
+                    .map_err(|e| Invalid::refused(flag, format!("{flag}: {e}")))?;
                 vec![Value::Name(c.name().to_string())]
             }
             Kind::Approach => {
                 let a: ApproachMode = item
                     .parse()
-                    .map_err(|e| Error::Config(format!("{flag}: {e}")))?;
+                    .map_err(|e| Invalid::refused(flag, format!("{flag}: {e}")))?;
                 vec![Value::Name(a.name().to_string())]
             }
             Kind::Count(bounds) => parse_values(flag, item)?
@@ -523,9 +523,7 @@ fn parse_unrounded(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
     let mut values = Vec::new();
     for item in text.split(',').map(str::trim) {
         if item.is_empty() {
-            return Err(Error::Config(format!(
-                "{flag} has an empty value in {text:?}"
-            )));
+            return Err(Invalid::form(flag, "a value between each two commas", text).into());
         }
         let parts: Vec<&str> = item.split(':').collect();
         match parts.as_slice() {
@@ -537,12 +535,12 @@ fn parse_unrounded(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
                     None => (false, *count),
                 };
                 let n: usize = count.parse().ok().filter(|n| (2..=10_000).contains(n)).ok_or_else(|| {
-                    Error::Config(format!("{flag}: range {item:?} needs a count of 2 to 10000 values (START:STOP:N or START:STOP:logN)"))
+                    Invalid::form(flag, "a range START:STOP:N or START:STOP:logN with a count of 2 to 10000 values", item)
                 })?;
                 if log && !(a > 0.0 && b > 0.0) {
-                    return Err(Error::Config(format!(
-                        "{flag}: log range {item:?} needs START and STOP > 0"
-                    )));
+                    return Err(
+                        Invalid::form(flag, "a log range with START and STOP > 0", item).into(),
+                    );
                 }
                 for i in 0..n {
                     let f = i as f64 / (n - 1) as f64;
@@ -553,11 +551,7 @@ fn parse_unrounded(flag: &str, text: &str) -> Result<Vec<f64>, Error> {
                     });
                 }
             }
-            _ => {
-                return Err(Error::Config(format!(
-                    "{flag}: {item:?} is neither a number nor START:STOP:N"
-                )))
-            }
+            _ => return Err(Invalid::form(flag, "a number or START:STOP:N", item).into()),
         }
     }
     Ok(values)

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::grid::{Cell, Grid};
 use super::params::{Value, PARAMS};
 use crate::arm::{ArmSpec, ModelSource};
+use crate::limits::Invalid;
 use crate::sim::Metrics;
 use crate::Error;
 
@@ -376,10 +377,11 @@ pub(crate) fn check_inputs(dir: &Path, inputs: &BTreeMap<String, String>) -> Res
     }
     let old: GridFile = serde_json::from_str(&text).map_err(|e| Error::output(&path, e))?;
     let refuse = |what: String| {
-        Err(Error::Config(format!(
+        Err(Invalid::refused("--out", format!(
             "{} holds results made with {what}; resuming would mix them: choose another --out or remove the folder",
             dir.display()
-        )))
+        ))
+        .into())
     };
     if old.inputs.is_empty() {
         return refuse("an older simrun that did not record its inputs".into());
@@ -436,24 +438,30 @@ pub(crate) fn write_grid(
 pub(crate) fn read_grid(dir: &Path) -> Result<(Grid, ArmSpec), Error> {
     let path = dir.join("grid.json");
     let text = std::fs::read_to_string(&path).map_err(|e| {
-        Error::Config(format!(
-            "cannot read {}: {e} (is {} a sweep folder?)",
-            path.display(),
-            dir.display()
-        ))
+        Invalid::file(
+            &path,
+            format!(
+                "cannot read {}: {e} (is {} a sweep folder?)",
+                path.display(),
+                dir.display()
+            ),
+        )
     })?;
     let file: GridFile = serde_json::from_str(&text).map_err(|e| {
-        Error::Config(format!(
-            "{}: {e} (made by another simrun version?)",
-            path.display()
-        ))
+        Invalid::file(
+            &path,
+            format!("{}: {e} (made by another simrun version?)", path.display()),
+        )
     })?;
     let mut grid = Grid {
         lists: vec![Vec::new(); PARAMS.len()],
     };
     for (name, texts) in &file.lists {
         let i = super::params::param(name).ok_or_else(|| {
-            Error::Config(format!("{}: unknown parameter {name:?}", path.display()))
+            Invalid::file(
+                &path,
+                format!("{}: unknown parameter {name:?}", path.display()),
+            )
         })?;
         grid.lists[i] = PARAMS[i].parse_list(&texts.join(","))?;
     }
@@ -488,7 +496,12 @@ pub fn merge(dir: &Path) -> Result<MergeReport, Error> {
     let (grid, _) = read_grid(dir)?;
     let parts_dir = dir.join("parts");
     let mut parts: Vec<PathBuf> = std::fs::read_dir(&parts_dir)
-        .map_err(|e| Error::Config(format!("cannot read {}: {e}", parts_dir.display())))?
+        .map_err(|e| {
+            Invalid::file(
+                &parts_dir,
+                format!("cannot read {}: {e}", parts_dir.display()),
+            )
+        })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "csv"))
         .collect();

@@ -102,10 +102,14 @@ impl Prepared {
     /// Loads the arm and the trajectories and expands the grid.
     pub fn new(cfg: &SweepConfig, stop: &Stop) -> Result<Prepared, Error> {
         if cfg.grid.len() > MAX_CELLS {
-            return Err(Error::Config(format!(
-                "the grid has {} cells; the limit is {MAX_CELLS}",
-                cfg.grid.len()
-            )));
+            return Err(crate::limits::Invalid::refused(
+                "the grid",
+                format!(
+                    "the grid has {} cells; the limit is {MAX_CELLS}",
+                    cfg.grid.len()
+                ),
+            )
+            .into());
         }
         let cells = cfg.grid.cells()?;
         let mut found: Vec<(String, Trajectory)> = Vec::new();
@@ -124,10 +128,11 @@ impl Prepared {
                 .collect()
         };
         if let Some((name, _)) = found.iter().find(|(_, t)| frames(t) != frames(first)) {
-            return Err(Error::Config(format!(
+            return Err(crate::limits::Invalid::refused("--traj", format!(
                 "trajectory {name} steers other end effectors than {}: a sweep's trajectories steer the same ones",
                 first.name
-            )));
+            ))
+            .into());
         }
         let arm = Arm::load_for(&cfg.arm, first)?;
         let mut trajectories = BTreeMap::new();
