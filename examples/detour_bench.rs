@@ -6,64 +6,144 @@
 //!
 //! Scenes: the circle file (`trajectories/circle.toml`, its start pose, `wrist_3_link`) past a
 //! 4 cm box on it (`tests/models/ur5e_box.xml`) and past the post of
-//! `tests/models/ur5e_obstacle.xml`; and the built-in circle as written, from `home`, on the
-//! attachment site, past the box (the run `examples/mink_obstacle.py` gives mink).
+//! `tests/models/ur5e_obstacle.xml`, and across a bar that only over or under gets past
+//! (`tests/models/ur5e_bar.xml`); and the built-in circle as written, from `home`, on the
+//! attachment site, past the box (the run `examples/mink_obstacle.py` gives mink); and on
+//! `models/two_ur5e.xml`, the left hand's circle through where the right hand stands
+//! (`tests/trajectories/left_through_right.toml`), "away" measured from the right hand's
+//! attachment site.
 //!
 //! `cargo run --release --example detour_bench [-- REPEATS]` (default 3).
 
 use nalgebra::Vector3;
 use simrun::kin::EndEffector;
-use simrun::mj::{Data, GeomShape, Model};
+use simrun::mj::{Data, GeomId, GeomShape, Model};
 use simrun::sim::{simulate, ApproachMode, LoopParams, SimResult};
 use simrun::traj::Trajectory;
 
-/// One scene: its model file, obstacle geom, trajectory, end effector and start.
+/// One scene: its model file, obstacle, trajectory, end effector and start.
 struct Scene {
     name: &'static str,
     model: &'static str,
-    obstacle: &'static str,
+    obstacle: Obstacle,
     traj: &'static str,
+    body: &'static str,
     site: Option<&'static str>,
     from_home: bool,
 }
 
-const SCENES: [Scene; 3] = [
+/// What stands on the path: a box geom (the goal's distance from it is measured from its
+/// surface), or another arm, the geoms of the bodies named with a prefix (the distance from
+/// its hand's site).
+enum Obstacle {
+    Box(&'static str),
+    Arm {
+        prefix: &'static str,
+        hand: &'static str,
+    },
+}
+
+impl Obstacle {
+    /// Whether geom `g` is part of it.
+    fn holds(&self, model: &Model, g: GeomId) -> bool {
+        match self {
+            Obstacle::Box(name) => model.geom_name(g) == *name,
+            Obstacle::Arm { prefix, .. } => model.body_name(model.geom_body(g)).starts_with(prefix),
+        }
+    }
+
+    /// Where it is at `start`: a centre and half-sizes (none for an arm's hand).
+    fn region(
+        &self,
+        model: &Model,
+        start: &[f64],
+    ) -> Result<(Vector3<f64>, Vector3<f64>), Box<dyn std::error::Error>> {
+        let mut data = Data::new(model);
+        data.qpos_mut().copy_from_slice(start);
+        data.kinematics();
+        match self {
+            Obstacle::Box(name) => {
+                let g = (0..model.ngeom())
+                    .map(GeomId)
+                    .find(|&g| model.geom_name(g) == *name)
+                    .ok_or("no obstacle geom")?;
+                match model.geom_shape(g) {
+                    GeomShape::Box(half) => Ok((data.geom_pose(g).0, half)),
+                    _ => Err("the obstacle is not a box".into()),
+                }
+            }
+            Obstacle::Arm { hand, .. } => {
+                let site = model.site(hand).ok_or("no hand site")?;
+                Ok((data.site_pos(site), Vector3::zeros()))
+            }
+        }
+    }
+}
+
+const SCENES: [Scene; 5] = [
     Scene {
         name: "box, circle.toml",
         model: "tests/models/ur5e_box.xml",
-        obstacle: "box",
+        obstacle: Obstacle::Box("box"),
         traj: "trajectories/circle.toml",
+        body: "wrist_3_link",
         site: None,
         from_home: false,
     },
     Scene {
         name: "post, circle.toml",
         model: "tests/models/ur5e_obstacle.xml",
-        obstacle: "obstacle",
+        obstacle: Obstacle::Box("obstacle"),
         traj: "trajectories/circle.toml",
+        body: "wrist_3_link",
+        site: None,
+        from_home: false,
+    },
+    Scene {
+        name: "bar across it, circle.toml",
+        model: "tests/models/ur5e_bar.xml",
+        obstacle: Obstacle::Box("bar"),
+        traj: "trajectories/circle.toml",
+        body: "wrist_3_link",
         site: None,
         from_home: false,
     },
     Scene {
         name: "box, circle from home, attachment site",
         model: "tests/models/ur5e_box.xml",
-        obstacle: "box",
+        obstacle: Obstacle::Box("box"),
         traj: "circle",
+        body: "wrist_3_link",
         site: Some("attachment_site"),
+        from_home: true,
+    },
+    Scene {
+        name: "two arms, the left hand's circle through the right hand",
+        model: "models/two_ur5e.xml",
+        obstacle: Obstacle::Arm {
+            prefix: "right/",
+            hand: "right/attachment_site",
+        },
+        traj: "tests/trajectories/left_through_right.toml",
+        body: "left/wrist_3_link",
+        site: Some("left/attachment_site"),
         from_home: true,
     },
 ];
 
 /// The deepest overlap (m) MuJoCo's collision finds between the obstacle and anything at
-/// any logged configuration of `run`.
-fn deepest_overlap(model: &Model, obstacle: &str, run: &SimResult) -> f64 {
+/// any logged configuration of `run`. A run logs its chain's joints; the rest of `qpos` (the
+/// other arm's) is taken at `start`, where its servos hold it.
+fn deepest_overlap(model: &Model, obstacle: &Obstacle, run: &SimResult, start: &[f64]) -> f64 {
     let mut data = Data::new(model);
     let mut deepest = 0.0f64;
+    let chain = run.ticks.first().map_or(0, |t| t.q.len());
     for tick in &run.ticks {
-        data.qpos_mut().copy_from_slice(&tick.q);
+        data.qpos_mut().copy_from_slice(start);
+        data.qpos_mut()[..chain].copy_from_slice(&tick.q);
         data.collide();
         for c in data.contacts() {
-            if c.geoms.iter().any(|&g| model.geom_name(g) == obstacle) {
+            if c.geoms.iter().any(|&g| obstacle.holds(model, g)) {
                 deepest = deepest.max(-c.distance);
             }
         }
@@ -85,32 +165,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("|---|---|---|---|---|---|---|---|---|");
     for scene in &SCENES {
         let model = Model::from_xml_path(&here.join(scene.model))?;
-        // The obstacle, a box standing upright: its centre and half-sizes.
-        let (centre, half) = {
-            let mut data = Data::new(&model);
-            data.kinematics();
-            let g = (0..model.ngeom())
-                .map(simrun::mj::GeomId)
-                .find(|&g| model.geom_name(g) == scene.obstacle)
-                .ok_or("no obstacle geom")?;
-            match model.geom_shape(g) {
-                GeomShape::Box(half) => (data.geom_pose(g).0, half),
-                _ => return Err("the obstacle is not a box".into()),
-            }
-        };
-        let from_obstacle =
-            |p: &Vector3<f64>| ((p - centre).abs() - half).sup(&Vector3::zeros()).norm();
         let traj_path = here.join(scene.traj);
         let mut traj = match scene.traj.ends_with(".toml") {
             true => Trajectory::find(traj_path.to_str().ok_or("path")?)?,
             false => Trajectory::find(scene.traj)?,
         };
         traj.builtin = false; // as written (`--place none`)
-        let ee = EndEffector::find(&model, "wrist_3_link", scene.site)?;
+        let ee = EndEffector::find(&model, scene.body, scene.site)?;
         let start = match (scene.from_home, &traj.start) {
             (false, Some(start)) => start.clone(),
             _ => model.key_qpos(model.key("home").ok_or("no home keyframe")?),
         };
+        let (centre, half) = scene.obstacle.region(&model, &start)?;
+        let from_obstacle =
+            |p: &Vector3<f64>| ((p - centre).abs() - half).sup(&Vector3::zeros()).norm();
         for approach in [
             ApproachMode::Direct,
             ApproachMode::Plan,
@@ -148,7 +216,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 mm(Some(near)),
                 m.blocked_s,
                 mm(m.rms_error_clear_after_1s),
-                deepest_overlap(&model, scene.obstacle, &run) * 1e3,
+                deepest_overlap(&model, &scene.obstacle, &run, &start) * 1e3,
                 match m.approach.detour {
                     Some(ref d) => format!("{plan_s:.2} s, {} rounds", d.rounds),
                     None => "—".into(),

@@ -557,6 +557,51 @@ fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
     assert_eq!(d["blocked_by"]["bodies"][1], "world", "{d}");
 }
 
+/// tests/models/ur5e_bar.xml's bar: its centre and half-sizes (m).
+const BAR: ([f64; 3], [f64; 3]) = ([0.5, -0.1, 0.5], [0.01, 0.08, 0.01]);
+
+/// A bar across the circle file's path (tests/models/ur5e_bar.xml), which the arm gets past
+/// only over or under: the detour leaves the path more than the bar is thick, the simulated
+/// arm stays out of it on every tick (MuJoCo's own collision), and it is held back and off the
+/// path for less of the run than with `plan`.
+#[test]
+fn a_detour_goes_past_a_bar_across_the_path_over_or_under_it() {
+    let dir = workdir();
+    let model = repo().join("tests/models/ur5e_bar.xml");
+    let circle = repo().join("trajectories/circle.toml");
+    let traj = ["--traj", circle.to_str().unwrap()];
+    let (judged_plan, plan) = run_and_judge(dir.path(), &model, "plan", &traj);
+    assert_kept_out("plan", &judged_plan, &plan);
+    let detour_args = [&traj[..], &["--approach", "detour"]].concat();
+    let (judged, detour) = run_and_judge(dir.path(), &model, "detour", &detour_args);
+    assert_kept_out("detour", &judged, &detour);
+    let (p, d) = (&plan["metrics"], &detour["metrics"]);
+    let report = &d["approach"]["detour"];
+    let deviation = report["max_deviation"].as_f64().unwrap();
+    assert!(deviation > 2.0 * BAR.1[2] + MARGIN, "{report}");
+    let held = |m: &serde_json::Value| m["blocked_s"].as_f64().unwrap();
+    assert!(
+        held(d) < 0.6 * held(p),
+        "held {} s against {} s",
+        held(d),
+        held(p)
+    );
+    let rms = |m: &serde_json::Value| m["rms_error_after_1s"].as_f64().unwrap();
+    assert!(rms(d) < 0.85 * rms(p), "RMS {} against {}", rms(d), rms(p));
+    let (far_plan, _) = error_away_from(&dir.path().join("plan"), BAR, 0.1);
+    let (far, _) = error_away_from(&dir.path().join("detour"), BAR, 0.1);
+    assert!(
+        far < 0.6 * far_plan,
+        "away from the bar: {far} against {far_plan}"
+    );
+    let clear = d["rms_error_clear_after_1s"].as_f64().unwrap();
+    assert!(
+        clear < 2e-3,
+        "on the plan's path: {:.3} mm RMS",
+        clear * 1e3
+    );
+}
+
 /// A detour is planned only where something is in the way of a moving path: the circle in
 /// free space and a fixed goal inside the post run with `--approach detour` exactly as with
 /// `plan`, tick for tick.

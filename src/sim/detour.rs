@@ -191,7 +191,6 @@ impl DetourPlanning<'_, '_> {
         let started = Instant::now();
         let task = self.traj.first();
         if self.traj.tasks.len() != 1
-            || task.frame.is_some()
             || task.path().is_none()
             || self.traj.holds_orientation()
             || task.stands_still()
