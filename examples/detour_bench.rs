@@ -200,7 +200,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (plan_s, run) = fastest.ok_or("no run")?;
             let m = &run.metrics;
             let (mut far, mut n, mut near) = (0.0, 0, 0.0f64);
-            for tick in run.ticks.iter().filter(|k| k.t >= 1.0) {
+            // On the path's clock, which starts after the move to another branch, if any.
+            let lead = m.approach.duration_s;
+            for tick in run.ticks.iter().filter(|k| k.t - lead >= 1.0) {
                 match from_obstacle(&tick.goal) > 0.1 {
                     true => (far, n) = (far + tick.error * tick.error, n + 1),
                     false => near = near.max(tick.error),

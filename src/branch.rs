@@ -68,6 +68,8 @@ pub struct Kept {
 pub struct Survey {
     /// Start solutions found (before their turns).
     pub solutions: usize,
+    /// The start solutions themselves, as solved (before their turns).
+    pub starts: Vec<Vec<f64>>,
     /// Solutions followed along the path.
     pub followed: usize,
     /// The branches kept, each turn of a solution that stays inside the ranges.
@@ -187,6 +189,7 @@ impl<'f, 'w> Follower<'f, 'w> {
         let solutions = self.start_solutions(&first);
         let mut survey = Survey {
             solutions: solutions.len(),
+            starts: solutions.clone(),
             ..Survey::default()
         };
         let (limits, lifted) = (self.limits.clone(), self.lifted.clone());

@@ -319,6 +319,74 @@ fn the_posture_pull_holds() {
     assert!(pulled.metrics.final_error < 1e-3, "{:?}", pulled.metrics);
 }
 
+/// The posture gain is a rate: a joint the task leaves free (wrist 2, which does not move
+/// the wrist's origin) 1 rad from home closes the gap as `gain · gap` asks, at most at half
+/// its speed limit, and stops at home without passing it; the goal is tracked all the while.
+#[test]
+fn the_posture_pull_closes_a_gap_at_the_rate_its_gain_asks() {
+    let model = Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").unwrap();
+    let ee = EndEffector::find(&model, "wrist_3_link", None).unwrap();
+    let home = model.key_qpos(model.key("home").unwrap());
+    let mut start = home.clone();
+    start[4] += 1.0;
+    let traj = Trajectory::find("fixed").unwrap();
+    let run = |gain: f64| {
+        let mut traj = traj.clone();
+        // The goal where the wrist is at the start: only the pull moves wrist 2.
+        let mut data = simrun::mj::Data::new(&model);
+        data.qpos_mut().copy_from_slice(&start);
+        data.kinematics();
+        traj.set_fixed_goal(data.body_pos(ee.body(&model)).into())
+            .unwrap();
+        let params = LoopParams {
+            duration: 2.0,
+            posture: Some(simrun::sim::Posture {
+                target: home.clone(),
+                gain,
+            }),
+            ..LoopParams::default()
+        };
+        simulate(&model, &traj, ee, &start, &params).unwrap()
+    };
+    let gap_at = |r: &SimResult, t: f64| {
+        let tick = r.ticks.iter().find(|k| k.t >= t).unwrap();
+        tick.target[4] - home[4]
+    };
+    // Gain 1/s: the gap decays as e^(−t) (0.37 rad after 1 s).
+    let slow = run(1.0);
+    let after_1s = gap_at(&slow, 1.0);
+    assert!(
+        (0.3..0.45).contains(&after_1s),
+        "gain 1: {after_1s} rad after 1 s"
+    );
+    // Gain 20/s asks for 20 rad/s: capped at half of π rad/s, home within about 0.7 s.
+    let fast = run(20.0);
+    let half_speed = 0.5 * std::f64::consts::PI;
+    let after = gap_at(&fast, 0.25);
+    assert!(
+        after > 1.0 - 0.25 * half_speed * 1.3,
+        "gain 20: {after} rad after 0.25 s"
+    );
+    assert!(
+        after < 1.0 - 0.25 * half_speed * 0.6,
+        "gain 20: {after} rad after 0.25 s"
+    );
+    let least = (fast.ticks.iter())
+        .map(|k| k.target[4] - home[4])
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        gap_at(&fast, 1.0).abs() < 1e-3 && least > -1e-3,
+        "home, not past it: {least}"
+    );
+    for r in [&slow, &fast] {
+        assert!(
+            r.metrics.max_error_after_1s.unwrap() < 1e-3,
+            "{:?}",
+            r.metrics
+        );
+    }
+}
+
 /// The largest joint target speed of a run, over all joints (rad/s).
 fn peak_speed(r: &SimResult, dt: f64) -> f64 {
     target_rates(r, dt).0.into_iter().fold(0.0, f64::max)

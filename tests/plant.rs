@@ -475,13 +475,17 @@ fn a_shoulder_too_weak_for_gravity_holds_the_arm_back_and_names_its_actuator() {
 /// from the run in `dir`.
 fn error_away_from(dir: &Path, (centre, half): ([f64; 3], [f64; 3]), away: f64) -> (f64, f64) {
     let table = MetricsTable::read(dir);
+    // The path's clock starts after the approach's move, when one is made.
+    let lead = common::summary(dir)["metrics"]["approach"]["duration_s"]
+        .as_f64()
+        .unwrap_or(0.0);
     let (t, error) = (table.column("t"), table.column("error"));
     let goal: Vec<Vec<f64>> = ["goal_x", "goal_y", "goal_z"]
         .iter()
         .map(|c| table.column(c))
         .collect();
     let (mut sum, mut n, mut near) = (0.0, 0, 0.0f64);
-    for i in (0..t.len()).filter(|&i| t[i] >= 1.0) {
+    for i in (0..t.len()).filter(|&i| t[i] - lead >= 1.0) {
         let outside = |a: usize| ((goal[a][i] - centre[a]).abs() - half[a]).max(0.0);
         let d = (0..3).map(|a| outside(a).powi(2)).sum::<f64>().sqrt();
         match d > away {
@@ -498,10 +502,11 @@ const BOX: ([f64; 3], [f64; 3]) = ([0.5, -0.1, 0.5], [0.02, 0.02, 0.02]);
 
 /// A 4 cm box on the circle file's path (tests/models/ur5e_box.xml). `plan` holds the arm at
 /// the margin behind it until the goal has gone past; `--approach detour` plans the path
-/// around it before the run and tracks that: the simulated arm, judged by MuJoCo's own
-/// collision on every tick, stays out; it is held back at the margin for almost no time;
-/// away from the box and wherever the plan keeps to the path it tracks far closer; and the
-/// plan's report says how far and how long it leaves the path.
+/// around it before the run, from the branch whose way past the box leaves the path least,
+/// and tracks that: the simulated arm, judged by MuJoCo's own collision on every tick, stays
+/// out; it is held back at the margin for almost no time; more than 10 cm from the box it
+/// tracks within 1 mm RMS, and wherever the plan keeps to the path far closer than `plan`;
+/// and the plan's report says how far and how long it leaves the path.
 #[test]
 fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
     let dir = workdir();
@@ -533,7 +538,8 @@ fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
         near * 1e3,
         near_plan * 1e3
     );
-    assert!(far < 0.7 * far_plan && near < 0.7 * near_plan);
+    assert!(far < 1e-3 && far < 0.7 * far_plan, "away from the box");
+    assert!(near < 0.8 * near_plan, "near the box");
     let clear = d["rms_error_clear_after_1s"].as_f64().unwrap();
     assert!(
         clear < 1e-3,
@@ -551,10 +557,13 @@ fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
     assert!(from.unwrap() < until.unwrap(), "{report}");
     assert!(report["clearance"].as_f64().unwrap() >= MARGIN, "{report}");
     assert!(report["plan_s"].as_f64().unwrap() > 0.0, "{report}");
-    // The run ends off the path on the plan, beside the box: blocked by what it went
-    // around, as the run's own summary says.
-    assert_eq!(d["status"], "blocked", "{d}");
-    assert_eq!(d["blocked_by"]["bodies"][1], "world", "{d}");
+    // The start pose's branch brings the forearm and the wrists near the box far from it
+    // too; the plan starts on another of the path's branches, moved to first, and is back on
+    // the path by the end.
+    let approach = &d["approach"];
+    assert!(approach["branch_start"].is_array(), "{approach}");
+    assert!(approach["duration_s"].as_f64().unwrap() > 0.0, "{approach}");
+    assert_eq!(d["status"], "reached", "{d}");
 }
 
 /// tests/models/ur5e_bar.xml's bar: its centre and half-sizes (m).
@@ -581,17 +590,17 @@ fn a_detour_goes_past_a_bar_across_the_path_over_or_under_it() {
     assert!(deviation > 2.0 * BAR.1[2] + MARGIN, "{report}");
     let held = |m: &serde_json::Value| m["blocked_s"].as_f64().unwrap();
     assert!(
-        held(d) < 0.6 * held(p),
+        held(d) < 0.35 * held(p),
         "held {} s against {} s",
         held(d),
         held(p)
     );
     let rms = |m: &serde_json::Value| m["rms_error_after_1s"].as_f64().unwrap();
-    assert!(rms(d) < 0.85 * rms(p), "RMS {} against {}", rms(d), rms(p));
+    assert!(rms(d) < 0.5 * rms(p), "RMS {} against {}", rms(d), rms(p));
     let (far_plan, _) = error_away_from(&dir.path().join("plan"), BAR, 0.1);
     let (far, _) = error_away_from(&dir.path().join("detour"), BAR, 0.1);
     assert!(
-        far < 0.6 * far_plan,
+        far < 3e-3 && far < 0.2 * far_plan,
         "away from the bar: {far} against {far_plan}"
     );
     let clear = d["rms_error_clear_after_1s"].as_f64().unwrap();

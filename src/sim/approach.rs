@@ -191,6 +191,11 @@ impl JointMove {
         self.segments.iter().map(|s| s.profile.duration).sum()
     }
 
+    /// Where it ends.
+    pub(crate) fn end(&self) -> &[f64] {
+        &self.segments.last().expect("a move has a segment").to
+    }
+
     /// Whether the move goes through a via configuration.
     pub(crate) fn has_via(&self) -> bool {
         self.segments.len() > 1
@@ -281,6 +286,8 @@ pub struct Plan {
     pub approach: Option<JointMove>,
     /// What was found.
     pub report: PlanReport,
+    /// The path's start solutions the survey followed (none when the local branch did).
+    pub starts: Vec<Vec<f64>>,
 }
 
 /// The inputs of a plan.
@@ -376,7 +383,11 @@ impl Planning<'_, '_> {
                         approach
                     })
                 });
-                return Plan { approach, report };
+                return Plan {
+                    approach,
+                    report,
+                    starts: Vec::new(),
+                };
             }
             Err(why) => report.local_break = Some(why),
         }
@@ -393,6 +404,7 @@ fn branch_of_survey(
     mut report: PlanReport,
 ) -> Plan {
     let mut survey = follower.survey(false);
+    let starts = std::mem::take(&mut survey.starts);
     report.solutions = survey.solutions;
     report.followed += survey.followed;
     report.breaks = std::mem::take(&mut survey.breaks);
@@ -432,11 +444,13 @@ fn branch_of_survey(
         return Plan {
             approach: Some(approach),
             report,
+            starts,
         };
     }
     Plan {
         approach: None,
         report,
+        starts,
     }
 }
 

@@ -253,6 +253,7 @@ impl<'a> ClosedLoop<'a> {
             approach.plan.duration_s = approach.lead;
         }
         approach.motion = plan.approach;
+        let starts = plan.starts;
         if params.approach == ApproachMode::Detour
             && !approach.plan.branch_found
             && params.avoidance.is_some()
@@ -264,10 +265,21 @@ impl<'a> ClosedLoop<'a> {
                 traj,
                 duration: simulated_duration(params.duration, dt),
                 start,
+                starts: &starts,
                 rates: &control.rates,
+                move_rates: &move_rates(self.model, &control.rates, &plant.drives),
             }
             .plan();
             approach.plan.detour = approach.detour.as_ref().map(|d| d.report.clone());
+            // A detour from another branch than the start pose's begins with the move there.
+            if let Some(motion) = approach.detour.as_mut().and_then(|d| d.approach.take()) {
+                approach.ticks = (motion.duration() / dt).ceil() as usize;
+                approach.lead = approach.ticks as f64 * dt;
+                approach.plan.duration_s = approach.lead;
+                approach.plan.branch_start = Some(motion.end().to_vec());
+                approach.plan.local = false;
+                approach.motion = Some(motion);
+            }
         }
     }
 }

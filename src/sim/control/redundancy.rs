@@ -13,7 +13,8 @@ pub const END_MARGIN: f64 = 0.3;
 
 /// Adds to `dq` the nullspace motion of one update at `q` with task Jacobian `jac`: the
 /// posture pull (when the law has one), then the push back from the range ends `joint_ranges`
-/// (on a redundant arm near one). Both are capped by `nullspace_posture`'s one rule.
+/// (on a redundant arm near one). Both are capped by `nullspace_posture`'s one rule. Returns
+/// the posture pull's part, when there is one.
 pub(crate) fn add_nullspace_motion(
     dq: &mut DVector<f64>,
     jac: &DMatrix<f64>,
@@ -21,17 +22,20 @@ pub(crate) fn add_nullspace_motion(
     law: &UpdateLaw<'_>,
     joint_ranges: &[(f64, f64)],
     hinges: &[bool],
-) {
-    if let Some(posture) = law.posture {
+) -> Option<DVector<f64>> {
+    let pull = law.posture.map(|posture| {
         // The gain is a rate (1/s): over one update the pull covers gain · (home − q) · the
         // update's share of the tick.
         let per_update = law.dt / f64::from(law.updates().max(1));
         let toward = nearest_equivalent(&posture.target, q, joint_ranges, hinges);
-        *dq += nullspace_posture(jac, q, toward.as_slice(), posture.gain * per_update, law);
-    }
+        let pull = nullspace_posture(jac, q, toward.as_slice(), posture.gain * per_update, law);
+        *dq += &pull;
+        pull
+    });
     if let Some(away) = away_from_ends(joint_ranges, q, jac.nrows()) {
         *dq += nullspace_posture(jac, q, away.as_slice(), 1.0, law);
     }
+    pull
 }
 
 /// `home` as the pull should aim at it from `q`: a hinge whose range spans a full turn (or

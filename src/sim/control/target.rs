@@ -57,6 +57,12 @@ pub struct TargetUpdater {
     previous: DVector<f64>,
     step: DVector<f64>,
     velocity: DVector<f64>,
+    /// The part of `velocity` the next tick's targets start from: the goal's own motion
+    /// through the Jacobian, without this tick's pull in the nullspace (which each tick asks
+    /// for afresh), or the step taken where a limit or a pair bound it.
+    carried: DVector<f64>,
+    /// The posture pull in the nullspace this tick's updates added (rad or m).
+    pulled: DVector<f64>,
     /// The targets' own motion last tick (their step / dt): what the limits compare with.
     last_velocity: DVector<f64>,
     acceleration: DVector<f64>,
@@ -109,6 +115,8 @@ impl TargetUpdater {
             previous: DVector::zeros(nv),
             step: DVector::zeros(nv),
             velocity: DVector::zeros(nv),
+            carried: DVector::zeros(nv),
+            pulled: DVector::zeros(nv),
             last_velocity: DVector::zeros(nv),
             acceleration: DVector::zeros(nv),
             feedforward: FeedForward::new(rows, nv),
@@ -178,6 +186,11 @@ impl TargetUpdater {
                     acceleration: &mut self.acceleration,
                 },
             );
+            // The pull in the nullspace is motion the targets are asked to make this tick, at
+            // its own rate, not a lag to catch up on (which the limits would let close only as
+            // fast as a joint could brake over it).
+            self.carried.copy_from(&self.velocity);
+            self.velocity.axpy(1.0 / law.dt, &self.pulled, 1.0);
         } else {
             self.velocity.fill(0.0);
             self.acceleration.fill(0.0);
@@ -200,6 +213,14 @@ impl TargetUpdater {
                 &mut self.poses,
             );
             manipulability = self.manipulability(law);
+            // The step taken carries on into the next tick without its motion in the
+            // nullspace: the pull asks for that afresh each tick.
+            if law.posture.is_some() {
+                let n = self.carried.len();
+                let pinv = (self.jacobian.clone().pseudo_inverse(1e-9))
+                    .unwrap_or_else(|_| DMatrix::zeros(n, self.jacobian.nrows()));
+                self.carried = pinv * (&self.jacobian * &self.carried);
+            }
         }
         // Kept for the next tick: the limits compare with what the targets did.
         self.last_velocity.copy_from(target);
@@ -279,6 +300,7 @@ impl TargetUpdater {
             clamp_to_ranges(target, &self.ranges);
             self.velocity.copy_from(&self.step);
             self.velocity /= dt;
+            self.carried.copy_from(&self.velocity);
             self.own_acceleration(dt);
         }
         blocked
@@ -300,12 +322,13 @@ impl TargetUpdater {
             // Warm start where the targets are heading: last tick's velocity carried on (the
             // goal's own motion mapped through J while the targets follow it, so that no
             // motion in the nullspace carries on by itself).
-            target.axpy(law.dt, &self.velocity, 1.0);
+            target.axpy(law.dt, &self.carried, 1.0);
             clamp_to_ranges(target, &self.ranges);
         } else {
             target.copy_from_slice(measured);
         }
         let mut moved = false;
+        self.pulled.fill(0.0);
         let mut extra_damping = 0.0;
         for update in 0..law.updates() {
             match (opts.jacobian_at_goal, goals) {
@@ -347,7 +370,7 @@ impl TargetUpdater {
             let mut dq = self
                 .solver
                 .step(&self.jacobian, &self.residual, extra_damping)?;
-            add_nullspace_motion(
+            let pull = add_nullspace_motion(
                 &mut dq,
                 &self.jacobian,
                 target,
@@ -355,6 +378,7 @@ impl TargetUpdater {
                 kin.limits(),
                 kin.periodic(),
             );
+            let asked = pull.as_ref().map(|_| dq.clone());
             let system = StepSystem {
                 solver: &*self.solver,
                 jacobian: &self.jacobian,
@@ -370,6 +394,13 @@ impl TargetUpdater {
                 target,
                 &mut dq,
             )?;
+            // The pull is this tick's motion only as asked: where a joint was held at its
+            // range instead, the step is another one, and the limits take it as it comes.
+            if let (Some(pull), Some(asked)) = (pull, asked) {
+                if asked == dq {
+                    self.pulled += pull;
+                }
+            }
             *target += dq;
             clamp_to_ranges(target, &self.ranges);
             moved = true;
@@ -407,6 +438,7 @@ impl TargetUpdater {
             self.velocity.copy_from(target);
             self.velocity -= &self.previous;
             self.velocity /= law.dt;
+            self.carried.copy_from(&self.velocity);
             self.own_acceleration(law.dt);
         } else if !law.options.kinematic_targets {
             self.velocity.copy_from(&self.step);
