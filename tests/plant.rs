@@ -497,6 +497,21 @@ fn error_away_from(dir: &Path, (centre, half): ([f64; 3], [f64; 3]), away: f64) 
     ((sum / n as f64).sqrt(), near)
 }
 
+/// The circle file on `scene` (a path in the repository) with `plan` and with `--approach
+/// detour`, into `dir/plan` and `dir/detour`, each judged on every tick by MuJoCo's own
+/// collision and kept out of the obstacle; their summaries.
+fn plan_and_detour(dir: &Path, scene: &str) -> (serde_json::Value, serde_json::Value) {
+    let model = repo().join(scene);
+    let circle = repo().join("trajectories/circle.toml");
+    let traj = ["--traj", circle.to_str().unwrap()];
+    let (judged_plan, plan) = run_and_judge(dir, &model, "plan", &traj);
+    assert_kept_out("plan", &judged_plan, &plan);
+    let detour_args = [&traj[..], &["--approach", "detour"]].concat();
+    let (judged, detour) = run_and_judge(dir, &model, "detour", &detour_args);
+    assert_kept_out("detour", &judged, &detour);
+    (plan, detour)
+}
+
 /// tests/models/ur5e_box.xml's box: its centre and half-sizes (m).
 const BOX: ([f64; 3], [f64; 3]) = ([0.5, -0.1, 0.5], [0.02, 0.02, 0.02]);
 
@@ -510,14 +525,7 @@ const BOX: ([f64; 3], [f64; 3]) = ([0.5, -0.1, 0.5], [0.02, 0.02, 0.02]);
 #[test]
 fn a_detour_goes_around_a_box_on_the_path_that_plan_is_held_behind() {
     let dir = workdir();
-    let model = repo().join("tests/models/ur5e_box.xml");
-    let circle = repo().join("trajectories/circle.toml");
-    let traj = ["--traj", circle.to_str().unwrap()];
-    let (judged_plan, plan) = run_and_judge(dir.path(), &model, "plan", &traj);
-    assert_kept_out("plan", &judged_plan, &plan);
-    let detour_args = [&traj[..], &["--approach", "detour"]].concat();
-    let (judged, detour) = run_and_judge(dir.path(), &model, "detour", &detour_args);
-    assert_kept_out("detour", &judged, &detour);
+    let (plan, detour) = plan_and_detour(dir.path(), "tests/models/ur5e_box.xml");
     let (p, d) = (&plan["metrics"], &detour["metrics"]);
     assert!(p["approach"]["detour"].is_null(), "{}", p["approach"]);
     let report = &d["approach"]["detour"];
@@ -576,14 +584,7 @@ const BAR: ([f64; 3], [f64; 3]) = ([0.5, -0.1, 0.5], [0.01, 0.08, 0.01]);
 #[test]
 fn a_detour_goes_past_a_bar_across_the_path_over_or_under_it() {
     let dir = workdir();
-    let model = repo().join("tests/models/ur5e_bar.xml");
-    let circle = repo().join("trajectories/circle.toml");
-    let traj = ["--traj", circle.to_str().unwrap()];
-    let (judged_plan, plan) = run_and_judge(dir.path(), &model, "plan", &traj);
-    assert_kept_out("plan", &judged_plan, &plan);
-    let detour_args = [&traj[..], &["--approach", "detour"]].concat();
-    let (judged, detour) = run_and_judge(dir.path(), &model, "detour", &detour_args);
-    assert_kept_out("detour", &judged, &detour);
+    let (plan, detour) = plan_and_detour(dir.path(), "tests/models/ur5e_bar.xml");
     let (p, d) = (&plan["metrics"], &detour["metrics"]);
     let report = &d["approach"]["detour"];
     let deviation = report["max_deviation"].as_f64().unwrap();

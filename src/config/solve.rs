@@ -166,22 +166,26 @@ impl TryFrom<&SolveArgs> for SolveConfig {
                     })
                 })
                 .transpose()?,
-            png: match &args.png {
-                None => None,
-                Some(path) => {
-                    if path.exists() {
-                        return Err(Invalid::Exists {
-                            option: "--png".into(),
-                            path: path.clone(),
-                        }
-                        .into());
-                    }
-                    let gl = super::gl_request(&args.gl)?;
-                    Some((path.clone(), gl))
-                }
-            },
+            png: png_output(args)?,
         })
     }
+}
+
+/// `--png`'s file, which must not exist yet, and the GL backend it is drawn with.
+fn png_output(
+    args: &SolveArgs,
+) -> Result<Option<(std::path::PathBuf, crate::mj::GlRequest)>, Error> {
+    let Some(path) = &args.png else {
+        return Ok(None);
+    };
+    if path.exists() {
+        return Err(Invalid::Exists {
+            option: "--png".into(),
+            path: path.clone(),
+        }
+        .into());
+    }
+    Ok(Some((path.clone(), super::gl_request(&args.gl)?)))
 }
 
 /// Reads `x,y,z[,qw,qx,qy,qz]` per line; blank lines and `#` comments are skipped.

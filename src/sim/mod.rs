@@ -23,6 +23,7 @@ pub use control::{
     Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, TaskGoals, UpdateLaw,
 };
 pub use detour::DetourReport;
+pub use error::LoopError;
 pub use metrics::{
     BlockedTime, HeldBack, HeldBy, JointLimitTicks, Metrics, Offset, Status, TaskMetrics,
     Unreachable,
@@ -32,8 +33,6 @@ pub use params::{
     frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint, Posture,
     DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL, MAX_BANDWIDTH_TIMESTEP,
 };
-
-pub use error::LoopError;
 
 use crate::drive::JointDrive;
 use crate::ik::{rotation_error, Kinematics, Pose, Target};

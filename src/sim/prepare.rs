@@ -121,28 +121,9 @@ impl<'a> ClosedLoop<'a> {
         let drives = chain_drives(model, &arm_tree(model, &bodies)?)?;
         let n = drives.len();
         let nq = model.nq();
-        if start.len() != nq {
-            return Err(crate::limits::Invalid::refused(
-                "start",
-                format!(
-                    "start pose has {} values, the model has {nq} joint positions",
-                    start.len()
-                ),
-            )
-            .into());
-        }
-        let posture = chain_posture(params.posture.as_ref(), &drives, nq)?;
         let dt = model.timestep();
-        if tick_count(params.duration, dt) == 0 {
-            return Err(crate::limits::Invalid::refused(
-                "--duration",
-                format!(
-                    "duration {} s is shorter than one timestep ({dt} s)",
-                    params.duration
-                ),
-            )
-            .into());
-        }
+        check_start_and_duration(start, nq, params.duration, dt)?;
+        let posture = chain_posture(params.posture.as_ref(), &drives, nq)?;
         let kin = ArmKinematics::relative(model, &ees, &bases)?;
         let rows = task_rows(traj, &kin);
         let several = rows.len() > 1;
@@ -282,6 +263,24 @@ impl<'a> ClosedLoop<'a> {
             }
         }
     }
+}
+
+/// Refuses a start pose that is not one value per joint position, and a run shorter than one
+/// timestep `dt`.
+fn check_start_and_duration(start: &[f64], nq: usize, duration: f64, dt: f64) -> Result<(), Error> {
+    use crate::limits::Invalid;
+    if start.len() != nq {
+        let why = format!(
+            "start pose has {} values, the model has {nq} joint positions",
+            start.len()
+        );
+        return Err(Invalid::refused("start", why).into());
+    }
+    if tick_count(duration, dt) == 0 {
+        let why = format!("duration {duration} s is shorter than one timestep ({dt} s)");
+        return Err(Invalid::refused("--duration", why).into());
+    }
+    Ok(())
 }
 
 /// Share of the acceleration a joint's actuator force range gives it that the approach's
