@@ -8,9 +8,9 @@
 //! 4 cm box on it (`tests/models/ur5e_box.xml`) and past the post of
 //! `tests/models/ur5e_obstacle.xml`, and across a bar that only over or under gets past
 //! (`tests/models/ur5e_bar.xml`); and the built-in circle as written, from `home`, on the
-//! attachment site, past the box (the run `examples/mink_obstacle.py` gives mink); and on
-//! `models/two_ur5e.xml`, the left hand's circle through where the right hand stands
-//! (`tests/trajectories/left_through_right.toml`), "away" measured from the right hand's
+//! attachment site, past the box and past the bar (the runs `examples/mink_obstacle.py` gives
+//! mink); and on `models/two_ur5e.xml`, the left hand's circle through where the right hand
+//! stands (`tests/trajectories/left_through_right.toml`), "away" measured from the right hand's
 //! attachment site.
 //!
 //! `cargo run --release --example detour_bench [-- REPEATS]` (default 3).
@@ -80,7 +80,7 @@ impl Obstacle {
     }
 }
 
-const SCENES: [Scene; 5] = [
+const SCENES: [Scene; 6] = [
     Scene {
         name: "box, circle.toml",
         model: "tests/models/ur5e_box.xml",
@@ -112,6 +112,15 @@ const SCENES: [Scene; 5] = [
         name: "box, circle from home, attachment site",
         model: "tests/models/ur5e_box.xml",
         obstacle: Obstacle::Box("box"),
+        traj: "circle",
+        body: "wrist_3_link",
+        site: Some("attachment_site"),
+        from_home: true,
+    },
+    Scene {
+        name: "bar, circle from home, attachment site",
+        model: "tests/models/ur5e_bar.xml",
+        obstacle: Obstacle::Box("bar"),
         traj: "circle",
         body: "wrist_3_link",
         site: Some("attachment_site"),
