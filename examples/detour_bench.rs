@@ -1,8 +1,9 @@
 //! What `--approach detour` does against `plan` and `direct` where something stands on the
 //! path: for each scene, each approach's tracking (RMS after 1 s over the whole run, over the
 //! ticks whose goal is more than 10 cm from the obstacle, and the worst error nearer), the time a pair held the arm at the margin, the RMS where the path was clear,
-//! the deepest overlap MuJoCo's own collision finds on the simulated arm at any tick, and the
-//! planning's wall time (the fastest of the repeats).
+//! the deepest overlap MuJoCo's own collision finds on the simulated arm at any tick, the
+//! planning's wall time (the fastest of the repeats), and the plans made during that run
+//! where the arm was held at the margin (how many, and their wall time).
 //!
 //! Scenes: the circle file (`trajectories/circle.toml`, its start pose, `wrist_3_link`) past a
 //! 4 cm box on it (`tests/models/ur5e_box.xml`) and past the post of
@@ -141,15 +142,12 @@ const SCENES: [Scene; 6] = [
 ];
 
 /// The deepest overlap (m) MuJoCo's collision finds between the obstacle and anything at
-/// any logged configuration of `run`. A run logs its chain's joints; the rest of `qpos` (the
-/// other arm's) is taken at `start`, where its servos hold it.
-fn deepest_overlap(model: &Model, obstacle: &Obstacle, run: &SimResult, start: &[f64]) -> f64 {
+/// any logged state of `run` (the whole `qpos`, the other arm's included).
+fn deepest_overlap(model: &Model, obstacle: &Obstacle, run: &SimResult) -> f64 {
     let mut data = Data::new(model);
     let mut deepest = 0.0f64;
-    let chain = run.ticks.first().map_or(0, |t| t.q.len());
     for tick in &run.ticks {
-        data.qpos_mut().copy_from_slice(start);
-        data.qpos_mut()[..chain].copy_from_slice(&tick.q);
+        data.qpos_mut().copy_from_slice(&tick.qpos);
         data.collide();
         for c in data.contacts() {
             if c.geoms.iter().any(|&g| obstacle.holds(model, g)) {
@@ -169,9 +167,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     simrun::mj::init()?;
     println!(
-        "| scene | approach | RMS after 1 s | RMS where the goal is > 10 cm from the obstacle | worst nearer | held | RMS where clear | deepest overlap (MuJoCo) | planning |"
+        "| scene | approach | RMS after 1 s | RMS where the goal is > 10 cm from the obstacle | worst nearer | held | RMS where clear | deepest overlap (MuJoCo) | planning | planned again during the run |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for scene in &SCENES {
         let model = Model::from_xml_path(&here.join(scene.model))?;
         let traj_path = here.join(scene.traj);
@@ -219,7 +217,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             let mm = |v: Option<f64>| v.map_or("—".into(), |v| format!("{:.1} mm", v * 1e3));
             println!(
-                "| {} | {} | {} | {} | {} | {:.2} s | {} | {:.2} mm | {} |",
+                "| {} | {} | {} | {} | {} | {:.2} s | {} | {:.2} mm | {} | {} |",
                 scene.name,
                 approach.name(),
                 mm(m.rms_error_after_1s),
@@ -227,10 +225,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 mm(Some(near)),
                 m.blocked_s,
                 mm(m.rms_error_clear_after_1s),
-                deepest_overlap(&model, &scene.obstacle, &run, &start) * 1e3,
+                deepest_overlap(&model, &scene.obstacle, &run) * 1e3,
                 match m.approach.detour {
                     Some(ref d) => format!("{plan_s:.2} s, {} rounds", d.rounds),
                     None => "—".into(),
+                },
+                match m.approach.replans.len() {
+                    0 => "—".into(),
+                    n => format!(
+                        "{n}× in {:.2} s",
+                        (m.approach.replans.iter())
+                            .filter_map(|r| r.detour.as_ref())
+                            .map(|d| d.plan_s)
+                            .sum::<f64>()
+                    ),
                 }
             );
         }

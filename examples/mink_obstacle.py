@@ -18,13 +18,18 @@ gain scaled by dt (the units simrun's row uses), to show what that changes.
 
 The second form runs another scene and obstacle geom; each row also gives the RMS after 1 s
 over the ticks whose goal is more than 10 cm from the obstacle, a box (the rule of
-`examples/detour_bench.rs`, whose figures the README gives beside these).
+`examples/detour_bench.rs`, whose figures the README gives beside these). A third argument,
+a trajectory file with a circle path (`trajectories/circle.toml`), runs its circle from its
+start pose on the wrist_3_link body's origin, as simrun runs that file:
+
+    target/mink-venv/bin/python examples/mink_obstacle.py tests/models/ur5e_box.xml box trajectories/circle.toml
 """
 
 import math
 import os
 import sys
 import time
+import tomllib
 
 import mink
 import mujoco
@@ -36,9 +41,22 @@ OBSTACLE = sys.argv[2] if len(sys.argv) > 2 else "obstacle"
 DT, DURATION, MARGIN, DETECTION = 0.002, 4.0, 0.005, 0.05
 
 
+CIRCLE = {"center": [0.5, 0.0, 0.5], "radius": 0.1, "frequency": 0.5}
+START, FRAME = None, ("attachment_site", "site")
+if len(sys.argv) > 3:
+    with open(sys.argv[3], "rb") as f:
+        spec = tomllib.load(f)
+    if spec["path"]["kind"] != "circle":
+        sys.exit(f"mink_obstacle.py: {sys.argv[3]} is not a circle path")
+    CIRCLE = spec["path"]
+    START, FRAME = spec.get("start"), ("wrist_3_link", "body")
+    DURATION = spec.get("duration", DURATION)
+
+
 def goal(t):
-    a = 2 * math.pi * 0.5 * t
-    return np.array([0.5 + 0.1 * math.cos(a), 0.1 * math.sin(a), 0.5])
+    a = 2 * math.pi * CIRCLE["frequency"] * t
+    c, r = CIRCLE["center"], CIRCLE["radius"]
+    return np.array([c[0] + r * math.cos(a), c[1] + r * math.sin(a), c[2]])
 
 
 def run(gain):
@@ -49,7 +67,9 @@ def run(gain):
     arm_geoms = [g for g in range(model.ngeom) if mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, model.geom_bodyid[g]) in arm_bodies]
     configuration = mink.Configuration(model)
     configuration.update_from_keyframe("home")
-    task = mink.FrameTask("attachment_site", "site", position_cost=1.0, orientation_cost=0.0, lm_damping=0.15)
+    if START is not None:
+        configuration.update(np.array(START, dtype=float))
+    task = mink.FrameTask(FRAME[0], FRAME[1], position_cost=1.0, orientation_cost=0.0, lm_damping=0.15)
     limits = [
         mink.ConfigurationLimit(model),
         mink.VelocityLimit(model, {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): math.pi for j in range(model.njnt)}),
@@ -63,7 +83,11 @@ def run(gain):
     ]
     ticks = int(round(DURATION / DT))
     errors, clearances, deepest, solve_s = [], [], 0.0, []
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "attachment_site")
+    def frame_pos():
+        if FRAME[1] == "site":
+            return data.site_xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, FRAME[0])]
+        return data.xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, FRAME[0])]
+
     fromto = np.zeros(6)
     for k in range(ticks + 1):
         t = k * DT
@@ -71,7 +95,7 @@ def run(gain):
         task.set_target(target)
         data.qpos[:] = configuration.q
         mujoco.mj_forward(model, data)
-        errors.append((t, float(np.linalg.norm(data.site_xpos[site] - goal(t)))))
+        errors.append((t, float(np.linalg.norm(frame_pos() - goal(t)))))
         near = [mujoco.mj_geomDistance(model, data, g, obstacle, MARGIN + DETECTION, fromto) for g in arm_geoms]
         clearances.append(min(near))
         for c in data.contact[: data.ncon]:

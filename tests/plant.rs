@@ -39,10 +39,15 @@ struct Judged {
 /// geom's margin set so), pairs already in contact at the start left out (the model's own
 /// overlaps and touches, which the run leaves alone).
 fn judge(model_path: &Path, dir: &Path) -> Judged {
+    judge_states(model_path, &MetricsTable::read(dir).times_and_q())
+}
+
+/// Judges the states `rows` (time, the whole `qpos`) of a run on `model_path`'s model, as
+/// [`judge`] does.
+fn judge_states(model_path: &Path, rows: &[(f64, Vec<f64>)]) -> Judged {
     let window = 0.05;
     let mut model = Model::from_xml_path(model_path).expect("the scene loads");
     model.set_geom_margins(window);
-    let rows = MetricsTable::read(dir).times_and_q();
     let mut data = Data::new(&model);
     assert_eq!(
         rows[0].1.len(),
@@ -109,7 +114,7 @@ fn judge(model_path: &Path, dir: &Path) -> Judged {
     // millimetres apart): where it measures exactly, every pair it reported at any tick is
     // measured at every tick.
     if judged.exact {
-        for (t, q) in &rows {
+        for (t, q) in rows {
             data.qpos_mut().copy_from_slice(q);
             data.collide();
             for &pair in &seen {
@@ -591,7 +596,7 @@ fn a_detour_goes_past_a_bar_across_the_path_over_or_under_it() {
     assert!(deviation > 2.0 * BAR.1[2] + MARGIN, "{report}");
     let held = |m: &serde_json::Value| m["blocked_s"].as_f64().unwrap();
     assert!(
-        held(d) < 0.35 * held(p),
+        held(p) > 1.0 && held(d) < 0.05,
         "held {} s against {} s",
         held(d),
         held(p)
@@ -702,5 +707,99 @@ fn from_home_a_detour_keeps_to_the_path_away_from_the_box() {
         far[1] <= 1e-3,
         "detour: {:.2} mm RMS away from the box",
         far[1] * 1e3
+    );
+}
+
+/// On models/two_ur5e.xml the left hand's circle passes through where the right hand
+/// stands at home (tests/trajectories/left_through_right.toml). `--approach detour` plans
+/// the way around the right arm; where the simulated left arm is still held at the margin
+/// during the run, the rest of the path is planned again from where it is, and the arm is
+/// free again within a few hundredths of a second. MuJoCo's own collision judges the whole
+/// state of every tick, the right arm's (which the run does not drive) included.
+#[test]
+fn past_the_other_arm_a_held_detour_plans_again_and_gets_free() {
+    use simrun::kin::EndEffector;
+    use simrun::sim::{simulate, ApproachMode, LoopParams};
+    use simrun::traj::Trajectory;
+    let path = repo().join("models/two_ur5e.xml");
+    let model = Model::from_xml_path(&path).expect("the scene loads");
+    let file = repo().join("tests/trajectories/left_through_right.toml");
+    let traj = Trajectory::find(file.to_str().unwrap()).expect("the file");
+    let ee = EndEffector::find(&model, "left/wrist_3_link", Some("left/attachment_site"))
+        .expect("the left hand");
+    let start = model.key_qpos(model.key("home").expect("home"));
+    let params = LoopParams {
+        approach: ApproachMode::Detour,
+        duration: 4.0,
+        ..LoopParams::default()
+    };
+    let run = simulate(&model, &traj, ee, &start, &params).expect("the run");
+    let rows: Vec<(f64, Vec<f64>)> = (run.ticks.iter()).map(|k| (k.t, k.qpos.clone())).collect();
+    assert_eq!(rows[0].1.len(), model.nq(), "the whole state is logged");
+    let judged = judge_states(&path, &rows);
+    let m = &run.metrics;
+    let reported = serde_json::json!({"metrics": {
+        "closest_pair": m.closest_pair,
+        "closest_pairs": m.closest_pairs,
+    }});
+    assert_kept_out("two arms", &judged, &reported);
+    // The right arm is what the left comes near.
+    assert!(
+        (m.closest_pairs.iter()).any(|p| p.bodies.iter().any(|b| b.starts_with("right/"))),
+        "{:?}",
+        m.closest_pairs
+    );
+    let approach = &m.approach;
+    assert!(approach.detour.is_some(), "{approach:?}");
+    // Held at the margin during the run, planned again from there, and free again soon.
+    let replans = &approach.replans;
+    assert!(!replans.is_empty(), "{approach:?}");
+    for r in replans {
+        assert!(r.at_s > 0.0 && r.at_s < 4.0, "{r:?}");
+        assert!(r.held_by.iter().all(|g| !g.is_empty()), "{r:?}");
+    }
+    assert!(
+        replans.iter().any(|r| r.detour.is_some()),
+        "no plan was found: {replans:?}"
+    );
+    assert!(
+        m.blocked_s < 0.1,
+        "held {} s ({:?})",
+        m.blocked_s,
+        m.blocked_time
+    );
+    for b in &m.blocked_time {
+        assert!(b.seconds < 0.06, "{b:?}");
+    }
+    let rms = m.rms_error_clear_after_1s.expect("clear ticks");
+    assert!(rms < 1e-3, "{:.2} mm RMS where clear", rms * 1e3);
+    // The same run from the command line says so in summary.json and the report.
+    let dir = workdir();
+    let args = [
+        "--model",
+        path.to_str().unwrap(),
+        "--traj",
+        file.to_str().unwrap(),
+        "--site",
+        "left/attachment_site",
+        "--body",
+        "left/wrist_3_link",
+        "--approach",
+        "detour",
+        "--no-render",
+        "--out",
+        "two",
+    ];
+    let cli = simrun(dir.path(), &args);
+    assert_success(&cli, "two arms");
+    let out = dir.path().join("two");
+    let listed = summary(&out)["metrics"]["approach"]["replans"].clone();
+    let listed = listed.as_array().expect("replans listed");
+    assert_eq!(listed.len(), replans.len(), "{listed:?}");
+    assert_eq!(listed[0]["held_by"][0], replans[0].held_by[0].as_str());
+    let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        report.contains(&format!("planned again {} time", replans.len())),
+        "the report's approach row"
     );
 }

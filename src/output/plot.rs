@@ -573,6 +573,7 @@ mod tests {
         Tick {
             t,
             q: &[],
+            qpos: &[],
             ctrl: &[],
             target: &[],
             force: &[],

@@ -256,6 +256,10 @@ pub struct PlanReport {
     /// (`--approach detour`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detour: Option<super::DetourReport>,
+    /// The plans made during the run where the arm was held at the margin
+    /// (`--approach detour`), in order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub replans: Vec<super::Replan>,
     /// Where each followed branch broke, nearest first (for `-v`).
     #[serde(skip)]
     pub breaks: Vec<String>,
@@ -275,6 +279,7 @@ impl PlanReport {
             followed: 0,
             local_break: None,
             detour: None,
+            replans: Vec::new(),
             breaks: Vec::new(),
         }
     }

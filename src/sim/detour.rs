@@ -25,7 +25,8 @@
 //! where the plain local step would have the end effector (zero on the way onto the path and
 //! wherever the path is clear), with the redundancy pulled toward the plan's configuration;
 //! the collision rows still guard every tick, and every figure is still measured against the
-//! path's own goal. A path that stands still, holds an orientation or has several tasks gets
+//! path's own goal. Where the simulated arm is held at the margin all the same, the rest of
+//! the path is planned again from where it is ([`super::replan`]). A path that stands still, holds an orientation or has several tasks gets
 //! no detour (the run tracks it as `plan` does).
 
 use std::time::Instant;
@@ -62,7 +63,11 @@ const ROUNDS: usize = 60;
 /// The trust region's first and smallest half-width (rad per joint and sample).
 const TRUST: (f64, f64) = (0.2, 1e-4);
 /// Rate (1/s) of the pull toward the plan's configuration in the redundancy the task leaves.
-pub(crate) const PULL: f64 = 5.0;
+/// At 5/s the arm's redundancy lagged the plan enough to be held at the margin past the bar
+/// of `tests/models/ur5e_bar.xml` (0.22 s) and the other arm of `models/two_ur5e.xml`
+/// (0.29 s, planning again during the run); at 20/s, 0 s and 0.04 s; at 40/s the two arms'
+/// wrists are held 0.09 s.
+pub(crate) const PULL: f64 = 20.0;
 /// A plan's offset from the path (m) that counts as leaving it.
 const OFF_PATH: f64 = 1e-3;
 
@@ -70,6 +75,8 @@ const OFF_PATH: f64 = 1e-3;
 /// from the path's goal there.
 #[derive(Debug, Clone)]
 pub(crate) struct Detour {
+    /// Path time (s) of the first sample: 0, or where a plan made during the run starts.
+    from: f64,
     q: Vec<Vec<f64>>,
     offset: Vec<Vector3<f64>>,
     /// The move from the start pose to the branch the plan starts on, when that is another
@@ -151,7 +158,7 @@ impl Detour {
 
     /// The sample at or before `t` and the fraction of the way to the next.
     fn sample(&self, t: f64) -> (usize, f64) {
-        let x = (t / STEP).max(0.0);
+        let x = ((t - self.from) / STEP).max(0.0);
         let k = (x.floor() as usize).min(self.q.len() - 1);
         let f = if k + 1 < self.q.len() {
             x - k as f64
@@ -174,6 +181,9 @@ pub(crate) struct DetourPlanning<'a, 'w> {
     pub traj: &'a Trajectory,
     /// The path's duration (s).
     pub duration: f64,
+    /// Where on the path (its clock, s) the plan starts: `None` before the run, from the
+    /// start of the path; `Some(t)` during it, from where the arm is.
+    pub from: Option<f64>,
     /// The start configuration (chain joints).
     pub start: &'a [f64],
     /// The path's start solutions (chain joints), other branches the detour may start on.
@@ -209,12 +219,12 @@ impl DetourPlanning<'_, '_> {
             return None;
         }
         let mut kin = self.kin.clone();
-        let count = (self.duration / STEP).ceil().max(1.0) as usize;
+        let from = self.from.unwrap_or(0.0);
+        let count = ((self.duration - from) / STEP).ceil().max(1.0) as usize;
         let goals: Vec<Vector3<f64>> = (0..=count)
             .map(|k| {
-                self.traj
-                    .target((k as f64 * STEP).min(self.duration))
-                    .position
+                let t = (from + k as f64 * STEP).min(self.duration);
+                self.traj.target(t).position
             })
             .collect();
         let limits: Vec<(f64, f64)> = kin.limits().to_vec();
@@ -257,24 +267,17 @@ impl DetourPlanning<'_, '_> {
                 break;
             }
         }
-        let (from, plain_at, q, sampled) = found?;
-        let approach = (from != self.start)
-            .then(|| JointMove::through(&[self.start.to_vec(), from.clone()], self.move_rates));
+        let (branch_start, plain_at, q, sampled) = found?;
+        let approach = (branch_start != self.start).then(|| {
+            JointMove::through(
+                &[self.start.to_vec(), branch_start.clone()],
+                self.move_rates,
+            )
+        });
         let clearance = (sampled.iter())
             .flat_map(|s| s.pairs.iter().map(|p| p.0))
             .fold(f64::INFINITY, f64::min);
-        // The plan's offset from where the plain local step would have the end effector,
-        // once that step is on the path: none on the way onto it from the start (the loop's
-        // own), nor where the path is clear.
-        let onto = (plain_at.iter().zip(&goals))
-            .position(|(p, g)| (p - g).norm() <= OFF_PATH)
-            .unwrap_or(0);
-        let offset: Vec<Vector3<f64>> = (sampled.iter().zip(&plain_at).enumerate())
-            .map(|(k, (s, p))| match k < onto {
-                true => Vector3::zeros(),
-                false => (s.error + s.goal) - p,
-            })
-            .collect();
+        let offset = self.offsets(&sampled, &plain_at);
         let off: Vec<usize> = (0..offset.len())
             .filter(|&k| offset[k].norm() > OFF_PATH)
             .collect();
@@ -284,16 +287,37 @@ impl DetourPlanning<'_, '_> {
             samples: goals.len(),
             max_deviation: offset.iter().map(|o| o.norm()).fold(0.0, f64::max),
             off_path_s: off.len() as f64 * STEP,
-            off_path_from: off.first().map(|&k| k as f64 * STEP),
-            off_path_until: off.last().map(|&k| (k as f64 * STEP).min(self.duration)),
+            off_path_from: off.first().map(|&k| from + k as f64 * STEP),
+            off_path_until: off
+                .last()
+                .map(|&k| (from + k as f64 * STEP).min(self.duration)),
             clearance,
         };
         Some(Detour {
+            from,
             q,
             offset,
             approach,
             report,
         })
+    }
+
+    /// The plan's offset, per sample, from where the plain local step (at `plain_at`) would
+    /// have the end effector, once that step is on the path: none on the way onto it from the
+    /// start of the path (the loop's own), nor where the path is clear. A plan made during the
+    /// run starts where the arm is, near the path: where the plain step is not on it there
+    /// (held behind what is in the way), the offset is the plan's from the path's goal.
+    fn offsets(&self, sampled: &[Sampled], plain_at: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+        let onto = (plain_at.iter().zip(sampled))
+            .position(|(p, s)| (p - s.goal).norm() <= OFF_PATH)
+            .unwrap_or(0);
+        (sampled.iter().zip(plain_at).enumerate())
+            .map(|(k, (s, p))| match (k < onto, self.from) {
+                (true, None) => Vector3::zeros(),
+                (true, Some(_)) => s.error,
+                (false, _) => (s.error + s.goal) - p,
+            })
+            .collect()
     }
 
     /// Rounds of the optimisation from `q`, sampled as `sampled`: the cost, configurations and samples it ends at,

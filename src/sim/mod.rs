@@ -2,6 +2,7 @@
 //! IK, compute each actuator's input ([`control`]), check stability, hand the tick and any
 //! frames due to an [`Observer`], step the physics. [`metrics`] sums the run up.
 
+mod actuate;
 pub mod approach;
 pub mod control;
 mod detour;
@@ -14,11 +15,11 @@ mod observe;
 mod params;
 mod prepare;
 pub mod rehearsal;
+mod replan;
 
 use nalgebra::DVector;
 
 pub use approach::{ApproachMode, PlanReport};
-use control::Avoidance;
 pub use control::{
     Bound, LoopOptions, Preset, RateLimits, TargetUpdate, TargetUpdater, TaskGoals, UpdateLaw,
 };
@@ -33,6 +34,7 @@ pub use params::{
     frame_count, rate_limits, simulated_duration, tick_count, LoopParams, PerJoint, Posture,
     DEFAULT_MAX_JOINT_ACC, DEFAULT_MAX_JOINT_VEL, MAX_BANDWIDTH_TIMESTEP,
 };
+pub use replan::Replan;
 
 use crate::drive::JointDrive;
 use crate::ik::{rotation_error, Kinematics, Pose, Target};
@@ -41,8 +43,7 @@ use crate::mj::{Data, Model};
 use crate::traj::{GoalMotion, Task, Trajectory};
 use crate::world::{Proximity, Surroundings};
 use crate::{Error, Stop};
-use control::actuation::{add_joint_torque, Effort};
-use control::{clamp_to_ranges, JointLoop, JointState};
+use control::{clamp_to_ranges, JointLoop};
 use frames::FrameSampler;
 use metrics::MetricsAccumulator;
 use monitor::Monitor;
@@ -124,6 +125,7 @@ pub fn simulate_with(
         if tick == n_ticks {
             break;
         }
+        run.get_free(t);
         run.advance();
         frames.emit(
             (t, dt),
@@ -152,6 +154,7 @@ pub fn simulate_with(
 struct ClosedLoop<'a> {
     model: &'a Model,
     params: &'a LoopParams,
+    traj: &'a Trajectory,
     plant: Plant<'a>,
     tasks: Tasks<'a>,
     control: Controller,
@@ -441,6 +444,7 @@ impl<'a> ClosedLoop<'a> {
         let tick = Tick {
             t,
             q: &self.plant.q,
+            qpos: &self.plant.qpos,
             ctrl: &self.plant.ctrl,
             target: self.control.target.as_slice(),
             force: &self.plant.force,
@@ -523,78 +527,6 @@ impl Plant<'_> {
             (Some(warning), _) => Err(LoopError::Warning { t, warning }.into()),
             (None, false) => Err(LoopError::NotFinite { t }.into()),
             (None, true) => Ok(()),
-        }
-    }
-}
-
-impl Actuation {
-    /// Sets every chain actuator's input for the targets `target` moving as `update` says,
-    /// the arm kept clear of the pairs `guard` names (measured on it this tick). Returns the
-    /// pair that held the arm back.
-    fn actuate(
-        &mut self,
-        plant: &mut Plant<'_>,
-        target: &[f64],
-        update: &TargetUpdate<'_>,
-        guard: Option<(&[Proximity], &Avoidance)>,
-    ) -> Option<usize> {
-        let (joint_loop, drives, data) = (&self.joint_loop, &plant.drives, &mut plant.data);
-        let state = JointState {
-            qpos: data.qpos(),
-            qvel: data.qvel(),
-        };
-        joint_loop.acceleration(drives, state, target, update, &mut self.accel);
-        let held = guard.and_then(|(near, avoidance)| {
-            joint_loop.keep_clear(drives, state, near, avoidance, &mut self.accel)
-        });
-        data.mul_mass(&self.accel, &mut self.torque);
-        let (qpos, qvel, ctrl) = data.state_and_ctrl_mut();
-        joint_loop.commands(
-            drives,
-            JointState { qpos, qvel },
-            target,
-            update,
-            Effort {
-                accel: &self.accel,
-                torque: &self.torque,
-            },
-            ctrl,
-        );
-        held
-    }
-}
-
-impl Controller {
-    /// The compensation, through each chain joint's own actuator (so within its force and
-    /// control ranges, where MuJoCo clamps it): gravity, Coriolis and passive forces
-    /// cancelled (with gravity compensation), and the force dry friction will take fed
-    /// forward (with friction feed-forward). Nothing acts on the arm from outside its
-    /// actuators: an actuator that saturates leaves the arm short, and the run says so.
-    fn apply_forces(&mut self, options: LoopOptions, plant: &mut Plant<'_>) {
-        let data = &mut plant.data;
-        if options.gravity_compensation {
-            self.bias.copy_from_slice(data.qfrc_bias());
-            for (b, p) in self.bias.iter_mut().zip(data.qfrc_passive()) {
-                *b -= p;
-            }
-            for d in &plant.drives {
-                add_joint_torque(d, self.bias[d.dof_adr], data.ctrl_mut());
-            }
-        }
-        if !(options.friction_feedforward && self.has_friction) {
-            return;
-        }
-        // The friction constraint's force depends on the acceleration every other force
-        // gives (DryFriction::force): with this tick's inputs set, MuJoCo's own.
-        let smooth = data.smooth_acceleration();
-        for (f, d) in self.friction.iter_mut().zip(&plant.drives) {
-            *f = smooth[d.dof_adr];
-        }
-        for (f, d) in self.friction.iter_mut().zip(&plant.drives) {
-            *f = d.friction.force(data.qvel()[d.dof_adr], *f);
-        }
-        for (f, d) in self.friction.iter().zip(&plant.drives) {
-            add_joint_torque(d, *f, data.ctrl_mut());
         }
     }
 }

@@ -16,6 +16,10 @@ const HELD_MARGIN: f64 = 1e-3;
 /// arm to count as held at it.
 const HELD_BAND: f64 = 1e-3;
 
+/// The longest break (s) in the arm's being held at the margin that still counts as one
+/// spell of it (the pair's distance wavers about the band's edge as the arm presses on).
+const SPELL_GAP: f64 = 0.02;
+
 /// How many of the pairs that held the arm back a run's summary names.
 const BLOCKED_LISTED: usize = 5;
 
@@ -42,6 +46,10 @@ pub(super) struct Monitor<'a> {
     /// Each pair that held the arm back on the path: for how many ticks, and from when (s,
     /// on the path's clock).
     pub(super) blocked_time: Vec<([GeomId; 2], usize, f64)>,
+    /// The arm's latest spell held at the margin: the pair that held it last, since when and
+    /// until when (s, on the path's clock) it was held, with no break longer than
+    /// [`SPELL_GAP`].
+    pub(super) held_spell: Option<([GeomId; 2], f64, f64)>,
 }
 
 impl Monitor<'_> {
@@ -88,6 +96,10 @@ impl Monitor<'_> {
         let Some((geoms, _)) = self.blocked_now.filter(|b| b.1 <= margin + HELD_BAND) else {
             return false;
         };
+        let since = (self.held_spell)
+            .filter(|s| t - s.2 <= SPELL_GAP)
+            .map_or(t, |s| s.1);
+        self.held_spell = Some((geoms, since, t));
         match self.blocked_time.iter_mut().find(|b| b.0 == geoms) {
             Some(b) => b.1 += 1,
             None => self.blocked_time.push((geoms, 1, t)),

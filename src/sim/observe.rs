@@ -14,6 +14,9 @@ pub struct Tick<'a> {
     pub t: f64,
     /// The chain joints' positions (rad or m), root first.
     pub q: &'a [f64],
+    /// The whole simulated state's positions (MuJoCo's `qpos`): the chain's joints and
+    /// everything else the model moves, such as another arm.
+    pub qpos: &'a [f64],
     /// The chain servos' inputs sent this tick: gear × (joint target + velocity feed-forward).
     pub ctrl: &'a [f64],
     /// Joint targets of this tick (rad), before feed-forward.
@@ -59,6 +62,8 @@ pub struct TickRecord {
     pub t: f64,
     /// Joint positions (rad).
     pub q: Vec<f64>,
+    /// The whole state's positions, as [`Tick::qpos`].
+    pub qpos: Vec<f64>,
     /// Servo inputs sent this tick (rad).
     pub ctrl: Vec<f64>,
     /// Joint targets of this tick (rad).
@@ -82,6 +87,7 @@ impl From<&Tick<'_>> for TickRecord {
         TickRecord {
             t: t.t,
             q: t.q.to_vec(),
+            qpos: t.qpos.to_vec(),
             ctrl: t.ctrl.to_vec(),
             target: t.target.to_vec(),
             ee: t.ee,

@@ -162,6 +162,7 @@ impl<'a> ClosedLoop<'a> {
         let mut run = ClosedLoop {
             model,
             params,
+            traj,
             tasks,
             control,
             monitor: Monitor {
@@ -176,6 +177,7 @@ impl<'a> ClosedLoop<'a> {
                 at_force_now: None,
                 last_held: None,
                 blocked_time: Vec::new(),
+                held_spell: None,
             },
             approach: Approach {
                 plan: PlanReport::direct(),
@@ -245,6 +247,7 @@ impl<'a> ClosedLoop<'a> {
                 state: &plant.data,
                 traj,
                 duration: simulated_duration(params.duration, dt),
+                from: None,
                 start,
                 starts: &starts,
                 rates: &control.rates,

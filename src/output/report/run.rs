@@ -325,8 +325,29 @@ fn metrics_table(s: &Summary) -> Markup {
     }
 }
 
-/// How the run got onto its path, in a sentence.
+/// How the run got onto its path, in a sentence, and the plans made during it.
 fn approach(plan: &crate::sim::PlanReport) -> String {
+    let mut text = onto_path(plan);
+    if let Some(first) = plan.replans.first() {
+        let found = plan.replans.iter().filter(|r| r.detour.is_some()).count();
+        let times: Vec<String> = (plan.replans.iter())
+            .map(|r| format!("{:.2}", r.at_s))
+            .collect();
+        text += &format!(
+            "; held at the margin during the run, the rest of the path was planned again {} time{} from where the arm was (at t = {} s; first held by {} and {}), {} of them finding a way clear",
+            plan.replans.len(),
+            if plan.replans.len() == 1 { "" } else { "s" },
+            times.join(", "),
+            first.held_by[0],
+            first.held_by[1],
+            found
+        );
+    }
+    text
+}
+
+/// How the run got onto its path, in a sentence.
+fn onto_path(plan: &crate::sim::PlanReport) -> String {
     use crate::sim::ApproachMode;
     match (plan.mode, &plan.branch_start, plan.branch_found) {
         (ApproachMode::Direct, _, _) => "none (--approach direct): tracked from the start pose".into(),
