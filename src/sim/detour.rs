@@ -58,8 +58,9 @@ const SHORTFALL_COST: f64 = 10.0;
 /// Weight of the joints' second differences (per rad²) against the end effector's distance
 /// from the path (per m²).
 const SMOOTHNESS: f64 = 0.5;
-/// Most rounds of the optimisation.
-const ROUNDS: usize = 60;
+/// Most rounds of the optimisation: the bar of `tests/models/ur5e_bar.xml`, the slowest of
+/// the benchmark's scenes to settle, ends as near the path after 40 as after 60.
+const ROUNDS: usize = 40;
 /// The trust region's first and smallest half-width (rad per joint and sample).
 const TRUST: (f64, f64) = (0.2, 1e-4);
 /// Rate (1/s) of the pull toward the plan's configuration in the redundancy the task leaves.
