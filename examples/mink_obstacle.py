@@ -18,7 +18,7 @@ gain scaled by dt (the units simrun's row uses), to show what that changes.
 
 The second form runs another scene and obstacle geom; each row also gives the RMS after 1 s
 over the ticks whose goal is more than 10 cm from the obstacle, a box (the rule of
-`examples/detour_bench.rs`, whose figures the README gives beside these). A third argument,
+`examples/detour_bench.rs`, whose figures docs/collisions.md gives beside these). A third argument,
 a trajectory file with a circle path (`trajectories/circle.toml`), runs its circle from its
 start pose on the wrist_3_link body's origin, as simrun runs that file:
 

@@ -70,7 +70,7 @@ fn main() {
     let scratch = tempfile::tempdir().expect("scratch folder");
     let dir = scratch.path();
 
-    // The README's main job, with its MP4.
+    // The main job of the README's first command, with its MP4.
     let (_, wall) = run(dir, &["--traj", "circle", "--mp4", "--out", "circle", "-q"]);
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("circle/summary.json")).unwrap()).unwrap();

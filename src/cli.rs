@@ -5,6 +5,7 @@
 
 use std::path::PathBuf;
 
+pub mod manual;
 mod parse;
 mod solve;
 mod solver;
@@ -140,6 +141,19 @@ pub enum Command {
     /// Parameter sweep: a grid of closed-loop runs (no rendering) on all cores.
     #[command(after_help = SWEEP_EXAMPLES, allow_negative_numbers = true, args_conflicts_with_subcommands = true)]
     Sweep(SweepArgs),
+    /// Shell completions for simrun's commands and flags, on stdout.
+    #[command(
+        after_help = "Install, for bash: simrun completions bash > ~/.local/share/bash-completion/completions/simrun\n\
+        zsh: simrun completions zsh > ~/.zfunc/_simrun (with ~/.zfunc in $fpath)\n\
+        fish: simrun completions fish > ~/.config/fish/completions/simrun.fish"
+    )]
+    Completions(manual::CompletionsArgs),
+    /// The manual page (roff) on stdout: simrun's own, or a subcommand's.
+    #[command(
+        after_help = "Install: mkdir -p ~/.local/share/man/man1 && simrun man > ~/.local/share/man/man1/simrun.1\n\
+        (and simrun man solve > …/simrun-solve.1, simrun man sweep > …/simrun-sweep.1); then: man simrun"
+    )]
+    Man(manual::ManArgs),
 }
 
 /// Which model and end effector.
@@ -307,7 +321,7 @@ pub struct RunArgs {
     pub render_threads: Option<u32>,
 
     /// Anti-aliasing of the frames: multisampling with 2, 4 or 8 samples, or none. On llvmpipe
-    /// 2, 4 and 8 draw the same picture; see the README's AA table.
+    /// 2, 4 and 8 draw the same picture; see the anti-aliasing table in docs/benchmarks.md.
     #[arg(long, value_enum, default_value_t = AntiAlias::Msaa2, value_name = "MODE")]
     pub aa: AntiAlias,
 

@@ -190,7 +190,7 @@ impl EndEffector {
 /// (a hinge's column is `axis × (point − anchor)`, its rotation rows `axis`; a slide's column
 /// is `axis`). Both agree with MuJoCo (`mj_kinematics`, `mj_jac`) to rounding
 /// (tests/model.rs), at a fraction of the cost of running those on a scratch `mjData`
-/// (`sweep_bench` prints both; the README's Benchmarks section has the figures).
+/// (`sweep_bench` prints both; docs/benchmarks.md has the figures).
 #[derive(Debug, Clone)]
 pub struct ArmKinematics {
     /// The chain's bodies, or the tree of several chains, each after its parent.

@@ -266,5 +266,5 @@ pub fn numbers(what: &str, text: &str) -> Result<Vec<f64>, Error> {
 /// (the UR5e's datasheet figure for every joint), 1 m/s for a slide.
 pub const DEFAULT_MAX_JOINT_VEL: (f64, f64) = (std::f64::consts::PI, 1.0);
 /// Joint target acceleration limit by default: 20 rad/s² for a hinge, 5 m/s² for a slide
-/// (the README's Controllers section says why 20).
+/// (docs/controllers.md says why 20).
 pub const DEFAULT_MAX_JOINT_ACC: (f64, f64) = (20.0, 5.0);

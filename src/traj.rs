@@ -1,6 +1,6 @@
 //! Trajectories: where the end effector should be at time t.
 //!
-//! A trajectory file is TOML (see `trajectories/` and the README):
+//! A trajectory file is TOML (see `trajectories/` and docs/trajectories.md):
 //!
 //! ```toml
 //! start = [4.712389, -1.570796, 1.570796, 4.712389, 4.712389, 0.0]  # joint angles at t = 0 (rad), optional

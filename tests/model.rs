@@ -14,7 +14,7 @@ fn builtin() -> Model {
     Model::from_xml_string(BUILTIN_MODEL, "ur5e.xml").expect("built-in model loads")
 }
 
-/// wrist_3_link's origin from the chain given in the issue, by hand: each link is a fixed
+/// wrist_3_link's origin from the model's kinematic chain, by hand: each link is a fixed
 /// offset and rotation from its parent, then a rotation about its joint axis.
 fn wrist_3_by_hand(q: [f64; 6]) -> Vector3<f64> {
     let quat = |w: f64, x: f64, y: f64, z: f64| {

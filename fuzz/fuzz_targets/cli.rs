@@ -20,6 +20,7 @@ fuzz_target!(|data: &[u8]| {
         None => RunConfig::try_from(&cli.run).map(drop),
         Some(Command::Sweep(sweep)) => SweepJob::try_from(sweep).map(drop),
         Some(Command::Solve(solve)) => SolveConfig::try_from(solve).map(drop),
+        Some(Command::Completions(_) | Command::Man(_)) => Ok(()),
     };
     if let Err(e) = result {
         assert!(!e.to_string().contains('\n'), "{e}");

@@ -1,5 +1,6 @@
 //! The subcommands: a closed-loop run ([`run`]), `simrun solve` ([`solve`]) and
-//! `simrun sweep` ([`sweep`]). Each validates its flags through [`crate::config`], does its
+//! `simrun sweep` ([`sweep`]); `simrun completions` and `simrun man` print what
+//! [`crate::cli::manual`] makes. Each validates its flags through [`crate::config`], does its
 //! work through the layers below and prints what it did.
 
 pub mod compare;
@@ -7,7 +8,10 @@ pub mod run;
 pub mod solve;
 pub mod sweep;
 
-use crate::cli::{Cli, Command};
+use std::io::Write;
+use std::path::Path;
+
+use crate::cli::{manual, Cli, Command};
 use crate::config::solve::SolveConfig;
 use crate::config::sweep::SweepJob;
 use crate::config::RunConfig;
@@ -33,8 +37,19 @@ impl Context {
 /// What `simrun` does with its parsed command line: each subcommand's configuration is
 /// made from its arguments (`XConfig::try_from(&args)`), then run with the context.
 pub fn execute(cli: &Cli, ctx: &Context) -> Result<(), Error> {
-    crate::mj::init()?;
+    // What the command line says of itself needs no MuJoCo.
+    let describes_itself = matches!(cli.command, Some(Command::Completions(_) | Command::Man(_)));
+    if !describes_itself {
+        crate::mj::init()?;
+    }
+    let to_stdout = |write: &dyn Fn(&mut dyn Write) -> std::io::Result<()>| {
+        let mut out = std::io::stdout().lock();
+        (write(&mut out).and_then(|()| out.flush()))
+            .map_err(|e| Error::output(Path::new("stdout"), e))
+    };
     match &cli.command {
+        Some(Command::Completions(args)) => to_stdout(&|out| manual::completions(args.shell, out)),
+        Some(Command::Man(args)) => to_stdout(&|out| manual::man_page(args.page, out)),
         Some(Command::Solve(args)) => solve::run(&SolveConfig::try_from(args)?, ctx),
         Some(Command::Sweep(args)) => sweep::run(&SweepJob::try_from(args)?, ctx),
         None => {

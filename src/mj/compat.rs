@@ -151,7 +151,7 @@ pub(crate) fn newer_feature(text: &str, shown: &str) -> Option<String> {
         format!("{shown} (in a file it includes)")
     };
     Some(format!(
-        "{place}: {what} is newer than MuJoCo 2.2; the current-MuJoCo build loads it (MUJOCO_DIR=… cargo build --release, see the README), or edit the model for 2.2"
+        "{place}: {what} is newer than MuJoCo 2.2; the current-MuJoCo build loads it (MUJOCO_DIR=… cargo build --release, see docs/models.md), or edit the model for 2.2"
     ))
 }
 

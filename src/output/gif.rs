@@ -466,6 +466,6 @@ mod tests {
         let s = schedule(240, 60.0, 4.0);
         assert_eq!(s[1].0, 2);
         let delays: Vec<u16> = s.iter().map(|(_, d)| *d).collect();
-        assert_eq!(delays[..6], [3, 4, 3, 3, 4, 3], "as the README says");
+        assert_eq!(delays[..6], [3, 4, 3, 3, 4, 3], "as docs/outputs.md says");
     }
 }

@@ -19,7 +19,7 @@ use crate::sim::FrameState;
 use crate::Error;
 
 /// GL contexts that draw a run's frames at once unless told otherwise: one per core (measured
-/// fastest on 2 cores; see the README's Benchmarks).
+/// fastest on 2 cores; see docs/benchmarks.md).
 pub(crate) fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }

@@ -30,7 +30,7 @@ pub struct LoopParams {
     /// The pull toward a posture in the directions the target leaves free; `None` for none.
     pub posture: Option<Posture>,
     /// IK updates per physics tick, with kinematic targets (one otherwise). Default 2: more
-    /// track closer at a small cost each (the README's controller table has the figures).
+    /// track closer at a small cost each (docs/controllers.md's table has the figures).
     pub updates_per_tick: u32,
     /// Run length (s).
     pub duration: f64,

@@ -21,7 +21,7 @@ pub const SINGULAR_DAMPING: f64 = 0.05;
 /// The singularity rule: extra damping (added to `JJᵀ`, in m²) that grows from 0 as the
 /// Jacobian's smallest singular value `sigma` falls below [`SINGULAR_BELOW`], to
 /// [`SINGULAR_DAMPING`] at a singularity: `SINGULAR_DAMPING · (1 − (σ/ε)²)` for σ < ε
-/// (Maciejewski and Klein's rule; ε and the ceiling measured on the UR5e, see the README).
+/// (Maciejewski and Klein's rule; ε and the ceiling measured on the UR5e, see docs/controllers.md).
 pub fn singularity_damping(sigma: f64) -> f64 {
     if sigma >= SINGULAR_BELOW {
         0.0
