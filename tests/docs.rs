@@ -401,3 +401,75 @@ fn completions_and_man_pages_come_from_the_same_flags() {
         assert_eq!(err.trim_end().lines().count(), 1, "{bad:?}: {err}");
     }
 }
+
+/// The cells of a Markdown table row, trimmed, without its outer bars.
+fn cells(row: &str) -> Vec<String> {
+    let inner = row.trim().trim_start_matches('|').trim_end_matches('|');
+    inner.split(" | ").map(|c| c.trim().to_string()).collect()
+}
+
+/// A figure cell as the benchmark prints it: backticks, bold and footnote marks left out.
+fn figure(cell: &str) -> String {
+    cell.replace(['`', '*'], "")
+        .trim_end_matches(['¹', '²', '³'])
+        .to_string()
+}
+
+/// docs/collisions.md's detour table states what `examples/detour_bench.rs` prints for each
+/// scene and approach: the tracking figures and the time held, which do not depend on the
+/// machine (the planning's wall time does, and is left out). `cargo test` builds the example
+/// beside the binary.
+#[test]
+fn the_detour_table_is_what_detour_bench_prints() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_simrun"));
+    let bench = exe.parent().unwrap().join("examples/detour_bench");
+    let out = std::process::Command::new(&bench)
+        .arg("1")
+        .output()
+        .unwrap_or_else(|e| panic!("{}: {e}", bench.display()));
+    common::assert_success(&out, "detour_bench");
+    let printed = String::from_utf8_lossy(&out.stdout);
+    // Scene and approach, then RMS after 1 s, away, worst nearer, held, RMS where clear.
+    let measured: Vec<Vec<String>> = (printed.lines())
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| scene"))
+        .map(cells)
+        .collect();
+    assert!(measured.len() >= 18, "{printed}");
+    let page = std::fs::read_to_string(common::repo().join("docs/collisions.md")).unwrap();
+    let table = (page.lines())
+        .skip_while(|l| !l.starts_with("| scene | approach | RMS after 1 s |"))
+        .skip(2)
+        .take_while(|l| l.starts_with("| "));
+    // The table is Debian's MuJoCo 2.2.2's, to the digit; on current MuJoCo, whose contacts
+    // differ a little, within 2% and a tenth of the unit.
+    let on_2_2 = simrun::mj::library_version() < 1000;
+    let mut checked = 0;
+    for row in table.map(cells) {
+        let approach = figure(&row[1]);
+        let Some(approach) = ["plan", "detour"]
+            .into_iter()
+            .find(|a| approach.starts_with(a))
+        else {
+            continue;
+        };
+        let scene = figure(&row[0]);
+        let Some(bench_row) = measured.iter().find(|m| m[0] == scene && m[1] == approach) else {
+            panic!("docs/collisions.md: no benchmark row for {scene}, {approach}");
+        };
+        for column in 2..7 {
+            let (stated, printed) = (figure(&row[column]), &bench_row[column]);
+            let at = format!("docs/collisions.md, {scene}, {approach}, column {column}: the benchmark prints {bench_row:?}");
+            match on_2_2 {
+                true => assert_eq!(&stated, printed, "{at}"),
+                false => {
+                    let number =
+                        |c: &str| -> f64 { c.split_whitespace().next().unwrap().parse().unwrap() };
+                    let (a, b) = (number(&stated), number(printed));
+                    assert!((a - b).abs() <= 0.02 * a.abs() + 0.1, "{at}");
+                }
+            }
+        }
+        checked += 1;
+    }
+    assert!(checked >= 12, "{checked} rows checked");
+}
