@@ -201,6 +201,23 @@ fn the_readme_is_a_front_page_and_the_guide_lists_every_page() {
     }
 }
 
+/// The lines of `text`'s `sh` blocks, with their indices (0-based).
+fn sh_lines(text: &str) -> Vec<(usize, &str)> {
+    let mut in_sh = false;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let fence = line.trim_start();
+        if fence.starts_with("```") {
+            in_sh = !in_sh && fence.trim() == "```sh";
+            continue;
+        }
+        if in_sh {
+            out.push((i, line));
+        }
+    }
+    out
+}
+
 /// One `simrun` command a document shows: where, the environment it sets, its arguments (after
 /// `simrun`), and its comment.
 #[derive(Debug)]
@@ -214,17 +231,8 @@ struct Shown {
 /// The `simrun` commands of the `sh` blocks of `text`: each line's commands joined by `&&`
 /// that run `simrun` (after any `NAME=value` settings), up to a redirection or the comment.
 fn shown_commands(text: &str) -> Vec<Shown> {
-    let mut in_sh = false;
     let mut found = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let fence = line.trim_start();
-        if fence.starts_with("```") {
-            in_sh = !in_sh && fence.trim() == "```sh";
-            continue;
-        }
-        if !in_sh {
-            continue;
-        }
+    for (i, line) in sh_lines(text) {
         let (command, comment) = line.split_once(" # ").unwrap_or((line, ""));
         for part in command.split("&&") {
             let part = part.split('>').next().unwrap_or_default();
@@ -337,17 +345,8 @@ struct Quoted {
 
 /// Every `simrun … # … → QUOTE` line of the `sh` blocks of `text`.
 fn quoted_commands(text: &str) -> Vec<Quoted> {
-    let mut in_sh = false;
     let mut found = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let fence = line.trim_start();
-        if fence.starts_with("```") {
-            in_sh = !in_sh && fence.trim() == "```sh";
-            continue;
-        }
-        if !in_sh {
-            continue;
-        }
+    for (i, line) in sh_lines(text) {
         let Some((command, comment)) = line.split_once(" # ") else {
             continue;
         };
