@@ -336,7 +336,7 @@ fn every_command_the_documents_show_runs() {
     );
 }
 
-/// One quoted command: its line in the README, its arguments and the pieces it quotes.
+/// One quoted command: its line in its document, its arguments and the pieces it quotes.
 struct Quoted {
     line: usize,
     args: Vec<String>,

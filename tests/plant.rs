@@ -617,9 +617,9 @@ fn a_detour_goes_past_a_bar_across_the_path_over_or_under_it() {
     );
 }
 
-/// A detour is planned only where something is in the way of a moving path: the circle in
-/// free space and a fixed goal inside the post run with `--approach detour` exactly as with
-/// `plan`, tick for tick.
+/// A detour is planned only where something is in the way of a moving path, before the run
+/// or during it: the circle in free space and a fixed goal inside the post run with
+/// `--approach detour` exactly as with `plan`, tick for tick.
 #[test]
 fn a_detour_is_planned_only_where_the_world_is_in_the_way_of_a_moving_path() {
     let dir = workdir();
@@ -662,6 +662,8 @@ fn a_detour_is_planned_only_where_the_world_is_in_the_way_of_a_moving_path() {
             assert_success(&run, &out);
             let s = summary(&dir.path().join(&out));
             assert!(s["metrics"]["approach"]["detour"].is_null(), "{name}: {s}");
+            // A fixed goal held at the post is not planned again during the run either.
+            assert!(s["metrics"]["approach"]["replans"].is_null(), "{name}: {s}");
             tables.push(std::fs::read(dir.path().join(&out).join("metrics.csv")).unwrap());
         }
         assert!(tables[0] == tables[1], "{name}: metrics.csv differs");

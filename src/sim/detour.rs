@@ -211,12 +211,7 @@ impl DetourPlanning<'_, '_> {
     /// otherwise (the run then tracks the path as it would without a plan).
     pub(crate) fn plan(mut self) -> Option<Detour> {
         let started = Instant::now();
-        let task = self.traj.first();
-        if self.traj.tasks.len() != 1
-            || task.path().is_none()
-            || self.traj.holds_orientation()
-            || task.stands_still()
-        {
+        if !plannable(self.traj) {
             return None;
         }
         let mut kin = self.kin.clone();
@@ -390,6 +385,16 @@ impl DetourPlanning<'_, '_> {
             })
             .collect()
     }
+}
+
+/// Whether a detour can be planned along `traj`: one task in the world, on a path that moves,
+/// without a held orientation.
+pub(crate) fn plannable(traj: &Trajectory) -> bool {
+    let task = traj.first();
+    traj.tasks.len() == 1
+        && task.path().is_some()
+        && !traj.holds_orientation()
+        && !task.stands_still()
 }
 
 /// The local step along the samples from `start`: a few damped least-squares updates toward

@@ -52,6 +52,7 @@ impl ClosedLoop<'_> {
             || t_path - since.max(last) < HELD_FOR
             || replans.len() >= MOST
             || duration - t_path < SHORTEST_REST
+            || !detour::plannable(self.traj)
         {
             return;
         }
