@@ -63,8 +63,9 @@ const TABLES: [&str; 3] = ["simrun", "simrun solve", "simrun sweep"];
 const END: &str = "<!-- end of generated options -->";
 
 /// `text` with each generated table (from a `<!-- options: COMMAND -->` line to the
-/// [`END`] line after it) made anew from the command line's definition; text outside the
-/// tables is kept as it is. A table of a command simrun does not have is an error.
+/// `<!-- end of generated options -->` line after it) made anew from the command line's
+/// definition; text outside the tables is kept as it is. A table of a command simrun does not
+/// have is an error.
 pub fn with_option_tables(text: &str) -> Result<String, String> {
     let mut command = super::command();
     // Built, each argument knows how many values it takes.
